@@ -1,0 +1,49 @@
+"""The `zerotilt` command line. Each sub-command is registered by its own module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from companion import __version__
+from companion.io.log_setup import configure_logging
+
+__all__ = ["build_parser", "main"]
+
+# Modules that provide `register(subparsers)`; each adds one top-level sub-command.
+COMMAND_MODULES: tuple[str, ...] = ("companion.config.cli", "benchmarks.cli")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every registered sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="zerotilt",
+        description="Land a multirotor on a rolling boat deck: MPC-NE over MAVLink, from vision alone.",
+    )
+    parser.add_argument("--version", action="version", version=f"zerotilt {__version__}")
+    parser.add_argument(
+        "--log-level",
+        default=None,
+        choices=("DEBUG", "INFO", "WARNING", "ERROR"),
+        help="override [logging] level",
+    )
+    parser.add_argument("--log-json", action="store_true", help="log JSON lines instead of key=value text")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the process exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    configure_logging(args.log_level or "INFO", json_lines=args.log_json)
+    status: int = args.func(args)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,194 @@
+"""Load TOML files into the typed, frozen :class:`~companion.config.model.Config` — the one place.
+
+Every problem in a file is collected and reported together; each message names the file, the key,
+the offending value and the allowed range with its unit. Values absent from a file take the
+schema's default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from companion.config.errors import (
+    ConfigError,
+    ConfigFileError,
+    ConfigRangeError,
+    ConfigTypeError,
+    UnknownKeyError,
+)
+from companion.config.model import Config
+from companion.config.schema import ParamSpec, is_section, section_fields, tuple_item_type
+
+__all__ = ["config_from_mapping", "config_to_mapping", "dump_toml", "load_config", "loads_config"]
+
+_TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+
+
+def load_config(path: Path | str | None = None) -> Config:
+    """Load ``path`` (or the schema defaults when None). Raises :class:`ConfigError` subclasses."""
+    if path is None:
+        return Config()
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigFileError(f"{path}: cannot read config file: {err.strerror or err}") from err
+    return loads_config(text, source=str(path))
+
+
+def loads_config(text: str, *, source: str = "<string>") -> Config:
+    """Parse TOML text into a :class:`Config`; ``source`` names the file in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigFileError(f"{source}: not valid TOML: {err}") from err
+    return config_from_mapping(data, source=source)
+
+
+def config_from_mapping(data: Mapping[str, Any], *, source: str = "<mapping>") -> Config:
+    """Validate a parsed mapping against the schema and build the frozen config."""
+    problems: list[ConfigError] = []
+    sections: dict[str, Any] = {}
+    root_fields = {f.name: f for f in dataclasses.fields(Config)}
+    for name, value in data.items():
+        if name not in root_fields:
+            problems.append(
+                UnknownKeyError(
+                    f"{source}: unknown section [{name}]; known sections: {', '.join(root_fields)}"
+                )
+            )
+            continue
+        if not isinstance(value, Mapping):
+            problems.append(ConfigTypeError(f"{source}: [{name}] must be a table, got {value!r}"))
+            continue
+        section_cls = _section_type(name)
+        sections[name] = _build_section(section_cls, value, f"{name}", source, problems)
+    if problems:
+        _raise(problems, source)
+    return Config(**sections)
+
+
+def config_to_mapping(cfg: Any) -> dict[str, Any]:
+    """The config (or a section) as plain TOML-ready data; the inverse of :func:`config_from_mapping`."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(value):
+            out[f.name] = config_to_mapping(value)
+        elif isinstance(value, tuple):
+            out[f.name] = [config_to_mapping(v) if dataclasses.is_dataclass(v) else v for v in value]
+        else:
+            out[f.name] = value
+    return out
+
+
+def dump_toml(cfg: Config) -> str:
+    """The config as TOML text that :func:`loads_config` reads back to an equal config."""
+    return tomli_w.dumps(config_to_mapping(cfg))
+
+
+def _section_type(name: str) -> type[Any]:
+    section_cls: type[Any] = typing.get_type_hints(Config)[name]
+    return section_cls
+
+
+def _build_section(
+    cls: type[Any], data: Mapping[str, Any], where: str, source: str, problems: list[ConfigError]
+) -> Any:
+    fields = {f.name: (tp, spec) for f, tp, spec in section_fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, raw in data.items():
+        if key not in fields:
+            problems.append(
+                UnknownKeyError(
+                    f"{source}: unknown key {where}.{key} = {raw!r}; "
+                    f"known keys in [{where}]: {', '.join(fields)}"
+                )
+            )
+            continue
+        tp, spec = fields[key]
+        value = _coerce(tp, spec, raw, key=f"{where}.{key}", source=source, problems=problems)
+        if value is not _INVALID:
+            kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:  # a __post_init__ cross-field check
+        problems.append(ConfigRangeError(f"{source}: [{where}] {err}"))
+        return cls()
+
+
+_INVALID = object()
+
+
+def _coerce(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, problems: list[ConfigError]) -> Any:
+    item_tp = tuple_item_type(tp)
+    if item_tp is None:
+        return _scalar(tp, spec, raw, key=key, source=source, problems=problems)
+    if not isinstance(raw, list):
+        problems.append(ConfigTypeError(f"{source}: {key} = {raw!r} must be an array"))
+        return _INVALID
+    if spec.length is not None and len(raw) != spec.length:
+        problems.append(
+            ConfigRangeError(
+                f"{source}: {key} = {raw!r} must have exactly {spec.length} entries, got {len(raw)}"
+            )
+        )
+        return _INVALID
+    items: list[Any] = []
+    for i, item in enumerate(raw):
+        where = f"{key}[{i}]"
+        if is_section(item_tp):
+            if not isinstance(item, Mapping):
+                problems.append(ConfigTypeError(f"{source}: {where} = {item!r} must be a table"))
+                return _INVALID
+            items.append(_build_section(item_tp, item, where, source, problems))
+        else:
+            value = _scalar(item_tp, spec, item, key=where, source=source, problems=problems)
+            if value is _INVALID:
+                return _INVALID
+            items.append(value)
+    return tuple(items)
+
+
+def _scalar(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, problems: list[ConfigError]) -> Any:
+    ok = isinstance(raw, tp) and not (tp is not bool and isinstance(raw, bool))
+    if tp is float and isinstance(raw, int) and not isinstance(raw, bool):
+        ok = True
+    if not ok:
+        problems.append(
+            ConfigTypeError(
+                f"{source}: {key} = {raw!r} must be {_TYPE_NAMES.get(tp, str(tp))}, "
+                f"allowed {spec.range_text()}"
+            )
+        )
+        return _INVALID
+    if spec.choices is not None and raw not in spec.choices:
+        problems.append(ConfigRangeError(f"{source}: {key} = {raw!r} must be {spec.range_text()}"))
+        return _INVALID
+    if isinstance(raw, (int, float)) and not isinstance(raw, bool):
+        bad = (
+            (isinstance(raw, float) and not math.isfinite(raw))
+            or (spec.min is not None and raw < spec.min)
+            or (spec.max is not None and raw > spec.max)
+        )
+        if bad:
+            problems.append(
+                ConfigRangeError(f"{source}: {key} = {raw!r} is out of range; allowed {spec.range_text()}")
+            )
+            return _INVALID
+    return float(raw) if tp is float else raw
+
+
+def _raise(problems: list[ConfigError], source: str) -> None:
+    if len(problems) == 1:
+        raise problems[0]
+    lines = "\n".join(f"  - {p}" for p in problems)
+    raise ConfigError(f"{source}: {len(problems)} problems:\n{lines}", tuple(problems))

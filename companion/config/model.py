@@ -1,0 +1,33 @@
+"""The root configuration: one frozen record per section, in one schema.
+
+Adding a parameter: declare it with :func:`companion.config.schema.param` in its section module,
+then regenerate ``configs/default.toml`` with ``zerotilt config show --toml > configs/default.toml``.
+Adding a section: a new module under ``companion/config/sections`` and one field here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from companion.config.sections.control import ControlConfig
+from companion.config.sections.link import LinkConfig
+from companion.config.sections.log import LoggingConfig
+from companion.config.sections.mission import MissionConfig
+from companion.config.sections.sim import SimConfig
+from companion.config.sections.vision import VisionConfig
+from companion.config.sections.waves import WavesConfig
+
+__all__ = ["Config"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Config:
+    """The effective configuration of one process. Sections are TOML tables of the same name."""
+
+    logging: LoggingConfig = field(default_factory=LoggingConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    vision: VisionConfig = field(default_factory=VisionConfig)
+    waves: WavesConfig = field(default_factory=WavesConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    mission: MissionConfig = field(default_factory=MissionConfig)
+    sim: SimConfig = field(default_factory=SimConfig)

@@ -1,0 +1,1 @@
+"""One module per config section; each subsystem owns its section's parameters."""

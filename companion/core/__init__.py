@@ -1,0 +1,1 @@
+"""The functional core: pure, synchronous, clock-free step functions on immutable records."""

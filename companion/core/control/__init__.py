@@ -1,0 +1,1 @@
+"""UAV model, MPC-NE objective and gradient, solver, baselines."""

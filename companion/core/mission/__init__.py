@@ -1,0 +1,1 @@
+"""The landing mission's finite-state machine."""

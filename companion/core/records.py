@@ -1,0 +1,177 @@
+"""Immutable records passed between the pipeline's stages.
+
+Units and frames are in the field names. The world frame is PX4's local NED (see
+:mod:`companion.core.frames`). Records refuse non-finite values at construction, so a NaN cannot
+travel from a measurement to the autopilot: the stage that would have produced one must decide
+what to do instead (reject the sample, hold).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.core.frames import Vec3
+
+__all__ = [
+    "DeckObservation",
+    "DeckPrediction",
+    "RecordError",
+    "UavState",
+    "VelocitySetpoint",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class RecordError(ValueError):
+    """A record was built with a non-finite or malformed value."""
+
+
+def _check_finite(record: object, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(record, name)
+        values = value if isinstance(value, tuple) else (value,)
+        if not all(math.isfinite(v) for v in values):
+            raise RecordError(f"{type(record).__name__}.{name} must be finite, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DeckObservation:
+    """One measurement of the deck (landing-pad) pose in the world frame, at the frame's capture time.
+
+    ``roll_rad``/``pitch_rad``/``yaw_rad`` are the pad's Z-Y-X Euler angles relative to NED.
+    ``tilt_noise_rad`` and ``pos_noise_m`` are 1-sigma noise estimates of the angles and the position.
+    """
+
+    t_s: float
+    pos_ned_m: Vec3
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    tilt_noise_rad: float
+    pos_noise_m: float
+
+    def __post_init__(self) -> None:
+        _check_finite(
+            self, ("t_s", "pos_ned_m", "roll_rad", "pitch_rad", "yaw_rad", "tilt_noise_rad", "pos_noise_m")
+        )
+        if self.tilt_noise_rad < 0.0 or self.pos_noise_m < 0.0:
+            raise RecordError(
+                f"noise figures must be >= 0, got tilt {self.tilt_noise_rad!r} rad, "
+                f"pos {self.pos_noise_m!r} m"
+            )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class UavState:
+    """The drone's state in the world frame (NED), as the autopilot reports it at ``t_s``."""
+
+    t_s: float
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    yaw_rate_rad_s: float = 0.0
+    acc_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _check_finite(
+            self,
+            (
+                "t_s",
+                "pos_ned_m",
+                "vel_ned_m_s",
+                "roll_rad",
+                "pitch_rad",
+                "yaw_rad",
+                "yaw_rate_rad_s",
+                "acc_ned_m_s2",
+            ),
+        )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class VelocitySetpoint:
+    """What the companion asks of the autopilot: world-frame (NED) velocity and heading rate.
+
+    Sent as SET_POSITION_TARGET_LOCAL_NED, MAV_FRAME_LOCAL_NED, type_mask 1479.
+    ``hold`` marks a safe fallback (zero velocity, zero yaw rate) rather than a controller output.
+    """
+
+    t_s: float
+    vel_ned_m_s: Vec3
+    yaw_rate_rad_s: float
+    hold: bool = False
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("t_s", "vel_ned_m_s", "yaw_rate_rad_s"))
+
+    @classmethod
+    def hold_at(cls, t_s: float) -> VelocitySetpoint:
+        """The safe fallback: stay where you are, do not turn."""
+        return cls(t_s=t_s, vel_ned_m_s=(0.0, 0.0, 0.0), yaw_rate_rad_s=0.0, hold=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DeckPrediction:
+    """Predicted deck motion on a uniform grid ``t0_s + k * dt_s``, k = 0 .. n-1.
+
+    Arrays have shape (n,) and are made read-only. ``z_ned_m`` is the pad's down coordinate
+    (heave; negative is up).
+    """
+
+    t0_s: float
+    dt_s: float
+    roll_rad: FloatArray
+    pitch_rad: FloatArray
+    z_ned_m: FloatArray
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.t0_s) and math.isfinite(self.dt_s) and self.dt_s > 0.0):
+            raise RecordError(
+                f"DeckPrediction needs finite t0_s and dt_s > 0, got {self.t0_s!r}, {self.dt_s!r}"
+            )
+        arrays = {}
+        for name in ("roll_rad", "pitch_rad", "z_ned_m"):
+            arr = np.array(getattr(self, name), dtype=np.float64)
+            if arr.ndim != 1 or arr.size == 0:
+                raise RecordError(
+                    f"DeckPrediction.{name} must be a non-empty 1-D array, got shape {arr.shape}"
+                )
+            if not np.all(np.isfinite(arr)):
+                raise RecordError(f"DeckPrediction.{name} contains non-finite values")
+            arr.flags.writeable = False
+            arrays[name] = arr
+        sizes = {a.size for a in arrays.values()}
+        if len(sizes) != 1:
+            raise RecordError(f"DeckPrediction arrays differ in length: {sorted(sizes)}")
+        for name, arr in arrays.items():
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n(self) -> int:
+        """Number of samples on the grid."""
+        return int(self.roll_rad.size)
+
+    @property
+    def t_end_s(self) -> float:
+        """Time of the last sample."""
+        return self.t0_s + (self.n - 1) * self.dt_s
+
+    def times_s(self) -> FloatArray:
+        """The grid times, shape (n,)."""
+        return self.t0_s + self.dt_s * np.arange(self.n, dtype=np.float64)
+
+    def sample(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Roll, pitch and z linearly interpolated at ``t_s`` (held at the ends), each shaped like t_s."""
+        grid = self.times_s()
+        return (
+            np.asarray(np.interp(t_s, grid, self.roll_rad), dtype=np.float64),
+            np.asarray(np.interp(t_s, grid, self.pitch_rad), dtype=np.float64),
+            np.asarray(np.interp(t_s, grid, self.z_ned_m), dtype=np.float64),
+        )

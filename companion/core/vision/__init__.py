@@ -1,0 +1,1 @@
+"""AprilTag detection, PnP pose, camera model, deck pose in the world frame."""

@@ -1,0 +1,1 @@
+"""Deck-motion mode identification, Kalman observer and prediction."""

@@ -1,0 +1,1 @@
+"""The imperative shell: MAVLink link, camera sources, clocks, logging, flight logs."""
