@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from companion.config.sections.camera import CameraConfig
 from companion.config.sections.control import ControlConfig
 from companion.config.sections.link import LinkConfig
 from companion.config.sections.log import LoggingConfig
@@ -26,6 +27,7 @@ class Config:
 
     logging: LoggingConfig = field(default_factory=LoggingConfig)
     link: LinkConfig = field(default_factory=LinkConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     vision: VisionConfig = field(default_factory=VisionConfig)
     waves: WavesConfig = field(default_factory=WavesConfig)
     control: ControlConfig = field(default_factory=ControlConfig)

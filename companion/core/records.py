@@ -19,6 +19,7 @@ from companion.core.frames import Vec3
 __all__ = [
     "DeckObservation",
     "DeckPrediction",
+    "PadPoseInCamera",
     "RecordError",
     "UavState",
     "VelocitySetpoint",
@@ -64,6 +65,27 @@ class DeckObservation:
                 f"noise figures must be >= 0, got tilt {self.tilt_noise_rad!r} rad, "
                 f"pos {self.pos_noise_m!r} m"
             )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PadPoseInCamera:
+    """The landing pad's pose in the camera frame (OpenCV: x right, y down, z optical axis).
+
+    ``t_cam_pad_m`` is the pad origin in the camera frame; ``rvec_cam_pad`` the Rodrigues vector of
+    R_cam_pad (pad axes into camera axes), as ``cv2.solvePnP`` returns them. ``t_s`` is the frame's
+    capture time. ``n_tags`` tags contributed; ``reproj_err_px`` is the RMS reprojection error.
+    """
+
+    t_s: float
+    t_cam_pad_m: Vec3
+    rvec_cam_pad: Vec3
+    n_tags: int
+    reproj_err_px: float
+
+    def __post_init__(self) -> None:
+        _check_finite(self, ("t_s", "t_cam_pad_m", "rvec_cam_pad", "reproj_err_px"))
+        if self.n_tags < 1:
+            raise RecordError(f"PadPoseInCamera needs at least one tag, got n_tags={self.n_tags}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

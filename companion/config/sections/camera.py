@@ -1,0 +1,55 @@
+"""[camera]: the downward camera's intrinsics, distortion and mounting on the drone.
+
+The same section describes the real camera to the vision stage and the simulated camera to the SITL
+renderer. Camera frame is OpenCV's: x right, y down (in the image), z along the optical axis.
+Nominal mounting looks straight down with the image top towards the drone's nose, i.e.
+x_cam = y_body (right), y_cam = -x_body (backwards), z_cam = z_body (down); the mount angles rotate
+the camera away from that nominal orientation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from companion.config.schema import param
+
+__all__ = ["CameraConfig"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraConfig:
+    width_px: int = param(1920, unit="px", min=64, max=8192, description="Image width")
+    height_px: int = param(1080, unit="px", min=64, max=8192, description="Image height")
+    fx_px: float = param(1400.0, unit="px", min=10.0, max=1e5, description="Focal length along x")
+    fy_px: float = param(1400.0, unit="px", min=10.0, max=1e5, description="Focal length along y")
+    cx_px: float = param(960.0, unit="px", min=0.0, max=8192.0, description="Principal point x")
+    cy_px: float = param(540.0, unit="px", min=0.0, max=8192.0, description="Principal point y")
+    distortion: tuple[float, ...] = param(
+        (0.0, 0.0, 0.0, 0.0, 0.0),
+        unit="-",
+        min=-10.0,
+        max=10.0,
+        length=5,
+        description="OpenCV plumb-bob distortion k1, k2, p1, p2, k3",
+    )
+    mount_pos_body_frd_m: tuple[float, ...] = param(
+        (0.0, 0.0, 0.1),
+        unit="m",
+        min=-2.0,
+        max=2.0,
+        length=3,
+        description="Camera optical centre in the body frame (forward, right, down)",
+    )
+    mount_rpy_rad: tuple[float, ...] = param(
+        (0.0, 0.0, 0.0),
+        unit="rad",
+        min=-3.2,
+        max=3.2,
+        length=3,
+        description="Roll, pitch, yaw of the camera away from the nominal straight-down mounting",
+    )
+    camera_info_yaml: str = param(
+        "",
+        unit="-",
+        description="Optional OpenCV/ROS camera_info YAML; when set its intrinsics replace the above",
+    )
