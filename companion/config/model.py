@@ -13,6 +13,7 @@ from companion.config.sections.camera import CameraConfig
 from companion.config.sections.control import ControlConfig
 from companion.config.sections.link import LinkConfig
 from companion.config.sections.log import LoggingConfig
+from companion.config.sections.logs import LogsConfig
 from companion.config.sections.mission import MissionConfig
 from companion.config.sections.sim import SimConfig
 from companion.config.sections.vision import VisionConfig
@@ -33,3 +34,4 @@ class Config:
     control: ControlConfig = field(default_factory=ControlConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    logs: LogsConfig = field(default_factory=LogsConfig)
