@@ -31,8 +31,24 @@ class VisionConfig:
     pad_size_m: float = param(2.0, unit="m", min=0.2, max=20.0, description="Edge of the square landing pad")
     pad_tags: tuple[PadTag, ...] = table_list(
         (
-            PadTag(tag_id=0, size_m=0.8, x_m=0.45, y_m=0.0),
-            PadTag(tag_id=1, size_m=0.15, x_m=-0.2, y_m=0.0),
+            # Four 0.5 m tags on the axes: seen from 1.4 m up to beyond 15 m.
+            PadTag(tag_id=0, size_m=0.5, x_m=0.62, y_m=0.0),
+            PadTag(tag_id=1, size_m=0.5, x_m=0.0, y_m=0.62),
+            PadTag(tag_id=2, size_m=0.5, x_m=-0.62, y_m=0.0),
+            PadTag(tag_id=3, size_m=0.5, x_m=0.0, y_m=-0.62),
+            # Four 0.2 m tags on the diagonals: from 0.6 m up to ~14 m.
+            PadTag(tag_id=4, size_m=0.2, x_m=0.2, y_m=0.2),
+            PadTag(tag_id=5, size_m=0.2, x_m=-0.2, y_m=0.2),
+            PadTag(tag_id=6, size_m=0.2, x_m=-0.2, y_m=-0.2),
+            PadTag(tag_id=7, size_m=0.2, x_m=0.2, y_m=-0.2),
+            # A 2x2 cluster of 0.06 m tags around the pad centre: touchdown (0.3 m) up to ~4 m.
+            PadTag(tag_id=8, size_m=0.06, x_m=0.04, y_m=0.04),
+            PadTag(tag_id=9, size_m=0.06, x_m=-0.04, y_m=0.04),
+            PadTag(tag_id=10, size_m=0.06, x_m=-0.04, y_m=-0.04),
+            PadTag(tag_id=11, size_m=0.06, x_m=0.04, y_m=-0.04),
         ),
-        description="Tags printed on the pad (provisional layout; the vision issue designs the final one)",
+        description=(
+            "Tags printed on the pad, official 36h11 orientation with the tag image's top towards pad +x; "
+            "each tag needs one cell of white around its black border"
+        ),
     )
