@@ -1,0 +1,127 @@
+"""Reading a zerotilt flight log back into our records, in the order the app wrote them.
+
+A closed log and a log whose writer was killed read the same way: a forward scan of the MCAP file
+(:mod:`.mcap_scan`), stopping at the first damaged record. What could not be read is listed in
+``FlightLog.problems`` (each naming the file), never silently skipped.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TypeVar
+
+from rosbags.serde import SerdeError
+
+from companion.core.records import RecordError
+from companion.io.flight_log.errors import LogReadError
+from companion.io.flight_log.mcap_scan import McapScan
+from companion.io.flight_log.messages import TOPIC_TYPES, Topic, build_typestore, decode
+from companion.io.flight_log.records import LogRecord, RunInfo
+
+__all__ = ["FlightLog", "find_mcap", "read_flight_log"]
+
+_log = logging.getLogger(__name__)
+
+R = TypeVar("R")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightLog:
+    """A log as read: records in write order, the run information, and what went wrong."""
+
+    path: Path
+    run_info: RunInfo | None
+    records: tuple[LogRecord, ...]
+    topic_counts: dict[str, int]
+    problems: tuple[str, ...]
+    complete: bool
+
+    def of_type(self, cls: type[R]) -> list[R]:
+        """The records of one type, in write order."""
+        return [r for r in self.records if isinstance(r, cls)]
+
+
+def find_mcap(path: Path | str) -> Path:
+    """The MCAP file of a log given as its directory or as the file itself."""
+    path = Path(path)
+    if path.is_dir():
+        own = path / f"{path.name}.mcap"
+        if own.is_file():
+            return own
+        found = sorted(path.glob("*.mcap"))
+        if not found:
+            raise LogReadError(f"{path}: directory holds no .mcap file")
+        return found[0]
+    if not path.exists():
+        raise LogReadError(f"{path}: no such file or directory")
+    return path
+
+
+def _decode_all(
+    mcap: Path, scan: McapScan, *, images: bool
+) -> tuple[RunInfo | None, list[LogRecord], Counter[str], list[str]]:
+    store = build_typestore()
+    records: list[LogRecord] = []
+    counts: Counter[str] = Counter()
+    problems: list[str] = []
+    run_info: RunInfo | None = None
+    offset_ns = 0
+    undecodable: Counter[str] = Counter()
+    for msg in scan.messages():
+        topic = msg.channel.topic
+        counts[topic] += 1
+        expected = TOPIC_TYPES.get(topic)
+        if expected is None or msg.channel.schema_name != expected:
+            continue
+        if topic == Topic.CAMERA_IMAGE and not images:
+            continue
+        try:
+            decoded = decode(topic, store.deserialize_cdr(msg.data, expected), offset_ns)
+        except (SerdeError, RecordError, ValueError, IndexError, KeyError) as err:
+            if not undecodable[topic]:
+                problems.append(f"{mcap}: message on {topic} at {msg.log_time_ns} ns does not decode: {err}")
+            undecodable[topic] += 1
+            continue
+        for rec in decoded:
+            if isinstance(rec, RunInfo):
+                run_info = run_info or rec
+                offset_ns = run_info.epoch_offset_ns
+            else:
+                records.append(rec)
+    problems += [f"{mcap}: {n} messages on {t} did not decode" for t, n in undecodable.items() if n > 1]
+    return run_info, records, counts, problems
+
+
+def read_flight_log(path: Path | str, *, images: bool = False) -> FlightLog:
+    """Read a zerotilt log (directory or ``.mcap``). ``images=False`` skips camera frames.
+
+    Raises :class:`LogReadError` when nothing can be read (not MCAP, not a zerotilt log); a damaged
+    or truncated file yields what precedes the damage, with the damage in ``problems``.
+    """
+    mcap = find_mcap(path)
+    scan = McapScan(mcap)
+    run_info, records, counts, problems = _decode_all(mcap, scan, images=images)
+    if scan.problem is not None:
+        if not counts:
+            raise LogReadError(f"{mcap}: {scan.problem}")
+        problems.append(f"{mcap}: {scan.problem}; read {sum(counts.values())} messages before it")
+    if run_info is None and not any(t in TOPIC_TYPES for t in counts):
+        raise LogReadError(
+            f"{mcap}: not a zerotilt flight log (no /zerotilt topics; topics: {', '.join(sorted(counts))}); "
+            "read it as a foreign bag"
+        )
+    if run_info is None:
+        problems.append(f"{mcap}: no {Topic.RUN_INFO} message: config and version unknown")
+    for p in problems:
+        _log.warning("flight log problem", extra={"problem": p})
+    return FlightLog(
+        path=mcap,
+        run_info=run_info,
+        records=tuple(records),
+        topic_counts=dict(counts),
+        problems=tuple(problems),
+        complete=scan.complete,
+    )

@@ -1,0 +1,182 @@
+"""Records the flight log carries beside :mod:`companion.core.records`.
+
+They are the shell's view of what happened (health, mission transitions, identified modes, MPC
+solutions, camera frames, run information). Built with keyword arguments, frozen, finite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from companion.core.records import (
+    DeckObservation,
+    DeckPrediction,
+    PadPoseInCamera,
+    RecordError,
+    UavState,
+    VelocitySetpoint,
+)
+
+__all__ = [
+    "HEALTH_LEVELS",
+    "CameraFrame",
+    "HealthReport",
+    "Identification",
+    "LogRecord",
+    "MissionTransition",
+    "ModeEstimate",
+    "MpcSolution",
+    "PredictionRecord",
+    "RunInfo",
+]
+
+# DiagnosticStatus levels, in order: OK=0, WARN=1, ERROR=2, STALE=3.
+HEALTH_LEVELS: tuple[str, ...] = ("ok", "warn", "error", "stale")
+
+
+def _finite(record: object, *names: str) -> None:
+    for name in names:
+        value = getattr(record, name)
+        values = value if isinstance(value, tuple) else (value,)
+        if not all(math.isfinite(v) for v in values):
+            raise RecordError(f"{type(record).__name__}.{name} must be finite, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class HealthReport:
+    """One component's health at ``t_s``: ``level`` in :data:`HEALTH_LEVELS`, free key/value figures."""
+
+    t_s: float
+    name: str
+    level: str
+    message: str = ""
+    values: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+        if self.level not in HEALTH_LEVELS:
+            raise RecordError(f"HealthReport.level must be one of {HEALTH_LEVELS}, got {self.level!r}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class MissionTransition:
+    """The mission state machine moved from ``from_state`` to ``to_state`` at ``t_s``, for ``reason``."""
+
+    t_s: float
+    from_state: str
+    to_state: str
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ModeEstimate:
+    """One identified oscillation mode on ``axis`` ("roll", "pitch", "heave"): A sin(2 pi f t + phase)."""
+
+    axis: str
+    frequency_hz: float
+    amplitude: float
+    phase_rad: float
+
+    def __post_init__(self) -> None:
+        _finite(self, "frequency_hz", "amplitude", "phase_rad")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Identification:
+    """A mode identification applied at ``t_s`` by ``method``; ``accuracy`` is its own skill figure."""
+
+    t_s: float
+    method: str
+    modes: tuple[ModeEstimate, ...]
+    accuracy: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s", "accuracy")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PredictionRecord:
+    """The deck prediction the app made at ``t_s`` with ``method`` (and handed to the controller)."""
+
+    t_s: float
+    method: str
+    prediction: DeckPrediction
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class MpcSolution:
+    """One MPC solve at ``t_s``: its figures and the first command it produced.
+
+    ``plan_z_ned_m`` is the planned down coordinate of the drone on the grid ``t_s + k * plan_dt_s``
+    (may be empty).
+    """
+
+    t_s: float
+    solve_time_s: float
+    cost: float
+    iterations: int
+    status: str
+    j2_enabled: bool
+    vel_cmd_ned_m_s: tuple[float, float, float]
+    yaw_rate_cmd_rad_s: float
+    plan_dt_s: float = 0.01
+    plan_z_ned_m: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        _finite(
+            self,
+            "t_s",
+            "solve_time_s",
+            "cost",
+            "vel_cmd_ned_m_s",
+            "yaw_rate_cmd_rad_s",
+            "plan_dt_s",
+            "plan_z_ned_m",
+        )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class CameraFrame:
+    """A logged camera frame: JPEG bytes as written, capture time ``t_s``."""
+
+    t_s: float
+    jpeg: bytes
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class RunInfo:
+    """What ran: software version, the effective config as TOML text, the command, the time base.
+
+    Message stamps are ``round(t_s * 1e9) + epoch_offset_ns`` nanoseconds, so ``t_s`` (the process
+    clock) is recovered exactly enough and viewers still show wall dates.
+    """
+
+    software_version: str
+    config_toml: str
+    command: str
+    epoch_offset_ns: int = 0
+
+
+LogRecord = (
+    DeckObservation
+    | UavState
+    | VelocitySetpoint
+    | PadPoseInCamera
+    | PredictionRecord
+    | Identification
+    | MpcSolution
+    | MissionTransition
+    | HealthReport
+    | CameraFrame
+    | RunInfo
+)

@@ -1,0 +1,348 @@
+"""Writing a flight log: rosbag2 directory with MCAP storage, flushed so a crash loses about 1 s.
+
+rosbags' MCAP writer keeps messages in an in-memory chunk and only writes it out when the chunk
+passes 1 MiB or at close; a killed process would lose everything since the last full chunk. The
+writer below closes the pending chunk and flushes the file every ``flush_interval_s`` instead, so a
+SIGKILL loses at most that much (the file then lacks its summary and footer; ``read_flight_log``
+recovers every complete chunk). ``metadata.yaml`` is written at close.
+
+:class:`FlightLogWriter` is synchronous and owned by one thread. :class:`FlightLogger` is what the
+asyncio app uses: ``log()`` only puts on a bounded queue (never blocks; drops and counts when full)
+and a writer thread encodes, writes and flushes.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from types import MappingProxyType, TracebackType
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from rosbags.interfaces import Connection
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
+
+from companion.config.sections.logs import LogsConfig
+from companion.core.records import RecordError
+from companion.io.flight_log.errors import LogWriteError
+from companion.io.flight_log.messages import (
+    TOPIC_TYPES,
+    _Codec,
+    build_typestore,
+    encode,
+    stamp_ns,
+)
+from companion.io.flight_log.records import CameraFrame, LogRecord, RunInfo
+
+__all__ = ["FlightLogWriter", "FlightLogger", "LoggerStats", "epoch_offset_ns_now", "new_log_path"]
+
+_log = logging.getLogger(__name__)
+
+
+class _FlushingMcapWriter(McapWriter):
+    """rosbags' MCAP storage with a way to end the pending chunk and push it to the OS."""
+
+    def flush_chunk(self, *, fsync: bool) -> None:
+        if self.chunk.bio.tell():
+            self.close_chunk()
+        self.bio.flush()
+        if fsync:
+            os.fsync(self.bio.fileno())
+
+
+class _Rosbag2Writer(Writer):
+    STORAGE_PLUGINS = MappingProxyType({**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _FlushingMcapWriter})
+
+    def flush(self, *, fsync: bool) -> None:
+        storage = self.storage
+        if not isinstance(storage, _FlushingMcapWriter):
+            raise LogWriteError(f"{self.path}: log is not open for writing")
+        storage.flush_chunk(fsync=fsync)
+
+
+def epoch_offset_ns_now(clock_now_s: float) -> int:
+    """The offset that maps process time ``clock_now_s`` (read now) to wall-clock nanoseconds."""
+    return time.time_ns() - round(clock_now_s * 1e9)
+
+
+def new_log_path(directory: Path | str, command: str, *, now: datetime | None = None) -> Path:
+    """A fresh log directory name ``<directory>/<command>-YYYYmmddTHHMMSSZ[-n]`` (not created)."""
+    stamp = (now or datetime.now(UTC)).strftime("%Y%m%dT%H%M%SZ")
+    base = Path(directory) / f"{command}-{stamp}"
+    path, n = base, 1
+    while path.exists():
+        path = base.with_name(f"{base.name}-{n}")
+        n += 1
+    return path
+
+
+class FlightLogWriter:
+    """Writes our records to one new rosbag2/MCAP log directory. One thread owns an instance.
+
+    The run information (version, effective config) is the first message and is flushed at once.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        *,
+        run_info: RunInfo,
+        compression: str = "zstd",
+        fsync: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self._fsync = fsync
+        self._store = build_typestore()
+        self._codec = _Codec(self._store, run_info.epoch_offset_ns)
+        self._connections: dict[str, Connection] = {}
+        self.messages_written = 0
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._bag = _Rosbag2Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+            if compression == "zstd":
+                self._bag.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+            elif compression != "none":
+                raise LogWriteError(f"{self.path}: unknown compression {compression!r}; use 'zstd' or 'none'")
+            self._bag.set_custom_data("zerotilt.software_version", run_info.software_version)
+            self._bag.set_custom_data("zerotilt.command", run_info.command)
+            self._bag.open()
+        except (OSError, WriterError) as err:
+            raise LogWriteError(f"{self.path}: cannot create flight log: {err}") from err
+        self._open = True
+        self.write(run_info)
+        self.flush()
+
+    @property
+    def mcap_path(self) -> Path:
+        """The MCAP file inside the log directory."""
+        return self.path / f"{self.path.name}.mcap"
+
+    def write(self, record: LogRecord) -> None:
+        """Encode and append ``record`` (its exact topic and its standard-type view, if any)."""
+        if not self._open:
+            raise LogWriteError(f"{self.path}: log is closed")
+        t_s = 0.0 if isinstance(record, RunInfo) else record.t_s
+        ts_ns = stamp_ns(t_s, self._codec.epoch_offset_ns)
+        try:
+            for topic, msg in encode(self._codec, record):
+                conn = self._connections.get(topic)
+                if conn is None:
+                    conn = self._bag.add_connection(topic, TOPIC_TYPES[topic], typestore=self._store)
+                    self._connections[topic] = conn
+                data = self._store.serialize_cdr(msg, TOPIC_TYPES[topic])
+                self._bag.write(conn, ts_ns, data)
+                self.messages_written += 1
+        except (OSError, WriterError) as err:
+            raise LogWriteError(f"{self.path}: cannot write {type(record).__name__}: {err}") from err
+
+    def flush(self) -> None:
+        """End the pending chunk and hand it to the OS (and the disk, with ``fsync``)."""
+        try:
+            self._bag.flush(fsync=self._fsync)
+        except OSError as err:
+            raise LogWriteError(f"{self.path}: cannot flush flight log: {err}") from err
+
+    def close(self) -> None:
+        """Write the MCAP summary and footer and ``metadata.yaml``. Idempotent."""
+        if not self._open:
+            return
+        self._open = False
+        try:
+            self._bag.close()
+        except (OSError, WriterError) as err:
+            raise LogWriteError(f"{self.path}: cannot close flight log: {err}") from err
+
+    def __enter__(self) -> FlightLogWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoggerStats:
+    """What became of the records handed to a :class:`FlightLogger`."""
+
+    path: Path
+    queued: int
+    written: int
+    dropped_queue_full: int
+    failed: int
+    images_logged: int
+    images_skipped_rate: int
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class _Image:
+    t_s: float
+    image: npt.NDArray[Any]
+
+
+_STOP = object()
+
+
+class FlightLogger:
+    """Non-blocking flight logging for the asyncio app: a bounded queue and one writer thread.
+
+    ``log()`` and ``log_image()`` return at once (True if queued); the thread writes and flushes
+    every ``cfg.flush_interval_s`` of wall time, so a crash loses at most about that much. Call
+    :meth:`close` (or ``await aclose()``) at the end: it drains the queue and finalises the log.
+    A write error is logged once; the logger then drops further records and counts them.
+    """
+
+    def __init__(self, path: Path | str, *, run_info: RunInfo, cfg: LogsConfig) -> None:
+        self._cfg = cfg
+        self._writer = FlightLogWriter(path, run_info=run_info, compression=cfg.compression, fsync=cfg.fsync)
+        self.path = self._writer.path
+        self._queue: queue.Queue[object] = queue.Queue(maxsize=cfg.queue_max_messages)
+        self._lock = threading.Lock()
+        self._queued = self._dropped = self._failed = 0
+        self._written = 0
+        self._images = self._images_skipped = 0
+        self._next_image_t_s = -float("inf")
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="flight-log-writer", daemon=True)
+        self._thread.start()
+        _log.info("flight log opened", extra={"path": str(self.path)})
+
+    def log(self, record: LogRecord) -> bool:
+        """Queue ``record`` for writing; False (and counted) when the queue is full or closed."""
+        return self._put(record)
+
+    def log_image(self, t_s: float, image: npt.NDArray[Any]) -> bool:
+        """Queue a camera frame (H x W gray or H x W x 3 BGR, uint8) if the image rate allows.
+
+        The frame is copied only when it is taken, so the caller may reuse its buffer.
+        """
+        rate = self._cfg.image_rate_hz
+        if rate <= 0.0 or t_s < self._next_image_t_s:
+            self._images_skipped += 1
+            return False
+        self._next_image_t_s = t_s + 1.0 / rate
+        if self._put(_Image(t_s=t_s, image=np.array(image, copy=True))):
+            self._images += 1
+            return True
+        return False
+
+    def _put(self, item: object) -> bool:
+        if self._closed:
+            self._dropped += 1
+            return False
+        try:
+            self._queue.put_nowait(item)
+        except queue.Full:
+            self._dropped += 1
+            return False
+        self._queued += 1
+        return True
+
+    def _run(self) -> None:
+        interval = self._cfg.flush_interval_s
+        next_flush = time.monotonic() + interval
+        broken = False
+        while True:
+            try:
+                item = self._queue.get(timeout=max(0.0, next_flush - time.monotonic()))
+            except queue.Empty:
+                item = None
+            if item is _STOP:
+                break
+            if item is not None and not broken:
+                broken = self._write_one(item)
+            elif item is not None:
+                self._failed += 1
+            if not broken and time.monotonic() >= next_flush:
+                try:
+                    self._writer.flush()
+                except LogWriteError as err:
+                    _log.error("flight log flush failed; dropping further records", extra={"error": str(err)})
+                    broken = True
+                next_flush = time.monotonic() + interval
+        if not broken:
+            try:
+                self._writer.close()
+            except LogWriteError as err:
+                _log.error("flight log close failed", extra={"error": str(err)})
+
+    def _write_one(self, item: object) -> bool:
+        """Write one queued item; True when the log is broken (I/O failure)."""
+        try:
+            record = self._jpeg(item) if isinstance(item, _Image) else item
+            self._writer.write(record)  # type: ignore[arg-type]
+            self._written += 1
+        except LogWriteError as err:
+            self._failed += 1
+            _log.error("flight log write failed; dropping further records", extra={"error": str(err)})
+            return True
+        except (TypeError, ValueError, RecordError) as err:  # a record that cannot be encoded
+            self._failed += 1
+            _log.warning("flight log record skipped", extra={"error": str(err), "type": type(item).__name__})
+        return False
+
+    def _jpeg(self, item: _Image) -> CameraFrame:
+        import cv2
+
+        img = item.image
+        width = int(img.shape[1])
+        if width > self._cfg.image_max_width_px:
+            scale = self._cfg.image_max_width_px / width
+            img = cv2.resize(img, (self._cfg.image_max_width_px, max(1, round(img.shape[0] * scale))))
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self._cfg.image_jpeg_quality])
+        if not ok:
+            raise ValueError(f"JPEG encoding failed for a frame of shape {item.image.shape}")
+        return CameraFrame(t_s=item.t_s, jpeg=buf.tobytes())
+
+    def close(self, timeout_s: float = 10.0) -> LoggerStats:
+        """Drain the queue, finalise the log, stop the thread. Blocking: in async code use :meth:`aclose`."""
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                self._queue.put(_STOP)
+        self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            _log.error(
+                "flight log writer did not finish", extra={"path": str(self.path), "timeout_s": timeout_s}
+            )
+        stats = self.stats()
+        _log.info(
+            "flight log closed",
+            extra={"path": str(self.path), "written": stats.written, "dropped": stats.dropped_queue_full},
+        )
+        return stats
+
+    async def aclose(self, timeout_s: float = 10.0) -> LoggerStats:
+        """:meth:`close` without blocking the event loop."""
+        import asyncio
+
+        return await asyncio.to_thread(self.close, timeout_s)
+
+    def stats(self) -> LoggerStats:
+        """Counts so far."""
+        return LoggerStats(
+            path=self.path,
+            queued=self._queued,
+            written=self._written,
+            dropped_queue_full=self._dropped,
+            failed=self._failed,
+            images_logged=self._images,
+            images_skipped_rate=self._images_skipped,
+        )
+
+    def __enter__(self) -> FlightLogger:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
