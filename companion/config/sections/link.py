@@ -1,4 +1,4 @@
-"""[link]: the MAVLink connection to the autopilot and the setpoint stream."""
+"""[link]: the MAVLink connection to the autopilot, the command protocol and the setpoint stream."""
 
 from __future__ import annotations
 
@@ -29,4 +29,56 @@ class LinkConfig:
         max=50.0,
         description="Setpoint stream rate; PX4 leaves offboard after COM_OF_LOSS_T without one",
     )
+    setpoint_stale_s: float = param(
+        0.25,
+        unit="s",
+        min=0.01,
+        max=5.0,
+        description="A controller output older than this is replaced by the hold setpoint",
+    )
     heartbeat_rate_hz: float = param(1.0, unit="Hz", min=0.2, max=10.0, description="Our HEARTBEAT rate")
+    command_timeout_s: float = param(
+        0.5, unit="s", min=0.01, max=10.0, description="Wait this long for a COMMAND_ACK before resending"
+    )
+    command_retries: int = param(
+        3, unit="-", min=0, max=20, description="Resends of a COMMAND_LONG after the first attempt"
+    )
+    command_in_progress_timeout_s: float = param(
+        5.0,
+        unit="s",
+        min=0.1,
+        max=120.0,
+        description="Longest wait for a final ACK after MAV_RESULT_IN_PROGRESS",
+    )
+    signing_key_hex: str = param(
+        "",
+        unit="-",
+        description="MAVLink 2 signing secret, 64 hex digits (32 bytes); empty disables signing",
+    )
+    signing_link_id: int = param(0, unit="-", min=0, max=255, description="Link id in our signatures")
+    accept_unsigned: bool = param(
+        False,
+        unit="-",
+        description="With signing on, still accept unsigned packets from the autopilot",
+    )
+    telemetry_window_s: float = param(
+        10.0,
+        unit="s",
+        min=0.5,
+        max=600.0,
+        description="How much UavState history the telemetry buffer keeps for frame matching",
+    )
+    clock_offset_window_s: float = param(
+        10.0,
+        unit="s",
+        min=0.5,
+        max=600.0,
+        description="Window of the min-latency estimate of the autopilot boot-time offset",
+    )
+    max_extrapolation_s: float = param(
+        0.1,
+        unit="s",
+        min=0.0,
+        max=1.0,
+        description="Longest span a position is extrapolated by its velocity to an attitude sample",
+    )

@@ -1,4 +1,4 @@
-"""[mission]: the landing state machine's thresholds."""
+"""[mission]: the landing state machine's thresholds (companion.core.mission)."""
 
 from __future__ import annotations
 
@@ -16,4 +16,90 @@ class MissionConfig:
     )
     search_alt_max_m: float = param(
         15.0, unit="m", min=1.0, max=100.0, description="Highest altitude to climb to while searching"
+    )
+    takeoff_alt_m: float = param(
+        2.0, unit="m", min=0.5, max=50.0, description="Altitude above home to climb to after take-off"
+    )
+    climb_rate_m_s: float = param(
+        1.0, unit="m/s", min=0.1, max=5.0, description="Vertical speed while taking off and searching"
+    )
+    search_timeout_s: float = param(
+        120.0, unit="s", min=1.0, max=3600.0, description="Give up the search (abort to hold) after this"
+    )
+    preflight_timeout_s: float = param(
+        60.0, unit="s", min=1.0, max=3600.0, description="Give up when preflight checks do not pass in time"
+    )
+    heartbeat_timeout_s: float = param(
+        1.5, unit="s", min=0.1, max=30.0, description="Autopilot HEARTBEAT older than this: link lost"
+    )
+    telemetry_timeout_s: float = param(
+        0.5, unit="s", min=0.05, max=30.0, description="UAV state older than this: telemetry stale"
+    )
+    frame_timeout_s: float = param(
+        1.0, unit="s", min=0.05, max=30.0, description="No camera frame for this long: camera not ready"
+    )
+    align_offset_m: float = param(
+        0.3, unit="m", min=0.01, max=10.0, description="Horizontal offset to the pad that counts as aligned"
+    )
+    align_speed_m_s: float = param(
+        0.3, unit="m/s", min=0.01, max=10.0, description="Horizontal speed relative to the pad while aligned"
+    )
+    align_height_tol_m: float = param(
+        0.5, unit="m", min=0.05, max=10.0, description="Height error to hover_height_m that counts as there"
+    )
+    align_settle_s: float = param(
+        2.0, unit="s", min=0.0, max=60.0, description="Stay aligned this long before gathering"
+    )
+    pad_lost_align_s: float = param(
+        2.0, unit="s", min=0.1, max=60.0, description="Pad unseen this long while aligning/gathering: search"
+    )
+    pad_lost_descent_s: float = param(
+        1.0, unit="s", min=0.05, max=60.0, description="Pad unseen this long while landing: climb back"
+    )
+    blind_height_m: float = param(
+        0.4,
+        unit="m",
+        min=0.0,
+        max=5.0,
+        description="Below this height above the pad a lost pad no longer aborts (too close to see)",
+    )
+    land_offset_max_m: float = param(
+        0.5, unit="m", min=0.01, max=10.0, description="Horizontal offset above which landing is aborted"
+    )
+    land_speed_max_m_s: float = param(
+        0.5, unit="m/s", min=0.01, max=10.0, description="Relative horizontal speed for J2 to stay on"
+    )
+    min_skill: float = param(
+        0.0,
+        unit="-",
+        min=-1.0,
+        max=1.0,
+        description="Least predictor skill (1 - residual/variance) to start landing, with 'confident'",
+    )
+    confidence_lost_s: float = param(
+        0.5, unit="s", min=0.0, max=60.0, description="Confidence lost this long during descent: wait again"
+    )
+    touchdown_confirm_s: float = param(
+        0.3, unit="s", min=0.0, max=10.0, description="Landed state must hold this long to confirm touchdown"
+    )
+    touchdown_descent_m_s: float = param(
+        0.3, unit="m/s", min=0.0, max=3.0, description="Downward speed asked for after contact, until disarm"
+    )
+    disarm_timeout_s: float = param(
+        5.0, unit="s", min=0.1, max=60.0, description="Still armed this long after asking to disarm: abort"
+    )
+    mpc_recover_s: float = param(
+        1.0, unit="s", min=0.0, max=60.0, description="MPC healthy this long after a fault: resume"
+    )
+    battery_land_frac: float = param(
+        0.2, unit="-", min=0.0, max=1.0, description="Remaining battery fraction below which we land now"
+    )
+    max_reacquire: int = param(
+        3, unit="-", min=0, max=100, description="Climb-back-and-reacquire retries before aborting"
+    )
+    max_confidence_drops: int = param(
+        5, unit="-", min=0, max=100, description="Back-to-waiting retries before aborting"
+    )
+    max_mpc_faults: int = param(
+        3, unit="-", min=0, max=100, description="MPC overruns/exceptions (hold episodes) before aborting"
     )

@@ -1,0 +1,366 @@
+"""The MAVLink link against a small fake PX4 over loopback UDP (real sockets, pymavlink bytes)."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+import time
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from companion.config.sections.link import LinkConfig
+from companion.core.records import VelocitySetpoint
+from companion.io.clock import WallClock
+from companion.io.errors import CommandRejectedError, CommandTimeoutError, LinkUrlError, SigningKeyError
+from companion.io.mavlink_link import (
+    TYPE_MASK_VELOCITY_YAW_RATE,
+    MavlinkLink,
+    parse_signing_key,
+)
+from companion.io.telemetry import LandedState, Px4MainMode
+from companion.io.transports import SerialUrl, UdpTransport, UdpUrl, parse_link_url
+
+KEY_HEX = "42" * 32
+
+
+def _signing_now() -> int:
+    return int((time.time() - 1420070400) * 1e5)  # MAVLink signing time: 10 us since 2015
+
+
+class _Sink:
+    def __init__(self) -> None:
+        self.target: Any = None
+
+    def write(self, data: bytes) -> None:
+        if self.target is not None:
+            self.target.sendto(data)
+
+
+class FakeAutopilot(asyncio.DatagramProtocol):
+    """A PX4 stand-in: answers COMMAND_LONG per ``ack_plan``, records what the companion sends."""
+
+    def __init__(self, *, sysid: int = 1, compid: int = 1, signing_key: bytes | None = None) -> None:
+        self.sink = _Sink()
+        self.mav = mavlink2.MAVLink(self.sink, srcSystem=sysid, srcComponent=compid)
+        self.parser = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        if signing_key is not None:
+            for m in (self.mav, self.parser):
+                m.signing.secret_key = signing_key
+                m.signing.sign_outgoing = True
+                m.signing.timestamp = _signing_now()
+        self.received: list[Any] = []
+        self.commands: list[Any] = []
+        # per command id: list of actions for successive COMMAND_LONGs: "drop", or a MAV_RESULT,
+        # or ("progress", result) meaning IN_PROGRESS first, then result
+        self.ack_plan: dict[int, list[Any]] = {}
+        self.transport: asyncio.DatagramTransport | None = None
+        self.changed = asyncio.Event()  # set on every datagram either side receives
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+        self.sink.target = transport
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self.changed.set()
+        for msg in self.parser.parse_buffer(data) or []:
+            self.received.append(msg)
+            if msg.get_type() == "COMMAND_LONG":
+                self.commands.append(msg)
+                self._answer(msg)
+
+    def _answer(self, cmd: Any) -> None:
+        plan = self.ack_plan.get(cmd.command, [mavlink2.MAV_RESULT_ACCEPTED])
+        action = plan.pop(0) if len(plan) > 1 else plan[0]
+        if action == "drop":
+            return
+        if isinstance(action, tuple):
+            self.mav.send(
+                self.mav.command_ack_encode(cmd.command, mavlink2.MAV_RESULT_IN_PROGRESS, 50, 0, 0, 0)
+            )
+            action = action[1]
+        self.mav.send(self.mav.command_ack_encode(cmd.command, action, 100, 0, 0, 0))
+
+    def of_type(self, kind: str) -> list[Any]:
+        return [m for m in self.received if m.get_type() == kind]
+
+    def send_heartbeat(self, *, armed: bool = False, main_mode: int = Px4MainMode.POSCTL) -> None:
+        base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
+        )
+        self.mav.send(
+            self.mav.heartbeat_encode(
+                mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, base, main_mode << 16, 4
+            )
+        )
+
+
+async def _settle(fake: FakeAutopilot, predicate: Any, timeout_s: float = 2.0) -> None:
+    """Wait until ``predicate()`` holds after loopback deliveries, failing after timeout_s."""
+    async with asyncio.timeout(timeout_s):
+        while not predicate():
+            fake.changed.clear()
+            await fake.changed.wait()
+
+
+@pytest.fixture
+async def pair() -> Any:
+    """A started link on udpin:127.0.0.1:<free> and a fake autopilot that has said hello."""
+    links: list[MavlinkLink] = []
+    fakes: list[FakeAutopilot] = []
+
+    async def make(**cfg_kw: Any) -> tuple[MavlinkLink, FakeAutopilot]:
+        fake_key = cfg_kw.pop("fake_key", None)
+        cfg = dataclasses.replace(
+            LinkConfig(), url="udpin:127.0.0.1:0", command_timeout_s=0.1, command_retries=2, **cfg_kw
+        )
+        transport = UdpTransport(UdpUrl(listen=True, host="127.0.0.1", port=0))
+        link = MavlinkLink(cfg, transport, WallClock())
+        await link.start()
+        fake = FakeAutopilot(signing_key=fake_key)
+        link.add_listener(lambda record: fake.changed.set())
+        loop = asyncio.get_running_loop()
+        await loop.create_datagram_endpoint(lambda: fake, remote_addr=transport.local_address)
+        links.append(link)
+        fakes.append(fake)
+        return link, fake
+
+    yield make
+    for link in links:
+        link.close()
+    for fake in fakes:
+        if fake.transport is not None:
+            fake.transport.close()
+
+
+async def test_heartbeat_is_mavlink2_onboard_controller_component_191(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    task = asyncio.create_task(link.run_heartbeat())
+    await _settle(fake, lambda: len(fake.of_type("HEARTBEAT")) >= 1)
+    task.cancel()
+    hb = fake.of_type("HEARTBEAT")[0]
+    assert hb.type == mavlink2.MAV_TYPE_ONBOARD_CONTROLLER
+    assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 191)
+    assert hb.get_msgbuf()[0] == mavlink2.PROTOCOL_MARKER_V2
+
+
+async def test_arm_waits_for_accepted_ack(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    ack = await link.arm()
+    assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
+    (cmd,) = fake.commands
+    assert (cmd.command, cmd.param1, cmd.target_system, cmd.target_component) == (400, 1.0, 1, 1)
+
+
+async def test_lost_commands_are_resent_with_increasing_confirmation(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    fake.ack_plan[400] = ["drop", "drop", mavlink2.MAV_RESULT_ACCEPTED]
+    await link.arm()
+    assert [c.confirmation for c in fake.commands] == [0, 1, 2]
+
+
+async def test_no_ack_at_all_times_out_after_the_retries(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    fake.ack_plan[400] = ["drop"]
+    with pytest.raises(CommandTimeoutError, match="no COMMAND_ACK after 3 attempts") as info:
+        await link.arm()
+    assert info.value.command == 400
+    assert len(fake.commands) == 3
+
+
+async def test_denied_command_raises_with_the_result(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    fake.ack_plan[176] = [mavlink2.MAV_RESULT_DENIED]
+    with pytest.raises(CommandRejectedError, match="DENIED") as info:
+        await link.set_offboard()
+    assert info.value.result == mavlink2.MAV_RESULT_DENIED
+    assert len(fake.commands) == 1  # a rejection is final: no resend
+
+
+async def test_in_progress_keeps_waiting_without_resending(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    fake.ack_plan[22] = [("progress", mavlink2.MAV_RESULT_ACCEPTED)]
+    ack = await link.takeoff()
+    assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
+    assert len(fake.commands) == 1
+
+
+async def test_offboard_is_do_set_mode_custom_main_mode_6(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    await link.set_offboard()
+    await link.hold()
+    off, hold = fake.commands
+    assert (off.command, off.param1, off.param2) == (176, 1.0, 6.0)
+    assert (hold.command, hold.param1, hold.param2, hold.param3) == (176, 1.0, 4.0, 3.0)
+
+
+async def test_setpoint_packet_is_velocity_and_yaw_rate_in_local_ned(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    link.send_velocity_setpoint(VelocitySetpoint(t_s=0.0, vel_ned_m_s=(1.0, -2.0, 0.5), yaw_rate_rad_s=0.1))
+    await _settle(fake, lambda: fake.of_type("SET_POSITION_TARGET_LOCAL_NED"))
+    (sp,) = fake.of_type("SET_POSITION_TARGET_LOCAL_NED")
+    assert sp.coordinate_frame == mavlink2.MAV_FRAME_LOCAL_NED
+    assert sp.type_mask == TYPE_MASK_VELOCITY_YAW_RATE == 1479
+    assert (sp.vx, sp.vy, sp.vz) == pytest.approx((1.0, -2.0, 0.5))
+    assert sp.yaw_rate == pytest.approx(0.1)
+
+
+async def test_heartbeat_decodes_px4_mode_and_armed(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat(armed=True, main_mode=Px4MainMode.OFFBOARD)
+    hb = await link.wait_heartbeat(2.0)
+    assert hb.armed
+    assert hb.offboard
+    assert hb.px4_main_mode == 6
+    assert link.heartbeat_age_s() < 1.0
+
+
+async def test_telemetry_fills_the_uav_state_buffer(pair: Any) -> None:
+    link, fake = await pair()
+    for k in range(5):
+        t_ms = 1000 + 10 * k
+        fake.mav.send(fake.mav.local_position_ned_encode(t_ms, 1.0, 2.0, -3.0, 0.5, 0.0, 0.0))
+        fake.mav.send(fake.mav.attitude_encode(t_ms + 5, 0.1, -0.05, 1.2, 0.0, 0.0, 0.3))
+    fake.mav.send(fake.mav.extended_sys_state_encode(0, mavlink2.MAV_LANDED_STATE_IN_AIR))
+    fake.mav.send(fake.mav.sys_status_encode(0, 0, 0, 0, 15800, 1200, 76, 0, 0, 0, 0, 0, 0))
+    await _settle(fake, lambda: len(link.telemetry.samples()) == 5 and link.telemetry.battery is not None)
+    samples = link.telemetry.samples()
+    last = samples[-1]
+    # the position was extrapolated 5 ms along vn = 0.5 m/s to the attitude's time
+    assert last.pos_ned_m == pytest.approx((1.0 + 0.5 * 0.005, 2.0, -3.0))
+    assert (last.roll_rad, last.pitch_rad, last.yaw_rad) == pytest.approx((0.1, -0.05, 1.2))
+    assert last.yaw_rate_rad_s == pytest.approx(0.3)
+    # boot time mapped into the companion clock: 10 ms apart in boot time, 10 ms apart here
+    assert samples[1].t_s - samples[0].t_s == pytest.approx(0.010, abs=1e-6)
+    now = WallClock().now_s()
+    assert 0.0 <= now - link.telemetry.boot_to_local_s(1.045) < 1.0
+    assert link.telemetry.landed_state is LandedState.IN_AIR
+    battery = link.telemetry.battery
+    assert battery is not None
+    assert battery.remaining_frac == pytest.approx(0.76)
+    assert battery.voltage_v == pytest.approx(15.8)
+
+
+async def test_messages_from_other_systems_or_components_are_ignored_and_counted(pair: Any) -> None:
+    link, fake = await pair()
+    for sysid, compid in ((2, 1), (1, 100), (255, 190)):
+        stranger = mavlink2.MAVLink(fake.sink, srcSystem=sysid, srcComponent=compid)
+        stranger.send(stranger.heartbeat_encode(2, 12, 0, 0, 4))
+    fake.mav.send(fake.mav.statustext_encode(6, b"ready"))
+    await _settle(fake, lambda: link.telemetry.status_texts)
+    assert link.telemetry.heartbeat is None
+    assert link.stats.foreign_total == 3
+    assert link.stats.foreign[(1, 100)] == 1
+
+
+async def test_garbage_datagram_is_counted_and_the_next_packet_still_decodes(pair: Any) -> None:
+    link, fake = await pair()
+    assert fake.transport is not None
+    fake.transport.sendto(b"\xfd\xff" + bytes(range(40)))  # a v2 start claiming 255 bytes, then junk
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    assert link.stats.malformed >= 1
+
+
+async def test_signed_link_accepts_signed_and_rejects_unsigned_and_wrong_key(pair: Any) -> None:
+    link, fake = await pair(signing_key_hex=KEY_HEX, fake_key=bytes.fromhex(KEY_HEX))
+    other = mavlink2.MAVLink(fake.sink, srcSystem=1, srcComponent=1)  # unsigned
+    other.send(other.heartbeat_encode(2, 12, 0, 0, 4))
+    wrong = mavlink2.MAVLink(fake.sink, srcSystem=1, srcComponent=1)
+    wrong.signing.secret_key = bytes(32)
+    wrong.signing.sign_outgoing = True
+    wrong.signing.timestamp = _signing_now() + 10**6
+    wrong.send(wrong.heartbeat_encode(2, 12, 0, 0, 4))
+    await asyncio.sleep(0.05)
+    assert link.telemetry.heartbeat is None
+    assert link.stats.bad_signature == 2
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    await link.arm()  # the fake verifies our signature: a bad one would never be answered
+    assert fake.commands[0].get_signed()
+
+
+async def test_odometry_body_velocity_is_rotated_into_ned(pair: Any) -> None:
+    link, fake = await pair()
+    yaw = math.pi / 2
+    q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    nan9 = [math.nan] * 21
+    fake.mav.send(
+        fake.mav.odometry_encode(
+            2_000_000,
+            mavlink2.MAV_FRAME_LOCAL_NED,
+            mavlink2.MAV_FRAME_BODY_FRD,
+            1.0,
+            2.0,
+            -5.0,
+            q,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.2,
+            nan9,
+            nan9,
+            0,
+            0,
+            100,
+        )
+    )
+    await _settle(fake, lambda: link.telemetry.latest_state() is not None)
+    state = link.telemetry.latest_state()
+    assert state is not None
+    assert state.yaw_rad == pytest.approx(yaw)
+    assert state.vel_ned_m_s == pytest.approx((0.0, 1.0, 0.0), abs=1e-9)  # forward = east at yaw 90 deg
+
+
+async def test_nan_attitude_is_rejected_not_stored(pair: Any) -> None:
+    link, fake = await pair()
+    fake.mav.send(fake.mav.local_position_ned_encode(100, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0))
+    fake.mav.send(fake.mav.attitude_encode(105, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0))
+    fake.mav.send(fake.mav.attitude_encode(110, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    await _settle(fake, lambda: link.telemetry.latest_state() is not None)
+    assert link.stats.rejected_values == 1
+    assert len(link.telemetry.samples()) == 1
+
+
+def test_link_urls_parse_and_bad_ones_name_the_problem() -> None:
+    assert parse_link_url("udpin:0.0.0.0:14540") == UdpUrl(listen=True, host="0.0.0.0", port=14540)
+    assert parse_link_url("udpout:10.0.0.2:14550") == UdpUrl(listen=False, host="10.0.0.2", port=14550)
+    assert parse_link_url("serial:/dev/ttyACM0:921600") == SerialUrl(device="/dev/ttyACM0", baud=921600)
+    for bad, why in (
+        ("tcp:1.2.3.4:5", "unknown scheme"),
+        ("udpin:1.2.3.4", "HOST:PORT"),
+        ("udpout:1.2.3.4:0", "outside"),
+        ("serial:/dev/ttyS0:12345", "baud 12345"),
+        ("udpin:host:port", "'port' is not an integer"),
+    ):
+        with pytest.raises(LinkUrlError, match=why):
+            parse_link_url(bad)
+
+
+def test_signing_key_must_be_32_bytes_of_hex() -> None:
+    assert parse_signing_key("") is None
+    assert parse_signing_key(KEY_HEX) == bytes.fromhex(KEY_HEX)
+    with pytest.raises(SigningKeyError, match="32 bytes"):
+        parse_signing_key("abcd")
+    with pytest.raises(SigningKeyError, match="not hex"):
+        parse_signing_key("zz" * 32)
