@@ -15,6 +15,7 @@ topic                                   type                                    
 /zerotilt/deck/observation              zerotilt_msgs/msg/DeckObservation           NED
 /zerotilt/deck/prediction               zerotilt_msgs/msg/DeckPrediction            NED (z down)
 /zerotilt/deck/modes                    zerotilt_msgs/msg/IdentifiedModes           -
+/zerotilt/deck/identify_start           zerotilt_msgs/msg/IdentificationStarted     -
 /zerotilt/uav/state                     zerotilt_msgs/msg/UavState                  NED / FRD
 /zerotilt/setpoint                      zerotilt_msgs/msg/VelocitySetpoint          NED
 /zerotilt/pad_pose                      zerotilt_msgs/msg/PadPoseInCamera           OpenCV camera
@@ -52,6 +53,7 @@ from companion.io.flight_log.records import (
     CameraFrame,
     HealthReport,
     Identification,
+    IdentificationStarted,
     LogRecord,
     MissionTransition,
     ModeEstimate,
@@ -78,6 +80,7 @@ class Topic:
     DECK_OBSERVATION = "/zerotilt/deck/observation"
     DECK_PREDICTION = "/zerotilt/deck/prediction"
     DECK_MODES = "/zerotilt/deck/modes"
+    DECK_IDENTIFY_START = "/zerotilt/deck/identify_start"
     UAV_STATE = "/zerotilt/uav/state"
     SETPOINT = "/zerotilt/setpoint"
     PAD_POSE = "/zerotilt/pad_pose"
@@ -121,9 +124,15 @@ float64[] roll_rad
 float64[] pitch_rad
 float64[] z_ned_m
 """,
+    "IdentificationStarted": """
+std_msgs/Header header
+float64 t_s
+string method
+""",
     "IdentifiedModes": """
 std_msgs/Header header
 float64 t_s
+float64 t_started_s
 string method
 float64 accuracy
 string[] axis
@@ -184,6 +193,7 @@ TOPIC_TYPES: dict[str, str] = {
     Topic.DECK_OBSERVATION: _PKG + "DeckObservation",
     Topic.DECK_PREDICTION: _PKG + "DeckPrediction",
     Topic.DECK_MODES: _PKG + "IdentifiedModes",
+    Topic.DECK_IDENTIFY_START: _PKG + "IdentificationStarted",
     Topic.UAV_STATE: _PKG + "UavState",
     Topic.SETPOINT: _PKG + "VelocitySetpoint",
     Topic.PAD_POSE: _PKG + "PadPoseInCamera",
@@ -419,6 +429,7 @@ def _enc_modes(c: _Codec, r: Any) -> Encoded:
         _PKG + "IdentifiedModes",
         header=c.header(rec.t_s),
         t_s=rec.t_s,
+        t_started_s=rec.t_s if rec.t_started_s is None else rec.t_started_s,
         method=rec.method,
         accuracy=rec.accuracy,
         axis=[m.axis for m in rec.modes],
@@ -427,6 +438,12 @@ def _enc_modes(c: _Codec, r: Any) -> Encoded:
         phase_rad=_arr([m.phase_rad for m in rec.modes]),
     )
     return [(Topic.DECK_MODES, own)]
+
+
+def _enc_identify_start(c: _Codec, r: Any) -> Encoded:
+    rec: IdentificationStarted = r
+    own = c.msg(_PKG + "IdentificationStarted", header=c.header(rec.t_s), t_s=rec.t_s, method=rec.method)
+    return [(Topic.DECK_IDENTIFY_START, own)]
 
 
 def _enc_mpc(c: _Codec, r: Any) -> Encoded:
@@ -506,6 +523,7 @@ _ENCODERS: dict[type, Callable[[_Codec, Any], Encoded]] = {
     PadPoseInCamera: _enc_pad,
     PredictionRecord: _enc_prediction,
     Identification: _enc_modes,
+    IdentificationStarted: _enc_identify_start,
     MpcSolution: _enc_mpc,
     MissionTransition: _enc_transition,
     HealthReport: _enc_health,
@@ -594,7 +612,19 @@ def _dec_modes(m: Any, _: int) -> list[LogRecord]:
         ModeEstimate(axis=str(a), frequency_hz=float(f), amplitude=float(amp), phase_rad=float(ph))
         for a, f, amp, ph in zip(m.axis, m.frequency_hz, m.amplitude, m.phase_rad, strict=True)
     )
-    return [Identification(t_s=float(m.t_s), method=str(m.method), modes=modes, accuracy=float(m.accuracy))]
+    return [
+        Identification(
+            t_s=float(m.t_s),
+            method=str(m.method),
+            modes=modes,
+            accuracy=float(m.accuracy),
+            t_started_s=float(m.t_started_s),
+        )
+    ]
+
+
+def _dec_identify_start(m: Any, _: int) -> list[LogRecord]:
+    return [IdentificationStarted(t_s=float(m.t_s), method=str(m.method))]
 
 
 def _dec_mpc(m: Any, _: int) -> list[LogRecord]:
@@ -663,6 +693,7 @@ _DECODERS: dict[str, Callable[[Any, int], list[LogRecord]]] = {
     Topic.PAD_POSE: _dec_pad,
     Topic.DECK_PREDICTION: _dec_prediction,
     Topic.DECK_MODES: _dec_modes,
+    Topic.DECK_IDENTIFY_START: _dec_identify_start,
     Topic.MPC_SOLUTION: _dec_mpc,
     Topic.MISSION_TRANSITION: _dec_transition,
     Topic.DIAGNOSTICS: _dec_health,

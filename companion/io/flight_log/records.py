@@ -23,6 +23,7 @@ __all__ = [
     "CameraFrame",
     "HealthReport",
     "Identification",
+    "IdentificationStarted",
     "LogRecord",
     "MissionTransition",
     "ModeEstimate",
@@ -86,16 +87,35 @@ class ModeEstimate:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class IdentificationStarted:
+    """The app called ``begin_identification(state, t_s)`` here (log it in that order: replay
+    re-runs the identification on the window the estimator had at this point)."""
+
+    t_s: float
+    method: str
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Identification:
-    """A mode identification applied at ``t_s`` by ``method``; ``accuracy`` is its own skill figure."""
+    """A mode identification applied at ``t_s`` (``apply_identification``) by ``method``.
+
+    ``t_started_s`` is the ``t_s`` of its :class:`IdentificationStarted`; ``accuracy`` is the
+    method's accuracy figure (the paper's FFT accuracy in Hz for the FFT methods).
+    """
 
     t_s: float
     method: str
     modes: tuple[ModeEstimate, ...]
     accuracy: float = 0.0
+    t_started_s: float | None = None
 
     def __post_init__(self) -> None:
         _finite(self, "t_s", "accuracy")
+        if self.t_started_s is not None:
+            _finite(self, "t_started_s")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -174,6 +194,7 @@ LogRecord = (
     | PadPoseInCamera
     | PredictionRecord
     | Identification
+    | IdentificationStarted
     | MpcSolution
     | MissionTransition
     | HealthReport

@@ -29,6 +29,7 @@ from companion.io.flight_log import (
     FlightLogWriter,
     HealthReport,
     Identification,
+    IdentificationStarted,
     LogReadError,
     MissionTransition,
     ModeEstimate,
@@ -95,8 +96,10 @@ def every_kind(t_s: float) -> list[object]:
             t_s=t_s, t_cam_pad_m=(0.1, -0.2, 4.0), rvec_cam_pad=(0.01, 0.02, 3.1), n_tags=3, reproj_err_px=0.4
         ),
         PredictionRecord(t_s=t_s, method="paper-fft-kf", prediction=pred),
+        IdentificationStarted(t_s=t_s, method="paper-fft-kf"),
         Identification(
             t_s=t_s,
+            t_started_s=t_s - 0.03,
             method="paper-fft-kf",
             accuracy=0.93,
             modes=(
@@ -304,7 +307,7 @@ def test_reader_never_crashes_on_damage(
     except LogReadError as err:
         message = str(err)
     else:
-        assert len(log.records) <= 100
+        assert len(log.records) <= 10 * len(every_kind(0.0))
         message = str(target)
     assert "x.mcap" in message
 
