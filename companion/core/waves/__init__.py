@@ -1,1 +1,40 @@
-"""Deck-motion mode identification, Kalman observer and prediction."""
+"""Deck-motion mode identification, Kalman observer and prediction (paper sec. III-A).
+
+Public API: :func:`make_estimator` returns a :class:`WaveEstimator` whose ``init``, ``observe``,
+``identify_due``, ``begin_identification``, ``identify`` (heavy, thread-safe), ``apply_identification``,
+``predict`` and ``health`` are pure functions of an immutable :class:`WavesState`.
+"""
+
+from companion.core.waves.errors import UnknownMethodError, WavesError, WindowError
+from companion.core.waves.estimator import (
+    ESTIMATOR_METHODS,
+    SKILL_HORIZONS_S,
+    WaveEstimator,
+    WavesState,
+    make_estimator,
+)
+from companion.core.waves.records import (
+    AxisModes,
+    IdentifiedModes,
+    NotReady,
+    ObservationWindow,
+    RejectCounts,
+    WaveHealth,
+)
+
+__all__ = [
+    "ESTIMATOR_METHODS",
+    "SKILL_HORIZONS_S",
+    "AxisModes",
+    "IdentifiedModes",
+    "NotReady",
+    "ObservationWindow",
+    "RejectCounts",
+    "UnknownMethodError",
+    "WaveEstimator",
+    "WaveHealth",
+    "WavesError",
+    "WavesState",
+    "WindowError",
+    "make_estimator",
+]

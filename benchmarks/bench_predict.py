@@ -1,0 +1,272 @@
+"""`zerotilt bench predict`: deck-motion prediction error, confidence time and compute, per method.
+
+Methods (all measured in the same run, on the same observation streams): the default estimator
+(``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``. Scenarios: ``paper-gazebo``, ``harsh``
+(>= 20 seeds), ``irregular`` with the vision-like stream, and ``harsh-imu`` (the IMU-like stream).
+Error: roll and pitch pooled, prediction made at an observation time vs the *truth* at that time
+plus the horizon, sampled every ``--eval-every`` seconds after ``--warmup`` seconds of observation.
+Identification runs synchronously here but is timed on its own (the app runs it in an executor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from companion.config.sections.waves import WavesConfig
+from companion.core.records import DeckPrediction
+from companion.core.waves import make_estimator
+from sitl_sim.observe import make_observation_model, observe
+from sitl_sim.seas import make_deck_motion
+
+__all__ = ["register", "run"]
+
+HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
+BASELINES: tuple[str, ...] = ("paper-fft-kf", "ar", "hold")
+
+
+@dataclass
+class _Acc:
+    err: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
+    heave: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
+    not_ready: int = 0
+    evals: int = 0
+    confident_s: list[float] = field(default_factory=list)
+
+
+def _run_one(
+    method: str,
+    cfg: WavesConfig,
+    scenario: str,
+    seed: int,
+    stream_name: str,
+    duration_s: float,
+    warmup_s: float,
+    eval_every_s: float,
+    acc: _Acc,
+    update_ms: list[float],
+    ident_ms: list[float],
+) -> None:
+    motion = make_deck_motion(scenario, seed)
+    stream = observe(
+        motion, make_observation_model(stream_name), t_start_s=0.0, duration_s=duration_s, seed=seed
+    )
+    records = stream.records()
+    est = make_estimator(cfg, method)
+    state = est.init()
+    t_first = records[0].t_s
+    next_eval = t_first + warmup_s
+    next_health = t_first
+    confident_at = math.inf
+    n_grid = round(max(HORIZONS_S) / 0.25) + 1
+    for obs in records:
+        t0 = time.perf_counter()
+        state = est.observe(state, obs)
+        update_ms.append((time.perf_counter() - t0) * 1e3)
+        if est.identify_due(state, obs.t_s):
+            state, window = est.begin_identification(state, obs.t_s)
+            t0 = time.perf_counter()
+            modes = est.identify(window)
+            ident_ms.append((time.perf_counter() - t0) * 1e3)
+            state = est.apply_identification(state, modes)
+        if obs.t_s >= next_health and not math.isfinite(confident_at):
+            next_health = obs.t_s + 0.5
+            if est.health(state, obs.t_s).confident:
+                confident_at = obs.t_s - t_first
+        if obs.t_s >= next_eval:
+            next_eval = obs.t_s + eval_every_s
+            acc.evals += 1
+            pred = est.predict(state, obs.t_s, 0.25, n_grid)
+            if not isinstance(pred, DeckPrediction):
+                acc.not_ready += 1
+                continue
+            t_h = obs.t_s + np.array(HORIZONS_S)
+            r, p, z = motion.sample(t_h)
+            pr, pp, pz = pred.sample(t_h)
+            for k, h in enumerate(HORIZONS_S):
+                acc.err[h].extend((float(pr[k] - r[k]), float(pp[k] - p[k])))
+                acc.heave[h].append(float(pz[k] - z[k]))
+    acc.confident_s.append(confident_at)
+
+
+def _rms(x: list[float]) -> float:
+    return math.sqrt(float(np.mean(np.square(x)))) if x else math.nan
+
+
+def _p95(x: list[float]) -> float:
+    return float(np.percentile(np.abs(x), 95)) if x else math.nan
+
+
+def run(
+    *,
+    harsh_seeds: int,
+    other_seeds: int,
+    duration_s: float,
+    warmup_s: float,
+    eval_every_s: float,
+) -> dict[str, object]:
+    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md)."""
+    cfg = WavesConfig()
+    methods = (cfg.method, *[b for b in BASELINES if b != cfg.method])
+    scenarios = (
+        ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
+        ("harsh", "harsh", "vision", harsh_seeds),
+        ("irregular", "irregular", "vision", other_seeds),
+        ("harsh-imu", "harsh", "imu", max(other_seeds // 2, 1)),
+    )
+    results: list[dict[str, object]] = []
+    confidence: list[dict[str, object]] = []
+    compute: list[dict[str, object]] = []
+    for method in methods:
+        update_ms: list[float] = []
+        ident_ms: list[float] = []
+        for label, scenario, stream, n_seeds in scenarios:
+            acc = _Acc()
+            for seed in range(n_seeds):
+                _run_one(
+                    method,
+                    cfg,
+                    scenario,
+                    seed,
+                    stream,
+                    duration_s,
+                    warmup_s,
+                    eval_every_s,
+                    acc,
+                    update_ms,
+                    ident_ms,
+                )
+            for h in HORIZONS_S:
+                results.append(
+                    {
+                        "method": method,
+                        "scenario": label,
+                        "horizon_s": h,
+                        "rms_rad": _rms(acc.err[h]),
+                        "p95_rad": _p95(acc.err[h]),
+                        "heave_rms_m": _rms(acc.heave[h]),
+                        "n_seeds": n_seeds,
+                        "not_ready_fraction": acc.not_ready / max(acc.evals, 1),
+                    }
+                )
+            finite = [c for c in acc.confident_s if math.isfinite(c)]
+            confidence.append(
+                {
+                    "method": method,
+                    "scenario": label,
+                    "time_to_confident_s": float(np.median(finite)) if finite else math.inf,
+                    "confident_fraction": len(finite) / max(len(acc.confident_s), 1),
+                }
+            )
+        compute.append(
+            {
+                "method": method,
+                "update_p50_ms": float(np.percentile(update_ms, 50)),
+                "update_p99_ms": float(np.percentile(update_ms, 99)),
+                "identify_p50_ms": float(np.percentile(ident_ms, 50)) if ident_ms else 0.0,
+                "identify_p99_ms": float(np.percentile(ident_ms, 99)) if ident_ms else 0.0,
+            }
+        )
+    return {
+        "default_method": cfg.method,
+        "machine": f"{platform.node()} {platform.processor() or platform.machine()} (shared, loaded)",
+        "settings": {
+            "duration_s": duration_s,
+            "warmup_s": warmup_s,
+            "eval_every_s": eval_every_s,
+            "harsh_seeds": harsh_seeds,
+            "other_seeds": other_seeds,
+        },
+        "results": results,
+        "compute": compute,
+        "confidence": confidence,
+    }
+
+
+def _table(out: dict[str, object]) -> str:
+    results = out["results"]
+    compute = out["compute"]
+    confidence = out["confidence"]
+    if not (isinstance(results, list) and isinstance(compute, list) and isinstance(confidence, list)):
+        raise TypeError("malformed benchmark result")
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    scen = list(dict.fromkeys(r["scenario"] for r in results))
+    lines = [f"zerotilt bench predict - machine: {out['machine']}; default method {out['default_method']}"]
+    lines.append("RMS / p95 prediction error, roll+pitch pooled [rad] (heave RMS [m]), after warm-up")
+    head = f"{'scenario':<13}{'h [s]':>6}  " + "".join(f"{m:>26}" for m in methods)
+    lines.append(head)
+    for s in scen:
+        for h in HORIZONS_S:
+            row = f"{s:<13}{h:>6.2f}  "
+            for m in methods:
+                r = next(
+                    x for x in results if x["method"] == m and x["scenario"] == s and x["horizon_s"] == h
+                )
+                row += f"{r['rms_rad']:>9.4f} /{r['p95_rad']:>7.4f} ({r['heave_rms_m']:>5.3f})"
+            lines.append(row)
+    base = next(m for m in methods if m == "paper-fft-kf")
+    lines.append("")
+    lines.append(f"ratio RMS vs {base} (lower is better):")
+    for s in scen:
+        for h in HORIZONS_S:
+            rb = next(
+                x for x in results if x["method"] == base and x["scenario"] == s and x["horizon_s"] == h
+            )
+            row = f"{s:<13}{h:>6.2f}  "
+            for m in methods:
+                r = next(
+                    x for x in results if x["method"] == m and x["scenario"] == s and x["horizon_s"] == h
+                )
+                row += f"{r['rms_rad'] / rb['rms_rad']:>26.2f}"
+            lines.append(row)
+    lines.append("")
+    lines.append("time to confident, median over seeds [s] (fraction of seeds confident within the run)")
+    for s in scen:
+        row = f"{s:<19}"
+        for m in methods:
+            c = next(x for x in confidence if x["method"] == m and x["scenario"] == s)
+            row += f"{c['time_to_confident_s']:>18.1f} ({c['confident_fraction']:.2f})  "
+        lines.append(row)
+    lines.append("")
+    lines.append(
+        f"{'method':<14}{'update p50 ms':>15}{'update p99 ms':>15}{'ident p50 ms':>14}{'ident p99 ms':>14}"
+    )
+    for c in compute:
+        lines.append(
+            f"{c['method']:<14}{c['update_p50_ms']:>15.3f}{c['update_p99_ms']:>15.3f}"
+            f"{c['identify_p50_ms']:>14.2f}{c['identify_p99_ms']:>14.2f}"
+        )
+    return "\n".join(lines)
+
+
+def _main(args: argparse.Namespace) -> int:
+    out = run(
+        harsh_seeds=args.harsh_seeds,
+        other_seeds=args.seeds,
+        duration_s=args.duration,
+        warmup_s=args.warmup,
+        eval_every_s=args.eval_every,
+    )
+    print(_table(out))
+    if args.json is not None:
+        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add `predict` to `zerotilt bench`."""
+    p = subparsers.add_parser("predict", help="deck-motion prediction: error, confidence time, compute")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the figures as JSON")
+    p.add_argument("--harsh-seeds", type=int, default=20, help="harsh-sea seeds (>= 20 for the targets)")
+    p.add_argument("--seeds", type=int, default=4, help="seeds of the other scenarios")
+    p.add_argument("--duration", type=float, default=120.0, help="observation per seed [s]")
+    p.add_argument("--warmup", type=float, default=60.0, help="observation before errors count [s]")
+    p.add_argument("--eval-every", type=float, default=0.5, help="time between evaluated predictions [s]")
+    p.set_defaults(func=_main)

@@ -1,0 +1,394 @@
+"""Deck-motion estimators: one state type, four methods, the call shape the app and mission use.
+
+Call pattern (all pure; the state is an immutable value)::
+
+    est = make_estimator(cfg.waves)               # cfg.waves.method picks the method
+    state = est.init()
+    state = est.observe(state, obs)               # every DeckObservation, cheap (< 1 ms)
+    if est.identify_due(state, now_s):
+        state, window = est.begin_identification(state, now_s)
+        modes = est.identify(window)              # heavy (<= 50 ms): run it in an executor thread
+        state = est.apply_identification(state, modes)   # cheap, back on the caller's thread
+    pred = est.predict(state, t0_s, dt_s, n)      # DeckPrediction, or NotReady (never NaN)
+    h = est.health(state, now_s)                  # WaveHealth: online skill, FFT accuracy, confident
+
+Methods (:data:`ESTIMATOR_METHODS`):
+
+* ``lsq-kf`` - least-squares identification on the real timestamps (identify.identify_lsq) and a
+  Kalman observer of roll, pitch *and heave* with the sensor's own noise and a physically scaled
+  process noise. The default (chosen by ``zerotilt bench predict``).
+* ``paper-fft-kf`` - the paper's FFT (identify.identify_fft) and Kalman observer with its tuning
+  (r = 0.05, q = 0.01, P0 = 10), roll and pitch; heave is held at its last observation (sec. III-A).
+* ``ar`` - AR(p) least squares per axis on a uniformly resampled grid.
+* ``hold`` - the last observation held.
+
+Online skill (issue 3 "Confidence"): every ``skill_interval_s`` the estimator stores its own
+predictions for 0.5 s and 1.0 s ahead; each is checked against the first observation near its
+target time (interpolated on a short predicted grid, so the check is at the observation's exact
+time); the RMS over the last ``skill_window_s`` is reported by :meth:`WaveEstimator.health`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config.sections.waves import WAVE_METHODS, WavesConfig
+from companion.core.records import DeckObservation, DeckPrediction
+from companion.core.waves import kalman
+from companion.core.waves.errors import UnknownMethodError
+from companion.core.waves.identify import identify_ar, identify_fft, identify_lsq
+from companion.core.waves.kalman import ModeFilter, NoiseModel
+from companion.core.waves.records import (
+    IdentifiedModes,
+    NotReady,
+    ObservationWindow,
+    RejectCounts,
+    WaveHealth,
+)
+from companion.core.waves.samples import SampleLog
+
+__all__ = [
+    "ESTIMATOR_METHODS",
+    "SKILL_HORIZONS_S",
+    "WaveEstimator",
+    "WavesState",
+    "make_estimator",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+ESTIMATOR_METHODS: tuple[str, ...] = WAVE_METHODS
+SKILL_HORIZONS_S: tuple[float, float] = (0.5, 1.0)
+_SKILL_GRID_S = np.array([-0.1, -0.05, 0.0, 0.05, 0.1])
+_MAX_ANGLE_RAD = 0.5 * math.pi
+_MAX_ABS_Z_M = 1.0e4
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Pending:
+    """A prediction made for ``t_target_s`` = made time + horizon, on the short grid around it."""
+
+    t_target_s: float
+    horizon: int  # index into SKILL_HORIZONS_S
+    values: FloatArray  # (2, 5): roll, pitch on t_target_s + _SKILL_GRID_S
+
+
+@dataclass(frozen=True, kw_only=True)
+class WavesState:
+    """Everything one estimator knows at its last observation. Immutable; functions return new ones."""
+
+    method: str
+    log: SampleLog
+    filt: ModeFilter | None = None
+    modes: IdentifiedModes | None = None
+    first_obs_t_s: float = math.nan
+    last_identify_t_s: float = -math.inf
+    n_obs: int = 0
+    n_ident: int = 0
+    noise: tuple[float, float, float] = (0.01, 0.01, 0.02)
+    rejected: RejectCounts = field(default_factory=RejectCounts)
+    next_skill_t_s: float = -math.inf
+    pending: tuple[_Pending, ...] = ()
+    checks: tuple[tuple[float, int, float], ...] = ()  # (t_s, horizon index, pooled squared error)
+
+
+@dataclass(frozen=True, kw_only=True)
+class _MethodSpec:
+    identify: Callable[[ObservationWindow, WavesConfig], IdentifiedModes] | None
+    filtered_axes: tuple[int, ...]  # axes the Kalman observer measures; () for no filter
+    gates_on_fft_accuracy: bool
+
+
+_METHODS: dict[str, _MethodSpec] = {
+    "lsq-kf": _MethodSpec(identify=identify_lsq, filtered_axes=(0, 1, 2), gates_on_fft_accuracy=False),
+    "paper-fft-kf": _MethodSpec(identify=identify_fft, filtered_axes=(0, 1), gates_on_fft_accuracy=True),
+    "ar": _MethodSpec(identify=identify_ar, filtered_axes=(), gates_on_fft_accuracy=False),
+    "hold": _MethodSpec(identify=None, filtered_axes=(), gates_on_fft_accuracy=False),
+}
+
+
+def make_estimator(cfg: WavesConfig, method: str | None = None) -> WaveEstimator:
+    """The estimator ``method`` (default ``cfg.method``); :class:`UnknownMethodError` if unknown."""
+    name = cfg.method if method is None else method
+    if name not in _METHODS:
+        raise UnknownMethodError(f"unknown waves method {name!r}; choose one of {', '.join(_METHODS)}")
+    return WaveEstimator(method=name, cfg=cfg)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaveEstimator:
+    """One deck-motion method with its configuration; all methods are pure functions of the state."""
+
+    method: str
+    cfg: WavesConfig
+
+    @property
+    def _spec(self) -> _MethodSpec:
+        return _METHODS[self.method]
+
+    def _noise_model(self, state: WavesState) -> NoiseModel:
+        c = self.cfg
+        if self.method == "paper-fft-kf":
+            q = (c.kalman_q, c.kalman_q, c.kalman_q)
+            return NoiseModel(paper=True, q_mode=q, q_offset=q, p0=c.kalman_p0)
+        qh = c.lsq_process_noise * c.lsq_heave_noise_scale
+        return NoiseModel(
+            paper=False,
+            q_mode=(c.lsq_process_noise, c.lsq_process_noise, qh),
+            q_offset=(c.lsq_offset_noise, c.lsq_offset_noise, c.lsq_offset_noise * c.lsq_heave_noise_scale),
+            p0=c.kalman_p0,
+            p0_scale=c.lsq_p0_scale,
+            p0_from_fit=True,
+        )
+
+    def _r_var(self, state: WavesState) -> FloatArray:
+        axes = self._spec.filtered_axes
+        if self.method == "paper-fft-kf":
+            return np.full(len(axes), self.cfg.kalman_r)
+        r = np.maximum(np.asarray(state.noise, dtype=np.float64)[list(axes)], 1e-4) ** 2
+        return np.asarray(r, dtype=np.float64)
+
+    # -- per sample -------------------------------------------------------------------------
+
+    def init(self) -> WavesState:
+        """The state before any observation."""
+        keep = self.cfg.window_s + 2.0 * self.cfg.fft_interval_s
+        return WavesState(method=self.method, log=SampleLog.empty(keep))
+
+    def observe(self, state: WavesState, obs: DeckObservation) -> WavesState:
+        """Take one observation (cheap). Out-of-order, duplicate, non-finite or absurd samples are
+        refused and counted in ``state.rejected``; they never raise and never reach the filter."""
+        t = float(obs.t_s)
+        vals = np.array([obs.roll_rad, obs.pitch_rad, obs.pos_ned_m[2]], dtype=np.float64)
+        rej = state.rejected
+        if not (math.isfinite(t) and np.all(np.isfinite(vals))):
+            return replace(state, rejected=replace(rej, non_finite=rej.non_finite + 1))
+        if state.n_obs and t == state.log.last_t_s:
+            return replace(state, rejected=replace(rej, duplicate=rej.duplicate + 1))
+        if state.n_obs and t < state.log.last_t_s:
+            return replace(state, rejected=replace(rej, out_of_order=rej.out_of_order + 1))
+        if abs(vals[0]) > _MAX_ANGLE_RAD or abs(vals[1]) > _MAX_ANGLE_RAD or abs(vals[2]) > _MAX_ABS_Z_M:
+            return replace(state, rejected=replace(rej, out_of_range=rej.out_of_range + 1))
+
+        pending, checks = self._check_skill(state, t, vals)
+        noise = (float(obs.tilt_noise_rad), float(obs.tilt_noise_rad), float(obs.pos_noise_m))
+        filt = state.filt
+        axes = self._spec.filtered_axes
+        if filt is not None and axes:
+            filt = kalman.propagate(filt, t, self._noise_model(state))
+            idx = np.array(axes, dtype=np.intp)
+            filt, _ = kalman.update(filt, vals[idx], idx, self._r_var(replace(state, noise=noise)))
+        state = replace(
+            state,
+            log=state.log.append(t, float(vals[0]), float(vals[1]), float(vals[2])),
+            filt=filt,
+            first_obs_t_s=t if state.n_obs == 0 else state.first_obs_t_s,
+            n_obs=state.n_obs + 1,
+            noise=noise,
+            pending=pending,
+            checks=checks,
+        )
+        if t >= state.next_skill_t_s and self._ready(state):
+            state = self._record_skill(state, t)
+        return state
+
+    # -- identification ---------------------------------------------------------------------
+
+    def identify_due(self, state: WavesState, t_s: float) -> bool:
+        """True when an identification should start at ``t_s`` (every ``fft_interval_s`` once
+        ``min_window_s`` of observations exist). Always False for ``hold``."""
+        if self._spec.identify is None or state.n_obs < 8:
+            return False
+        if state.log.last_t_s - state.first_obs_t_s < self.cfg.min_window_s:
+            return False
+        return t_s - state.last_identify_t_s >= self.cfg.fft_interval_s
+
+    def begin_identification(self, state: WavesState, t_s: float) -> tuple[WavesState, ObservationWindow]:
+        """Mark an identification as started at ``t_s`` and copy its window (last ``window_s``)."""
+        t, v = state.log.window(state.log.last_t_s - self.cfg.window_s)
+        window = ObservationWindow(t_s=t, values=v, noise=state.noise, prior=state.modes)
+        return replace(state, last_identify_t_s=t_s), window
+
+    def identify(self, window: ObservationWindow) -> IdentifiedModes:
+        """The heavy part (pure; thread-safe): identify modes on ``window``. Raises
+        :class:`~companion.core.waves.errors.WindowError` for a window too short to use."""
+        fn = self._spec.identify
+        if fn is None:
+            raise UnknownMethodError(f"method {self.method!r} has no identification")
+        return fn(window, self.cfg)
+
+    def apply_identification(self, state: WavesState, modes: IdentifiedModes) -> WavesState:
+        """Take an identification's result (cheap): new modes start, vanished modes are dropped,
+        surviving modes keep their state and covariance (sec. III-A-2)."""
+        axes = self._spec.filtered_axes
+        state = replace(state, modes=modes, n_ident=state.n_ident + 1)
+        if not axes or state.n_obs == 0:
+            return state
+        filt = state.filt
+        if filt is None:
+            offsets = np.array([ax.offset for ax in modes.axes], dtype=np.float64)
+            filt = kalman.empty_filter(modes.t_ref_s, offsets, self._noise_model(state).p0)
+            filt = kalman.propagate(filt, state.log.last_t_s, self._noise_model(state))
+        tol = (
+            modes.fft_accuracy_hz * 1.01 if self.method == "paper-fft-kf" else self.cfg.lsq_match_tolerance_hz
+        )
+        cluster = (
+            0.0 if self.method == "paper-fft-kf" else modes.fft_accuracy_hz * self.cfg.lsq_cluster_factor
+        )
+        filt = kalman.apply_modes(
+            filt,
+            modes,
+            self._noise_model(state),
+            match_tolerance_hz=tol,
+            filtered_axes=axes,
+            cluster_hz=cluster,
+        )
+        return replace(state, filt=filt)
+
+    # -- prediction -------------------------------------------------------------------------
+
+    def _ready(self, state: WavesState) -> bool:
+        if state.n_obs == 0:
+            return False
+        if self.method == "hold":
+            return True
+        if self.method == "ar":
+            return state.modes is not None and state.modes.ar_coeffs is not None
+        return state.filt is not None and state.filt.n_modes > 0
+
+    def _values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
+        """Predicted (3, n) roll, pitch, z at ``t_s`` (the state must be ready)."""
+        last = state.log.last_values()
+        if self.method == "hold":
+            return np.repeat(last[:, None], t_s.size, axis=1)
+        if self.method == "ar":
+            return self._ar_values(state, t_s)
+        if state.filt is None:
+            raise UnknownMethodError("filter missing on a ready state")  # unreachable by _ready
+        out = kalman.values_at(state.filt, t_s)
+        if 2 not in self._spec.filtered_axes:
+            out[2] = last[2]
+        return out
+
+    def _ar_values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
+        modes = state.modes
+        if modes is None or modes.ar_coeffs is None or modes.ar_mean is None:
+            raise UnknownMethodError("AR coefficients missing on a ready state")
+        coeffs, mean = modes.ar_coeffs, modes.ar_mean
+        p = coeffs.shape[1]
+        dt = self.cfg.ar_dt_s
+        t_last = state.log.last_t_s
+        t_hist, v_hist = state.log.window(t_last - (p + 1) * dt)
+        grid = t_last - dt * np.arange(p)[::-1]  # oldest .. newest
+        hist = np.stack([np.interp(grid, t_hist, v_hist[j]) for j in range(3)]) - mean[:, None]
+        n_steps = max(math.ceil((float(np.max(t_s)) - t_last) / dt), 0)
+        series = np.zeros((3, p + n_steps))
+        series[:, :p] = hist
+        for k in range(n_steps):
+            # y_k = sum_i a_i y_{k-1-i}: newest first against coeffs.
+            series[:, p + k] = np.einsum("ji,ji->j", coeffs, series[:, p + k - 1 :: -1][:, :p])
+        t_grid = t_last + dt * (np.arange(p + n_steps) - (p - 1))
+        out = np.stack([np.interp(t_s, t_grid, series[j]) for j in range(3)]) + mean[:, None]
+        return np.asarray(out, dtype=np.float64)
+
+    def predict(self, state: WavesState, t0_s: float, dt_s: float, n: int) -> DeckPrediction | NotReady:
+        """Deck motion on ``t0_s + k dt_s``, k < n (eq. 12), or :class:`NotReady` with the reason.
+
+        Never returns NaN: a non-finite prediction (a numerical fault) is reported as NotReady."""
+        if not (math.isfinite(t0_s) and math.isfinite(dt_s) and dt_s > 0.0 and n >= 1):
+            return NotReady(
+                t_s=t0_s if math.isfinite(t0_s) else 0.0, reason=f"bad grid t0={t0_s} dt={dt_s} n={n}"
+            )
+        if not self._ready(state):
+            reason = "no observations yet" if state.n_obs == 0 else "no modes identified yet"
+            return NotReady(t_s=t0_s, reason=reason)
+        t = t0_s + dt_s * np.arange(n, dtype=np.float64)
+        v = self._values(state, t)
+        if not np.all(np.isfinite(v)):
+            return NotReady(t_s=t0_s, reason="numerical fault in the prediction")
+        return DeckPrediction(t0_s=t0_s, dt_s=dt_s, roll_rad=v[0], pitch_rad=v[1], z_ned_m=v[2])
+
+    # -- online skill -----------------------------------------------------------------------
+
+    def _record_skill(self, state: WavesState, t_s: float) -> WavesState:
+        targets = np.array([t_s + h for h in SKILL_HORIZONS_S])
+        grid = (targets[:, None] + _SKILL_GRID_S[None, :]).reshape(-1)
+        v = self._values(state, grid)[:2].reshape(2, len(SKILL_HORIZONS_S), _SKILL_GRID_S.size)
+        if not np.all(np.isfinite(v)):
+            return replace(state, next_skill_t_s=t_s + self.cfg.skill_interval_s)
+        new = tuple(
+            _Pending(t_target_s=float(targets[k]), horizon=k, values=v[:, k, :])
+            for k in range(len(SKILL_HORIZONS_S))
+        )
+        return replace(state, pending=state.pending + new, next_skill_t_s=t_s + self.cfg.skill_interval_s)
+
+    def _check_skill(
+        self, state: WavesState, t_s: float, vals: FloatArray
+    ) -> tuple[tuple[_Pending, ...], tuple[tuple[float, int, float], ...]]:
+        keep: list[_Pending] = []
+        new_checks: list[tuple[float, int, float]] = []
+        match = self.cfg.skill_match_s
+        for p in state.pending:
+            if t_s < p.t_target_s - match:
+                keep.append(p)
+                continue
+            if t_s <= p.t_target_s + match:
+                grid = p.t_target_s + _SKILL_GRID_S
+                er = float(np.interp(t_s, grid, p.values[0])) - float(vals[0])
+                ep = float(np.interp(t_s, grid, p.values[1])) - float(vals[1])
+                new_checks.append((t_s, p.horizon, 0.5 * (er * er + ep * ep)))
+            # else: no observation near the target (a gap) - dropped unchecked.
+        checks = state.checks
+        if new_checks or (checks and checks[0][0] < t_s - self.cfg.skill_window_s):
+            t_from = t_s - self.cfg.skill_window_s
+            checks = tuple(c for c in checks if c[0] >= t_from) + tuple(new_checks)
+        return tuple(keep), checks
+
+    def health(self, state: WavesState, t_s: float) -> WaveHealth:
+        """The estimator's own view of its quality at ``t_s`` (see :class:`WaveHealth`)."""
+        c = self.cfg
+        t_from = t_s - c.skill_window_s
+        skills: list[float] = []
+        counts: list[int] = []
+        for k in range(len(SKILL_HORIZONS_S)):
+            sq = [e for (tc, h, e) in state.checks if h == k and tc >= t_from]
+            counts.append(len(sq))
+            skills.append(math.sqrt(sum(sq) / len(sq)) if sq else math.inf)
+        age = t_s - state.log.last_t_s if state.n_obs else math.inf
+        fft_acc = state.modes.fft_accuracy_hz if state.modes is not None else math.inf
+        ready = self._ready(state)
+        reasons = [
+            (not ready, "not ready: no identification yet" if state.n_obs else "no observations"),
+            (age > c.stale_after_s, f"stale: last observation {age:.2f} s old"),
+            (min(counts) < c.min_skill_samples, f"too few skill checks ({min(counts)})"),
+            (skills[0] > c.confident_skill_0p5_rad, f"0.5 s skill {skills[0]:.4f} rad above threshold"),
+            (skills[1] > c.confident_skill_1p0_rad, f"1.0 s skill {skills[1]:.4f} rad above threshold"),
+            (
+                self._spec.gates_on_fft_accuracy and fft_acc > c.fft_accuracy_threshold_hz,
+                f"FFT accuracy {fft_acc:.4f} Hz above threshold",
+            ),
+        ]
+        failing = [r for bad, r in reasons if bad]
+        n_modes = state.filt.modes_per_axis() if state.filt is not None else (0, 0, 0)
+        return WaveHealth(
+            t_s=t_s,
+            method=self.method,
+            ready=ready,
+            confident=not failing,
+            reason=failing[0] if failing else "confident",
+            skill_0p5_rad=skills[0],
+            skill_1p0_rad=skills[1],
+            n_skill_0p5=counts[0],
+            n_skill_1p0=counts[1],
+            fft_accuracy_hz=fft_acc,
+            n_modes=n_modes,
+            last_obs_age_s=age,
+            n_observations=state.n_obs,
+            n_identifications=state.n_ident,
+            rejected=state.rejected,
+        )
