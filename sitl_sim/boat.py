@@ -1,0 +1,138 @@
+"""The boat: station keeping with a slow drift, the deck's 6-DOF motion from a sea scenario.
+
+The pad centre's world position is the station-keeping point plus a horizontal drift (two
+Ornstein-Uhlenbeck processes, std ``boat_drift_std_m``, correlation time ``boat_drift_tau_s``,
+discretised exactly) plus the scenario's heave; its attitude is the scenario's roll and pitch
+(Z-Y-X Euler angles relative to NED) at the drifting heading ``boat_yaw_rad`` + an OU wander.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config.sections.sim import SimConfig
+from companion.core.frames import Vec3
+
+__all__ = ["Boat", "DeckMotionLike", "PadPose"]
+
+
+class DeckMotionLike(Protocol):
+    """What the boat needs of a deck-motion scenario (``sitl_sim.seas.DeckMotion`` is one)."""
+
+    def sample(
+        self, t_s: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PadPose:
+    """The landing pad's true world pose and velocity at ``t_s`` (pad frame: x bow, y starboard, z down)."""
+
+    t_s: float
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+
+    @property
+    def tilt_rad(self) -> float:
+        """Angle between the pad normal and the vertical."""
+        c = math.cos(self.roll_rad) * math.cos(self.pitch_rad)
+        return math.acos(max(-1.0, min(1.0, c)))
+
+
+class Boat:
+    """Stateful boat: ``step(t_s, dt_s)`` moves the drift; ``pose(t_s)`` is the pad at ``t_s``.
+
+    The deck motion is evaluated in blocks on a ``GRID_S`` grid (one vectorised call per block) and
+    interpolated linearly: the error is A w^2 GRID_S^2 / 8, below 1e-5 rad for the scenarios' 0.5 rad,
+    0.35 Hz worst case, and a pose costs microseconds instead of a numpy call per physics step.
+    """
+
+    GRID_S = 0.005
+    _BLOCK = 2048
+
+    def __init__(self, cfg: SimConfig, deck: DeckMotionLike, *, seed: int) -> None:
+        self._cfg = cfg
+        self.deck = deck
+        self._rng = np.random.default_rng([seed, 0xB0A7])
+        std, ystd = cfg.boat_drift_std_m, cfg.boat_yaw_drift_std_rad
+        start = self._rng.standard_normal(3)
+        self._dn = std * float(start[0])
+        self._de = std * float(start[1])
+        self._dyaw = ystd * float(start[2])
+        self._vn = 0.0
+        self._ve = 0.0
+        self._t_s = 0.0
+        self._block_i0 = -1
+        self._roll: list[float] = []
+        self._pitch: list[float] = []
+        self._z: list[float] = []
+        self._normals = self._rng.standard_normal((self._BLOCK, 3))
+        self._k = 0
+
+    def _load_block(self, i: int) -> None:
+        i0 = (i // (self._BLOCK - 1)) * (self._BLOCK - 1)
+        t = (i0 + np.arange(self._BLOCK, dtype=np.float64)) * self.GRID_S
+        roll, pitch, z = self.deck.sample(t)
+        self._roll = [float(v) for v in roll]
+        self._pitch = [float(v) for v in pitch]
+        self._z = [float(v) for v in z]
+        self._block_i0 = i0
+
+    def step(self, t_s: float, dt_s: float) -> None:
+        """Advance the station-keeping drift to ``t_s``."""
+        if dt_s <= 0.0:
+            return
+        c = self._cfg
+        a = math.exp(-dt_s / c.boat_drift_tau_s)
+        k = math.sqrt(1.0 - a * a)
+        if self._k >= self._BLOCK:
+            self._normals = self._rng.standard_normal((self._BLOCK, 3))
+            self._k = 0
+        n = self._normals[self._k]
+        self._k += 1
+        dn = a * self._dn + c.boat_drift_std_m * k * float(n[0])
+        de = a * self._de + c.boat_drift_std_m * k * float(n[1])
+        self._vn, self._ve = (dn - self._dn) / dt_s, (de - self._de) / dt_s
+        self._dn, self._de = dn, de
+        self._dyaw = a * self._dyaw + c.boat_yaw_drift_std_rad * k * float(n[2])
+        self._t_s = t_s
+
+    def deck_at(self, t_s: float) -> tuple[float, float, float, float]:
+        """(roll_rad, pitch_rad, z_ned_m, z_rate_ned_m_s) of the scenario at ``t_s`` >= 0 (interpolated)."""
+        x = max(t_s, 0.0) / self.GRID_S
+        i = int(x)
+        j = i - self._block_i0
+        if self._block_i0 < 0 or j < 0 or j >= self._BLOCK - 1:
+            self._load_block(i)
+            j = i - self._block_i0
+        f = x - i
+        r, p, z = self._roll, self._pitch, self._z
+        dz = z[j + 1] - z[j]
+        return (
+            r[j] + f * (r[j + 1] - r[j]),
+            p[j] + f * (p[j + 1] - p[j]),
+            z[j] + f * dz,
+            dz / self.GRID_S,
+        )
+
+    def pose(self, t_s: float) -> PadPose:
+        """The pad pose at ``t_s`` (the drift as of the last step; deck motion at ``t_s``)."""
+        c = self._cfg
+        roll, pitch, z, vd = self.deck_at(t_s)
+        base = c.boat_pos_ned_m
+        return PadPose(
+            t_s=t_s,
+            pos_ned_m=(base[0] + self._dn, base[1] + self._de, base[2] + z),
+            vel_ned_m_s=(self._vn, self._ve, vd),
+            roll_rad=roll,
+            pitch_rad=pitch,
+            yaw_rad=c.boat_yaw_rad + self._dyaw,
+        )

@@ -1,0 +1,196 @@
+"""The simulated downward camera: frame timing, the fast pose-noise mode, and rendered frames.
+
+Timing: capture instants t_k+1 = t_k + 1/frame_rate + N(0, camera_jitter_s) (never closer than half a
+period), each frame lost with probability ``camera_drop_prob``, delivered ``camera_latency_s`` +
+N(0, camera_latency_jitter_s) after capture (delivery order = capture order). Capture times are in the
+autopilot's boot-time base, the base of MAVLink time_boot_ms.
+
+Pose-noise mode (campaigns): the true pad pose in the OpenCV camera frame from
+:func:`companion.core.vision.geometry.pad_pose_in_camera`, perturbed by a rotation of Z-Y-X angles
+uniform in +-``pose_noise_rad`` applied in the pad frame (the paper's +-0.02 rad tag-pose noise on each
+angle) and a position error N(0, (``pose_noise_range_frac`` * range)^2) per axis. No detection when the
+pad centre is behind the camera, outside the image or beyond ``camera_max_range_m``.
+
+Image mode: :mod:`sitl_sim.render` draws the ideal frame; this module adds a slowly drifting exposure
+gain, motion blur proportional to the body rate and additive pixel noise (one ``cv2.addWeighted``
+over a pre-drawn noise field at a random offset, so a 2 MP frame costs a few ms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from companion.config.model import Config
+from companion.core.frames import Vec3, rotation_ned_from_body
+from companion.core.records import PadPoseInCamera
+from companion.core.vision.geometry import pad_pose_in_camera
+
+__all__ = ["CameraFrame", "CameraPoseInputs", "SimCamera"]
+
+ImageU8 = npt.NDArray[np.uint8]
+_NOISE_MARGIN_PX = 64
+_EXPOSURE_TAU_S = 5.0
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class CameraFrame:
+    """One camera output: a pose (pose mode) or an image (image mode), with its capture time."""
+
+    seq: int
+    t_capture_s: float
+    t_delivery_s: float
+    pose: PadPoseInCamera | None = None
+    image: ImageU8 | None = None
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class CameraPoseInputs:
+    """The true world poses at the capture instant."""
+
+    uav_pos_ned_m: Vec3
+    uav_rpy_rad: Vec3
+    uav_body_rate_rad_s: float
+    pad_pos_ned_m: Vec3
+    pad_rpy_rad: Vec3
+
+
+class SimCamera:
+    """Capture schedule plus the frame producer of one mode (``pose`` or ``image``)."""
+
+    def __init__(self, cfg: Config, *, mode: str, seed: int) -> None:
+        if mode not in ("pose", "image"):
+            raise ValueError(f"camera mode must be 'pose' or 'image', got {mode!r}")
+        self._cfg = cfg
+        self.mode = mode
+        self._rng = np.random.default_rng([seed, 0xCA3E])
+        self._period_s = 1.0 / cfg.vision.frame_rate_hz
+        self.next_capture_s = self._period_s
+        self._last_delivery_s = -math.inf
+        self._seq = 0
+        self.dropped = 0
+        self._gain = 1.0
+        self._t_gain_s = 0.0
+        cam = cfg.camera
+        self._k = np.array([[cam.fx_px, 0.0, cam.cx_px], [0.0, cam.fy_px, cam.cy_px], [0.0, 0.0, 1.0]])
+        self._renderer: object | None = None
+        self._noise: ImageU8 | None = None
+        if mode == "image":
+            from sitl_sim.render import PadRenderer
+
+            self._renderer = PadRenderer(cam, cfg.vision)
+            self._noise = self._noise_field()
+
+    def _noise_field(self) -> ImageU8:
+        h = self._cfg.camera.height_px + _NOISE_MARGIN_PX
+        w = self._cfg.camera.width_px + _NOISE_MARGIN_PX
+        std = self._cfg.sim.image_noise_std
+        field = 128.0 + std * self._rng.standard_normal((h, w), dtype=np.float32)
+        return np.asarray(np.clip(field, 0, 255), dtype=np.uint8)
+
+    def _schedule_next(self, t_s: float) -> None:
+        c = self._cfg.sim
+        jitter = float(self._rng.normal(0.0, c.camera_jitter_s)) if c.camera_jitter_s > 0 else 0.0
+        self.next_capture_s = t_s + max(0.5 * self._period_s, self._period_s + jitter)
+
+    def capture(self, t_s: float, truth: CameraPoseInputs) -> CameraFrame | None:
+        """The frame captured at ``t_s`` (None: dropped, or no detection in pose mode); schedules the next."""
+        c = self._cfg.sim
+        self._schedule_next(t_s)
+        self._seq += 1
+        if self._rng.random() < c.camera_drop_prob:
+            self.dropped += 1
+            return None
+        latency = max(0.002, float(self._rng.normal(c.camera_latency_s, c.camera_latency_jitter_s)))
+        t_delivery = max(t_s + latency, self._last_delivery_s)
+        self._last_delivery_s = t_delivery
+        r_cam_pad, t_cam_pad = pad_pose_in_camera(
+            truth.uav_pos_ned_m, truth.uav_rpy_rad, truth.pad_pos_ned_m, truth.pad_rpy_rad, self._cfg.camera
+        )
+        if self.mode == "pose":
+            pose = self._noisy_pose(t_s, r_cam_pad, t_cam_pad)
+            if pose is None:
+                return None
+            return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose)
+        image = self._image(t_s, r_cam_pad, t_cam_pad, truth.uav_body_rate_rad_s)
+        return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, image=image)
+
+    def _visible_tags(self, r_cam_pad: npt.NDArray[np.float64], t_cam_pad: npt.NDArray[np.float64]) -> int:
+        cam = self._cfg.camera
+        r = r_cam_pad.tolist()
+        t = t_cam_pad.tolist()
+        n = 0
+        for tag in self._cfg.vision.pad_tags:
+            px = r[0][0] * tag.x_m + r[0][1] * tag.y_m + t[0]
+            py = r[1][0] * tag.x_m + r[1][1] * tag.y_m + t[1]
+            pz = r[2][0] * tag.x_m + r[2][1] * tag.y_m + t[2]
+            if pz <= 0.05:
+                continue
+            u = cam.fx_px * px / pz + cam.cx_px
+            v = cam.fy_px * py / pz + cam.cy_px
+            if 0.0 <= u < cam.width_px and 0.0 <= v < cam.height_px:
+                n += 1
+        return n
+
+    def _noisy_pose(
+        self, t_s: float, r_cam_pad: npt.NDArray[np.float64], t_cam_pad: npt.NDArray[np.float64]
+    ) -> PadPoseInCamera | None:
+        c = self._cfg.sim
+        rng_m = float(np.linalg.norm(t_cam_pad))
+        if rng_m > c.camera_max_range_m or t_cam_pad[2] <= 0.1:
+            return None
+        n_tags = self._visible_tags(r_cam_pad, t_cam_pad)
+        if n_tags == 0:
+            return None
+        a = self._rng.uniform(-c.pose_noise_rad, c.pose_noise_rad, 3)
+        r_noisy = r_cam_pad @ rotation_ned_from_body(float(a[0]), float(a[1]), float(a[2]))
+        t_noisy = t_cam_pad + self._rng.normal(0.0, c.pose_noise_range_frac * rng_m, 3)
+        rvec, _ = cv2.Rodrigues(r_noisy)
+        rv = rvec.reshape(3)
+        return PadPoseInCamera(
+            t_s=t_s,
+            t_cam_pad_m=(float(t_noisy[0]), float(t_noisy[1]), float(t_noisy[2])),
+            rvec_cam_pad=(float(rv[0]), float(rv[1]), float(rv[2])),
+            n_tags=n_tags,
+            reproj_err_px=float(0.3 + 0.2 * self._rng.random()),
+        )
+
+    def _image(
+        self,
+        t_s: float,
+        r_cam_pad: npt.NDArray[np.float64],
+        t_cam_pad: npt.NDArray[np.float64],
+        body_rate_rad_s: float,
+    ) -> ImageU8:
+        from sitl_sim.render import PadRenderer, RenderError
+
+        c = self._cfg.sim
+        renderer = self._renderer
+        if not isinstance(renderer, PadRenderer) or self._noise is None:
+            raise RuntimeError("image camera without a renderer")
+        try:
+            ideal = renderer.render(r_cam_pad, t_cam_pad, sea_seed=self._cfg.sim.seed)
+        except RenderError:  # pose the renderer cannot draw (camera under the pad): a grey frame
+            ideal = np.full((self._cfg.camera.height_px, self._cfg.camera.width_px), 90, dtype=np.uint8)
+        blur_px = c.image_blur_px_per_rad_s * abs(body_rate_rad_s)
+        if blur_px >= 1.5:
+            k = min(31, int(blur_px) | 1)
+            ideal = np.asarray(cv2.blur(ideal, (k, k)), dtype=np.uint8)
+        dt = max(0.0, t_s - self._t_gain_s)
+        self._t_gain_s = t_s
+        a = math.exp(-dt / _EXPOSURE_TAU_S)
+        self._gain = (
+            1.0
+            + a * (self._gain - 1.0)
+            + c.image_exposure_drift * math.sqrt(1 - a * a) * float(self._rng.standard_normal())
+        )
+        gain = min(max(self._gain, 0.3), 1.8)
+        h, w = ideal.shape
+        oy, ox = (int(v) for v in self._rng.integers(0, _NOISE_MARGIN_PX, 2))
+        noise = self._noise[oy : oy + h, ox : ox + w]
+        out = cv2.addWeighted(ideal, gain, noise, 1.0, -128.0)
+        return np.asarray(out, dtype=np.uint8)

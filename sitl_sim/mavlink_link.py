@@ -1,0 +1,475 @@
+"""The autopilot's side of MAVLink 2, PX4-style: decode what the companion sends, answer it, and
+produce telemetry at the configured rates. Pure with respect to I/O: bytes in, packets out, time read
+from the world. The real-time driver puts these packets on UDP; tests call it directly.
+
+Robustness: malformed or truncated packets, bad CRCs, messages for another system or component,
+commands with NaN parameters and unsupported set points are counted in :class:`LinkCounters` and
+ignored or NACKed; nothing here raises on input.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from struct import error as struct_error
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from sitl_sim.autopilot import CommandResult, Px4Mode, custom_mode_of, mode_from_custom
+from sitl_sim.world import SitlWorld
+
+__all__ = ["STREAM_MESSAGES", "LinkCounters", "Px4MavlinkLink"]
+
+_MAV = mavlink2
+_FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reports 1.15.0 official, as PX4 packs it
+_CAPABILITIES = (
+    _MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | _MAV.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | _MAV.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+)
+_IGNORE_POS = 0b111
+_IGNORE_VEL = 0b111 << 3
+_IGNORE_ACC = 0b111 << 6
+_IGNORE_YAW = 1 << 10
+_IGNORE_YAW_RATE = 1 << 11
+
+# message id -> (name, config attribute of its default rate)
+STREAM_MESSAGES: dict[int, tuple[str, str]] = {
+    _MAV.MAVLINK_MSG_ID_HEARTBEAT: ("HEARTBEAT", "rate_heartbeat_hz"),
+    _MAV.MAVLINK_MSG_ID_ATTITUDE: ("ATTITUDE", "rate_attitude_hz"),
+    _MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("LOCAL_POSITION_NED", "rate_local_position_ned_hz"),
+    _MAV.MAVLINK_MSG_ID_ODOMETRY: ("ODOMETRY", "rate_odometry_hz"),
+    _MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: ("EXTENDED_SYS_STATE", "rate_extended_sys_state_hz"),
+    _MAV.MAVLINK_MSG_ID_DISTANCE_SENSOR: ("DISTANCE_SENSOR", "rate_distance_sensor_hz"),
+    _MAV.MAVLINK_MSG_ID_SYS_STATUS: ("SYS_STATUS", "rate_sys_status_hz"),
+    _MAV.MAVLINK_MSG_ID_BATTERY_STATUS: ("BATTERY_STATUS", "rate_battery_status_hz"),
+}
+
+
+@dataclass(slots=True)
+class LinkCounters:
+    """What the link saw; every rejection is counted under one reason."""
+
+    rx_messages: int = 0
+    rx_bad_packets: int = 0
+    rx_wrong_target: int = 0
+    rx_nan_commands: int = 0
+    rx_unsupported_commands: int = 0
+    rx_setpoints: int = 0
+    rx_rejected_setpoints: int = 0
+    tx_messages: int = 0
+
+
+class _Sink:
+    """File-like byte collector for pymavlink's encoder."""
+
+    def __init__(self) -> None:
+        self.packets: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.packets.append(bytes(data))
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+class Px4MavlinkLink:
+    """MAVLink 2 endpoint of the simulated autopilot over one :class:`SitlWorld`."""
+
+    def __init__(self, world: SitlWorld) -> None:
+        self.world = world
+        c = world.cfg.sim
+        self.system_id = c.system_id
+        self.component_id = c.component_id
+        self._sink = _Sink()
+        self._tx = _MAV.MAVLink(self._sink, srcSystem=self.system_id, srcComponent=self.component_id)
+        self._rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
+        self._rx.robust_parsing = True
+        self.counters = LinkCounters()
+        self.interval_s: dict[int, float] = {}
+        self._next_due_s: dict[int, float] = {}
+        for msg_id, (_, attr) in STREAM_MESSAGES.items():
+            rate = float(getattr(c, attr))
+            self.interval_s[msg_id] = 1.0 / rate if rate > 0.0 else math.inf
+            self._next_due_s[msg_id] = world.t_s
+        self._text_cursor = 0
+        self._builders: dict[int, Callable[[], mavlink2.MAVLink_message]] = {
+            _MAV.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
+            _MAV.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
+            _MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._local_position,
+            _MAV.MAVLINK_MSG_ID_ODOMETRY: self._odometry,
+            _MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._extended_sys_state,
+            _MAV.MAVLINK_MSG_ID_DISTANCE_SENSOR: self._distance_sensor,
+            _MAV.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
+            _MAV.MAVLINK_MSG_ID_BATTERY_STATUS: self._battery_status,
+            _MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
+        }
+
+    # ------------------------------------------------------------------ output
+    def _send(self, msg: mavlink2.MAVLink_message) -> None:
+        self._tx.send(msg)
+        self.counters.tx_messages += 1
+
+    def _take(self) -> list[bytes]:
+        out, self._sink.packets = self._sink.packets, []
+        return out
+
+    def poll(self) -> list[bytes]:
+        """Telemetry and STATUSTEXTs due at the world's current time (at most one of each stream)."""
+        t = self.world.t_s
+        for msg_id, due in self._next_due_s.items():
+            if due <= t + 1e-9:
+                interval = self.interval_s[msg_id]
+                self._send(self._builders[msg_id]())
+                nxt = due + interval
+                self._next_due_s[msg_id] = nxt if nxt > t - interval else t + interval
+        texts, self._text_cursor = self.world.autopilot.statustexts_after(self._text_cursor)
+        for text in texts:
+            self._send(self._tx.statustext_encode(text.severity, text.text.encode()[:50]))
+        return self._take()
+
+    # ------------------------------------------------------------------ input
+    def receive(self, data: bytes) -> list[bytes]:
+        """Decode one datagram (any number of packets, or garbage) and return the immediate replies."""
+        try:
+            msgs = self._rx.parse_buffer(data) or []
+        except (mavlink2.MAVError, ValueError, TypeError, IndexError, struct_error):
+            # pymavlink gave up on this buffer: count it and start a fresh parser (no state carried over)
+            self.counters.rx_bad_packets += 1
+            self._rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
+            self._rx.robust_parsing = True
+            msgs = []
+        for msg in msgs:
+            self._dispatch(msg)
+        return self._take()
+
+    def _for_me(self, target_system: int, target_component: int) -> bool:
+        ok = target_system in (0, self.system_id) and target_component in (0, self.component_id)
+        if not ok:
+            self.counters.rx_wrong_target += 1
+        return ok
+
+    def _dispatch(self, msg: mavlink2.MAVLink_message) -> None:  # noqa: PLR0912  (one branch per message)
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.counters.rx_bad_packets += 1
+            return
+        self.counters.rx_messages += 1
+        if kind == "COMMAND_LONG":
+            if self._for_me(msg.target_system, msg.target_component):
+                params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+                self._command(msg.command, params, msg.get_srcSystem(), msg.get_srcComponent())
+        elif kind == "COMMAND_INT":
+            if self._for_me(msg.target_system, msg.target_component):
+                params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+                self._command(msg.command, params, msg.get_srcSystem(), msg.get_srcComponent())
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            if self._for_me(msg.target_system, msg.target_component):
+                self._setpoint(msg)
+        elif kind == "TIMESYNC":
+            if msg.tc1 == 0:
+                now_ns = int(self.world.t_s * 1e9)
+                self._send(self._tx.timesync_encode(now_ns, msg.ts1))
+        elif kind == "SET_MODE":
+            if msg.target_system == self.system_id:
+                main, sub = (msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF
+                mode = mode_from_custom(main, sub)
+                if mode is not None:
+                    self.world.autopilot.set_mode(mode, self.world.t_s, self.world.drone)
+            else:
+                self.counters.rx_wrong_target += 1
+
+    # ------------------------------------------------------------------ commands
+    def _ack(self, command: int, result: CommandResult, src_sys: int, src_comp: int) -> None:
+        self._send(self._tx.command_ack_encode(command, int(result), 0, 0, src_sys, src_comp))
+
+    def _command(self, command: int, p: tuple[float, ...], src_sys: int, src_comp: int) -> None:
+        result = self._run_command(command, p)
+        if result == CommandResult.UNSUPPORTED:
+            self.counters.rx_unsupported_commands += 1
+        self._ack(command, result, src_sys, src_comp)
+        if result == CommandResult.ACCEPTED and command in (
+            _MAV.MAV_CMD_REQUEST_MESSAGE,
+            _MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+        ):
+            msg_id = (
+                _MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+                if command != _MAV.MAV_CMD_REQUEST_MESSAGE
+                else int(p[0])
+            )
+            self._send(self._builders[msg_id]())
+        elif result == CommandResult.ACCEPTED and command == _MAV.MAV_CMD_GET_MESSAGE_INTERVAL:
+            msg_id = int(p[0])
+            interval = self.interval_s[msg_id]
+            us = -1 if math.isinf(interval) else round(interval * 1e6)
+            self._send(self._tx.message_interval_encode(msg_id, us))
+
+    def _nan(self) -> CommandResult:
+        self.counters.rx_nan_commands += 1
+        return CommandResult.DENIED
+
+    def _run_command(self, command: int, p: tuple[float, ...]) -> CommandResult:  # noqa: PLR0911, PLR0912
+        ap = self.world.autopilot
+        t = self.world.t_s
+        drone = self.world.drone
+        if command == _MAV.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not _finite(p[0]):
+                return self._nan()
+            return ap.arm_disarm(t, p[0], p[1])
+        if command == _MAV.MAV_CMD_DO_SET_MODE:
+            if not _finite(p[0], p[1], p[2]):
+                return self._nan()
+            if not int(p[0]) & _MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return CommandResult.DENIED
+            mode = mode_from_custom(int(p[1]), int(p[2]))
+            if mode is None:
+                return CommandResult.DENIED
+            return ap.set_mode(mode, t, drone)
+        if command == _MAV.MAV_CMD_NAV_TAKEOFF:
+            # param7: altitude above the current point (the SITL has no AMSL datum); NaN = MIS_TAKEOFF_ALT
+            alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else None
+            return ap.takeoff(t, drone, alt_m=alt)
+        if command == _MAV.MAV_CMD_NAV_LAND:
+            return ap.land(t, drone)
+        if command in (_MAV.MAV_CMD_REQUEST_MESSAGE, _MAV.MAV_CMD_GET_MESSAGE_INTERVAL):
+            if not _finite(p[0]):
+                return self._nan()
+            msg_id = int(p[0])
+            ok = (
+                msg_id in self._builders
+                if command == _MAV.MAV_CMD_REQUEST_MESSAGE
+                else msg_id in self.interval_s
+            )
+            return CommandResult.ACCEPTED if ok else CommandResult.DENIED
+        if command == _MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return CommandResult.ACCEPTED
+        if command == _MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not _finite(p[0], p[1]):
+                return self._nan()
+            msg_id = int(p[0])
+            if msg_id not in self.interval_s:
+                return CommandResult.DENIED
+            self._set_interval(msg_id, p[1])
+            return CommandResult.ACCEPTED
+        return CommandResult.UNSUPPORTED
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> None:
+        if interval_us < 0.0:
+            self.interval_s[msg_id] = math.inf
+        elif interval_us == 0.0:
+            rate = float(getattr(self.world.cfg.sim, STREAM_MESSAGES[msg_id][1]))
+            self.interval_s[msg_id] = 1.0 / rate if rate > 0.0 else math.inf
+        else:
+            self.interval_s[msg_id] = max(interval_us * 1e-6, 0.001)
+        self._next_due_s[msg_id] = self.world.t_s + min(self.interval_s[msg_id], 1e9)
+
+    # ------------------------------------------------------------------ set points
+    def _setpoint(self, msg: mavlink2.MAVLink_message) -> None:
+        from sitl_sim.autopilot import OffboardSetpoint
+
+        mask = int(msg.type_mask)
+        frame = int(msg.coordinate_frame)
+        use_pos = not mask & _IGNORE_POS
+        use_vel = not mask & _IGNORE_VEL
+        use_yaw = not mask & _IGNORE_YAW
+        use_yaw_rate = not mask & _IGNORE_YAW_RATE
+        values: list[float] = []
+        if use_pos:
+            values += [msg.x, msg.y, msg.z]
+        if use_vel:
+            values += [msg.vx, msg.vy, msg.vz]
+        if use_yaw:
+            values.append(msg.yaw)
+        if use_yaw_rate:
+            values.append(msg.yaw_rate)
+        body = frame in (_MAV.MAV_FRAME_BODY_NED, _MAV.MAV_FRAME_BODY_OFFSET_NED)
+        if (
+            frame not in (_MAV.MAV_FRAME_LOCAL_NED, _MAV.MAV_FRAME_BODY_NED, _MAV.MAV_FRAME_BODY_OFFSET_NED)
+            or not (use_pos or use_vel)
+            or not _finite(*values)
+        ):
+            self.counters.rx_rejected_setpoints += 1
+            return
+        d = self.world.drone
+        cy, sy = math.cos(d.yaw_rad), math.sin(d.yaw_rad)
+        pos = vel = None
+        if use_pos:
+            if body:  # PX4: relative to the current position, rotated by the heading only
+                pos = (d.n_m + cy * msg.x - sy * msg.y, d.e_m + sy * msg.x + cy * msg.y, d.d_m + msg.z)
+            else:
+                pos = (float(msg.x), float(msg.y), float(msg.z))
+        if use_vel:
+            if body:
+                vel = (cy * msg.vx - sy * msg.vy, sy * msg.vx + cy * msg.vy, float(msg.vz))
+            else:
+                vel = (float(msg.vx), float(msg.vy), float(msg.vz))
+        self.counters.rx_setpoints += 1
+        self.world.autopilot.offer_setpoint(
+            OffboardSetpoint(
+                t_s=self.world.t_s,
+                pos_ned_m=pos,
+                vel_ned_m_s=vel,
+                yaw_rad=float(msg.yaw) if use_yaw else None,
+                yaw_rate_rad_s=float(msg.yaw_rate) if use_yaw_rate else None,
+            )
+        )
+
+    # ------------------------------------------------------------------ message builders
+    def _boot_ms(self) -> int:
+        return int(self.world.t_s * 1000.0) & 0xFFFFFFFF
+
+    def _heartbeat(self) -> mavlink2.MAVLink_message:
+        ap = self.world.autopilot
+        base = _MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if ap.armed:
+            base |= _MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        if ap.mode == Px4Mode.POSCTL:
+            base |= _MAV.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | _MAV.MAV_MODE_FLAG_STABILIZE_ENABLED
+        elif ap.mode == Px4Mode.OFFBOARD:
+            base |= _MAV.MAV_MODE_FLAG_GUIDED_ENABLED | _MAV.MAV_MODE_FLAG_STABILIZE_ENABLED
+        else:
+            base |= (
+                _MAV.MAV_MODE_FLAG_AUTO_ENABLED
+                | _MAV.MAV_MODE_FLAG_GUIDED_ENABLED
+                | _MAV.MAV_MODE_FLAG_STABILIZE_ENABLED
+            )
+        if ap.failsafe:
+            status = _MAV.MAV_STATE_CRITICAL
+        else:
+            status = _MAV.MAV_STATE_ACTIVE if ap.armed else _MAV.MAV_STATE_STANDBY
+        return self._tx.heartbeat_encode(
+            _MAV.MAV_TYPE_QUADROTOR, _MAV.MAV_AUTOPILOT_PX4, base, custom_mode_of(ap.mode), status
+        )
+
+    def _attitude(self) -> mavlink2.MAVLink_message:
+        d = self.world.drone
+        return self._tx.attitude_encode(
+            self._boot_ms(),
+            d.roll_rad,
+            d.pitch_rad,
+            d.yaw_rad,
+            d.roll_rate_rad_s,
+            d.pitch_rate_rad_s,
+            d.yaw_rate_rad_s,
+        )
+
+    def _local_position(self) -> mavlink2.MAVLink_message:
+        d = self.world.drone
+        return self._tx.local_position_ned_encode(
+            self._boot_ms(), d.n_m, d.e_m, d.d_m, d.vn_m_s, d.ve_m_s, d.vd_m_s
+        )
+
+    def _odometry(self) -> mavlink2.MAVLink_message:
+        d = self.world.drone
+        cr, sr = math.cos(d.roll_rad / 2), math.sin(d.roll_rad / 2)
+        cp, sp = math.cos(d.pitch_rad / 2), math.sin(d.pitch_rad / 2)
+        cy, sy = math.cos(d.yaw_rad / 2), math.sin(d.yaw_rad / 2)
+        q = (
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        )
+        from companion.core.frames import rotation_ned_from_body
+
+        r = rotation_ned_from_body(d.roll_rad, d.pitch_rad, d.yaw_rad)
+        v_body = r.T @ (d.vn_m_s, d.ve_m_s, d.vd_m_s)
+        nan_cov = [math.nan] + [0.0] * 20
+        return self._tx.odometry_encode(
+            int(self.world.t_s * 1e6),
+            _MAV.MAV_FRAME_LOCAL_NED,
+            _MAV.MAV_FRAME_BODY_FRD,
+            d.n_m,
+            d.e_m,
+            d.d_m,
+            q,
+            float(v_body[0]),
+            float(v_body[1]),
+            float(v_body[2]),
+            d.roll_rate_rad_s,
+            d.pitch_rate_rad_s,
+            d.yaw_rate_rad_s,
+            nan_cov,
+            nan_cov,
+            0,
+            _MAV.MAV_ESTIMATOR_TYPE_NAIVE,
+            100,
+        )
+
+    def _extended_sys_state(self) -> mavlink2.MAVLink_message:
+        return self._tx.extended_sys_state_encode(
+            _MAV.MAV_VTOL_STATE_UNDEFINED, int(self.world.autopilot.landed_state)
+        )
+
+    def _distance_sensor(self) -> mavlink2.MAVLink_message:
+        c = self.world.cfg.sim
+        rng_cm = round(self.world.lidar_range_m() * 100.0)
+        cov = min(254, int((c.lidar_noise_m * 100.0) ** 2))
+        return self._tx.distance_sensor_encode(
+            self._boot_ms(),
+            5,
+            int(c.lidar_max_m * 100.0),
+            rng_cm,
+            _MAV.MAV_DISTANCE_SENSOR_LASER,
+            0,
+            _MAV.MAV_SENSOR_ROTATION_PITCH_270,
+            cov,
+        )
+
+    def _sys_status(self) -> mavlink2.MAVLink_message:
+        b = self.world.battery()
+        sensors = (
+            _MAV.MAV_SYS_STATUS_SENSOR_3D_GYRO
+            | _MAV.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | _MAV.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+            | _MAV.MAV_SYS_STATUS_SENSOR_BATTERY
+        )
+        return self._tx.sys_status_encode(
+            sensors,
+            sensors,
+            sensors,
+            300,
+            int(b.voltage_v * 1000.0),
+            int(b.current_a * 100.0),
+            round(b.remaining_frac * 100.0),
+            0,
+            min(self.counters.rx_bad_packets, 65535),
+            0,
+            0,
+            0,
+            0,
+        )
+
+    def _battery_status(self) -> mavlink2.MAVLink_message:
+        c = self.world.cfg.sim
+        b = self.world.battery()
+        cell_mv = int(b.voltage_v / c.battery_cells * 1000.0)
+        cells = [cell_mv] * min(c.battery_cells, 10) + [65535] * (10 - min(c.battery_cells, 10))
+        return self._tx.battery_status_encode(
+            0,
+            _MAV.MAV_BATTERY_FUNCTION_ALL,
+            _MAV.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            cells,
+            int(b.current_a * 100.0),
+            int(b.consumed_mah),
+            -1,
+            round(b.remaining_frac * 100.0),
+        )
+
+    def _autopilot_version(self) -> mavlink2.MAVLink_message:
+        return self._tx.autopilot_version_encode(
+            _CAPABILITIES,
+            _FLIGHT_SW_VERSION,
+            0,
+            0,
+            0,
+            [0] * 8,
+            [0] * 8,
+            [0] * 8,
+            0,
+            0,
+            0x5A5E_0000_0000_0001 + self.system_id,
+        )

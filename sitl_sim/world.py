@@ -1,0 +1,301 @@
+"""The one simulated world: drone + autopilot + wind + boat + contact + camera + battery + LiDAR.
+
+Both drivers step this object: the lockstep API (:mod:`sitl_sim.lockstep`) directly in simulated
+time, the real-time driver (:mod:`sitl_sim.realtime`) to the wall clock. ``advance(dt_s)`` splits the
+interval into physics steps of at most ``sim.physics_dt_s`` and at every camera capture instant, so a
+frame is taken of the exact state at its capture time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.config.model import Config
+from companion.core.frames import rotation_ned_from_body
+from companion.core.records import UavState
+from sitl_sim.autopilot import Autopilot, Px4Mode
+from sitl_sim.boat import Boat, DeckMotionLike, PadPose
+from sitl_sim.camera import CameraFrame, CameraPoseInputs, SimCamera
+from sitl_sim.contact import Surface, Touchdown, classify_touchdown, gear_in_pad_frame
+from sitl_sim.drone import GRAVITY_M_S2, DroneState, step_drone
+from sitl_sim.errors import SitlConfigError, SitlStateError
+from sitl_sim.wind import WindField
+
+__all__ = ["BatteryState", "SitlWorld", "make_deck"]
+
+_NEAR_DECK_M = 6.0  # the deck is sampled every step only when the drone is this close above it
+_LIFTOFF_RATIO = 1.05
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class BatteryState:
+    """The battery as BATTERY_STATUS reports it."""
+
+    voltage_v: float
+    current_a: float
+    consumed_mah: float
+    remaining_frac: float
+
+
+def make_deck(cfg: Config) -> DeckMotionLike:
+    """The deck motion of ``cfg.sim.scenario`` with ``cfg.sim.seed`` (from :mod:`sitl_sim.seas`)."""
+    from sitl_sim.seas import SeaError, make_deck_motion
+
+    try:
+        return make_deck_motion(cfg.sim.scenario, cfg.sim.seed)
+    except SeaError as err:
+        raise SitlConfigError(f"cannot build deck motion {cfg.sim.scenario!r}: {err}") from err
+
+
+class SitlWorld:
+    """All simulated state; ``advance`` moves it forward, the rest reads it."""
+
+    def __init__(
+        self, cfg: Config, *, deck: DeckMotionLike | None = None, camera_mode: str | None = None
+    ) -> None:
+        self.cfg = cfg
+        c = cfg.sim
+        self.t_s = 0.0
+        self.drone = DroneState()
+        airborne = c.start_alt_m > 0.0
+        self.drone.d_m = -c.start_alt_m if airborne else -c.gear_height_m
+        self.drone.thrust_n = c.mass_kg * GRAVITY_M_S2 if airborne else 0.0
+        self.autopilot = Autopilot(c, t_s=0.0, airborne=airborne)
+        self.wind = WindField(c, seed=c.seed)
+        self.boat = Boat(c, deck if deck is not None else make_deck(cfg), seed=c.seed)
+        mode = c.camera_mode if camera_mode is None else camera_mode
+        self.camera = None if mode == "off" else SimCamera(cfg, mode=mode, seed=c.seed)
+        self._pending: deque[CameraFrame] = deque()
+        self.touchdowns: list[Touchdown] = []
+        self.attached: Surface | None = None if airborne else Surface.HOME
+        self._attach_xy = (0.0, 0.0)
+        self.consumed_mah = 0.0
+        self._current_a = 0.0
+        self._rng = np.random.default_rng([c.seed, 0x11DA])
+        self.steps = 0
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, dt_s: float) -> None:
+        """Advance simulated time by ``dt_s`` >= 0 seconds."""
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise SitlStateError(f"step must be finite and >= 0, got {dt_s!r} s")
+        t_end = self.t_s + dt_s
+        max_h = self.cfg.sim.physics_dt_s
+        cam = self.camera
+        while self.t_s < t_end - 1e-12:
+            h = min(max_h, t_end - self.t_s)
+            if cam is not None and cam.next_capture_s <= self.t_s + h:
+                s = self.drone
+                before = (self.t_s, s.n_m, s.e_m, s.d_m, s.roll_rad, s.pitch_rad, s.yaw_rad)
+                self._physics_step(h)
+                while cam.next_capture_s <= self.t_s:
+                    self._capture(cam, before)
+            else:
+                self._physics_step(h)
+
+    def _physics_step(self, h: float) -> None:
+        c = self.cfg.sim
+        s = self.drone
+        t_new = self.t_s + h
+        self.boat.step(t_new, h)
+        wn, we, wd = self.wind.step(t_new, h, c.sea_z_ned_m - s.d_m)
+        cmd = self.autopilot.update(t_new, h, s, self.attached is not None)
+        self.t_s = t_new
+        self.steps += 1
+        weight = c.mass_kg * GRAVITY_M_S2
+        self._current_a = c.battery_hover_current_a * (cmd.thrust_n / weight) ** 1.5
+        self.consumed_mah += self._current_a * h / 3.6
+        if self.attached is not None:
+            if self.autopilot.armed and cmd.thrust_n > _LIFTOFF_RATIO * weight:
+                self.attached = None  # lift-off: fly from the surface's velocity
+            else:
+                self._pin(self.attached)
+                s.thrust_n = cmd.thrust_n
+                return
+        step_drone(s, cmd, wn, we, wd, h, c)
+        self._check_touchdown()
+
+    def _surface_pose(self, surface: Surface) -> PadPose:
+        if surface in (Surface.PAD, Surface.DECK):
+            return self.boat.pose(self.t_s)
+        z = 0.0 if surface == Surface.HOME else self.cfg.sim.sea_z_ned_m
+        return PadPose(
+            t_s=self.t_s,
+            pos_ned_m=(0.0, 0.0, z),
+            vel_ned_m_s=(0.0, 0.0, 0.0),
+            roll_rad=0.0,
+            pitch_rad=0.0,
+            yaw_rad=0.0,
+        )
+
+    def _pin(self, surface: Surface) -> None:
+        s = self.drone
+        g = self.cfg.sim.gear_height_m
+        if surface in (Surface.PAD, Surface.DECK):
+            pad = self.boat.pose(self.t_s)
+            r = rotation_ned_from_body(pad.roll_rad, pad.pitch_rad, pad.yaw_rad)
+            x, y = self._attach_xy
+            p = r @ np.array([x, y, -g])
+            s.n_m, s.e_m, s.d_m = pad.pos_ned_m[0] + p[0], pad.pos_ned_m[1] + p[1], pad.pos_ned_m[2] + p[2]
+            s.vn_m_s, s.ve_m_s, s.vd_m_s = pad.vel_ned_m_s
+            # the drone sits flat on the deck: its body z is the deck normal, its heading its own
+            r_pad_body = rotation_ned_from_body(0.0, 0.0, s.yaw_rad - pad.yaw_rad)
+            roll, pitch = _roll_pitch(r @ r_pad_body)
+            s.roll_rate_rad_s = (roll - s.roll_rad) / max(self.cfg.sim.physics_dt_s, 1e-6)
+            s.pitch_rate_rad_s = (pitch - s.pitch_rad) / max(self.cfg.sim.physics_dt_s, 1e-6)
+            s.roll_rad, s.pitch_rad = roll, pitch
+        else:
+            s.d_m = (0.0 if surface == Surface.HOME else self.cfg.sim.sea_z_ned_m) - g
+            s.vn_m_s = s.ve_m_s = s.vd_m_s = 0.0
+            s.roll_rad = s.pitch_rad = 0.0
+            s.roll_rate_rad_s = s.pitch_rate_rad_s = 0.0
+        s.an_m_s2 = s.ae_m_s2 = s.ad_m_s2 = 0.0
+        s.yaw_rate_rad_s = 0.0
+
+    def _surface_below(self) -> tuple[Surface, PadPose | None]:
+        """The surface under the drone and, for the deck, the pad pose now."""
+        c = self.cfg.sim
+        s = self.drone
+        if s.d_m > c.boat_pos_ned_m[2] - _NEAR_DECK_M:
+            dn, de = s.n_m - c.boat_pos_ned_m[0], s.e_m - c.boat_pos_ned_m[1]
+            if math.hypot(dn, de) < 0.75 * c.deck_size_m:
+                pad = self.boat.pose(self.t_s)
+                x, y, _ = gear_in_pad_frame((s.n_m, s.e_m, s.d_m), pad)
+                half_deck = 0.5 * c.deck_size_m
+                if abs(x) <= half_deck and abs(y) <= half_deck:
+                    half_pad = 0.5 * self.cfg.vision.pad_size_m
+                    return (Surface.PAD if abs(x) <= half_pad and abs(y) <= half_pad else Surface.DECK), pad
+        if math.hypot(s.n_m, s.e_m) <= c.home_platform_radius_m:
+            return Surface.HOME, None
+        return Surface.SEA, None
+
+    def _check_touchdown(self) -> None:
+        c = self.cfg.sim
+        s = self.drone
+        if s.d_m < min(0.0, c.boat_pos_ned_m[2]) - _NEAR_DECK_M:
+            return  # high above everything: nothing to touch
+        surface, pad = self._surface_below()
+        if pad is not None:
+            x, y, z = gear_in_pad_frame((s.n_m, s.e_m, s.d_m), pad)
+            if z + c.gear_height_m < 0.0:
+                return
+        else:
+            if s.d_m + c.gear_height_m < (0.0 if surface == Surface.HOME else c.sea_z_ned_m):
+                return
+            pad = self._surface_pose(surface)
+            x, y = s.n_m, s.e_m
+        td = classify_touchdown(
+            t_s=self.t_s,
+            surface=surface,
+            drone_pos_ned_m=(s.n_m, s.e_m, s.d_m),
+            drone_vel_ned_m_s=(s.vn_m_s, s.ve_m_s, s.vd_m_s),
+            drone_rpy_rad=(s.roll_rad, s.pitch_rad, s.yaw_rad),
+            pad=pad,
+            cfg=c,
+            pad_size_m=self.cfg.vision.pad_size_m,
+        )
+        self.touchdowns.append(td)
+        self.attached = surface
+        self._attach_xy = (x, y)
+        self._pin(surface)
+
+    def _capture(self, cam: SimCamera, before: tuple[float, ...]) -> None:
+        """Take the frame due at ``cam.next_capture_s`` inside the step just made, the drone's pose
+        interpolated linearly between the step's ends (the deck is exact at the capture time)."""
+        s = self.drone
+        t_cap = cam.next_capture_s
+        t0 = before[0]
+        f = 1.0 if self.t_s <= t0 else (t_cap - t0) / (self.t_s - t0)
+        after = (s.n_m, s.e_m, s.d_m, s.roll_rad, s.pitch_rad)
+        n, e, d, roll, pitch = (b + f * (a - b) for a, b in zip(after, before[1:6], strict=True))
+        dyaw = (s.yaw_rad - before[6] + math.pi) % (2.0 * math.pi) - math.pi
+        yaw = before[6] + f * dyaw
+        pad = self.boat.pose(t_cap)
+        rate = math.sqrt(s.roll_rate_rad_s**2 + s.pitch_rate_rad_s**2 + s.yaw_rate_rad_s**2)
+        frame = cam.capture(
+            t_cap,
+            CameraPoseInputs(
+                uav_pos_ned_m=(n, e, d),
+                uav_rpy_rad=(roll, pitch, yaw),
+                uav_body_rate_rad_s=rate,
+                pad_pos_ned_m=pad.pos_ned_m,
+                pad_rpy_rad=(pad.roll_rad, pad.pitch_rad, pad.yaw_rad),
+            ),
+        )
+        if frame is not None:
+            self._pending.append(frame)
+
+    # ------------------------------------------------------------------ reading
+    def delivered_frames(self) -> list[CameraFrame]:
+        """Camera outputs whose delivery time has passed, oldest first (each returned once)."""
+        out: list[CameraFrame] = []
+        while self._pending and self._pending[0].t_delivery_s <= self.t_s + 1e-9:
+            out.append(self._pending.popleft())
+        return out
+
+    def next_delivery_s(self) -> float:
+        """When the next pending frame is delivered (inf when none is pending)."""
+        return self._pending[0].t_delivery_s if self._pending else math.inf
+
+    def uav_state(self) -> UavState:
+        """The drone's true state now (the autopilot's estimate is the truth in this SITL)."""
+        s = self.drone
+        return UavState(
+            t_s=self.t_s,
+            pos_ned_m=(s.n_m, s.e_m, s.d_m),
+            vel_ned_m_s=(s.vn_m_s, s.ve_m_s, s.vd_m_s),
+            roll_rad=s.roll_rad,
+            pitch_rad=s.pitch_rad,
+            yaw_rad=s.yaw_rad,
+            yaw_rate_rad_s=s.yaw_rate_rad_s,
+            acc_ned_m_s2=(s.an_m_s2, s.ae_m_s2, s.ad_m_s2),
+        )
+
+    def pad_pose(self) -> PadPose:
+        """The landing pad's true pose now."""
+        return self.boat.pose(self.t_s)
+
+    def lidar_range_m(self) -> float:
+        """Downward LiDAR range to the surface below along the body z axis, with noise, clipped."""
+        c = self.cfg.sim
+        s = self.drone
+        surface, pad = self._surface_below()
+        if pad is not None:
+            r = rotation_ned_from_body(pad.roll_rad, pad.pitch_rad, pad.yaw_rad)
+            nrm = r[:, 2]
+            z_surf = (
+                pad.pos_ned_m[2]
+                - (nrm[0] * (s.n_m - pad.pos_ned_m[0]) + nrm[1] * (s.e_m - pad.pos_ned_m[1])) / nrm[2]
+            )
+        else:
+            z_surf = 0.0 if surface == Surface.HOME else c.sea_z_ned_m
+        cos_tilt = max(0.2, math.cos(s.roll_rad) * math.cos(s.pitch_rad))
+        rng_m = (z_surf - s.d_m) / cos_tilt + float(self._rng.normal(0.0, c.lidar_noise_m))
+        return float(min(max(rng_m, 0.05), c.lidar_max_m))
+
+    def battery(self) -> BatteryState:
+        """The battery now: remaining charge, voltage under load, current."""
+        c = self.cfg.sim
+        remaining = max(0.0, 1.0 - self.consumed_mah / c.battery_capacity_mah)
+        voltage = c.battery_cells * (3.5 + 0.7 * remaining) - 0.002 * c.battery_cells * self._current_a
+        return BatteryState(
+            voltage_v=voltage,
+            current_a=self._current_a,
+            consumed_mah=self.consumed_mah,
+            remaining_frac=remaining,
+        )
+
+    @property
+    def mode(self) -> Px4Mode:
+        return self.autopilot.mode
+
+
+def _roll_pitch(r: npt.NDArray[np.float64]) -> tuple[float, float]:
+    pitch = math.asin(max(-1.0, min(1.0, -float(r[2, 0]))))
+    roll = math.atan2(float(r[2, 1]), float(r[2, 2]))
+    return roll, pitch
