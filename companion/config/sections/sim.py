@@ -134,7 +134,11 @@ class SimConfig:
     component_id: int = param(1, unit="-", min=1, max=255, description="Autopilot component id")
     mavlink_bind_host: str = param("127.0.0.1", unit="-", description="Address the autopilot listens on")
     mavlink_bind_port: int = param(
-        14580, unit="-", min=1, max=65535, description="UDP port the autopilot listens on (PX4 SITL: 14580)"
+        14580,
+        unit="-",
+        min=0,
+        max=65535,
+        description="UDP port the autopilot listens on (PX4 SITL: 14580; 0 = any free port)",
     )
     mavlink_remote_host: str = param(
         "127.0.0.1",
@@ -235,6 +239,8 @@ class SimConfig:
         0.15, unit="-", min=0.0, max=1.0, description="Image mode: std of the slow exposure gain change"
     )
     frame_host: str = param("127.0.0.1", unit="-", description="Frame socket address (real-time mode)")
-    frame_port: int = param(5601, unit="-", min=1, max=65535, description="Frame socket TCP port")
+    frame_port: int = param(
+        5601, unit="-", min=0, max=65535, description="Frame socket TCP port (0 = any free port)"
+    )
     lidar_max_m: float = param(40.0, unit="m", min=1.0, max=200.0, description="LiDAR maximum range")
     lidar_noise_m: float = param(0.02, unit="m", min=0.0, max=1.0, description="LiDAR range noise std")

@@ -1,0 +1,176 @@
+"""Real-time driver: the same world and MAVLink link as the lockstep API, paced by the wall clock.
+
+UDP MAVLink 2 like PX4 SITL's onboard link: bound to ``mavlink_bind_host:mavlink_bind_port`` (PX4:
+14580), sending to ``mavlink_remote_host:mavlink_remote_port`` (the companion, PX4: 14540) until a
+datagram arrives; from then on it replies to the address it last heard from. Camera outputs go to
+every client of a TCP frame socket (``frame_host:frame_port``) in the :mod:`companion.io.frame_wire`
+format, at their delivery time, with their capture times in the boot-time base of time_boot_ms.
+
+Timing: simulated time = loop clock - start. Each tick advances the world in ``physics_dt_s`` steps up
+to the clock and polls telemetry after every step, so a late tick catches up with correctly stamped
+messages and the configured rates hold on average. A slow frame client loses frames (counted), it never
+stalls the loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from dataclasses import dataclass
+
+from companion.config.model import Config
+from companion.io.frame_wire import encode_image, encode_pose
+from sitl_sim.boat import DeckMotionLike
+from sitl_sim.camera import CameraFrame
+from sitl_sim.mavlink_link import Px4MavlinkLink
+from sitl_sim.world import SitlWorld
+
+__all__ = ["RealtimeCounters", "RealtimeSitl"]
+
+_LOG = logging.getLogger(__name__)
+_FRAME_BUFFER_LIMIT_BYTES = 16 * 1024 * 1024
+
+
+@dataclass(slots=True)
+class RealtimeCounters:
+    ticks: int = 0
+    late_steps: int = 0
+    tx_datagrams: int = 0
+    frames_sent: int = 0
+    frames_dropped_slow_client: int = 0
+
+
+class _MavlinkProtocol(asyncio.DatagramProtocol):
+    def __init__(self, owner: RealtimeSitl) -> None:
+        self._owner = owner
+
+    def datagram_received(self, data: bytes, addr: tuple[str | object, int]) -> None:
+        self._owner.on_datagram(data, (str(addr[0]), int(addr[1])))
+
+    def error_received(self, exc: Exception) -> None:  # ICMP port unreachable while nobody listens
+        _LOG.debug("udp error", extra={"error": str(exc)})
+
+
+class RealtimeSitl:
+    """The SITL in wall-clock time. ``await start()``, then ``await run(stop_event)``; or ``async with``."""
+
+    def __init__(
+        self, cfg: Config, *, deck: DeckMotionLike | None = None, camera_mode: str | None = None
+    ) -> None:
+        self.cfg = cfg
+        self.world = SitlWorld(cfg, deck=deck, camera_mode=camera_mode)
+        self.link = Px4MavlinkLink(self.world)
+        self.counters = RealtimeCounters()
+        c = cfg.sim
+        self.remote: tuple[str, int] = (c.mavlink_remote_host, c.mavlink_remote_port)
+        self._transport: asyncio.DatagramTransport | None = None
+        self._server: asyncio.Server | None = None
+        self._clients: list[asyncio.StreamWriter] = []
+        self._t0: float = 0.0
+        self.mavlink_address: tuple[str, int] = (c.mavlink_bind_host, c.mavlink_bind_port)
+        self.frame_address: tuple[str, int] = (c.frame_host, c.frame_port)
+
+    # ------------------------------------------------------------------ set-up
+    async def start(self) -> None:
+        """Bind the UDP endpoint and the frame server (port 0 = any free port; see the addresses)."""
+        loop = asyncio.get_running_loop()
+        transport, _ = await loop.create_datagram_endpoint(
+            lambda: _MavlinkProtocol(self), local_addr=self.mavlink_address
+        )
+        self._transport = transport
+        sock = transport.get_extra_info("sockname")
+        self.mavlink_address = (str(sock[0]), int(sock[1]))
+        if self.world.camera is not None:
+            self._server = await asyncio.start_server(self._on_client, *self.frame_address)
+            fsock = self._server.sockets[0].getsockname()
+            self.frame_address = (str(fsock[0]), int(fsock[1]))
+        self._t0 = loop.time()
+
+    async def close(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+        for w in self._clients:
+            w.close()
+        self._clients.clear()
+        if self._server is not None:
+            self._server.close()
+            await self._server.wait_closed()
+
+    async def __aenter__(self) -> RealtimeSitl:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self._clients.append(writer)
+        _LOG.info("frame client connected", extra={"peer": str(writer.get_extra_info("peername"))})
+        with contextlib.suppress(ConnectionError):
+            await reader.read()  # returns at EOF: the client went away
+        if writer in self._clients:
+            self._clients.remove(writer)
+        writer.close()
+
+    # ------------------------------------------------------------------ I/O
+    def on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        """A datagram from a peer: remember where to reply, decode, answer."""
+        self.remote = addr
+        self._send(self.link.receive(data))
+
+    def _send(self, packets: list[bytes]) -> None:
+        if self._transport is None or self._transport.is_closing():
+            return
+        for pkt in packets:
+            self._transport.sendto(pkt, self.remote)
+            self.counters.tx_datagrams += 1
+
+    def _publish(self, frames: list[CameraFrame]) -> None:
+        for fr in frames:
+            if fr.pose is not None:
+                data = encode_pose(fr.seq, fr.pose)
+            elif fr.image is not None:
+                data = encode_image(fr.seq, fr.t_capture_s, fr.image)
+            else:
+                continue
+            for w in list(self._clients):
+                if w.is_closing():
+                    self._clients.remove(w)
+                    continue
+                if w.transport.get_write_buffer_size() > _FRAME_BUFFER_LIMIT_BYTES:
+                    self.counters.frames_dropped_slow_client += 1
+                    continue
+                w.write(data)
+                self.counters.frames_sent += 1
+
+    # ------------------------------------------------------------------ the loop
+    def sim_time_now_s(self) -> float:
+        """Wall-clock time since start, s (what simulated time is chasing)."""
+        return asyncio.get_running_loop().time() - self._t0
+
+    def tick(self) -> None:
+        """Advance the world to the clock in physics steps, sending telemetry after each step."""
+        dt = self.cfg.sim.physics_dt_s
+        target = self.sim_time_now_s()
+        n = 0
+        while self.world.t_s + dt <= target + 1e-9:
+            self.world.advance(dt)
+            self._send(self.link.poll())
+            self._publish(self.world.delivered_frames())
+            n += 1
+        self.counters.ticks += 1
+        if n > 1:
+            self.counters.late_steps += n - 1
+
+    async def run(self, stop: asyncio.Event) -> None:
+        """Run until ``stop`` is set."""
+        if self._transport is None:
+            await self.start()
+        dt = self.cfg.sim.physics_dt_s
+        loop = asyncio.get_running_loop()
+        while not stop.is_set():
+            self.tick()
+            wait_s = max(0.0, self._t0 + self.world.t_s + dt - loop.time())
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), timeout=wait_s)
