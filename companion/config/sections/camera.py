@@ -4,7 +4,7 @@ The same section describes the real camera to the vision stage and the simulated
 renderer. Camera frame is OpenCV's: x right, y down (in the image), z along the optical axis.
 Nominal mounting looks straight down with the image top towards the drone's nose, i.e.
 x_cam = y_body (right), y_cam = -x_body (backwards), z_cam = z_body (down); the mount angles rotate
-the camera away from that nominal orientation.
+the camera away from that nominal orientation (see companion.core.vision.geometry).
 """
 
 from __future__ import annotations
@@ -46,10 +46,16 @@ class CameraConfig:
         min=-3.2,
         max=3.2,
         length=3,
-        description="Roll, pitch, yaw of the camera away from the nominal straight-down mounting",
+        description=(
+            "Z-Y-X rotation in body axes applied on top of the nominal straight-down mounting: "
+            "R_body_cam = Rzyx(roll, pitch, yaw) @ R_nominal"
+        ),
     )
     camera_info_yaml: str = param(
         "",
         unit="-",
-        description="Optional OpenCV/ROS camera_info YAML; when set its intrinsics replace the above",
+        description=(
+            "Path of an optional OpenCV or ROS camera_info YAML; when set, its size, K and "
+            "plumb-bob distortion replace the values above"
+        ),
     )

@@ -29,6 +29,81 @@ class VisionConfig:
     )
     frame_rate_hz: float = param(30.0, unit="Hz", min=1.0, max=240.0, description="Nominal camera frame rate")
     pad_size_m: float = param(2.0, unit="m", min=0.2, max=20.0, description="Edge of the square landing pad")
+    detector: str = param(
+        "aruco",
+        unit="-",
+        choices=("aruco", "apriltag"),
+        description="Tag detector: OpenCV ArucoDetector, or pupil-apriltags (AprilTag 3) when installed",
+    )
+    corner_refinement: str = param(
+        "edges",
+        unit="-",
+        choices=("none", "subpix", "edges"),
+        description="Corner refinement at full resolution: none, cv2.cornerSubPix, or edge-line fits",
+    )
+    search_decimation: int = param(
+        2, unit="-", min=1, max=4, description="Decimation of the full-frame search when no pad is tracked"
+    )
+    max_decimation: int = param(4, unit="-", min=1, max=8, description="Largest decimation of an ROI search")
+    roi_target_tag_px: float = param(
+        40.0,
+        unit="px",
+        min=10.0,
+        max=500.0,
+        description="ROI search decimates until the largest tag spans about this many pixels",
+    )
+    roi_margin_frac: float = param(
+        0.25, unit="-", min=0.0, max=5.0, description="ROI grows by this fraction of the pad's image size"
+    )
+    roi_margin_px: int = param(32, unit="px", min=0, max=2000, description="ROI grows by this many pixels")
+    track_timeout_s: float = param(
+        0.5, unit="s", min=0.0, max=10.0, description="After this long without a pose, search the full frame"
+    )
+    max_reproj_px: float = param(
+        3.0, unit="px", min=0.1, max=50.0, description="Reject a pose whose RMS reprojection error is larger"
+    )
+    ambiguity_ratio: float = param(
+        1.5,
+        unit="-",
+        min=1.0,
+        max=10.0,
+        description="IPPE solutions whose errors are within this ratio are resolved by the previous pose",
+    )
+    jump_speed_m_s: float = param(
+        8.0, unit="m/s", min=0.1, max=100.0, description="Largest plausible pad speed in the camera frame"
+    )
+    jump_rate_rad_s: float = param(
+        4.0, unit="rad/s", min=0.1, max=100.0, description="Largest plausible pad rotation rate in the camera"
+    )
+    jump_range_frac: float = param(
+        0.08,
+        unit="-",
+        min=0.0,
+        max=1.0,
+        description="Pose-jump tolerance grows by this fraction of the range (depth noise grows with it)",
+    )
+    jump_base_m: float = param(
+        0.15, unit="m", min=0.0, max=10.0, description="Pose-jump tolerance at zero time"
+    )
+    jump_base_rad: float = param(
+        0.15, unit="rad", min=0.0, max=3.2, description="Rotation-jump tolerance at zero time"
+    )
+    relock_frames: int = param(
+        3,
+        unit="-",
+        min=1,
+        max=100,
+        description="Consecutive consistent 'jumped' poses that re-lock the track",
+    )
+    attitude_noise_rad: float = param(
+        0.003, unit="rad", min=0.0, max=1.0, description="1-sigma error of the autopilot's attitude estimate"
+    )
+    telemetry_max_gap_s: float = param(
+        0.1, unit="s", min=0.001, max=5.0, description="Largest telemetry gap to interpolate across"
+    )
+    telemetry_max_extrapolation_s: float = param(
+        0.02, unit="s", min=0.0, max=1.0, description="Largest extrapolation past the newest telemetry sample"
+    )
     pad_tags: tuple[PadTag, ...] = table_list(
         (
             # Four 0.5 m tags on the axes: seen from 1.4 m up to beyond 15 m.

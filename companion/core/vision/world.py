@@ -1,0 +1,175 @@
+"""Deck pose in the world frame from a pad pose in the camera and the drone's state at capture time.
+
+``R_ned_pad = R_ned_body(uav at t_capture) @ R_body_cam @ R_cam_pad``: the drone's own tilt is
+removed exactly, provided the attitude is the one at the frame's capture time, which is what
+:func:`interpolate_uav_state` gives from the telemetry buffer (attitude by quaternion slerp,
+the rest linearly).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation, Slerp
+
+from companion.config.sections.camera import CameraConfig
+from companion.core.frames import Vec3
+from companion.core.records import DeckObservation, PadPoseInCamera, UavState
+from companion.core.vision.errors import RejectReason, VisionRejection
+from companion.core.vision.geometry import camera_pose_in_world, rpy_from_rotation
+
+__all__ = ["deck_observation", "interpolate_uav_state"]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def _lerp3(a: Vec3, b: Vec3, w: float) -> Vec3:
+    return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
+
+
+def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
+    samples: Sequence[UavState],
+    t_s: float,
+    *,
+    max_gap_s: float = 0.1,
+    max_extrapolation_s: float = 0.02,
+) -> UavState | VisionRejection:
+    """The drone's state at ``t_s`` from telemetry ``samples`` sorted by ``t_s``.
+
+    Between two samples at most ``max_gap_s`` apart: attitude by spherical linear interpolation of
+    the Z-Y-X attitude quaternions (correct across yaw wrap-around and for combined roll/pitch),
+    position, velocity, acceleration and yaw rate linearly. Up to ``max_extrapolation_s`` after the
+    last sample: attitude held and position advanced with the last velocity. Anything else is a
+    :class:`VisionRejection` (``TELEMETRY_EMPTY``, ``_BEFORE``, ``_AFTER``, ``_GAP``).
+    """
+    if not samples:
+        return VisionRejection(t_s=t_s, reason=RejectReason.TELEMETRY_EMPTY)
+    if not math.isfinite(t_s):
+        return VisionRejection(t_s=0.0, reason=RejectReason.TELEMETRY_BEFORE, detail=f"capture time {t_s!r}")
+    first, last = samples[0], samples[-1]
+    if t_s < first.t_s:
+        return VisionRejection(
+            t_s=t_s,
+            reason=RejectReason.TELEMETRY_BEFORE,
+            detail=f"capture {t_s:.3f} s before oldest sample {first.t_s:.3f} s",
+        )
+    if t_s > last.t_s:
+        ahead = t_s - last.t_s
+        if ahead > max_extrapolation_s:
+            return VisionRejection(
+                t_s=t_s,
+                reason=RejectReason.TELEMETRY_AFTER,
+                detail=(
+                    f"capture {ahead * 1e3:.1f} ms after newest sample "
+                    f"(limit {max_extrapolation_s * 1e3:.1f} ms)"
+                ),
+            )
+        pos = tuple(p + ahead * v for p, v in zip(last.pos_ned_m, last.vel_ned_m_s, strict=True))
+        return UavState(
+            t_s=t_s,
+            pos_ned_m=(pos[0], pos[1], pos[2]),
+            vel_ned_m_s=last.vel_ned_m_s,
+            roll_rad=last.roll_rad,
+            pitch_rad=last.pitch_rad,
+            yaw_rad=last.yaw_rad,
+            yaw_rate_rad_s=last.yaw_rate_rad_s,
+            acc_ned_m_s2=last.acc_ned_m_s2,
+        )
+    i = bisect.bisect_right([s.t_s for s in samples], t_s)
+    if i >= len(samples):
+        return last  # t_s == last.t_s
+    a, b = samples[i - 1], samples[i]
+    span = b.t_s - a.t_s
+    if span > max_gap_s:
+        return VisionRejection(
+            t_s=t_s,
+            reason=RejectReason.TELEMETRY_GAP,
+            detail=(
+                f"samples {a.t_s:.3f} s and {b.t_s:.3f} s are {span * 1e3:.0f} ms apart "
+                f"(limit {max_gap_s * 1e3:.0f} ms)"
+            ),
+        )
+    if span <= 0.0:
+        return b
+    w = (t_s - a.t_s) / span
+    rots = Rotation.from_euler(
+        "ZYX", [[a.yaw_rad, a.pitch_rad, a.roll_rad], [b.yaw_rad, b.pitch_rad, b.roll_rad]]
+    )
+    yaw, pitch, roll = Slerp([0.0, 1.0], rots)([w]).as_euler("ZYX")[0]
+    return UavState(
+        t_s=t_s,
+        pos_ned_m=_lerp3(a.pos_ned_m, b.pos_ned_m, w),
+        vel_ned_m_s=_lerp3(a.vel_ned_m_s, b.vel_ned_m_s, w),
+        roll_rad=float(roll),
+        pitch_rad=float(pitch),
+        yaw_rad=float(yaw),
+        yaw_rate_rad_s=a.yaw_rate_rad_s + w * (b.yaw_rate_rad_s - a.yaw_rate_rad_s),
+        acc_ned_m_s2=_lerp3(a.acc_ned_m_s2, b.acc_ned_m_s2, w),
+    )
+
+
+def _rotation_error_jacobian(rvec: FloatArray) -> FloatArray:
+    """J (3, 3): d(phi)/d(rvec), phi the left rotation error with R(rvec + d) = exp(phi) R(rvec)."""
+    r0, _ = cv2.Rodrigues(rvec)
+    jac = np.empty((3, 3))
+    eps = 1e-6
+    for i in range(3):
+        d = np.zeros(3)
+        d[i] = eps
+        r1, _ = cv2.Rodrigues(rvec + d)
+        phi, _ = cv2.Rodrigues(r1 @ r0.T)
+        jac[:, i] = phi.ravel() / eps
+    return jac
+
+
+def deck_observation(
+    pose: PadPoseInCamera,
+    uav_at_capture: UavState,
+    cam: CameraConfig,
+    *,
+    cov_rvec_tvec: FloatArray | None = None,
+    attitude_noise_rad: float = 0.003,
+    fallback_tilt_noise_rad: float = 0.02,
+    fallback_pos_noise_m: float = 0.05,
+) -> DeckObservation:
+    """The deck (pad) pose in NED at the frame's capture time, with a 1-sigma noise estimate.
+
+    ``uav_at_capture``: the drone's state at ``pose.t_s`` (see :func:`interpolate_uav_state`).
+    ``cov_rvec_tvec`` (6, 6): the PnP covariance (:class:`~companion.core.vision.pose.PoseEstimate`);
+    without it the fallback noise figures are used. Noise: PnP rotation error about the world's
+    horizontal axes and position error, each combined in quadrature with the attitude's
+    ``attitude_noise_rad`` (and that error's lever arm over the range to the pad).
+    """
+    rvec = np.asarray(pose.rvec_cam_pad, dtype=np.float64)
+    tvec = np.asarray(pose.t_cam_pad_m, dtype=np.float64)
+    r_cam_pad, _ = cv2.Rodrigues(rvec)
+    rpy = (uav_at_capture.roll_rad, uav_at_capture.pitch_rad, uav_at_capture.yaw_rad)
+    r_ned_cam, p_cam = camera_pose_in_world(uav_at_capture.pos_ned_m, rpy, cam)
+    r_ned_pad = r_ned_cam @ r_cam_pad
+    pos = p_cam + r_ned_cam @ tvec
+    roll, pitch, yaw = rpy_from_rotation(r_ned_pad)
+    range_m = float(np.linalg.norm(tvec))
+    if cov_rvec_tvec is not None and np.all(np.isfinite(cov_rvec_tvec)):
+        jac = _rotation_error_jacobian(rvec)
+        cov_phi = r_ned_cam @ (jac @ cov_rvec_tvec[:3, :3] @ jac.T) @ r_ned_cam.T
+        tilt_var = 0.5 * float(cov_phi[0, 0] + cov_phi[1, 1])
+        pos_var = float(np.trace(cov_rvec_tvec[3:, 3:])) / 3.0
+    else:
+        tilt_var = fallback_tilt_noise_rad**2
+        pos_var = fallback_pos_noise_m**2
+    tilt_noise = math.sqrt(max(tilt_var, 0.0) + attitude_noise_rad**2)
+    pos_noise = math.sqrt(max(pos_var, 0.0) + (attitude_noise_rad * range_m) ** 2)
+    return DeckObservation(
+        t_s=pose.t_s,
+        pos_ned_m=(float(pos[0]), float(pos[1]), float(pos[2])),
+        roll_rad=roll,
+        pitch_rad=pitch,
+        yaw_rad=yaw,
+        tilt_noise_rad=tilt_noise,
+        pos_noise_m=pos_noise,
+    )
