@@ -23,6 +23,9 @@ class MissionConfig:
     climb_rate_m_s: float = param(
         1.0, unit="m/s", min=0.1, max=5.0, description="Vertical speed while taking off and searching"
     )
+    takeoff_timeout_s: float = param(
+        30.0, unit="s", min=1.0, max=600.0, description="Give up when take-off does not reach takeoff_alt_m"
+    )
     search_timeout_s: float = param(
         120.0, unit="s", min=1.0, max=3600.0, description="Give up the search (abort to hold) after this"
     )
@@ -69,13 +72,6 @@ class MissionConfig:
     land_speed_max_m_s: float = param(
         0.5, unit="m/s", min=0.01, max=10.0, description="Relative horizontal speed for J2 to stay on"
     )
-    min_skill: float = param(
-        0.0,
-        unit="-",
-        min=-1.0,
-        max=1.0,
-        description="Least predictor skill (1 - residual/variance) to start landing, with 'confident'",
-    )
     confidence_lost_s: float = param(
         0.5, unit="s", min=0.0, max=60.0, description="Confidence lost this long during descent: wait again"
     )
@@ -87,6 +83,12 @@ class MissionConfig:
     )
     disarm_timeout_s: float = param(
         5.0, unit="s", min=0.1, max=60.0, description="Still armed this long after asking to disarm: abort"
+    )
+    mpc_overrun_limit: int = param(
+        3, unit="-", min=1, max=100, description="Consecutive MPC budget overruns that count as a fault"
+    )
+    mpc_recover_timeout_s: float = param(
+        10.0, unit="s", min=0.5, max=600.0, description="MPC still faulty this long in hold: abort"
     )
     mpc_recover_s: float = param(
         1.0, unit="s", min=0.0, max=60.0, description="MPC healthy this long after a fault: resume"

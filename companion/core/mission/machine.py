@@ -1,0 +1,468 @@
+"""The landing mission as a pure finite-state machine: ``step(status, input, cfg) -> MissionStep``.
+
+One call per tick (the app calls it at the MPC rate). At most one transition per tick; every
+transition carries a reason for the log. Thresholds come from ``[mission]``
+(:class:`~companion.config.sections.mission.MissionConfig`), all with units.
+
+Happy path::
+
+    PREFLIGHT -> TAKEOFF (on the ground) | SEARCH (already in the air: take over)
+    TAKEOFF -> SEARCH -> ALIGN -> GATHER -> LAND -> TOUCHDOWN -> DISARM -> DONE
+
+Aborts, checked before the state's own logic, in this order:
+
+1. link lost (HEARTBEAT or telemetry too old) in a commanding state -> FAILSAFE: stop the
+   stream, command nothing, let the autopilot's failsafe act (PX4 leaves OFFBOARD when the
+   setpoints stop).
+2. the autopilot left OFFBOARD after it had been in it (a pilot or the autopilot overriding us)
+   -> RELINQUISHED: command nothing.
+3. low battery -> LAND_NOW (AUTO.LAND where we are); already descending on the pad (LAND,
+   TOUCHDOWN) the descent goes on with J2 off, so it touches down now.
+4. MPC failed, or overran ``mpc_overrun_limit`` iterations in a row, while it steers (ALIGN, GATHER,
+   LAND) -> HOLD (zero velocity) until healthy for ``mpc_recover_s`` -> ALIGN; at most
+   ``max_mpc_faults`` times. In HOLD the app keeps iterating the MPC without streaming its output,
+   so its health can be seen to return.
+
+State-specific retries: pad lost during descent (above ``blind_height_m``) for
+``pad_lost_descent_s``, or drifted more than ``land_offset_max_m`` off it -> REACQUIRE (climb back
+to hover height, then ALIGN, or SEARCH when the pad is still not seen; at most ``max_reacquire``);
+confidence lost during descent for ``confidence_lost_s`` -> GATHER (back to waiting; at most
+``max_confidence_drops``). Exhausted retries and timeouts -> ABORTED (airborne: AUTO.LOITER; on
+the ground: disarm).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+from companion.config.sections.mission import MissionConfig
+from companion.core.mission.records import (
+    Landed,
+    MissionCommand,
+    MissionInput,
+    MissionState,
+    MissionStatus,
+    MissionStep,
+    ModeRequest,
+    MpcHealth,
+    Outcome,
+    Reference,
+    Transition,
+)
+
+__all__ = ["command_for", "initial_status", "step"]
+
+S = MissionState
+_Decision = tuple[MissionState, str] | None
+_Handler = Callable[[MissionStatus, MissionInput, MissionConfig], tuple[MissionStatus, _Decision]]
+
+_COMMANDING = frozenset(
+    {S.TAKEOFF, S.SEARCH, S.ALIGN, S.GATHER, S.LAND, S.REACQUIRE, S.TOUCHDOWN, S.DISARM, S.HOLD}
+)
+_AIRBORNE_NOT_LANDING = frozenset({S.TAKEOFF, S.SEARCH, S.ALIGN, S.GATHER, S.REACQUIRE, S.HOLD})
+_MPC_STEERS = frozenset({S.ALIGN, S.GATHER, S.LAND})
+_OUTCOMES = {
+    S.FAILSAFE: Outcome.FAILSAFE,
+    S.ABORTED: Outcome.ABORTED,
+    S.RELINQUISHED: Outcome.RELINQUISHED,
+}
+
+
+def initial_status(t_s: float) -> MissionStatus:
+    """The mission before its first tick."""
+    return MissionStatus(state=S.PREFLIGHT, entered_s=t_s, started_s=t_s)
+
+
+def step(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> MissionStep:
+    """Advance the mission by one tick. Pure: the same status and input give the same step."""
+    status = _remember(status, inp)
+    decision: _Decision = None
+    if not status.state.terminal:
+        decision = _global_checks(status, inp, cfg)
+        if decision is None:
+            status, decision = _HANDLERS[status.state](status, inp, cfg)
+    transitions: tuple[Transition, ...] = ()
+    if decision is not None and decision[0] is not status.state:
+        from_state = status.state
+        status, reason = _enter(status, decision[0], decision[1], inp, cfg)
+        transitions = (Transition(t_s=inp.t_s, from_state=from_state, to_state=status.state, reason=reason),)
+    return MissionStep(status=status, command=command_for(status, inp, cfg), transitions=transitions)
+
+
+# -- bookkeeping ---------------------------------------------------------------------------------
+def _remember(status: MissionStatus, inp: MissionInput) -> MissionStatus:
+    changes: dict[str, Any] = {}
+    if inp.offboard and not status.offboard_seen and status.state in _COMMANDING:
+        changes["offboard_seen"] = True
+    alt = inp.alt_m
+    if inp.height_above_pad_m is not None and alt is not None and inp.pad_obs_age_s < 1.0:
+        changes["pad_alt_m"] = alt - inp.height_above_pad_m
+    return dataclasses.replace(status, **changes) if changes else status
+
+
+def _with_timer(status: MissionStatus, holds: bool, t_s: float) -> MissionStatus:
+    """Start the state's condition timer when ``holds`` begins; clear it when it stops holding."""
+    if holds and status.timer_s is None:
+        return dataclasses.replace(status, timer_s=t_s)
+    if not holds and status.timer_s is not None:
+        return dataclasses.replace(status, timer_s=None)
+    return status
+
+
+def _held_for(status: MissionStatus, t_s: float) -> float:
+    return 0.0 if status.timer_s is None else t_s - status.timer_s
+
+
+def _retry_budget(status: MissionStatus, to: MissionState, cfg: MissionConfig) -> tuple[str, int] | None:
+    """The counter (and its limit) that entering ``to`` from ``status.state`` spends, if any."""
+    if to is S.REACQUIRE:
+        return "reacquires", cfg.max_reacquire
+    if to is S.GATHER and status.state is S.LAND:
+        return "confidence_drops", cfg.max_confidence_drops
+    if to is S.HOLD:
+        return "mpc_faults", cfg.max_mpc_faults
+    return None
+
+
+def _enter(
+    status: MissionStatus, to: MissionState, reason: str, inp: MissionInput, cfg: MissionConfig
+) -> tuple[MissionStatus, str]:
+    """The status on entering ``to``: counters, retry limits (which may turn it into ABORTED)."""
+    t = inp.t_s
+    changes: dict[str, Any] = {}
+    budget = _retry_budget(status, to, cfg)
+    if budget is not None:
+        counter, limit = budget
+        used = getattr(status, counter)
+        if used >= limit:
+            to, reason = S.ABORTED, f"{reason}; {counter} retries exhausted ({used} of {limit})"
+        else:
+            changes[counter] = used + 1
+    elif to is S.LAND and status.state is not S.TOUCHDOWN:
+        changes["attempts"] = status.attempts + 1
+        changes["land_gate_s"] = t
+    elif to is S.TOUCHDOWN and status.touchdown_s is None:
+        changes["touchdown_s"] = t
+    if to is S.DONE:
+        changes["outcome"] = Outcome.EMERGENCY_LANDED if status.state is S.LAND_NOW else Outcome.LANDED
+    elif to in _OUTCOMES:
+        changes["outcome"] = _OUTCOMES[to]
+    new = dataclasses.replace(status, state=to, entered_s=t, timer_s=None, **changes)
+    return new, reason
+
+
+# -- checks before each state's own logic ---------------------------------------------------------
+def _global_checks(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> _Decision:
+    for check in (_link_check, _battery_check, _mpc_check):
+        decision = check(status, inp, cfg)
+        if decision is not None:
+            return decision
+    return None
+
+
+def _link_check(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> _Decision:
+    if status.state not in _COMMANDING:
+        return None
+    if inp.heartbeat_age_s > cfg.heartbeat_timeout_s:
+        return S.FAILSAFE, (
+            f"link lost: no HEARTBEAT for {inp.heartbeat_age_s:.2f} s "
+            f"(heartbeat_timeout_s={cfg.heartbeat_timeout_s:g}); autopilot failsafe in charge"
+        )
+    if inp.telemetry_age_s > cfg.telemetry_timeout_s:
+        return S.FAILSAFE, (
+            f"link lost: telemetry {inp.telemetry_age_s:.2f} s old "
+            f"(telemetry_timeout_s={cfg.telemetry_timeout_s:g}); autopilot failsafe in charge"
+        )
+    if status.offboard_seen and not inp.offboard and status.state is not S.DISARM:
+        return S.RELINQUISHED, "autopilot left OFFBOARD (pilot or failsafe override): not commanding"
+    return None
+
+
+def _battery_check(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> _Decision:
+    if status.state in _AIRBORNE_NOT_LANDING and _battery_low(inp, cfg):
+        return S.LAND_NOW, (
+            f"battery {inp.battery_frac:.0%} below battery_land_frac={cfg.battery_land_frac:.0%}: land now"
+        )
+    return None
+
+
+def _mpc_check(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> _Decision:
+    if status.state not in _MPC_STEERS:
+        return None
+    if inp.mpc is MpcHealth.FAILED:
+        return S.HOLD, "MPC failed: holding position"
+    if inp.mpc_consecutive_overruns >= cfg.mpc_overrun_limit:
+        return S.HOLD, (
+            f"MPC over budget {inp.mpc_consecutive_overruns} iterations in a row "
+            f"(mpc_overrun_limit={cfg.mpc_overrun_limit}): holding position"
+        )
+    return None
+
+
+def _battery_low(inp: MissionInput, cfg: MissionConfig) -> bool:
+    return inp.battery_frac is not None and inp.battery_frac < cfg.battery_land_frac
+
+
+def _not_ready(inp: MissionInput, cfg: MissionConfig) -> list[str]:
+    problems = []
+    if inp.heartbeat_age_s > cfg.heartbeat_timeout_s:
+        problems.append(f"no HEARTBEAT for {inp.heartbeat_age_s:.2f} s")
+    if inp.uav is None or inp.telemetry_age_s > cfg.telemetry_timeout_s:
+        problems.append(f"telemetry {inp.telemetry_age_s:.2f} s old")
+    if inp.frame_age_s > cfg.frame_timeout_s:
+        problems.append(f"no camera frame for {inp.frame_age_s:.2f} s")
+    if _battery_low(inp, cfg):
+        problems.append(f"battery {inp.battery_frac:.0%} below {cfg.battery_land_frac:.0%}")
+    return problems
+
+
+def _pad_seen(inp: MissionInput, within_s: float) -> bool:
+    return inp.pad_obs_age_s <= within_s and inp.height_above_pad_m is not None
+
+
+def _height_estimate(status: MissionStatus, inp: MissionInput) -> float | None:
+    """Height above the pad: observed, else altitude minus the pad's last known altitude."""
+    if inp.height_above_pad_m is not None:
+        return inp.height_above_pad_m
+    alt = inp.alt_m
+    if alt is None or status.pad_alt_m is None:
+        return None
+    return alt - status.pad_alt_m
+
+
+def _centred(inp: MissionInput, offset_m: float, speed_m_s: float) -> bool:
+    return (
+        inp.pad_offset_horiz_m is not None
+        and inp.pad_rel_speed_horiz_m_s is not None
+        and inp.pad_offset_horiz_m <= offset_m
+        and inp.pad_rel_speed_horiz_m_s <= speed_m_s
+    )
+
+
+# -- the states -----------------------------------------------------------------------------------
+def _preflight(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    problems = _not_ready(inp, cfg)
+    if problems:
+        waited = inp.t_s - st.entered_s
+        if waited > cfg.preflight_timeout_s:
+            return st, (S.ABORTED, f"preflight not passed after {waited:.1f} s: " + "; ".join(problems))
+        return st, None
+    if inp.landed is Landed.ON_GROUND or (inp.landed is Landed.UNKNOWN and not inp.armed):
+        return st, (S.TAKEOFF, "preflight passed on the ground: arm in OFFBOARD and take off")
+    return st, (S.SEARCH, "preflight passed in the air: taking over")
+
+
+def _takeoff(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    alt = inp.alt_m
+    if alt is not None and alt >= cfg.takeoff_alt_m and inp.landed is not Landed.ON_GROUND:
+        return st, (S.SEARCH, f"took off: altitude {alt:.2f} m >= takeoff_alt_m={cfg.takeoff_alt_m:g}")
+    if inp.t_s - st.entered_s > cfg.takeoff_timeout_s:
+        return st, (
+            S.ABORTED,
+            f"take-off did not reach {cfg.takeoff_alt_m:g} m in {cfg.takeoff_timeout_s:g} s",
+        )
+    return st, None
+
+
+def _search(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if _pad_seen(inp, cfg.pad_lost_align_s):
+        return st, (S.ALIGN, f"pad seen {inp.height_above_pad_m:.2f} m below: aligning")
+    if inp.t_s - st.entered_s > cfg.search_timeout_s:
+        return st, (S.ABORTED, f"pad not found in search_timeout_s={cfg.search_timeout_s:g} s")
+    return st, None
+
+
+def _align(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if not _pad_seen(inp, cfg.pad_lost_align_s):
+        return st, (S.SEARCH, f"pad lost for {inp.pad_obs_age_s:.2f} s while aligning: searching")
+    h = inp.height_above_pad_m
+    aligned = (
+        _centred(inp, cfg.align_offset_m, cfg.align_speed_m_s)
+        and h is not None
+        and abs(h - cfg.hover_height_m) <= cfg.align_height_tol_m
+    )
+    st = _with_timer(st, aligned, inp.t_s)
+    if aligned and _held_for(st, inp.t_s) >= cfg.align_settle_s:
+        reason = (
+            f"aligned {inp.pad_offset_horiz_m:.2f} m off the pad at {h:.2f} m for "
+            f"{cfg.align_settle_s:g} s: gathering deck motion"
+        )
+        return st, (S.GATHER, reason)
+    return st, None
+
+
+def _gather(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if not _pad_seen(inp, cfg.pad_lost_align_s):
+        return st, (S.SEARCH, f"pad lost for {inp.pad_obs_age_s:.2f} s while gathering: searching")
+    if inp.predictor_confident and _centred(inp, cfg.land_offset_max_m, cfg.land_speed_max_m_s):
+        reason = (
+            f"predictor confident (skill {inp.predictor_skill_rad:.3f} rad), "
+            f"{inp.pad_offset_horiz_m:.2f} m off the pad: landing with J2"
+        )
+        return st, (S.LAND, reason)
+    return st, None
+
+
+def _land(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if inp.landed is Landed.ON_GROUND:
+        return st, (S.TOUCHDOWN, "autopilot reports ground contact")
+    h = _height_estimate(st, inp)
+    committed = h is not None and h <= cfg.blind_height_m
+    if committed:
+        return st, None  # too close to see the pad or to climb away: finish the landing
+    if inp.pad_obs_age_s > cfg.pad_lost_descent_s:
+        return st, (S.REACQUIRE, f"pad lost for {inp.pad_obs_age_s:.2f} s during descent: climbing back")
+    offset = inp.pad_offset_horiz_m
+    if offset is not None and offset > cfg.land_offset_max_m:
+        reason = (
+            f"drifted {offset:.2f} m off the pad (land_offset_max_m={cfg.land_offset_max_m:g}): climb back"
+        )
+        return st, (S.REACQUIRE, reason)
+    st = _with_timer(st, not inp.predictor_confident, inp.t_s)
+    if not inp.predictor_confident and _held_for(st, inp.t_s) >= cfg.confidence_lost_s:
+        reason = (
+            f"predictor not confident for {cfg.confidence_lost_s:g} s "
+            f"(skill {inp.predictor_skill_rad:.3f} rad): back to waiting"
+        )
+        return st, (S.GATHER, reason)
+    return st, None
+
+
+def _reacquire_target_alt(st: MissionStatus, cfg: MissionConfig) -> float | None:
+    return None if st.pad_alt_m is None else st.pad_alt_m + cfg.hover_height_m - cfg.align_height_tol_m
+
+
+def _reacquire(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    target = _reacquire_target_alt(st, cfg)
+    alt = inp.alt_m
+    high_enough = target is None or (alt is not None and alt >= target)
+    if high_enough and _pad_seen(inp, cfg.pad_lost_descent_s):
+        return st, (S.ALIGN, "pad reacquired at hover height")
+    if high_enough:
+        return st, (S.SEARCH, "back at hover height without the pad: searching")
+    if inp.t_s - st.entered_s > cfg.takeoff_timeout_s:
+        return st, (S.SEARCH, f"could not climb back in {cfg.takeoff_timeout_s:g} s: searching")
+    return st, None
+
+
+def _touchdown(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if inp.landed is Landed.IN_AIR:
+        return st, (S.LAND, "lifted off again after contact: landing continues")
+    on_ground = inp.landed is Landed.ON_GROUND
+    st = _with_timer(st, on_ground, inp.t_s)
+    if on_ground and _held_for(st, inp.t_s) >= cfg.touchdown_confirm_s:
+        return st, (S.DISARM, f"touchdown confirmed for {cfg.touchdown_confirm_s:g} s: disarming")
+    return st, None
+
+
+def _disarm(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if not inp.armed:
+        return st, (S.DONE, "disarmed on the pad")
+    if inp.t_s - st.entered_s > cfg.disarm_timeout_s:
+        return st, (S.ABORTED, f"still armed {cfg.disarm_timeout_s:g} s after asking to disarm")
+    return st, None
+
+
+def _hold(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    healthy = inp.mpc is MpcHealth.OK and inp.mpc_consecutive_overruns == 0
+    st = _with_timer(st, healthy, inp.t_s)
+    if healthy and _held_for(st, inp.t_s) >= cfg.mpc_recover_s:
+        return st, (S.ALIGN, f"MPC healthy for {cfg.mpc_recover_s:g} s: aligning again")
+    if inp.t_s - st.entered_s > cfg.mpc_recover_timeout_s:
+        return st, (
+            S.ABORTED,
+            f"MPC not healthy within mpc_recover_timeout_s={cfg.mpc_recover_timeout_s:g} s",
+        )
+    return st, None
+
+
+def _land_now(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if inp.landed is Landed.ON_GROUND and not inp.armed:
+        return st, (S.DONE, "autopilot landed and disarmed")
+    return st, None
+
+
+def _terminal(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    return st, None
+
+
+_HANDLERS: dict[MissionState, _Handler] = {
+    S.PREFLIGHT: _preflight,
+    S.TAKEOFF: _takeoff,
+    S.SEARCH: _search,
+    S.ALIGN: _align,
+    S.GATHER: _gather,
+    S.LAND: _land,
+    S.REACQUIRE: _reacquire,
+    S.TOUCHDOWN: _touchdown,
+    S.DISARM: _disarm,
+    S.HOLD: _hold,
+    S.LAND_NOW: _land_now,
+    S.DONE: _terminal,
+    S.FAILSAFE: _terminal,
+    S.ABORTED: _terminal,
+    S.RELINQUISHED: _terminal,
+}
+
+
+# -- what each state asks for ---------------------------------------------------------------------
+def _offboard(
+    reference: Reference,
+    *,
+    want_armed: bool | None = None,
+    j2_enabled: bool = False,
+    height_above_pad_m: float = 0.0,
+    climb_rate_m_s: float = 0.0,
+    descent_rate_m_s: float = 0.0,
+) -> MissionCommand:
+    return MissionCommand(
+        reference=reference,
+        stream=True,
+        want_mode=ModeRequest.OFFBOARD,
+        want_armed=want_armed,
+        j2_enabled=j2_enabled,
+        height_above_pad_m=height_above_pad_m,
+        climb_rate_m_s=climb_rate_m_s,
+        descent_rate_m_s=descent_rate_m_s,
+    )
+
+
+_SILENT = MissionCommand(reference=Reference.NONE, stream=False, want_mode=ModeRequest.NONE, want_armed=None)
+
+
+def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as the table it is)
+    status: MissionStatus, inp: MissionInput, cfg: MissionConfig
+) -> MissionCommand:
+    """The command of ``status.state`` given this tick's input."""
+    state = status.state
+    alt = inp.alt_m
+    if state is S.TAKEOFF:
+        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, want_armed=True)
+    if state is S.SEARCH:
+        if alt is not None and alt >= cfg.search_alt_max_m:
+            return _offboard(Reference.STOP)
+        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s)
+    if state in (S.ALIGN, S.GATHER):
+        return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
+    if state is S.LAND:
+        return _offboard(Reference.LAND_ON_PAD, j2_enabled=not _battery_low(inp, cfg))
+    if state is S.REACQUIRE:
+        target = _reacquire_target_alt(status, cfg)
+        if target is not None and alt is not None and alt >= target:
+            return _offboard(Reference.STOP)
+        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s)
+    if state is S.TOUCHDOWN:
+        return _offboard(Reference.PRESS_DOWN, descent_rate_m_s=cfg.touchdown_descent_m_s)
+    if state is S.DISARM:
+        return _offboard(Reference.PRESS_DOWN, descent_rate_m_s=cfg.touchdown_descent_m_s, want_armed=False)
+    if state is S.HOLD:
+        return _offboard(Reference.STOP)
+    if state is S.LAND_NOW:
+        return dataclasses.replace(_SILENT, want_mode=ModeRequest.LAND)
+    if state is S.ABORTED:
+        if inp.landed is Landed.ON_GROUND:
+            return dataclasses.replace(_SILENT, want_armed=False)
+        return dataclasses.replace(_SILENT, want_mode=ModeRequest.HOLD)
+    return _SILENT  # PREFLIGHT, DONE, FAILSAFE, RELINQUISHED

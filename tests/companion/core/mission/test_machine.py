@@ -1,0 +1,418 @@
+"""The landing mission state machine: the happy path, every abort path, and invariants."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.config.sections.mission import MissionConfig
+from companion.core.mission import (
+    Landed,
+    MissionCommand,
+    MissionInput,
+    MissionInputError,
+    MissionState,
+    MissionStatus,
+    MissionStep,
+    ModeRequest,
+    MpcHealth,
+    Outcome,
+    Reference,
+    initial_status,
+    step,
+)
+from companion.core.records import UavState
+
+S = MissionState
+SILENT = MissionCommand(reference=Reference.NONE, stream=False, want_mode=ModeRequest.NONE, want_armed=None)
+CFG = MissionConfig()
+DT = 0.05  # 20 Hz ticks
+
+
+def _uav(alt_m: float) -> UavState:
+    return UavState(t_s=0.0, pos_ned_m=(0.0, 0.0, -alt_m), vel_ned_m_s=(0.0, 0.0, 0.0), roll_rad=0.0,
+                    pitch_rad=0.0, yaw_rad=0.0)  # fmt: skip
+
+
+class Flight:
+    """Drives the machine tick by tick from a healthy default input; ``world`` fields are sticky."""
+
+    def __init__(self, cfg: MissionConfig = CFG, **world: Any) -> None:
+        self.cfg = cfg
+        self.t_s = 0.0
+        self.status: MissionStatus = initial_status(0.0)
+        self.log: list[MissionStep] = []
+        self.world: dict[str, Any] = {
+            "heartbeat_age_s": 0.1,
+            "telemetry_age_s": 0.02,
+            "frame_age_s": 0.03,
+            "alt_m": 0.0,
+            "armed": False,
+            "offboard": False,
+            "landed": Landed.ON_GROUND,
+            "pad_obs_age_s": math.inf,
+            "height_above_pad_m": None,
+            "pad_offset_horiz_m": None,
+            "pad_rel_speed_horiz_m_s": None,
+            "predictor_confident": False,
+            "mpc": MpcHealth.OK,
+            "battery_frac": 0.9,
+        } | world
+
+    def set(self, **changes: Any) -> None:
+        self.world |= changes
+
+    def over_pad(self, height_m: float, offset_m: float = 0.1, speed_m_s: float = 0.05) -> None:
+        """The pad in view ``height_m`` below a drone flying at pad altitude 0 + height_m."""
+        self.set(alt_m=height_m, pad_obs_age_s=0.03, height_above_pad_m=height_m,
+                 pad_offset_horiz_m=offset_m, pad_rel_speed_horiz_m_s=speed_m_s)  # fmt: skip
+
+    def lose_pad(self, age_s: float) -> None:
+        self.set(pad_obs_age_s=age_s, height_above_pad_m=None, pad_offset_horiz_m=None,
+                 pad_rel_speed_horiz_m_s=None)  # fmt: skip
+
+    def tick(self, n: int = 1) -> MissionStep:
+        for _ in range(n):
+            self.t_s += DT
+            w = dict(self.world)
+            alt = w.pop("alt_m")
+            out = step(self.status, MissionInput(t_s=self.t_s, uav=_uav(alt), **w), self.cfg)
+            self.status = out.status
+            self.log.append(out)
+        return self.log[-1]
+
+    def run_until(self, state: MissionState, max_s: float = 60.0) -> MissionStep:
+        for _ in range(int(max_s / DT)):
+            out = self.tick()
+            if out.status.state is state:
+                return out
+        raise AssertionError(f"never reached {state} in {max_s} s; now {self.status.state}: {self.reasons()}")
+
+    def states(self) -> list[MissionState]:
+        seq = [S.PREFLIGHT]
+        for out in self.log:
+            seq.extend(t.to_state for t in out.transitions)
+        return seq
+
+    def reasons(self) -> list[str]:
+        return [t.reason for out in self.log for t in out.transitions]
+
+
+def _airborne_in_gather() -> Flight:
+    f = Flight(landed=Landed.IN_AIR, armed=True, offboard=True)
+    f.over_pad(CFG.hover_height_m)
+    f.run_until(S.GATHER)
+    return f
+
+
+def _descending() -> Flight:
+    f = _airborne_in_gather()
+    f.set(predictor_confident=True)
+    f.run_until(S.LAND)
+    f.over_pad(2.0)
+    f.tick()
+    return f
+
+
+def test_happy_path_from_the_ground_to_disarmed_on_the_pad() -> None:
+    f = Flight()
+    out = f.tick()
+    assert out.status.state is S.TAKEOFF
+    cmd = out.command
+    assert (cmd.reference, cmd.stream, cmd.want_mode, cmd.want_armed) == (
+        Reference.CLIMB, True, ModeRequest.OFFBOARD, True,
+    )  # fmt: skip
+    assert cmd.climb_rate_m_s == CFG.climb_rate_m_s
+    f.set(armed=True, offboard=True, landed=Landed.IN_AIR, alt_m=CFG.takeoff_alt_m + 0.1)
+    assert f.tick().status.state is S.SEARCH
+    assert f.tick().command.reference is Reference.CLIMB
+    f.over_pad(CFG.hover_height_m)
+    out = f.tick()
+    assert out.status.state is S.ALIGN
+    assert (out.command.reference, out.command.height_above_pad_m) == (
+        Reference.TRACK_PAD,
+        CFG.hover_height_m,
+    )
+    out = f.run_until(S.GATHER)
+    assert out.status.entered_s - f.log[-2].status.entered_s >= CFG.align_settle_s - 1e-9
+    f.tick(20)
+    assert f.status.state is S.GATHER  # waits until the predictor is confident
+    f.set(predictor_confident=True)
+    out = f.tick()
+    assert out.status.state is S.LAND
+    assert (out.command.reference, out.command.j2_enabled) == (Reference.LAND_ON_PAD, True)
+    f.over_pad(0.2)
+    f.set(landed=Landed.ON_GROUND)
+    out = f.tick()
+    assert (out.status.state, out.command.reference) == (S.TOUCHDOWN, Reference.PRESS_DOWN)
+    out = f.run_until(S.DISARM)
+    assert out.command.want_armed is False
+    assert out.command.stream  # setpoints keep flowing until disarmed: PX4 must not see a loss
+    f.set(armed=False)
+    out = f.tick()
+    assert out.status.state is S.DONE
+    assert out.status.outcome is Outcome.LANDED
+    assert (out.command.stream, out.command.want_mode, out.command.want_armed) == (
+        False,
+        ModeRequest.NONE,
+        None,
+    )
+    assert f.states() == [S.PREFLIGHT, S.TAKEOFF, S.SEARCH, S.ALIGN, S.GATHER, S.LAND, S.TOUCHDOWN, S.DISARM,
+                          S.DONE]  # fmt: skip
+    assert out.status.attempts == 1
+    assert out.status.land_gate_s is not None
+    assert out.status.touchdown_s is not None
+    assert out.status.touchdown_s > out.status.land_gate_s
+
+
+def test_in_the_air_the_companion_takes_over_without_arming() -> None:
+    f = Flight(landed=Landed.IN_AIR, armed=True, alt_m=5.0)
+    out = f.tick()
+    assert out.status.state is S.SEARCH
+    assert out.command.want_armed is None
+    assert "taking over" in out.transitions[0].reason
+
+
+def test_preflight_waits_for_frames_and_gives_up_naming_the_camera() -> None:
+    f = Flight(frame_age_s=math.inf)
+    f.tick(int(CFG.preflight_timeout_s / DT) - 2)
+    assert f.status.state is S.PREFLIGHT
+    assert not f.log[-1].command.stream  # nothing is commanded before preflight passes
+    out = f.run_until(S.ABORTED, max_s=1.0)
+    assert "no camera frame" in out.transitions[0].reason
+    assert out.command.want_armed is False  # on the ground: make sure we stay disarmed
+
+
+def test_search_climbs_to_the_ceiling_then_stops_and_times_out_to_autopilot_hold() -> None:
+    f = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, alt_m=5.0)
+    assert f.tick().command.reference is Reference.CLIMB
+    f.set(alt_m=CFG.search_alt_max_m)
+    assert f.tick().command.reference is Reference.STOP
+    out = f.run_until(S.ABORTED, max_s=CFG.search_timeout_s + 1.0)
+    assert "search_timeout_s" in out.transitions[0].reason
+    assert (out.command.stream, out.command.want_mode) == (False, ModeRequest.HOLD)
+
+
+def test_pad_lost_during_descent_climbs_back_and_reacquires() -> None:
+    f = _descending()
+    f.lose_pad(CFG.pad_lost_descent_s / 2)
+    f.tick(3)
+    assert f.status.state is S.LAND  # a short dropout is tolerated
+    f.lose_pad(CFG.pad_lost_descent_s + 0.1)
+    out = f.tick()
+    assert out.status.state is S.REACQUIRE
+    assert out.command.reference is Reference.CLIMB
+    assert out.status.reacquires == 1
+    f.set(alt_m=CFG.hover_height_m)  # climbed back; pad still unseen for a moment
+    f.over_pad(CFG.hover_height_m)
+    out = f.tick()
+    assert out.status.state is S.ALIGN
+    assert out.transitions[0].reason == "pad reacquired at hover height"
+
+
+def test_reacquire_retries_are_bounded() -> None:
+    cfg = dataclasses.replace(CFG, max_reacquire=1)
+    f = Flight(cfg, landed=Landed.IN_AIR, armed=True, offboard=True)
+    f.over_pad(cfg.hover_height_m)
+    f.set(predictor_confident=True)
+    for attempt in range(2):
+        f.run_until(S.LAND)
+        f.over_pad(2.0)
+        f.tick()
+        f.lose_pad(cfg.pad_lost_descent_s + 0.1)
+        out = f.tick()
+        if attempt == 0:
+            assert out.status.state is S.REACQUIRE
+            f.over_pad(cfg.hover_height_m)
+    assert out.status.state is S.ABORTED
+    assert "reacquires retries exhausted (1 of 1)" in out.transitions[0].reason
+    assert out.status.outcome is Outcome.ABORTED
+
+
+def test_below_the_blind_height_a_lost_pad_does_not_abort_the_landing() -> None:
+    f = _descending()
+    f.over_pad(CFG.blind_height_m - 0.1)
+    f.tick()
+    f.lose_pad(5.0)  # the camera is too close to see the tags
+    f.set(height_above_pad_m=None)
+    f.tick(40)
+    assert f.status.state is S.LAND
+
+
+def test_drifting_off_the_pad_during_descent_climbs_back() -> None:
+    f = _descending()
+    f.over_pad(1.5, offset_m=CFG.land_offset_max_m + 0.2)
+    out = f.tick()
+    assert out.status.state is S.REACQUIRE
+    assert "drifted" in out.transitions[0].reason
+
+
+def test_confidence_drop_returns_to_waiting_only_after_it_lasts() -> None:
+    f = _descending()
+    f.set(predictor_confident=False)
+    f.tick(int(CFG.confidence_lost_s / DT) - 2)
+    assert f.status.state is S.LAND
+    f.set(predictor_confident=True)  # flicker back: timer resets
+    f.tick()
+    f.set(predictor_confident=False)
+    f.tick(int(CFG.confidence_lost_s / DT) - 2)
+    assert f.status.state is S.LAND
+    out = f.run_until(S.GATHER, max_s=1.0)
+    assert out.status.confidence_drops == 1
+    assert out.command.j2_enabled is False
+    assert out.command.height_above_pad_m == CFG.hover_height_m
+
+
+def test_mpc_failure_holds_then_resumes_and_repeated_faults_abort() -> None:
+    f = _airborne_in_gather()
+    f.set(mpc=MpcHealth.FAILED)
+    out = f.tick()
+    assert (out.status.state, out.command.reference) == (S.HOLD, Reference.STOP)
+    assert out.command.want_mode is ModeRequest.OFFBOARD
+    f.tick(10)
+    assert f.status.state is S.HOLD
+    f.set(mpc=MpcHealth.OK)
+    out = f.run_until(S.ALIGN, max_s=CFG.mpc_recover_s + 0.2)
+    assert out.status.mpc_faults == 1
+    for _ in range(CFG.max_mpc_faults - 1):
+        f.set(mpc=MpcHealth.FAILED)
+        f.run_until(S.HOLD, max_s=0.2)
+        f.set(mpc=MpcHealth.OK)
+        f.run_until(S.ALIGN, max_s=CFG.mpc_recover_s + 0.2)
+    f.set(mpc_consecutive_overruns=CFG.mpc_overrun_limit)
+    out = f.tick()
+    assert out.status.state is S.ABORTED
+    assert "mpc_overrun_limit" in out.transitions[0].reason
+
+
+def test_mpc_overruns_below_the_limit_are_tolerated() -> None:
+    f = _airborne_in_gather()
+    f.set(mpc=MpcHealth.OVERRUN, mpc_consecutive_overruns=CFG.mpc_overrun_limit - 1)
+    f.tick(10)
+    assert f.status.state is S.GATHER
+
+
+@pytest.mark.parametrize("field", ["heartbeat_age_s", "telemetry_age_s"])
+def test_link_loss_stops_commanding_and_stays_stopped(field: str) -> None:
+    f = _descending()
+    f.set(**{field: 5.0})
+    out = f.tick()
+    assert out.status.state is S.FAILSAFE
+    assert out.status.outcome is Outcome.FAILSAFE
+    assert (out.command.stream, out.command.want_mode, out.command.want_armed) == (
+        False,
+        ModeRequest.NONE,
+        None,
+    )
+    assert "autopilot failsafe" in out.transitions[0].reason
+    f.set(**{field: 0.01})  # the link returns: the autopilot's failsafe stays in charge
+    f.tick(20)
+    assert f.status.state is S.FAILSAFE
+    assert not f.log[-1].command.stream
+
+
+def test_low_battery_lands_now_with_the_autopilot_and_ends_as_emergency() -> None:
+    f = _airborne_in_gather()
+    f.set(battery_frac=CFG.battery_land_frac - 0.01)
+    out = f.tick()
+    assert out.status.state is S.LAND_NOW
+    assert (out.command.stream, out.command.want_mode) == (False, ModeRequest.LAND)
+    f.set(landed=Landed.ON_GROUND, armed=False)
+    out = f.tick()
+    assert out.status.state is S.DONE
+    assert out.status.outcome is Outcome.EMERGENCY_LANDED
+
+
+def test_low_battery_during_descent_finishes_on_the_pad_without_waiting() -> None:
+    f = _descending()
+    f.set(battery_frac=0.05)
+    out = f.tick()
+    assert out.status.state is S.LAND
+    assert out.command.j2_enabled is False
+
+
+def test_autopilot_leaving_offboard_relinquishes_control() -> None:
+    f = _airborne_in_gather()
+    f.set(offboard=False)
+    out = f.tick()
+    assert out.status.state is S.RELINQUISHED
+    assert not out.command.stream
+    assert out.command.want_mode is ModeRequest.NONE
+
+
+def test_a_bounce_after_contact_goes_back_to_landing_without_a_new_attempt() -> None:
+    f = _descending()
+    f.set(landed=Landed.ON_GROUND)
+    f.tick()
+    f.set(landed=Landed.IN_AIR)
+    out = f.tick()
+    assert out.status.state is S.LAND
+    assert out.status.attempts == 1
+
+
+def test_input_record_refuses_nan_and_negative_ages() -> None:
+    base: dict[str, Any] = {
+        "t_s": 1.0, "heartbeat_age_s": 0.1, "telemetry_age_s": 0.1, "frame_age_s": 0.1, "uav": None,
+        "armed": False, "offboard": False, "landed": Landed.UNKNOWN, "pad_obs_age_s": math.inf,
+    }  # fmt: skip
+    MissionInput(**base)
+    for key, bad in (("frame_age_s", math.nan), ("heartbeat_age_s", -1.0), ("t_s", math.inf),
+                     ("height_above_pad_m", math.nan), ("battery_frac", 1.5)):  # fmt: skip
+        with pytest.raises(MissionInputError, match=key):
+            MissionInput(**(base | {key: bad}))
+
+
+ages = st.one_of(st.floats(0.0, 10.0), st.just(math.inf))
+opt_pos = st.one_of(st.none(), st.floats(0.0, 20.0))
+inputs = st.fixed_dictionaries(
+    {
+        "heartbeat_age_s": ages,
+        "telemetry_age_s": ages,
+        "frame_age_s": ages,
+        "alt_m": st.floats(-1.0, 30.0),
+        "armed": st.booleans(),
+        "offboard": st.booleans(),
+        "landed": st.sampled_from(Landed),
+        "pad_obs_age_s": ages,
+        "height_above_pad_m": opt_pos,
+        "pad_offset_horiz_m": opt_pos,
+        "pad_rel_speed_horiz_m_s": opt_pos,
+        "predictor_confident": st.booleans(),
+        "mpc": st.sampled_from(MpcHealth),
+        "mpc_consecutive_overruns": st.integers(0, 10),
+        "battery_frac": st.one_of(st.none(), st.floats(0.0, 1.0)),
+    }
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seq=st.lists(st.tuples(st.integers(1, 60), inputs), min_size=1, max_size=25))
+def test_any_input_sequence_keeps_the_safety_invariants(seq: list[tuple[int, dict[str, Any]]]) -> None:
+    f = Flight()
+    terminal_at: MissionState | None = None
+    for repeats, world in seq:
+        f.set(**world)
+        for _ in range(repeats):
+            out = f.tick()
+            state, cmd = out.status.state, out.command
+            assert len(out.transitions) <= 1
+            if terminal_at is not None:
+                assert state is terminal_at, "terminal states are absorbing"
+            if state.terminal:
+                terminal_at = state
+            if state in (S.PREFLIGHT, S.FAILSAFE, S.RELINQUISHED, S.DONE, S.LAND_NOW, S.ABORTED):
+                assert not cmd.stream
+            if cmd.stream:
+                assert cmd.want_mode is ModeRequest.OFFBOARD
+            assert cmd.j2_enabled is False or state is S.LAND
+            assert cmd.want_armed is not True or state is S.TAKEOFF
+            s = out.status
+            assert s.reacquires <= CFG.max_reacquire
+            assert s.confidence_drops <= CFG.max_confidence_drops
+            assert s.mpc_faults <= CFG.max_mpc_faults
+            assert (s.outcome is Outcome.NONE) == (not state.terminal)
