@@ -17,6 +17,13 @@ class MissionConfig:
     search_alt_max_m: float = param(
         15.0, unit="m", min=1.0, max=100.0, description="Highest altitude to climb to while searching"
     )
+    pad_filter_tau_s: float = param(
+        2.0,
+        unit="s",
+        min=0.05,
+        max=60.0,
+        description="Time constant of the low-pass on the observed pad position (heave, noise)",
+    )
     takeoff_alt_m: float = param(
         2.0, unit="m", min=0.5, max=50.0, description="Altitude above home to climb to after take-off"
     )
