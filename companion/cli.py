@@ -13,7 +13,12 @@ from companion.io.log_setup import configure_logging
 __all__ = ["build_parser", "main"]
 
 # Modules that provide `register(subparsers)`; each adds one top-level sub-command.
-COMMAND_MODULES: tuple[str, ...] = ("companion.config.cli", "benchmarks.cli", "sitl_sim.cli")
+COMMAND_MODULES: tuple[str, ...] = (
+    "companion.config.cli",
+    "benchmarks.cli",
+    "sitl_sim.cli",
+    "companion.replay.cli",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

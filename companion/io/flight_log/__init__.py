@@ -6,7 +6,13 @@ Writing: :class:`FlightLogger` (asyncio-friendly, a writer thread) or :class:`Fl
 :mod:`companion.io.flight_log.messages`.
 """
 
-from companion.io.flight_log.errors import FlightLogError, ForeignBagError, LogReadError, LogWriteError
+from companion.io.flight_log.errors import (
+    FlightLogError,
+    ForeignBagError,
+    LogReadError,
+    LogWriteError,
+    NotAZerotiltLogError,
+)
 from companion.io.flight_log.foreign import ForeignDeck, read_foreign_deck
 from companion.io.flight_log.messages import Topic, build_typestore
 from companion.io.flight_log.reader import FlightLog, find_mcap, read_flight_log
@@ -50,6 +56,7 @@ __all__ = [
     "MissionTransition",
     "ModeEstimate",
     "MpcSolution",
+    "NotAZerotiltLogError",
     "PredictionRecord",
     "RunInfo",
     "Topic",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["FlightLogError", "ForeignBagError", "LogReadError", "LogWriteError"]
+__all__ = ["FlightLogError", "ForeignBagError", "LogReadError", "LogWriteError", "NotAZerotiltLogError"]
 
 
 class FlightLogError(Exception):
@@ -15,6 +15,10 @@ class LogWriteError(FlightLogError):
 
 class LogReadError(FlightLogError):
     """A log could not be read at all (missing, not MCAP, no readable data). Messages name the file."""
+
+
+class NotAZerotiltLogError(LogReadError):
+    """The file or directory is readable but is not a zerotilt log (read it as a foreign bag)."""
 
 
 class ForeignBagError(LogReadError):

@@ -16,7 +16,7 @@ from typing import TypeVar
 from rosbags.serde import SerdeError
 
 from companion.core.records import RecordError
-from companion.io.flight_log.errors import LogReadError
+from companion.io.flight_log.errors import LogReadError, NotAZerotiltLogError
 from companion.io.flight_log.mcap_scan import McapScan
 from companion.io.flight_log.messages import TOPIC_TYPES, Topic, build_typestore, decode
 from companion.io.flight_log.records import LogRecord, RunInfo
@@ -53,7 +53,7 @@ def find_mcap(path: Path | str) -> Path:
             return own
         found = sorted(path.glob("*.mcap"))
         if not found:
-            raise LogReadError(f"{path}: directory holds no .mcap file")
+            raise NotAZerotiltLogError(f"{path}: directory holds no .mcap file")
         return found[0]
     if not path.exists():
         raise LogReadError(f"{path}: no such file or directory")
@@ -109,7 +109,7 @@ def read_flight_log(path: Path | str, *, images: bool = False) -> FlightLog:
             raise LogReadError(f"{mcap}: {scan.problem}")
         problems.append(f"{mcap}: {scan.problem}; read {sum(counts.values())} messages before it")
     if run_info is None and not any(t in TOPIC_TYPES for t in counts):
-        raise LogReadError(
+        raise NotAZerotiltLogError(
             f"{mcap}: not a zerotilt flight log (no /zerotilt topics; topics: {', '.join(sorted(counts))}); "
             "read it as a foreign bag"
         )

@@ -1,0 +1,99 @@
+"""``zerotilt replay LOG``: re-run the estimator on a recorded flight (or a foreign bag) and draw it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``replay`` sub-command."""
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "replay",
+        help="re-run the estimator on a flight log or a ROS 1/ROS 2 bag; plots and summary.json",
+        description=(
+            "Read LOG (a zerotilt log directory or .mcap, a ROS 2 bag directory or .mcap, or a ROS 1 "
+            ".bag), re-run the deck estimator in simulated time and write PNG plots and summary.json "
+            "to DIR. With the recorded config and method it reproduces the recorded predictions."
+        ),
+    )
+    p.add_argument("log", type=Path, metavar="LOG")
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="config to replay with (default: the one recorded in the log)",
+    )
+    p.add_argument("--method", default=None, metavar="NAME", help="deck estimator (default: the config's)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="output directory (default: LOG.replay next to the log)",
+    )
+    p.add_argument(
+        "--topic",
+        default=None,
+        help="deck-pose topic of a foreign bag (PoseStamped, Odometry or Imu); default: picked from the bag",
+    )
+    p.add_argument("--frame", choices=("enu", "ned"), default="enu", help="frame of a foreign bag's poses")
+    p.add_argument("--level-deg", type=float, default=5.0, help="deck tilt below which a window is marked")
+    p.add_argument("--no-plots", action="store_true", help="write summary.json only")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from companion.replay.errors import ReplayError
+    from companion.replay.progress import Progress
+    from companion.replay.run import ReplayOptions, replay
+    from companion.replay.source import load_input
+
+    log: Path = args.log
+    out: Path = args.out if args.out is not None else log.with_name(log.name + ".replay")
+    opts = ReplayOptions(
+        log=log,
+        out_dir=out,
+        config_path=args.config,
+        method=args.method,
+        topic=args.topic,
+        frame=args.frame,
+        level_deg=args.level_deg,
+        plots=not args.no_plots,
+    )
+    try:
+        n_events = 0 if args.quiet else len(load_input(log, topic=args.topic, frame=args.frame).events)
+        outcome = replay(opts, progress=None if args.quiet else Progress(n_events, "replay"))
+    except ReplayError as err:
+        print(f"zerotilt replay: {err}", file=sys.stderr)
+        return 2
+    s = outcome.summary
+    for problem in s["problems"]:
+        print(f"zerotilt replay: warning: {problem}", file=sys.stderr)
+    print(f"{s['log']}: {s['kind']} log, {s['n_observations']} observations over {s['duration_s']:.1f} s")
+    print(f"method {s['method']} (config: {s['config_source']}, schedule: {s['schedule']})")
+    print(f"{'horizon':>8} {'n':>7} {'roll RMS':>10} {'pitch RMS':>10}   (deg)")
+    for row in s["horizons"]:
+        import math
+
+        def deg(x: float) -> str:
+            return f"{math.degrees(x):10.3f}" if math.isfinite(x) else f"{'-':>10}"
+
+        print(
+            f"{row['horizon_s']:>7.2f}s {row['n']:>7} {deg(row['rms_roll_rad'])} {deg(row['rms_pitch_rad'])}"
+        )
+    rec = s["recorded_predictions"]
+    if rec is not None:
+        verdict = "reproduced" if rec["reproduced"] else "NOT reproduced"
+        print(
+            f"recorded predictions: {rec['n_compared']}/{rec['n_recorded']} compared, "
+            f"max |diff| {rec['max_abs_diff']}, {verdict}"
+        )
+    print(f"wrote {', '.join(str(f) for f in outcome.files)}")
+    return 0

@@ -1,0 +1,143 @@
+"""The replay's figures, drawn with matplotlib's Agg backend (no display needed). Angles in degrees."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from companion.core.records import UavState
+from companion.io.flight_log import MpcSolution
+from companion.replay.analysis import HorizonScores, ObservedSeries, tilt_rad
+
+__all__ = ["plot_altitude_tilt", "plot_error_by_horizon", "plot_predictions"]
+
+_COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple")
+
+
+def _figure(rows: int, height_in: float) -> tuple[Figure, list[Axes]]:
+    # A bare Figure draws with the Agg canvas: no pyplot, no global backend state, no display.
+    fig = Figure(figsize=(11.0, height_in), layout="constrained")
+    axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
+    return fig, axes
+
+
+def plot_predictions(
+    path: Path, observed: ObservedSeries, scores: Sequence[HorizonScores], title: str
+) -> Path:
+    """Observed roll and pitch against the values predicted 0.25/0.5/1.0 s earlier (paper Fig. 4/6)."""
+    fig, (ax_r, ax_p) = _figure(2, 6.5)
+    for ax, obs, attr, name in (
+        (ax_r, observed.roll_rad, "pred_roll_rad", "roll"),
+        (ax_p, observed.pitch_rad, "pred_pitch_rad", "pitch"),
+    ):
+        ax.plot(observed.t_s, np.degrees(obs), color="black", lw=1.0, label="observed")
+        for colour, sc in zip(_COLOURS, scores, strict=False):
+            ax.plot(
+                sc.t_target_s,
+                np.degrees(getattr(sc, attr)),
+                color=colour,
+                lw=0.8,
+                alpha=0.8,
+                label=f"predicted {sc.horizon_s:g} s ahead",
+            )
+        ax.set_ylabel(f"{name} (deg)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    ax_p.set_xlabel("time (s)")
+    ax_r.set_title(title)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _spans(t: npt.NDArray[np.float64], mask: npt.NDArray[np.bool_]) -> list[tuple[float, float]]:
+    """[start, end] times of the runs where ``mask`` is True."""
+    if not t.size:
+        return []
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def plot_altitude_tilt(
+    path: Path,
+    observed: ObservedSeries,
+    uav: Sequence[UavState],
+    mpc: Sequence[MpcSolution],
+    *,
+    gate_t_s: float | None,
+    touchdown_t_s: float | None,
+    level_deg: float,
+    title: str,
+) -> Path:
+    """Drone altitude and deck height (up, m), deck tilt (deg), with the gate, J2-on spans, level
+    windows (tilt < ``level_deg``) and touchdown marked."""
+    fig, (ax_z, ax_t) = _figure(2, 6.5)
+    if uav:
+        t_u = np.array([s.t_s for s in uav])
+        ax_z.plot(t_u, [-s.pos_ned_m[2] for s in uav], color="tab:blue", lw=1.0, label="drone altitude")
+    ax_z.plot(observed.t_s, -observed.z_ned_m, color="black", lw=1.0, label="deck height")
+    ax_z.set_ylabel("up (m)")
+    tilt_deg = np.degrees(tilt_rad(observed.roll_rad, observed.pitch_rad))
+    ax_t.plot(observed.t_s, tilt_deg, color="black", lw=1.0, label="deck tilt")
+    ax_t.axhline(level_deg, color="tab:green", lw=0.8, ls=":")
+    for k, (a, b) in enumerate(_spans(observed.t_s, tilt_deg < level_deg)):
+        ax_t.axvspan(
+            a, b, color="tab:green", alpha=0.15, lw=0, label=f"tilt < {level_deg:g} deg" if k == 0 else None
+        )
+    if mpc:
+        t_m = np.array([m.t_s for m in mpc])
+        j2 = np.array([m.j2_enabled for m in mpc])
+        for k, (a, b) in enumerate(_spans(t_m, j2)):
+            ax_z.axvspan(a, b, color="tab:orange", alpha=0.15, lw=0, label="J2 on" if k == 0 else None)
+    for ax in (ax_z, ax_t):
+        if gate_t_s is not None:
+            ax.axvline(gate_t_s, color="tab:orange", lw=1.2, ls="--", label="landing gate")
+        if touchdown_t_s is not None:
+            ax.axvline(touchdown_t_s, color="tab:red", lw=1.2, label="touchdown")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    ax_t.set_ylabel("deck tilt (deg)")
+    ax_t.set_xlabel("time (s)")
+    ax_z.set_title(title)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_error_by_horizon(
+    path: Path, curves: Sequence[tuple[str, Sequence[dict[str, float | int]]]], title: str
+) -> Path:
+    """RMS roll and pitch error (deg) against horizon (s), one line pair per named curve."""
+    fig, (ax,) = _figure(1, 4.5)
+    styles = (("tab:blue", 1.2), ("tab:red", 3.0), ("tab:green", 1.2))
+    for (colour, width), (name, rows) in zip(styles, curves, strict=False):
+        ok = [r for r in rows if int(r["n"]) > 0]
+        h = [float(r["horizon_s"]) for r in ok]
+        kw: dict[str, Any] = {
+            "lw": width,
+            "alpha": 0.6 if width > 2 else 1.0,
+            "zorder": 1 if width > 2 else 2,
+        }
+        ax.plot(
+            h, np.degrees([float(r["rms_roll_rad"]) for r in ok]), color=colour, label=f"{name} roll", **kw
+        )
+        ax.plot(
+            h,
+            np.degrees([float(r["rms_pitch_rad"]) for r in ok]),
+            color=colour,
+            ls="--",
+            label=f"{name} pitch",
+            **kw,
+        )
+    ax.set_xlabel("horizon (s)")
+    ax.set_ylabel("RMS error (deg)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.savefig(path, dpi=110)
+    return path

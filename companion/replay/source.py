@@ -1,0 +1,106 @@
+"""What a replay reads: our own log (every record, in write order) or a foreign bag (deck poses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from companion.core.records import DeckObservation, UavState
+from companion.io.flight_log import (
+    ForeignBagError,
+    Identification,
+    IdentificationStarted,
+    LogReadError,
+    MissionTransition,
+    MpcSolution,
+    NotAZerotiltLogError,
+    PredictionRecord,
+    RunInfo,
+    read_flight_log,
+    read_foreign_deck,
+)
+from companion.replay.errors import ReplayError
+
+__all__ = ["EstimatorEvent", "ReplayInput", "load_input"]
+
+EstimatorEvent = DeckObservation | IdentificationStarted | Identification | PredictionRecord
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReplayInput:
+    """Everything replay uses from one log or bag. ``events`` keep the order the app wrote them."""
+
+    path: Path
+    kind: str  # "zerotilt" or "foreign"
+    run_info: RunInfo | None
+    events: tuple[EstimatorEvent, ...]
+    observations: tuple[DeckObservation, ...]
+    uav: tuple[UavState, ...]
+    transitions: tuple[MissionTransition, ...]
+    mpc: tuple[MpcSolution, ...]
+    source_topic: str
+    problems: tuple[str, ...]
+
+    @property
+    def recorded_predictions(self) -> list[PredictionRecord]:
+        """The predictions the app made, in order."""
+        return [e for e in self.events if isinstance(e, PredictionRecord)]
+
+
+def load_input(path: Path | str, *, topic: str | None = None, frame: str = "enu") -> ReplayInput:
+    """Read ``path``: a zerotilt log when it is one, else a foreign ROS 1/ROS 2 bag.
+
+    ``topic``/``frame`` choose the deck-pose topic and its frame in a foreign bag (a ``topic``
+    forces the foreign path). Raises :class:`ReplayError` naming the file when nothing is readable.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ReplayError(f"{path}: no such file or directory")
+    if topic is None and path.suffix != ".bag":
+        try:
+            return _own(path)
+        except NotAZerotiltLogError:
+            pass  # a foreign bag, below
+        except LogReadError as err:
+            raise ReplayError(str(err)) from err
+    try:
+        deck = read_foreign_deck(path, topic=topic, frame=frame)
+    except ForeignBagError as err:
+        raise ReplayError(str(err)) from err
+    return ReplayInput(
+        path=path,
+        kind="foreign",
+        run_info=None,
+        events=deck.observations,
+        observations=deck.observations,
+        uav=(),
+        transitions=(),
+        mpc=(),
+        source_topic=deck.topic,
+        problems=deck.problems,
+    )
+
+
+def _own(path: Path) -> ReplayInput:
+    log = read_flight_log(path)
+    events = tuple(
+        r
+        for r in log.records
+        if isinstance(r, DeckObservation | IdentificationStarted | Identification | PredictionRecord)
+    )
+    problems = list(log.problems)
+    observations = tuple(e for e in events if isinstance(e, DeckObservation))
+    if not observations:
+        problems.append(f"{log.path}: no deck observations: nothing to replay the estimator on")
+    return ReplayInput(
+        path=log.path,
+        kind="zerotilt",
+        run_info=log.run_info,
+        events=events,
+        observations=observations,
+        uav=tuple(log.of_type(UavState)),
+        transitions=tuple(log.of_type(MissionTransition)),
+        mpc=tuple(log.of_type(MpcSolution)),
+        source_topic="/zerotilt/deck/observation",
+        problems=tuple(problems),
+    )

@@ -1,0 +1,124 @@
+"""A recorded flight for the replay tests: the app's estimator loop, logged the way the app logs it.
+
+Observations arrive at a jittered ~30 Hz (seeded) from a two-mode deck; every 50 ms a controller
+tick asks for a prediction and, when due, begins an identification whose result is applied three
+observations later (as if it ran in an executor thread). Each call is logged in call order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion import __version__
+from companion.config import Config, dump_toml
+from companion.config.sections.logs import LogsConfig
+from companion.core.records import DeckObservation, DeckPrediction, UavState
+from companion.core.waves import make_estimator
+from companion.io.flight_log import (
+    FlightLogger,
+    Identification,
+    IdentificationStarted,
+    MissionTransition,
+    ModeEstimate,
+    PredictionRecord,
+    RunInfo,
+)
+
+DURATION_S = 40.0
+TICK_S = 0.05
+APPLY_DELAY_OBS = 3
+
+
+@dataclass(frozen=True)
+class RecordedFlight:
+    path: Path
+    cfg: Config
+    predictions: tuple[tuple[float, DeckPrediction], ...]
+    n_observations: int
+
+
+def deck_truth(t_s: float) -> tuple[float, float, float]:
+    roll = 0.18 * math.sin(2 * math.pi * 0.1 * t_s + 0.3) + 0.06 * math.sin(2 * math.pi * 0.23 * t_s)
+    pitch = 0.12 * math.sin(2 * math.pi * 0.15 * t_s + 1.0)
+    heave = 0.4 * math.sin(2 * math.pi * 0.12 * t_s)
+    return roll, pitch, heave
+
+
+def fly(path: Path, cfg: Config) -> RecordedFlight:
+    rng = np.random.default_rng(7)
+    est = make_estimator(cfg.waves)
+    state = est.init()
+    logger = FlightLogger(
+        path,
+        run_info=RunInfo(software_version=__version__, config_toml=dump_toml(cfg), command="test"),
+        cfg=LogsConfig(),
+    )
+    made: list[tuple[float, DeckPrediction]] = []
+    pending: list[tuple[int, float, object]] = []
+    t, next_tick, n_obs = 0.0, 0.0, 0
+    logger.log(MissionTransition(t_s=0.0, from_state="preflight", to_state="gather", reason="pad seen"))
+    while t < DURATION_S:
+        t += 1.0 / 30.0 + float(rng.uniform(-0.004, 0.004))
+        roll, pitch, heave = deck_truth(t)
+        obs = DeckObservation(
+            t_s=t,
+            pos_ned_m=(0.0, 0.0, -heave),
+            roll_rad=roll + float(rng.uniform(-0.02, 0.02)),
+            pitch_rad=pitch + float(rng.uniform(-0.02, 0.02)),
+            yaw_rad=0.0,
+            tilt_noise_rad=0.012,
+            pos_noise_m=0.02,
+        )
+        state = est.observe(state, obs)
+        logger.log(obs)
+        n_obs += 1
+        logger.log(
+            UavState(
+                t_s=t,
+                pos_ned_m=(0.0, 0.0, -3.0 + t / 20.0),
+                vel_ned_m_s=(0.0, 0.0, 0.05),
+                roll_rad=0.0,
+                pitch_rad=0.0,
+                yaw_rad=0.0,
+            )
+        )
+        for item in [p for p in pending if p[0] <= n_obs]:
+            pending.remove(item)
+            _, t_started, modes = item
+            state = est.apply_identification(state, modes)  # type: ignore[arg-type]
+            logger.log(
+                Identification(
+                    t_s=t,
+                    method=est.method,
+                    t_started_s=t_started,
+                    modes=(ModeEstimate(axis="roll", frequency_hz=0.1, amplitude=0.18, phase_rad=0.0),),
+                )
+            )
+        if t >= next_tick:
+            next_tick += TICK_S
+            if not pending and est.identify_due(state, t):
+                state, window = est.begin_identification(state, t)
+                logger.log(IdentificationStarted(t_s=t, method=est.method))
+                pending.append((n_obs + APPLY_DELAY_OBS, t, est.identify(window)))
+            pred = est.predict(state, t, 0.01, 101)
+            if isinstance(pred, DeckPrediction):
+                logger.log(PredictionRecord(t_s=t, method=est.method, prediction=pred))
+                made.append((t, pred))
+    logger.log(MissionTransition(t_s=30.0, from_state="gather", to_state="land", reason="confident"))
+    logger.log(MissionTransition(t_s=36.0, from_state="land", to_state="touchdown", reason="landed state"))
+    stats = logger.close()
+    if stats.dropped_queue_full or stats.failed:
+        raise RuntimeError(f"test flight log lost records: {stats}")
+    return RecordedFlight(path=path, cfg=cfg, predictions=tuple(made), n_observations=n_obs)
+
+
+@pytest.fixture(scope="session")
+def recorded_flight(tmp_path_factory: pytest.TempPathFactory) -> RecordedFlight:
+    cfg = Config()
+    cfg = replace(cfg, waves=replace(cfg.waves, window_s=30.0))
+    return fly(tmp_path_factory.mktemp("flight") / "sim-log", cfg)

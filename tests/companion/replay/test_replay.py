@@ -1,0 +1,102 @@
+"""`zerotilt replay`: determinism against the recorded predictions, plots and summary, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.cli import main
+from companion.io.flight_log import read_flight_log
+from companion.replay.errors import ReplayError
+from companion.replay.run import ReplayOptions, replay
+
+
+def test_replay_with_recorded_config_reproduces_recorded_predictions(
+    recorded_flight: Any, tmp_path: Path
+) -> None:
+    outcome = replay(ReplayOptions(log=recorded_flight.path, out_dir=tmp_path / "out", plots=False))
+    s = outcome.summary
+    assert s["config_source"] == "recorded"
+    assert s["schedule"] == "recorded"
+    rec = s["recorded_predictions"]
+    assert rec["n_recorded"] == len(recorded_flight.predictions) > 100
+    assert rec["n_compared"] == rec["n_recorded"]
+    assert rec["max_abs_diff"] <= 1e-9, rec
+    assert rec["reproduced"]
+
+
+def test_replay_writes_plots_and_summary(recorded_flight: Any, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    status = main(["replay", str(recorded_flight.path), "--out", str(out), "--quiet"])
+    assert status == 0
+    names = {p.name for p in out.iterdir()}
+    assert {
+        "predictions_roll_pitch.png",
+        "altitude_tilt.png",
+        "error_by_horizon.png",
+        "summary.json",
+    } <= names
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    s = json.loads((out / "summary.json").read_text())
+    assert [h["horizon_s"] for h in s["horizons"]] == [0.25, 0.5, 1.0]
+    assert all(h["n"] > 100 for h in s["horizons"])
+    # a two-mode deck, +-0.02 rad uniform noise (RMS 0.66 deg): scored against the noisy
+    # observations, a good prediction is near the noise floor; a mis-timed one is degrees off
+    for h in s["horizons"]:
+        for key in ("rms_roll_rad", "rms_pitch_rad"):
+            assert math.radians(0.4) < h[key] < math.radians(1.5), (h["horizon_s"], key, h[key])
+    assert s["mission"]["gate_t_s"] == 30.0
+    assert s["mission"]["touchdown_t_s"] == 36.0
+    assert s["mission"]["tilt_at_touchdown_deg"] is not None
+    assert s["error_by_horizon"][0]["horizon_s"] == 0.0
+
+
+def test_replay_with_another_method_runs_its_own_schedule(recorded_flight: Any, tmp_path: Path) -> None:
+    outcome = replay(
+        ReplayOptions(log=recorded_flight.path, out_dir=tmp_path / "out", method="paper-fft-kf", plots=False)
+    )
+    s = outcome.summary
+    assert s["method"] == "paper-fft-kf"
+    assert s["schedule"] == "synchronous"
+    assert s["n_identifications"] >= 3
+    assert not s["recorded_predictions"]["reproduced"]
+
+
+def test_truncated_log_replays_what_is_readable(recorded_flight: Any, tmp_path: Path) -> None:
+    cut = tmp_path / "cut"
+    shutil.copytree(recorded_flight.path, cut)
+    mcap = cut / f"{recorded_flight.path.name}.mcap"
+    data = mcap.read_bytes()
+    (cut / f"{recorded_flight.path.name}.mcap").rename(cut / "cut.mcap")
+    (cut / "cut.mcap").write_bytes(data[: int(len(data) * 0.6)])
+    (cut / "metadata.yaml").unlink()
+    n_read = len(read_flight_log(cut).records)
+    outcome = replay(ReplayOptions(log=cut, out_dir=tmp_path / "out", plots=False))
+    s = outcome.summary
+    assert 0 < s["n_observations"] < recorded_flight.n_observations
+    assert n_read > 0
+    assert any("cut.mcap" in p and "cut short" in p for p in s["problems"]), s["problems"]
+    # what was read still reproduces the recorded predictions it contains
+    assert s["recorded_predictions"]["reproduced"]
+
+
+def test_bad_input_gives_a_clear_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    junk = tmp_path / "flight.mcap"
+    junk.write_bytes(b"\x89MCAP0\r\n" + b"\x01" * 5)
+    assert main(["replay", str(junk), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "flight.mcap" in err
+    assert "record header" in err
+    with pytest.raises(ReplayError, match="no such file"):
+        replay(ReplayOptions(log=tmp_path / "nope", out_dir=tmp_path / "out"))
+
+
+def test_unknown_method_names_the_choices(recorded_flight: Any, tmp_path: Path) -> None:
+    with pytest.raises(ReplayError, match=r"sim-log.*unknown waves method 'magic'.*paper-fft-kf"):
+        replay(ReplayOptions(log=recorded_flight.path, out_dir=tmp_path / "out", method="magic"))
