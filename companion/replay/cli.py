@@ -53,7 +53,6 @@ def _main(args: argparse.Namespace) -> int:
     from companion.replay.errors import ReplayError
     from companion.replay.progress import Progress
     from companion.replay.run import ReplayOptions, replay
-    from companion.replay.source import load_input
 
     log: Path = args.log
     out: Path = args.out if args.out is not None else log.with_name(log.name + ".replay")
@@ -68,8 +67,7 @@ def _main(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
     )
     try:
-        n_events = 0 if args.quiet else len(load_input(log, topic=args.topic, frame=args.frame).events)
-        outcome = replay(opts, progress=None if args.quiet else Progress(n_events, "replay"))
+        outcome = replay(opts, progress=None if args.quiet else Progress("replay"))
     except ReplayError as err:
         print(f"zerotilt replay: {err}", file=sys.stderr)
         return 2

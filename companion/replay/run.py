@@ -88,8 +88,11 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def replay(opts: ReplayOptions, *, progress: Callable[[int], None] | None = None) -> ReplayOutcome:
-    """Run one replay and write its outputs under ``opts.out_dir``. Raises :class:`ReplayError`."""
+def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None = None) -> ReplayOutcome:
+    """Run one replay and write its outputs under ``opts.out_dir``. Raises :class:`ReplayError`.
+
+    ``progress(done, total)`` is called as the estimator works through the log's events.
+    """
     inp = load_input(opts.log, topic=opts.topic, frame=opts.frame)
     problems = list(inp.problems)
     cfg, config_source = _choose_config(inp, opts, problems)
@@ -104,7 +107,13 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int], None] | None = None
     has_schedule = any(isinstance(e, IdentificationStarted) for e in inp.events)
     schedule = "recorded" if has_schedule and config_source == "recorded" and same_method else "synchronous"
 
-    result = run_estimator(inp.events, est, schedule=schedule, progress=progress)
+    total = len(inp.events)
+    result = run_estimator(
+        inp.events,
+        est,
+        schedule=schedule,
+        progress=None if progress is None else lambda i: progress(i, total),
+    )
     problems += result.notes
     observed = observed_series(inp.observations)
     summary = _summary(inp, opts, result, config_source, problems)

@@ -100,3 +100,22 @@ def test_bad_input_gives_a_clear_message(tmp_path: Path, capsys: pytest.CaptureF
 def test_unknown_method_names_the_choices(recorded_flight: Any, tmp_path: Path) -> None:
     with pytest.raises(ReplayError, match=r"sim-log.*unknown waves method 'magic'.*paper-fft-kf"):
         replay(ReplayOptions(log=recorded_flight.path, out_dir=tmp_path / "out", method="magic"))
+
+
+def test_progress_line_on_long_replays_only() -> None:
+    import io
+
+    from companion.replay.progress import Progress
+
+    stream = io.StringIO()
+    bar = Progress("replay", stream=stream, min_total=1000)
+    for done in range(0, 10_001, 500):
+        bar(done, 10_000)
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "replay   0% (0/10000)"
+    assert lines[-1] == "replay 100% (10000/10000)"
+    assert len(lines) == 21
+    quiet = io.StringIO()
+    short = Progress("replay", stream=quiet, min_total=1000)
+    short(10, 999)
+    assert quiet.getvalue() == ""
