@@ -1,9 +1,11 @@
 """The boat: station keeping with a slow drift, the deck's 6-DOF motion from a sea scenario.
 
-The pad centre's world position is the station-keeping point plus a horizontal drift (two
-Ornstein-Uhlenbeck processes, std ``boat_drift_std_m``, correlation time ``boat_drift_tau_s``,
-discretised exactly) plus the scenario's heave; its attitude is the scenario's roll and pitch
-(Z-Y-X Euler angles relative to NED) at the drifting heading ``boat_yaw_rad`` + an OU wander.
+The pad centre's world position is the station-keeping point plus a slow horizontal drift plus the
+scenario's heave; its attitude is the scenario's roll and pitch (Z-Y-X Euler angles relative to NED)
+at the heading ``boat_yaw_rad`` plus a slow wander. Drift and wander are each a sum of three seeded
+sinusoids with periods between ``boat_drift_tau_s`` and 4x that, scaled to the configured standard
+deviation: smooth, with an exact velocity (a random walk would give the pad a jittery velocity that
+the contact model would read as sliding), and a function of time only, so ``pose(t)`` is exact at any t.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ class PadPose:
 
 
 class Boat:
-    """Stateful boat: ``step(t_s, dt_s)`` moves the drift; ``pose(t_s)`` is the pad at ``t_s``.
+    """The boat: ``pose(t_s)`` is the pad at any ``t_s`` >= 0.
 
     The deck motion is evaluated in blocks on a ``GRID_S`` grid (one vectorised call per block) and
     interpolated linearly: the error is A w^2 GRID_S^2 / 8, below 1e-5 rad for the scenarios' 0.5 rad,
@@ -61,21 +63,25 @@ class Boat:
     def __init__(self, cfg: SimConfig, deck: DeckMotionLike, *, seed: int) -> None:
         self._cfg = cfg
         self.deck = deck
-        self._rng = np.random.default_rng([seed, 0xB0A7])
-        std, ystd = cfg.boat_drift_std_m, cfg.boat_yaw_drift_std_rad
-        start = self._rng.standard_normal(3)
-        self._dn = std * float(start[0])
-        self._de = std * float(start[1])
-        self._dyaw = ystd * float(start[2])
-        self._vn = 0.0
-        self._ve = 0.0
-        self._t_s = 0.0
+        rng = np.random.default_rng([seed, 0xB0A7])
+        lo, hi = 1.0 / (4.0 * cfg.boat_drift_tau_s), 1.0 / cfg.boat_drift_tau_s
+        amp = math.sqrt(2.0 / 3.0)  # three unit-variance-sharing sinusoids: total std 1
+        self._drift: list[list[tuple[float, float, float]]] = []
+        for std in (cfg.boat_drift_std_m, cfg.boat_drift_std_m, cfg.boat_yaw_drift_std_rad):
+            w = 2.0 * math.pi * rng.uniform(lo, hi, 3)
+            ph = rng.uniform(0.0, 2.0 * math.pi, 3)
+            self._drift.append([(std * amp, float(wi), float(p)) for wi, p in zip(w, ph, strict=True)])
         self._block_i0 = -1
         self._roll: list[float] = []
         self._pitch: list[float] = []
         self._z: list[float] = []
-        self._normals = self._rng.standard_normal((self._BLOCK, 3))
-        self._k = 0
+
+    def _drift_at(self, axis: int, t_s: float) -> tuple[float, float]:
+        x = v = 0.0
+        for a, w, p in self._drift[axis]:
+            x += a * math.sin(w * t_s + p)
+            v += a * w * math.cos(w * t_s + p)
+        return x, v
 
     def _load_block(self, i: int) -> None:
         i0 = (i // (self._BLOCK - 1)) * (self._BLOCK - 1)
@@ -85,25 +91,6 @@ class Boat:
         self._pitch = [float(v) for v in pitch]
         self._z = [float(v) for v in z]
         self._block_i0 = i0
-
-    def step(self, t_s: float, dt_s: float) -> None:
-        """Advance the station-keeping drift to ``t_s``."""
-        if dt_s <= 0.0:
-            return
-        c = self._cfg
-        a = math.exp(-dt_s / c.boat_drift_tau_s)
-        k = math.sqrt(1.0 - a * a)
-        if self._k >= self._BLOCK:
-            self._normals = self._rng.standard_normal((self._BLOCK, 3))
-            self._k = 0
-        n = self._normals[self._k]
-        self._k += 1
-        dn = a * self._dn + c.boat_drift_std_m * k * float(n[0])
-        de = a * self._de + c.boat_drift_std_m * k * float(n[1])
-        self._vn, self._ve = (dn - self._dn) / dt_s, (de - self._de) / dt_s
-        self._dn, self._de = dn, de
-        self._dyaw = a * self._dyaw + c.boat_yaw_drift_std_rad * k * float(n[2])
-        self._t_s = t_s
 
     def deck_at(self, t_s: float) -> tuple[float, float, float, float]:
         """(roll_rad, pitch_rad, z_ned_m, z_rate_ned_m_s) of the scenario at ``t_s`` >= 0 (interpolated)."""
@@ -124,15 +111,18 @@ class Boat:
         )
 
     def pose(self, t_s: float) -> PadPose:
-        """The pad pose at ``t_s`` (the drift as of the last step; deck motion at ``t_s``)."""
+        """The pad pose at ``t_s``."""
         c = self._cfg
         roll, pitch, z, vd = self.deck_at(t_s)
+        dn, vn = self._drift_at(0, t_s)
+        de, ve = self._drift_at(1, t_s)
+        dyaw, _ = self._drift_at(2, t_s)
         base = c.boat_pos_ned_m
         return PadPose(
             t_s=t_s,
-            pos_ned_m=(base[0] + self._dn, base[1] + self._de, base[2] + z),
-            vel_ned_m_s=(self._vn, self._ve, vd),
+            pos_ned_m=(base[0] + dn, base[1] + de, base[2] + z),
+            vel_ned_m_s=(vn, ve, vd),
             roll_rad=roll,
             pitch_rad=pitch,
-            yaw_rad=c.boat_yaw_rad + self._dyaw,
+            yaw_rad=c.boat_yaw_rad + dyaw,
         )

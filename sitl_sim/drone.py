@@ -102,7 +102,7 @@ class VelocityController:
         sat_z = not (-c.mpc_acc_up_max_m_s2 <= ad <= c.mpc_acc_down_max_m_s2)
         ad = min(max(ad, -c.mpc_acc_up_max_m_s2), c.mpc_acc_down_max_m_s2)
         tilt_room = math.hypot(an, ae) < (GRAVITY_M_S2 - ad) * self._tan_tilt
-        if tilt_room:  # conditional integration: no wind-up against the tilt limit
+        if tilt_room and not sat_xy:  # conditional integration: no wind-up against a limit
             self.i_n += c.mpc_xy_vel_i_acc * en * dt_s
             self.i_e += c.mpc_xy_vel_i_acc * ee * dt_s
         if not sat_z:

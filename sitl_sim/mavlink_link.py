@@ -85,8 +85,6 @@ class Px4MavlinkLink:
         self.component_id = c.component_id
         self._sink = _Sink()
         self._tx = _MAV.MAVLink(self._sink, srcSystem=self.system_id, srcComponent=self.component_id)
-        self._rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
-        self._rx.robust_parsing = True
         self.counters = LinkCounters()
         self.interval_s: dict[int, float] = {}
         self._next_due_s: dict[int, float] = {}
@@ -132,15 +130,20 @@ class Px4MavlinkLink:
 
     # ------------------------------------------------------------------ input
     def receive(self, data: bytes) -> list[bytes]:
-        """Decode one datagram (any number of packets, or garbage) and return the immediate replies."""
+        """Decode one datagram (any number of packets, or garbage) and return the immediate replies.
+
+        Each datagram is parsed on its own, as UDP delivers whole datagrams: a truncated packet at its
+        end is counted as bad and cannot swallow the next datagram's packets.
+        """
+        rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
+        rx.robust_parsing = True
         try:
-            msgs = self._rx.parse_buffer(data) or []
+            msgs = rx.parse_buffer(data) or []
         except (mavlink2.MAVError, ValueError, TypeError, IndexError, struct_error):
-            # pymavlink gave up on this buffer: count it and start a fresh parser (no state carried over)
-            self.counters.rx_bad_packets += 1
-            self._rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
-            self._rx.robust_parsing = True
+            self.counters.rx_bad_packets += 1  # pymavlink gave up on this datagram
             msgs = []
+        if len(rx.buf) - rx.buf_index > 0:
+            self.counters.rx_bad_packets += 1  # a packet cut short at the end of the datagram
         for msg in msgs:
             self._dispatch(msg)
         return self._take()

@@ -102,7 +102,6 @@ class SitlWorld:
         c = self.cfg.sim
         s = self.drone
         t_new = self.t_s + h
-        self.boat.step(t_new, h)
         wn, we, wd = self.wind.step(t_new, h, c.sea_z_ned_m - s.d_m)
         cmd = self.autopilot.update(t_new, h, s, self.attached is not None)
         self.t_s = t_new

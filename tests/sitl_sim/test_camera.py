@@ -1,0 +1,119 @@
+"""The SITL camera: frame timing, the pose-noise mode against the truth, rendered frames a detector reads."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from companion.config.loader import config_from_mapping, config_to_mapping
+from companion.config.model import Config
+from companion.core.vision.geometry import pad_pose_in_camera, pad_pose_in_world, rpy_from_rotation
+from sitl_sim.lockstep import LockstepSim
+
+
+def make_cfg(**sim: object) -> Config:
+    data = config_to_mapping(Config())
+    data["sim"].update(
+        {
+            "wind_mean_m_s": 0.0,
+            "scenario": "paper-gazebo",
+            "boat_pos_ned_m": [0.0, 0.0, 0.0],
+            "start_alt_m": 4.0,
+            **sim,
+        }
+    )
+    return config_from_mapping(data)
+
+
+def hover_and_collect(sim: LockstepSim, duration_s: float) -> tuple[list, dict[float, tuple]]:  # type: ignore[type-arg]
+    frames = []
+    states: dict[float, tuple] = {}  # type: ignore[type-arg]
+    while sim.t_s < duration_s:
+        sim.step(0.01)
+        s = sim.uav_state()
+        states[round(s.t_s, 2)] = (s.pos_ned_m, (s.roll_rad, s.pitch_rad, s.yaw_rad))
+        frames.extend(sim.camera_output())
+    return frames, states
+
+
+def test_pose_mode_timing_drops_latency_and_noise_match_the_config() -> None:
+    cfg = make_cfg(camera_mode="pose")
+    sim = LockstepSim(cfg)
+    frames, states = hover_and_collect(sim, 60.0)
+    c = cfg.sim
+    t_cap = np.array([f.t_capture_s for f in frames])
+    seqs = np.array([f.seq for f in frames])
+    period = 1.0 / cfg.vision.frame_rate_hz
+    # sequence numbers count captures: intervals per capture average the nominal period
+    per_capture = np.diff(t_cap) / np.diff(seqs)
+    assert abs(per_capture.mean() / period - 1.0) < 0.01
+    consecutive = np.diff(t_cap)[np.diff(seqs) == 1]
+    assert abs(consecutive.std() - c.camera_jitter_s) < 0.001, f"jitter std {consecutive.std() * 1e3:.2f} ms"
+    drop = 1.0 - len(frames) / seqs[-1]
+    assert abs(drop - c.camera_drop_prob) < 0.015, f"dropped {drop:.3f}"
+    latency = np.array([f.t_delivery_s - f.t_capture_s for f in frames])
+    assert abs(latency.mean() - c.camera_latency_s) < 0.002
+    assert np.all(np.diff([f.t_delivery_s for f in frames]) >= 0.0)
+    # the deck attitude recovered from each pose (with the drone's state at that time) is the truth +- noise
+    errs = []
+    for f in frames:
+        assert f.pose is not None
+        pos, rpy = states[round(f.t_capture_s + 0.005, 2)]  # the state at the end of the capture's step
+        r_cam_pad, _ = _rodrigues(f.pose.rvec_cam_pad)
+        _, r_ned_pad = pad_pose_in_world(r_cam_pad, np.array(f.pose.t_cam_pad_m), pos, rpy, cfg.camera)
+        roll, pitch, _ = rpy_from_rotation(r_ned_pad)
+        true_roll, true_pitch, _ = sim.world.boat.deck.sample(np.array([f.t_capture_s]))
+        errs.append((roll - float(true_roll[0]), pitch - float(true_pitch[0])))
+    e = np.abs(np.array(errs))
+    assert e.max() < 0.05, f"worst deck-angle error {e.max():.3f} rad"
+    assert 0.006 < e.mean() < 0.02, f"mean |error| {e.mean():.4f} rad (uniform +-0.02 gives ~0.01)"
+
+
+def _rodrigues(rvec: tuple[float, float, float]) -> tuple[np.ndarray, None]:  # type: ignore[type-arg]
+    import cv2
+
+    r, _ = cv2.Rodrigues(np.array(rvec, dtype=np.float64))
+    return r, None
+
+
+def test_rendered_frames_show_the_tags_where_the_truth_puts_them() -> None:
+    apriltags = pytest.importorskip("pupil_apriltags")
+    cfg = make_cfg(camera_mode="image", camera_drop_prob=0.0, image_noise_std=3.0)
+    sim = LockstepSim(cfg)
+    detector = apriltags.Detector(families="tag36h11", quad_decimate=2.0)
+    cam = cfg.camera
+    tags = {t.tag_id: t for t in cfg.vision.pad_tags}
+    checked = 0
+    states: dict[float, tuple] = {}  # type: ignore[type-arg]
+    while checked < 3 and sim.t_s < 3.0:
+        sim.step(0.01)
+        s = sim.uav_state()
+        states[round(s.t_s, 2)] = (s.pos_ned_m, (s.roll_rad, s.pitch_rad, s.yaw_rad))
+        for f in sim.camera_output():
+            if f.seq % 10:
+                continue
+            assert f.image is not None
+            assert f.image.shape == (cam.height_px, cam.width_px)
+            pad = sim.world.boat.pose(f.t_capture_s)
+            pos, rpy = states[round(f.t_capture_s + 0.005, 2)]
+            r_cp, t_cp = pad_pose_in_camera(
+                pos,
+                rpy,
+                pad.pos_ned_m,
+                (pad.roll_rad, pad.pitch_rad, pad.yaw_rad),
+                cam,
+            )
+            dets = detector.detect(f.image)
+            big = [d for d in dets if d.tag_id in tags and tags[d.tag_id].size_m >= 0.5]
+            assert len(big) >= 3, f"only {[d.tag_id for d in dets]} detected at t={f.t_capture_s:.2f} s"
+            for d in big:
+                tag = tags[d.tag_id]
+                p = r_cp @ np.array([tag.x_m, tag.y_m, 0.0]) + t_cp
+                u = cam.fx_px * p[0] / p[2] + cam.cx_px
+                v = cam.fy_px * p[1] / p[2] + cam.cy_px
+                err_px = math.hypot(d.center[0] - u, d.center[1] - v)
+                assert err_px < 3.0, f"tag {d.tag_id} centre {err_px:.1f} px from the truth"
+            checked += 1
+    assert checked == 3

@@ -1,0 +1,175 @@
+"""The autopilot's MAVLink side, byte for byte without sockets: PX4 answers, and bad input never crashes."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as m
+
+from companion.config.loader import config_from_mapping, config_to_mapping
+from companion.config.model import Config
+from sitl_sim.autopilot import Px4Mode
+from sitl_sim.lockstep import LockstepSim
+
+
+def make_sim(**sim: object) -> LockstepSim:
+    data = config_to_mapping(Config())
+    data["sim"].update({"wind_mean_m_s": 0.0, "camera_mode": "off", "scenario": "calm", **sim})
+    return LockstepSim(config_from_mapping(data))
+
+
+class Peer:
+    """A minimal companion: encodes with its own pymavlink instance, decodes the replies."""
+
+    def __init__(self) -> None:
+        self.enc = m.MAVLink(None, srcSystem=1, srcComponent=191)
+        self.dec = m.MAVLink(None, srcSystem=255, srcComponent=0)
+
+    def pack(self, msg: m.MAVLink_message) -> bytes:
+        data = bytes(msg.pack(self.enc))
+        self.enc.seq = (self.enc.seq + 1) % 256
+        return data
+
+    def decode(self, packets: list[bytes]) -> list[m.MAVLink_message]:
+        out: list[m.MAVLink_message] = []
+        for p in packets:
+            out.extend(self.dec.parse_buffer(p) or [])
+        return out
+
+    def command(self, sim: LockstepSim, cmd: int, *params: float, target: int = 1) -> list[m.MAVLink_message]:
+        p = list(params) + [0.0] * (7 - len(params))
+        msg = self.enc.command_long_encode(target, 1, cmd, 0, *p)
+        return self.decode(sim.mavlink_exchange(self.pack(msg)))
+
+
+def acks(msgs: list[m.MAVLink_message]) -> list[tuple[int, int]]:
+    return [(x.command, x.result) for x in msgs if x.get_type() == "COMMAND_ACK"]
+
+
+def velocity_setpoint(peer: Peer, vn: float, frame: int = m.MAV_FRAME_LOCAL_NED, target: int = 1) -> bytes:
+    msg = peer.enc.set_position_target_local_ned_encode(
+        0, target, 1, frame, 1479, 0, 0, 0, vn, 0.0, 0.0, 0, 0, 0, 0, 0.0
+    )
+    return peer.pack(msg)
+
+
+def test_every_command_long_gets_an_ack_px4_style() -> None:
+    sim, peer = make_sim(), Peer()
+    assert acks(peer.command(sim, m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)) == [(400, m.MAV_RESULT_ACCEPTED)]
+    # OFFBOARD before any set point: refused
+    res = acks(peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, 6.0, 0.0))
+    assert res == [(176, m.MAV_RESULT_TEMPORARILY_REJECTED)]
+    sim.mavlink_exchange(velocity_setpoint(peer, 0.0))
+    res = acks(peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, 6.0, 0.0))
+    assert res == [(176, m.MAV_RESULT_ACCEPTED)]
+    assert sim.mode == Px4Mode.OFFBOARD
+    assert acks(peer.command(sim, 31337)) == [(31337, m.MAV_RESULT_UNSUPPORTED)]
+    out = peer.command(sim, m.MAV_CMD_REQUEST_MESSAGE, float(m.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+    assert acks(out) == [(512, m.MAV_RESULT_ACCEPTED)]
+    version = [x for x in out if x.get_type() == "AUTOPILOT_VERSION"]
+    assert len(version) == 1
+    assert version[0].flight_sw_version >> 24 == 1
+    assert version[0].capabilities & m.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert acks(peer.command(sim, m.MAV_CMD_NAV_LAND)) == [(21, m.MAV_RESULT_ACCEPTED)]
+
+
+def test_heartbeat_carries_px4_custom_mode_and_armed_flag() -> None:
+    sim, peer = make_sim(), Peer()
+    peer.command(sim, m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    peer.command(sim, m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 3.0)
+    sim.step(1.0)
+    hb = [x for x in peer.decode(sim.link.poll()) if x.get_type() == "HEARTBEAT"]
+    sim.step(1.0)
+    hb += [x for x in peer.decode(sim.link.poll()) if x.get_type() == "HEARTBEAT"]
+    assert hb
+    assert hb[-1].autopilot == m.MAV_AUTOPILOT_PX4
+    assert hb[-1].base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb[-1].base_mode & m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert (hb[-1].custom_mode >> 16) & 0xFF == 4
+    assert hb[-1].custom_mode >> 24 in (
+        2,
+        3,
+    )
+
+
+def test_body_ned_velocity_is_rotated_by_yaw_only() -> None:
+    sim, peer = make_sim(start_alt_m=10.0), Peer()
+    sim.world.drone.yaw_rad = math.pi / 2  # facing east
+    sim.mavlink_exchange(velocity_setpoint(peer, 2.0, frame=m.MAV_FRAME_BODY_NED))
+    peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, 6.0, 0.0)
+    for _ in range(60):
+        sim.mavlink_exchange(velocity_setpoint(peer, 2.0, frame=m.MAV_FRAME_BODY_NED))
+        sim.step(0.05)
+    v = sim.uav_state().vel_ned_m_s
+    assert abs(v[0]) < 0.2, v
+    assert abs(v[1] - 2.0) < 0.2, v
+
+
+def test_set_message_interval_changes_the_rate_and_timesync_is_answered() -> None:
+    sim, peer = make_sim(), Peer()
+    res = acks(peer.command(sim, m.MAV_CMD_SET_MESSAGE_INTERVAL, float(m.MAVLINK_MSG_ID_ATTITUDE), 50_000.0))
+    assert res == [(511, m.MAV_RESULT_ACCEPTED)]
+    counts: dict[str, int] = {}
+    for _ in range(200):  # 2 s
+        sim.step(0.01)
+        for x in peer.decode(sim.link.poll()):
+            counts[x.get_type()] = counts.get(x.get_type(), 0) + 1
+    assert counts["ATTITUDE"] in (39, 40, 41)  # 20 Hz
+    assert counts["LOCAL_POSITION_NED"] in (59, 60, 61)  # 30 Hz default
+    assert counts["EXTENDED_SYS_STATE"] in (10, 11)
+    assert counts["DISTANCE_SENSOR"] in (20, 21)
+    ts = peer.decode(sim.mavlink_exchange(peer.pack(peer.enc.timesync_encode(0, 123456789))))
+    sync = [x for x in ts if x.get_type() == "TIMESYNC"]
+    assert len(sync) == 1
+    assert sync[0].ts1 == 123456789
+    assert sync[0].tc1 == int(sim.t_s * 1e9)
+
+
+def test_nan_params_wrong_target_and_bad_setpoints_are_refused_and_counted() -> None:
+    sim, peer = make_sim(), Peer()
+    assert acks(peer.command(sim, m.MAV_CMD_COMPONENT_ARM_DISARM, math.nan)) == [(400, m.MAV_RESULT_DENIED)]
+    assert acks(peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, math.nan)) == [(176, m.MAV_RESULT_DENIED)]
+    assert acks(peer.command(sim, m.MAV_CMD_SET_MESSAGE_INTERVAL, 30.0, math.inf)) == [
+        (511, m.MAV_RESULT_DENIED)
+    ]
+    assert not sim.armed
+    assert peer.command(sim, m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, target=42) == []  # not for us: silent
+    assert not sim.armed
+    nan_sp = peer.enc.set_position_target_local_ned_encode(
+        0, 1, 1, m.MAV_FRAME_LOCAL_NED, 1479, 0, 0, 0, math.nan, 0, 0, 0, 0, 0, 0, 0
+    )
+    sim.mavlink_exchange(peer.pack(nan_sp))
+    sim.mavlink_exchange(velocity_setpoint(peer, 1.0, frame=m.MAV_FRAME_GLOBAL))
+    c = sim.link.counters
+    assert c.rx_nan_commands == 3
+    assert c.rx_wrong_target == 1
+    assert c.rx_rejected_setpoints == 2
+    assert c.rx_setpoints == 0
+    assert not sim.world.autopilot.setpoint_fresh(sim.t_s)
+
+
+def test_truncated_and_corrupted_packets_are_counted_and_the_link_recovers() -> None:
+    sim, peer = make_sim(), Peer()
+    good = peer.pack(
+        peer.enc.command_long_encode(1, 1, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    )
+    sim.mavlink_exchange(good[: len(good) // 2])  # truncated
+    corrupt = bytearray(peer.pack(peer.enc.heartbeat_encode(18, 8, 0, 0, 4)))
+    corrupt[-1] ^= 0xFF  # bad CRC
+    sim.mavlink_exchange(bytes(corrupt))
+    sim.mavlink_exchange(b"\xfd\xff\x00garbage" * 5)
+    res = acks(peer.decode(sim.mavlink_exchange(good)))
+    assert (400, m.MAV_RESULT_ACCEPTED) in res
+    assert sim.armed
+    assert sim.link.counters.rx_bad_packets >= 2
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.binary(max_size=400))
+def test_arbitrary_bytes_never_crash_the_link(data: bytes) -> None:
+    sim = make_sim()
+    sim.mavlink_exchange(data)
+    sim.step(0.02)
+    assert sim.link.poll() is not None
