@@ -41,7 +41,7 @@ from companion.config.sections.waves import WAVE_METHODS, WavesConfig
 from companion.core.records import DeckObservation, DeckPrediction
 from companion.core.waves import kalman
 from companion.core.waves.errors import UnknownMethodError
-from companion.core.waves.identify import identify_ar, identify_fft, identify_lsq
+from companion.core.waves.identify import ar_extend, identify_ar, identify_fft, identify_lsq
 from companion.core.waves.kalman import ModeFilter, NoiseModel
 from companion.core.waves.records import (
     IdentifiedModes,
@@ -66,6 +66,7 @@ ESTIMATOR_METHODS: tuple[str, ...] = WAVE_METHODS
 SKILL_HORIZONS_S: tuple[float, float] = (0.5, 1.0)
 _SKILL_GRID_S = np.array([-0.1, -0.05, 0.0, 0.05, 0.1])
 _MAX_ANGLE_RAD = 0.5 * math.pi
+_CHOICE_CHECKS = 200
 _MAX_ABS_Z_M = 1.0e4
 
 
@@ -75,7 +76,19 @@ class _Pending:
 
     t_target_s: float
     horizon: int  # index into SKILL_HORIZONS_S
-    values: FloatArray  # (2, 5): roll, pitch on t_target_s + _SKILL_GRID_S
+    values: FloatArray  # (C, 3, 5): each candidate's roll, pitch, z on t_target_s + _SKILL_GRID_S
+    choice: tuple[int, int, int]  # the candidate predict() used per axis when this was made
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Check:
+    """One checked prediction: pooled roll/pitch squared error of what predict() said, and each
+    candidate's squared error per axis, ``sq`` (C, 3)."""
+
+    t_s: float
+    horizon: int
+    sq_pooled: float
+    sq: FloatArray
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -94,7 +107,8 @@ class WavesState:
     rejected: RejectCounts = field(default_factory=RejectCounts)
     next_skill_t_s: float = -math.inf
     pending: tuple[_Pending, ...] = ()
-    checks: tuple[tuple[float, int, float], ...] = ()  # (t_s, horizon index, pooled squared error)
+    checks: tuple[_Check, ...] = ()
+    choice: tuple[int, int, int] = (0, 0, 0)  # lsq-kf: 0 = modes (+ residual AR), 1 = AR fallback
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,6 +190,7 @@ class WaveEstimator:
             return replace(state, rejected=replace(rej, out_of_range=rej.out_of_range + 1))
 
         pending, checks = self._check_skill(state, t, vals)
+        new_checks = bool(checks) and (not state.checks or checks[-1] is not state.checks[-1])
         noise = (float(obs.tilt_noise_rad), float(obs.tilt_noise_rad), float(obs.pos_noise_m))
         filt = state.filt
         axes = self._spec.filtered_axes
@@ -193,6 +208,8 @@ class WaveEstimator:
             pending=pending,
             checks=checks,
         )
+        if self.method == "lsq-kf" and new_checks:
+            state = replace(state, choice=self._choose(state))
         if t >= state.next_skill_t_s and self._ready(state):
             state = self._record_skill(state, t)
         return state
@@ -261,37 +278,61 @@ class WaveEstimator:
             return state.modes is not None and state.modes.ar_coeffs is not None
         return state.filt is not None and state.filt.n_modes > 0
 
-    def _values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
-        """Predicted (3, n) roll, pitch, z at ``t_s`` (the state must be ready)."""
+    def _candidates(self, state: WavesState, t_s: FloatArray) -> FloatArray:
+        """Each candidate forecast (C, 3, n) of roll, pitch, z at ``t_s`` (the state must be ready).
+
+        ``lsq-kf`` has two: the Kalman modes plus the residual AR, and the AR of the observations
+        (the fallback for a sea no few sinusoids describe); the other methods have one."""
         last = state.log.last_values()
         if self.method == "hold":
-            return np.repeat(last[:, None], t_s.size, axis=1)
+            return np.repeat(last[None, :, None], t_s.size, axis=2)
         if self.method == "ar":
-            return self._ar_values(state, t_s)
+            return self._ar_values(state, t_s)[None]
         if state.filt is None:
             raise UnknownMethodError("filter missing on a ready state")  # unreachable by _ready
         out = kalman.values_at(state.filt, t_s)
+        modes = state.modes
+        if modes is not None and modes.ar_coeffs is not None and np.any(modes.ar_coeffs):
+            out = out + self._ar_run(state, t_s, modes.ar_coeffs, np.zeros(3), state.filt)
         if 2 not in self._spec.filtered_axes:
             out[2] = last[2]
-        return out
+        if modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None:
+            alt = self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None)
+            return np.stack([out, alt])
+        return out[None]
+
+    def _values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
+        """The forecast (3, n) predict() gives: per axis the candidate ``state.choice`` selects."""
+        cands = self._candidates(state, t_s)
+        pick = [min(c, cands.shape[0] - 1) for c in state.choice]
+        return np.stack([cands[pick[j], j] for j in range(3)])
 
     def _ar_values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
         modes = state.modes
         if modes is None or modes.ar_coeffs is None or modes.ar_mean is None:
             raise UnknownMethodError("AR coefficients missing on a ready state")
-        coeffs, mean = modes.ar_coeffs, modes.ar_mean
+        return self._ar_run(state, t_s, modes.ar_coeffs, modes.ar_mean, None)
+
+    def _ar_run(
+        self,
+        state: WavesState,
+        t_s: FloatArray,
+        coeffs: FloatArray,
+        mean: FloatArray,
+        filt: ModeFilter | None,
+    ) -> FloatArray:
+        """AR(p) forecast (3, n) at ``t_s`` of the observations, or, with ``filt``, of the
+        observations' residual about the filter's modes."""
         p = coeffs.shape[1]
         dt = self.cfg.ar_dt_s
         t_last = state.log.last_t_s
         t_hist, v_hist = state.log.window(t_last - (p + 1) * dt)
-        grid = t_last - dt * np.arange(p)[::-1]  # oldest .. newest
+        grid = np.asarray(t_last - dt * np.arange(p)[::-1], dtype=np.float64)  # oldest .. newest
         hist = np.stack([np.interp(grid, t_hist, v_hist[j]) for j in range(3)]) - mean[:, None]
+        if filt is not None:
+            hist = hist - kalman.values_at(filt, grid)
         n_steps = max(math.ceil((float(np.max(t_s)) - t_last) / dt), 0)
-        series = np.zeros((3, p + n_steps))
-        series[:, :p] = hist
-        for k in range(n_steps):
-            # y_k = sum_i a_i y_{k-1-i}: newest first against coeffs.
-            series[:, p + k] = np.einsum("ji,ji->j", coeffs, series[:, p + k - 1 :: -1][:, :p])
+        series = ar_extend(coeffs, hist, n_steps)
         t_grid = t_last + dt * (np.arange(p + n_steps) - (p - 1))
         out = np.stack([np.interp(t_s, t_grid, series[j]) for j in range(3)]) + mean[:, None]
         return np.asarray(out, dtype=np.float64)
@@ -318,36 +359,61 @@ class WaveEstimator:
     def _record_skill(self, state: WavesState, t_s: float) -> WavesState:
         targets = np.array([t_s + h for h in SKILL_HORIZONS_S])
         grid = (targets[:, None] + _SKILL_GRID_S[None, :]).reshape(-1)
-        v = self._values(state, grid)[:2].reshape(2, len(SKILL_HORIZONS_S), _SKILL_GRID_S.size)
-        if not np.all(np.isfinite(v)):
-            return replace(state, next_skill_t_s=t_s + self.cfg.skill_interval_s)
+        cands = self._candidates(state, grid)
+        nxt = t_s + self.cfg.skill_interval_s
+        if not np.all(np.isfinite(cands)):
+            return replace(state, next_skill_t_s=nxt)
+        v = cands.reshape(cands.shape[0], 3, len(SKILL_HORIZONS_S), _SKILL_GRID_S.size)
         new = tuple(
-            _Pending(t_target_s=float(targets[k]), horizon=k, values=v[:, k, :])
+            _Pending(t_target_s=float(targets[k]), horizon=k, values=v[:, :, k, :], choice=state.choice)
             for k in range(len(SKILL_HORIZONS_S))
         )
-        return replace(state, pending=state.pending + new, next_skill_t_s=t_s + self.cfg.skill_interval_s)
+        return replace(state, pending=state.pending + new, next_skill_t_s=nxt)
 
     def _check_skill(
         self, state: WavesState, t_s: float, vals: FloatArray
-    ) -> tuple[tuple[_Pending, ...], tuple[tuple[float, int, float], ...]]:
+    ) -> tuple[tuple[_Pending, ...], tuple[_Check, ...]]:
         keep: list[_Pending] = []
-        new_checks: list[tuple[float, int, float]] = []
+        new_checks: list[_Check] = []
         match = self.cfg.skill_match_s
         for p in state.pending:
             if t_s < p.t_target_s - match:
                 keep.append(p)
                 continue
             if t_s <= p.t_target_s + match:
-                grid = p.t_target_s + _SKILL_GRID_S
-                er = float(np.interp(t_s, grid, p.values[0])) - float(vals[0])
-                ep = float(np.interp(t_s, grid, p.values[1])) - float(vals[1])
-                new_checks.append((t_s, p.horizon, 0.5 * (er * er + ep * ep)))
+                # Linear interpolation on the short grid at the observation's exact time.
+                u = (t_s - p.t_target_s - _SKILL_GRID_S[0]) / (_SKILL_GRID_S[1] - _SKILL_GRID_S[0])
+                i = min(max(int(u), 0), _SKILL_GRID_S.size - 2)
+                w = u - i
+                pred = p.values[:, :, i] * (1.0 - w) + p.values[:, :, i + 1] * w  # (C, 3)
+                sq = (pred - vals[None, :]) ** 2
+                chosen = [sq[min(p.choice[j], sq.shape[0] - 1), j] for j in (0, 1)]
+                new_checks.append(
+                    _Check(t_s=t_s, horizon=p.horizon, sq_pooled=0.5 * float(sum(chosen)), sq=sq)
+                )
             # else: no observation near the target (a gap) - dropped unchecked.
         checks = state.checks
-        if new_checks or (checks and checks[0][0] < t_s - self.cfg.skill_window_s):
-            t_from = t_s - self.cfg.skill_window_s
-            checks = tuple(c for c in checks if c[0] >= t_from) + tuple(new_checks)
+        t_from = t_s - self.cfg.skill_window_s
+        if new_checks or (checks and checks[0].t_s < t_from):
+            cut = 0
+            while cut < len(checks) and checks[cut].t_s < t_from:
+                cut += 1
+            checks = checks[cut:] + tuple(new_checks)
         return tuple(keep), checks
+
+    def _choose(self, state: WavesState) -> tuple[int, int, int]:
+        """lsq-kf: per axis, switch to the candidate whose last checks (up to 200, at least
+        ``min_skill_samples``) are 20 % better than the current one's."""
+        recent = [c for c in state.checks[-_CHOICE_CHECKS:] if c.sq.shape[0] > 1]
+        if len(recent) < self.cfg.min_skill_samples:
+            return state.choice
+        tot = np.sum(np.stack([c.sq for c in recent]), axis=0)  # (C, 3)
+        out = list(state.choice)
+        for j in range(3):
+            best = int(np.argmin(tot[:, j]))
+            if tot[best, j] < 0.8 * tot[min(out[j], tot.shape[0] - 1), j]:
+                out[j] = best
+        return out[0], out[1], out[2]
 
     def health(self, state: WavesState, t_s: float) -> WaveHealth:
         """The estimator's own view of its quality at ``t_s`` (see :class:`WaveHealth`)."""
@@ -356,7 +422,7 @@ class WaveEstimator:
         skills: list[float] = []
         counts: list[int] = []
         for k in range(len(SKILL_HORIZONS_S)):
-            sq = [e for (tc, h, e) in state.checks if h == k and tc >= t_from]
+            sq = [c.sq_pooled for c in state.checks if c.horizon == k and c.t_s >= t_from]
             counts.append(len(sq))
             skills.append(math.sqrt(sum(sq) / len(sq)) if sq else math.inf)
         age = t_s - state.log.last_t_s if state.n_obs else math.inf

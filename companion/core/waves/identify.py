@@ -21,7 +21,7 @@ from companion.config.sections.waves import WavesConfig
 from companion.core.waves.errors import WindowError
 from companion.core.waves.records import AxisModes, IdentifiedModes, ObservationWindow
 
-__all__ = ["identify_ar", "identify_fft", "identify_lsq", "sine_fit"]
+__all__ = ["ar_extend", "identify_ar", "identify_fft", "identify_lsq", "sine_fit"]
 
 FloatArray = npt.NDArray[np.float64]
 _TWO_PI = 2.0 * math.pi
@@ -266,8 +266,13 @@ def _score(fit: _Fit, n: int) -> float:
 
 
 def _lsq_axis(
-    t_s: FloatArray, y: FloatArray, cfg: WavesConfig, t_ref_s: float, prior: AxisModes | None
-) -> tuple[AxisModes, float]:
+    t_s: FloatArray,
+    y: FloatArray,
+    cfg: WavesConfig,
+    t_ref_s: float,
+    prior: AxisModes | None,
+    prior_rms: float,
+) -> tuple[AxisModes, float, FloatArray]:
     span = float(t_s[-1] - t_s[0])
     f_min = max(cfg.min_freq_hz, 0.5 / span)
     merge_hz = 0.15 / span
@@ -276,14 +281,15 @@ def _lsq_axis(
         warm = _prune(t_s, y, sine_fit(t_s, y, prior.freq_hz, iterations=4), cfg, f_min, merge_hz)
         fits.append(_grow(t_s, y, warm, cfg, f_min, merge_hz, rounds=1))
     # A cold start too when there is no prior or the warm fit looks worse than the noise suggests.
-    if not fits or fits[0][5] > 1.3 * _noise_floor(t_s, y):
+    if not fits or fits[0][5] > 1.3 * max(_noise_floor(t_s, y), prior_rms):
         fits.append(_grow(t_s, y, sine_fit(t_s, y, np.zeros(0)), cfg, f_min, merge_hz, rounds=3))
     fit = min(fits, key=lambda ft: _score(ft, t_s.size))
     f, a, b, c, var, rms = fit
     amp = np.hypot(a, b)
     tau_ref = t_ref_s - 0.5 * (t_s[0] + t_s[-1])
     phase_ref = np.mod(np.arctan2(a, b) + _TWO_PI * f * tau_ref, _TWO_PI)
-    return AxisModes(freq_hz=f, amplitude=amp, phase_rad=phase_ref, offset=c, var_amplitude=var), rms
+    modes = AxisModes(freq_hz=f, amplitude=amp, phase_rad=phase_ref, offset=c, var_amplitude=var)
+    return modes, rms, _residual(t_s, y, fit)
 
 
 def _noise_floor(t_s: FloatArray, y: FloatArray) -> float:
@@ -294,15 +300,69 @@ def _noise_floor(t_s: FloatArray, y: FloatArray) -> float:
     return float(np.median(np.abs(d2))) / 0.6745 / math.sqrt(6.0)
 
 
+def _ar_fit(y: FloatArray, p: int) -> FloatArray:
+    """AR(p) least squares ``y_k = sum_i a_i y_{k-1-i}`` on a uniform series ``y`` (n,), coeffs (p,)."""
+    lag = np.lib.stride_tricks.sliding_window_view(y, p + 1)
+    A = lag[:, :p][:, ::-1]
+    return _solve_normal(np.ascontiguousarray(A), lag[:, p])
+
+
+def ar_extend(coeffs: FloatArray, hist: FloatArray, n_steps: int) -> FloatArray:
+    """Run AR models forward: ``coeffs`` (k, p), ``hist`` (k, p) oldest..newest; returns (k, p + n)."""
+    k, p = coeffs.shape
+    series = np.zeros((k, p + n_steps))
+    series[:, :p] = hist
+    rev = coeffs[:, ::-1]  # oldest..newest order, to dot with the last p samples
+    for i in range(n_steps):
+        series[:, p + i] = np.einsum("ji,ji->j", rev, series[:, i : i + p])
+    return series
+
+
+def _residual_ar(t_s: FloatArray, resid: FloatArray, cfg: WavesConfig) -> FloatArray:
+    """AR(p) of a fit's residual (what the modes miss: a continuous spectrum), or zeros when it does
+    not beat predicting zero 1 s ahead on the window by at least 10 %."""
+    p = cfg.ar_order
+    dt = cfg.ar_dt_s
+    n = int((t_s[-1] - t_s[0]) / dt) + 1
+    if n < 3 * p + 2:
+        return np.zeros(p)
+    tu = t_s[-1] - dt * np.arange(n)[::-1]
+    r = np.interp(tu, t_s, resid)
+    coef = _ar_fit(r, p)
+    steps = max(round(1.0 / dt), 1)
+    starts = np.arange(p, n - steps, max((n - steps - p) // 40, 1))
+    if starts.size == 0:
+        return np.zeros(p)
+    hist = np.stack([r[s - p : s] for s in starts])
+    pred = ar_extend(np.repeat(coef[None, :], starts.size, axis=0), hist, steps)[:, -1]
+    truth = r[starts + steps - 1]
+    if float(np.mean((pred - truth) ** 2)) >= 0.9 * float(np.mean(truth**2)):
+        return np.zeros(p)
+    return coef
+
+
 def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
-    """Least-squares identification of roll, pitch and heave on the real timestamps (see module doc)."""
+    """Least-squares identification of roll, pitch and heave on the real timestamps (see module doc),
+    plus an AR(p) model of each axis' residual, kept only where it predicts the residual."""
     _check(window, cfg)
     tb, yb = _bin_means(window.t_s, window.values, 1.0 / cfg.lsq_decimate_hz)
     if tb.size < 8:
         raise WindowError(f"identification needs >= 8 bins, got {tb.size}")
     t_ref = float(window.t_s[-1])
     prior = window.prior if window.prior is not None and window.prior.method == "lsq-kf" else None
-    results = [_lsq_axis(tb, yb[j], cfg, t_ref, prior.axes[j] if prior else None) for j in range(3)]
+    results = [
+        _lsq_axis(
+            tb,
+            yb[j],
+            cfg,
+            t_ref,
+            prior.axes[j] if prior else None,
+            prior.residual_rms[j] if prior else 0.0,
+        )
+        for j in range(3)
+    ]
+    ar = np.stack([_residual_ar(tb, res[2], cfg) for res in results])
+    raw = identify_ar(window, cfg)
     return IdentifiedModes(
         method="lsq-kf",
         t_ref_s=t_ref,
@@ -310,6 +370,10 @@ def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes
         fft_accuracy_hz=1.0 / max(window.duration_s, 1e-9),
         axes=(results[0][0], results[1][0], results[2][0]),
         residual_rms=(results[0][1], results[1][1], results[2][1]),
+        ar_coeffs=ar,
+        ar_mean=np.zeros(3),
+        raw_ar_coeffs=raw.ar_coeffs,
+        raw_ar_mean=raw.ar_mean,
     )
 
 
@@ -331,11 +395,7 @@ def identify_ar(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
     for j in range(3):
         yu = np.interp(tu, window.t_s, window.values[j])
         means[j] = float(yu.mean())
-        yc = yu - means[j]
-        # Rows: y_k against (y_{k-1}, ..., y_{k-p}).
-        lag = np.lib.stride_tricks.sliding_window_view(yc, p + 1)
-        A = lag[:, :p][:, ::-1]
-        coeffs[j], *_ = np.linalg.lstsq(A, lag[:, p], rcond=None)
+        coeffs[j] = _ar_fit(yu - means[j], p)
     return IdentifiedModes(
         method="ar",
         t_ref_s=float(window.t_s[-1]),

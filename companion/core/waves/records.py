@@ -105,7 +105,8 @@ class IdentifiedModes:
 
     ``axes`` in :data:`AXES` order, phases referenced to ``t_ref_s`` (the window's last sample).
     ``fft_accuracy_hz`` is the paper's FFT accuracy figure: the frequency resolution 1/window.
-    ``ar_coeffs`` (shape (3, p)) and ``ar_mean`` (3,) are set by the AR method only.
+    ``ar_coeffs`` (shape (3, p)) and ``ar_mean`` (3,): the AR model of the observations (``ar``) or
+    of the modes' residual (``lsq-kf``); ``raw_ar_*``: ``lsq-kf``'s fallback AR of the observations.
     """
 
     method: str
@@ -116,6 +117,8 @@ class IdentifiedModes:
     residual_rms: tuple[float, float, float] = (0.0, 0.0, 0.0)
     ar_coeffs: FloatArray | None = None
     ar_mean: FloatArray | None = None
+    raw_ar_coeffs: FloatArray | None = None
+    raw_ar_mean: FloatArray | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
