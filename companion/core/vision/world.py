@@ -114,17 +114,17 @@ def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
 
 
 def _rotation_error_jacobian(rvec: FloatArray) -> FloatArray:
-    """J (3, 3): d(phi)/d(rvec), phi the left rotation error with R(rvec + d) = exp(phi) R(rvec)."""
-    r0, _ = cv2.Rodrigues(rvec)
-    jac = np.empty((3, 3))
-    eps = 1e-6
-    for i in range(3):
-        d = np.zeros(3)
-        d[i] = eps
-        r1, _ = cv2.Rodrigues(rvec + d)
-        phi, _ = cv2.Rodrigues(r1 @ r0.T)
-        jac[:, i] = phi.ravel() / eps
-    return jac
+    """J (3, 3): the left Jacobian of SO(3), R(rvec + d) ~ exp([J d]x) R(rvec).
+
+    J = I + (1 - cos th) / th^2 [w]x + (th - sin th) / th^3 [w]x^2, th = |w|, w = rvec.
+    """
+    w = np.asarray(rvec, dtype=np.float64)
+    th = float(np.linalg.norm(w))
+    wx = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    if th < 1e-8:
+        return np.eye(3) + 0.5 * wx
+    jac = np.eye(3) + (1.0 - math.cos(th)) / th**2 * wx + (th - math.sin(th)) / th**3 * (wx @ wx)
+    return np.asarray(jac, dtype=np.float64)
 
 
 def deck_observation(
