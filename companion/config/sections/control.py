@@ -1,4 +1,8 @@
-"""[control]: the MPC-NE controller (paper sec. III-B..D)."""
+"""[control]: the MPC-NE controller (paper sec. III-B..D) and its baselines.
+
+Weights are per horizon step (the sums of eq. 16 run over M_p steps). Positions are metres, headings
+radians; the model's input is jerk (eq. 13-15), so input bounds are in m/s^3 (rad/s^3 for heading).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,16 @@ from dataclasses import dataclass
 from companion.config.schema import param
 
 __all__ = ["ControlConfig"]
+
+Z_ALGORITHMS = (
+    "newton",
+    "LD_LBFGS",
+    "LD_MMA",
+    "LD_CCSAQ",
+    "LD_SLSQP",
+    "LD_TNEWTON_PRECOND_RESTART",
+    "LD_VAR2",
+)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -27,4 +41,135 @@ class ControlConfig:
     )
     h_d_m: float = param(
         1.1, unit="m", min=0.2, max=10.0, description="Waiting height of the landing barrier (eq. 18)"
+    )
+    # --- S of eq. 16: state-error weights, per step -------------------------------------------------
+    w_pos_xy: float = param(
+        4.0, unit="1/m^2", min=0.0, max=1e6, description="S: horizontal position-error weight"
+    )
+    w_vel_xy: float = param(
+        1.0, unit="s^2/m^2", min=0.0, max=1e6, description="S: horizontal velocity-error weight"
+    )
+    w_acc_xy: float = param(
+        0.05, unit="s^4/m^2", min=0.0, max=1e6, description="S: horizontal acceleration weight"
+    )
+    w_pos_z: float = param(
+        2.0, unit="1/m^2", min=0.0, max=1e6, description="S: vertical position-error weight (to the deck)"
+    )
+    w_vel_z: float = param(
+        1.0, unit="s^2/m^2", min=0.0, max=1e6, description="S: vertical velocity-error weight (vs deck)"
+    )
+    w_acc_z: float = param(
+        0.05, unit="s^4/m^2", min=0.0, max=1e6, description="S: vertical acceleration weight"
+    )
+    w_pos_heading: float = param(2.0, unit="1/rad^2", min=0.0, max=1e6, description="S: heading-error weight")
+    w_vel_heading: float = param(
+        0.5, unit="s^2/rad^2", min=0.0, max=1e6, description="S: heading-rate weight"
+    )
+    w_acc_heading: float = param(
+        0.05, unit="s^4/rad^2", min=0.0, max=1e6, description="S: heading-acceleration weight"
+    )
+    # --- T of eq. 16: input-change (h_m = u_m - u_{m-1}) weights ------------------------------------
+    w_djerk_xy: float = param(
+        1e-2, unit="s^6/m^2", min=0.0, max=1e6, description="T: horizontal jerk-change weight"
+    )
+    w_djerk_z: float = param(
+        1e-2, unit="s^6/m^2", min=0.0, max=1e6, description="T: vertical jerk-change weight"
+    )
+    w_djerk_heading: float = param(
+        1e-2, unit="s^6/rad^2", min=0.0, max=1e6, description="T: heading jerk-change weight"
+    )
+    # --- soft limits (eq. 16 text: a high penalty when |v| > v_max or |a| > a_max) -------------------
+    v_max_xy_m_s: float = param(
+        2.0, unit="m/s", min=0.05, max=30.0, description="Soft limit on each horizontal speed component"
+    )
+    v_max_z_m_s: float = param(
+        1.0, unit="m/s", min=0.05, max=10.0, description="Soft limit on vertical speed"
+    )
+    a_max_xy_m_s2: float = param(
+        3.0, unit="m/s^2", min=0.05, max=30.0, description="Soft limit on each horizontal acceleration"
+    )
+    a_max_z_m_s2: float = param(
+        3.0, unit="m/s^2", min=0.05, max=30.0, description="Soft limit on vertical acceleration"
+    )
+    heading_rate_max_rad_s: float = param(
+        1.0, unit="rad/s", min=0.01, max=10.0, description="Soft limit on heading rate"
+    )
+    heading_acc_max_rad_s2: float = param(
+        2.0, unit="rad/s^2", min=0.01, max=50.0, description="Soft limit on heading acceleration"
+    )
+    w_soft_limit: float = param(
+        1000.0, unit="-", min=0.0, max=1e9, description="Weight of a squared soft-limit excess, per step"
+    )
+    # --- input bounds u_min <= u <= u_max (eq. 16) ---------------------------------------------------
+    jerk_max_xy_m_s3: float = param(
+        30.0, unit="m/s^3", min=0.1, max=1e4, description="Bound on the horizontal jerk inputs"
+    )
+    jerk_max_z_m_s3: float = param(
+        30.0, unit="m/s^3", min=0.1, max=1e4, description="Bound on the vertical jerk input"
+    )
+    jerk_max_heading_rad_s3: float = param(
+        20.0, unit="rad/s^3", min=0.1, max=1e4, description="Bound on the heading jerk input"
+    )
+    # --- landing reference, output, input checks ------------------------------------------------------
+    landing_sink_m: float = param(
+        0.2,
+        unit="m",
+        min=0.0,
+        max=2.0,
+        description="While landing, J1's vertical reference lies this far below the predicted deck",
+    )
+    setpoint_lead_s: float = param(
+        0.2,
+        unit="s",
+        min=0.0,
+        max=2.0,
+        description="The setpoint is the velocity of the predicted state this far ahead, at least one "
+        "model step (one step = the paper's next state; about the autopilot's velocity-tracking time "
+        "constant compensates its lag)",
+    )
+    max_prediction_age_s: float = param(
+        0.5,
+        unit="s",
+        min=0.0,
+        max=10.0,
+        description="A deck prediction whose first sample is older than this is stale: hold",
+    )
+    # --- z solver (only the z axis meets J2) ----------------------------------------------------------
+    z_algorithm: str = param(
+        "LD_LBFGS",
+        unit="-",
+        choices=Z_ALGORITHMS,
+        description="Solver of the non-convex z problem: an NLopt algorithm, or newton (damped Newton "
+        "with the analytic Hessian)",
+    )
+    z_max_evals: int = param(
+        40, unit="-", min=5, max=100000, description="Objective evaluations per z solve and start"
+    )
+    z_ftol_rel: float = param(
+        1e-6, unit="-", min=0.0, max=1.0, description="Relative cost tolerance of the z solve"
+    )
+    # --- baselines -----------------------------------------------------------------------------------
+    standard_delay_max_s: float = param(
+        100.0,
+        unit="s",
+        min=0.0,
+        max=1000.0,
+        description="Standard MPC descends after a uniform random delay in [0, this] (paper sec. IV)",
+    )
+    planner_horizon_s: float = param(
+        5.0,
+        unit="s",
+        min=0.5,
+        max=120.0,
+        description="Shrinking-horizon planner: how far ahead it looks for the best touchdown time",
+    )
+    oracle_horizon_s: float = param(
+        60.0, unit="s", min=1.0, max=600.0, description="Oracle: how far ahead it searches the true future"
+    )
+    planner_descent_speed_m_s: float = param(
+        0.8,
+        unit="m/s",
+        min=0.05,
+        max=5.0,
+        description="Planners: a touchdown time is reachable when the mean descent speed is below this",
     )

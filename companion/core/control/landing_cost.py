@@ -1,0 +1,53 @@
+"""The landing cost J2 (paper eq. 17-18), in the continuous reading this project uses.
+
+Eq. 18 as printed is discontinuous at z̃ = 0.16 m and almost zero above it. We read it as a plateau
+of height one between the deck barrier and the waiting height (see shared/DESIGN.md)::
+
+    f(z̃) = sig((h_d - z̃)/0.15)   above the switch,     f(z̃) = sig((z̃ - 0.1)/0.01)   below it,
+
+sig(s) = 1/(1 + e^-s). DESIGN.md switches at z̃ = 0.16 m, where the two branches differ by ~6e-4 (for
+h_d = 1.1 m). We switch where the branches meet instead, which makes f exactly continuous and
+changes nothing else: since sig is increasing, f = sig(min((h_d - z̃)/0.15, (z̃ - 0.1)/0.01)); the
+branches meet at z̃_s = (0.01·h_d + 0.15·0.1)/0.16 = 0.1625 m for h_d = 1.1 m. f ≈ 1 on the plateau
+(0.1 m < z̃ < h_d: being there while the deck is tilted is expensive), falls to 0.5 at h_d and
+towards 0 above (the waiting region), and to 0 at the deck (the touchdown is free).
+
+J2 = alpha_L Σ_m f(z̃_m)·(b4,m² + b5,m²) (eq. 16-17), z̃ the height above the predicted deck.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.special import expit
+
+__all__ = ["BARRIER_CENTER_M", "BARRIER_WIDTH_M", "UPPER_WIDTH_M", "landing_f", "switch_height_m"]
+
+FloatArray = npt.NDArray[np.float64]
+
+UPPER_WIDTH_M = 0.15  # eq. 18, upper sigmoid scale
+BARRIER_CENTER_M = 0.1  # eq. 18, lower sigmoid centre
+BARRIER_WIDTH_M = 0.01  # eq. 18, lower sigmoid scale
+
+
+def switch_height_m(h_d_m: float) -> float:
+    """The height where the two branches of eq. 18 meet (0.1625 m for h_d = 1.1 m)."""
+    return (BARRIER_WIDTH_M * h_d_m + UPPER_WIDTH_M * BARRIER_CENTER_M) / (UPPER_WIDTH_M + BARRIER_WIDTH_M)
+
+
+def landing_f(z_tilde_m: FloatArray, h_d_m: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """f(z̃) of eq. 18 (continuous reading) and its first and second derivatives in z̃.
+
+    ``z_tilde_m``: heights above the deck, any shape, metres. Returns (f, df/dz̃ [1/m], d²f/dz̃² [1/m²]),
+    each shaped like the input. At the switch height f has a small kink (the one-sided slopes are
+    -0.013 and +0.19 1/m for h_d = 1.1 m); the returned slope there is the upper branch's.
+    """
+    z = np.asarray(z_tilde_m, dtype=np.float64)
+    upper = (h_d_m - z) * (1.0 / UPPER_WIDTH_M)
+    lower = (z - BARRIER_CENTER_M) * (1.0 / BARRIER_WIDTH_M)
+    use_upper = upper <= lower
+    ds = np.where(use_upper, -1.0 / UPPER_WIDTH_M, 1.0 / BARRIER_WIDTH_M)
+    f = np.asarray(expit(np.minimum(upper, lower)), dtype=np.float64)
+    df_ds = f * (1.0 - f)
+    d2f_ds2 = df_ds * (1.0 - 2.0 * f)
+    return f, df_ds * ds, d2f_ds2 * ds * ds

@@ -1,0 +1,484 @@
+"""MPC-NE: one controller step (paper sec. III-B..D), exploiting the separable cost.
+
+x, y and heading are convex (closed form, :meth:`AxisProblem.solve_convex`); the z axis meets J2 and
+is solved with NLopt from several starts — the shifted previous plan, a "descend now" candidate
+(the J1-only solution) and, on a cold start, a "wait" candidate (J1 towards the waiting height) —
+keeping the best, because "wait" and "descend" are separate basins of the non-convex J2.
+
+The step is pure: the caller passes the time and measures the compute time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass, replace
+
+import nlopt
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+from companion.config.sections.control import ControlConfig
+from companion.core.control.model import LiftedAxis, lift_axis
+from companion.core.control.objective import AxisProblem, AxisWeights, LandingTerm, axis_problem
+from companion.core.control.records import (
+    ControllerState,
+    ControlOutput,
+    ControlReference,
+    ControlStatus,
+    HoldReason,
+    PredictedTrajectory,
+)
+from companion.core.frames import wrap_angle_rad
+from companion.core.records import DeckPrediction, UavState, VelocitySetpoint
+
+__all__ = [
+    "HEADING",
+    "HorizonData",
+    "MpcSetup",
+    "X",
+    "Y",
+    "Z",
+    "ZSolveResult",
+    "build_setup",
+    "convex_plan",
+    "hold_output",
+    "horizon_data",
+    "initial_states",
+    "mpc_ne_step",
+    "newton_minimise",
+    "output_from_plan",
+    "references",
+    "shifted_plan",
+    "solve_z",
+    "validate_inputs",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+X, Y, Z, HEADING = 0, 1, 2, 3
+_WAIT_MARGIN_M = 0.3  # the cold-start "wait" candidate aims this far above h_d
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class MpcSetup:
+    """Everything precomputed from the configuration (built once; immutable)."""
+
+    cfg: ControlConfig
+    lifted: LiftedAxis
+    xy: AxisProblem
+    z: AxisProblem
+    heading: AxisProblem
+    nlopt_algorithm: int  # an nlopt algorithm constant, or -1 for the built-in damped Newton
+
+    @property
+    def horizon_steps(self) -> int:
+        return self.lifted.horizon_steps
+
+    @property
+    def control_steps(self) -> int:
+        return self.lifted.control_steps
+
+    @property
+    def lead_steps(self) -> int:
+        """Model steps between now and the state whose velocity becomes the setpoint (1..M_p)."""
+        return min(max(round(self.cfg.setpoint_lead_s / self.cfg.dt_pred_s), 1), self.horizon_steps)
+
+    def problems(self) -> tuple[AxisProblem, AxisProblem, AxisProblem, AxisProblem]:
+        return (self.xy, self.xy, self.z, self.heading)
+
+
+def build_setup(cfg: ControlConfig) -> MpcSetup:
+    """Lift the model and factor the quadratic parts for ``cfg`` (do once per configuration)."""
+    lifted = lift_axis(cfg.dt_pred_s, cfg.horizon_steps, cfg.control_steps)
+    xy = AxisWeights(
+        w_pos=cfg.w_pos_xy,
+        w_vel=cfg.w_vel_xy,
+        w_acc=cfg.w_acc_xy,
+        w_dinput=cfg.w_djerk_xy,
+        v_max=cfg.v_max_xy_m_s,
+        a_max=cfg.a_max_xy_m_s2,
+        w_soft=cfg.w_soft_limit,
+        u_max=cfg.jerk_max_xy_m_s3,
+    )
+    z = AxisWeights(
+        w_pos=cfg.w_pos_z,
+        w_vel=cfg.w_vel_z,
+        w_acc=cfg.w_acc_z,
+        w_dinput=cfg.w_djerk_z,
+        v_max=cfg.v_max_z_m_s,
+        a_max=cfg.a_max_z_m_s2,
+        w_soft=cfg.w_soft_limit,
+        u_max=cfg.jerk_max_z_m_s3,
+    )
+    heading = AxisWeights(
+        w_pos=cfg.w_pos_heading,
+        w_vel=cfg.w_vel_heading,
+        w_acc=cfg.w_acc_heading,
+        w_dinput=cfg.w_djerk_heading,
+        v_max=cfg.heading_rate_max_rad_s,
+        a_max=cfg.heading_acc_max_rad_s2,
+        w_soft=cfg.w_soft_limit,
+        u_max=cfg.jerk_max_heading_rad_s3,
+    )
+    return MpcSetup(
+        cfg=cfg,
+        lifted=lifted,
+        xy=axis_problem(lifted, xy),
+        z=axis_problem(lifted, z),
+        heading=axis_problem(lifted, heading),
+        nlopt_algorithm=-1 if cfg.z_algorithm == "newton" else int(getattr(nlopt, cfg.z_algorithm)),
+    )
+
+
+# -------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True, eq=False)
+class HorizonData:
+    """The deck over the horizon, sampled at t_s + m·Δt_pred, m = 1..M_p; arrays (M_p,)."""
+
+    t_s: FloatArray
+    deck_z_ned_m: FloatArray
+    deck_vz_ned_m_s: FloatArray
+    tilt_sq_rad2: FloatArray
+
+
+def horizon_data(setup: MpcSetup, prediction: DeckPrediction, t_s: float) -> HorizonData:
+    """Sample the prediction on the model grid (eq. 12's b4, b5 and the heave)."""
+    dt = setup.cfg.dt_pred_s
+    times = t_s + dt * np.arange(1, setup.horizon_steps + 1, dtype=np.float64)
+    roll, pitch, deck_z = prediction.sample(times)
+    deck_vz = np.gradient(deck_z, dt) if deck_z.size > 1 else np.zeros_like(deck_z)
+    return HorizonData(
+        t_s=times, deck_z_ned_m=deck_z, deck_vz_ned_m_s=deck_vz, tilt_sq_rad2=roll * roll + pitch * pitch
+    )
+
+
+def validate_inputs(
+    setup: MpcSetup,
+    uav: UavState,
+    ref: ControlReference,
+    prediction: DeckPrediction | None,
+    t_s: float,
+) -> HoldReason:
+    """HoldReason.NONE when the step can run; otherwise why it must hold."""
+    values = (
+        uav.t_s,
+        *uav.pos_ned_m,
+        *uav.vel_ned_m_s,
+        *uav.acc_ned_m_s2,
+        uav.yaw_rad,
+        uav.yaw_rate_rad_s,
+        t_s,
+    )
+    if not all(math.isfinite(v) for v in values):
+        return HoldReason.NON_FINITE_STATE
+    if not ref.is_finite():
+        return HoldReason.NON_FINITE_REFERENCE
+    if prediction is None or prediction.n == 0:
+        return HoldReason.NO_PREDICTION
+    if t_s - prediction.t0_s > setup.cfg.max_prediction_age_s or prediction.t_end_s < t_s:
+        return HoldReason.STALE_PREDICTION
+    return HoldReason.NONE
+
+
+def hold_output(state: ControllerState, t_s: float, reason: HoldReason) -> ControlOutput:
+    """The safe fallback output; the warm start is dropped (it no longer matches the drone)."""
+    t = t_s if math.isfinite(t_s) else 0.0
+    return ControlOutput(
+        setpoint=VelocitySetpoint.hold_at(t),
+        status=ControlStatus.HOLD,
+        reason=reason,
+        trajectory=None,
+        cost=0.0,
+        j2_cost=0.0,
+        state=replace(state, plan=None, plan_t_s=None),
+    )
+
+
+def initial_states(uav: UavState, ref: ControlReference) -> FloatArray:
+    """Per-axis initial states (4, 3): x, y, z [p, v, a] and heading [ψ, ψ̇, 0], with ψ unwrapped
+    to lie within π of the reference heading."""
+    psi = ref.yaw_rad + wrap_angle_rad(uav.yaw_rad - ref.yaw_rad)
+    return np.array(
+        [
+            [uav.pos_ned_m[0], uav.vel_ned_m_s[0], uav.acc_ned_m_s2[0]],
+            [uav.pos_ned_m[1], uav.vel_ned_m_s[1], uav.acc_ned_m_s2[1]],
+            [uav.pos_ned_m[2], uav.vel_ned_m_s[2], uav.acc_ned_m_s2[2]],
+            [psi, uav.yaw_rate_rad_s, 0.0],
+        ]
+    )
+
+
+def shifted_plan(setup: MpcSetup, state: ControllerState, t_s: float) -> tuple[FloatArray, FloatArray]:
+    """The warm start: the previous plan advanced to ``t_s`` (4, M_c), and the input in force now (4,).
+
+    The plan is shifted by the elapsed model steps and padded with its last input (which eq. 16 holds
+    beyond M_c anyway). Without a previous plan both are zero.
+    """
+    n_c = setup.control_steps
+    if state.plan is None or state.plan_t_s is None:
+        return np.zeros((4, n_c)), np.zeros(4)
+    k = round((t_s - state.plan_t_s) / setup.cfg.dt_pred_s)
+    k = min(max(k, 0), n_c)
+    plan = state.plan
+    shifted = np.concatenate([plan[:, k:], np.repeat(plan[:, -1:], k, axis=1)], axis=1)
+    u_now = plan[:, max(k - 1, 0)] if k > 0 else plan[:, 0]
+    return shifted, np.asarray(u_now, dtype=np.float64)
+
+
+def references(
+    setup: MpcSetup, ref: ControlReference, hz: HorizonData, landing: bool, psi_ref: float
+) -> FloatArray:
+    """Stacked (4, 3 M_p) references: pad x/y at rest, the deck (or the hover height) in z, heading."""
+    n_p = setup.horizon_steps
+    out = np.zeros((4, 3 * n_p))
+    out[X, :n_p] = ref.pad_pos_ned_m[0]
+    out[Y, :n_p] = ref.pad_pos_ned_m[1]
+    offset = setup.cfg.landing_sink_m if landing else -ref.height_above_deck_m
+    out[Z, :n_p] = hz.deck_z_ned_m + offset
+    out[Z, n_p : 2 * n_p] = hz.deck_vz_ned_m_s
+    out[HEADING, :n_p] = psi_ref
+    return out
+
+
+# -------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ZSolveResult:
+    u: FloatArray
+    cost: float
+    n_evals: int
+    start: str
+
+
+def _nlopt_minimise(
+    setup: MpcSetup, u_start: FloatArray, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm
+) -> tuple[FloatArray, float, int]:
+    """Run NLopt on J1_z + J2 from ``u_start``; returns (U, J, evaluations).
+
+    The solve runs in whitened coordinates ``w = R U`` (R the Cholesky factor of J1's Hessian), in
+    which the quadratic part is isotropic: L-BFGS then needs a few tens of evaluations instead of
+    hundreds (J1's Hessian in U has a condition number ~2e4). The bounds are a penalty inside the
+    solve (a box on U is not a box on w) and the answer is clipped to them.
+    """
+    problem = setup.z
+    r_inv = problem.r_inv
+    best_u = [np.clip(u_start, -problem.weights.u_max, problem.weights.u_max)]
+    best_cost = [math.inf]
+    evals = [0]
+
+    evaluate = problem.evaluator(s0, ref, u0, landing)
+
+    def fun(w: FloatArray, grad: FloatArray) -> float:
+        evals[0] += 1
+        u = r_inv @ w
+        cost, g = evaluate(u)
+        if grad.size > 0:
+            grad[:] = r_inv.T @ g
+        if cost < best_cost[0]:
+            best_u[0] = u
+            best_cost[0] = cost
+        return cost
+
+    opt = nlopt.opt(setup.nlopt_algorithm, problem.n_inputs)
+    opt.set_min_objective(fun)
+    opt.set_ftol_rel(setup.cfg.z_ftol_rel)
+    opt.set_maxeval(setup.cfg.z_max_evals)
+    w_start = scipy.linalg.solve_triangular(r_inv, u_start, lower=False)
+    # NLopt may stop on round-off with a usable point; the best point seen is kept either way
+    with contextlib.suppress(nlopt.RoundoffLimited, nlopt.ForcedStop, RuntimeError, ValueError):
+        opt.optimize(w_start)
+    u_best = np.clip(best_u[0], -problem.weights.u_max, problem.weights.u_max)
+    cost = problem.cost_grad(u_best, s0, ref, u0, landing)[0]
+    return np.asarray(u_best, dtype=np.float64), cost, evals[0]
+
+
+def newton_minimise(
+    setup: MpcSetup, u_start: FloatArray, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm
+) -> tuple[FloatArray, float, int]:
+    """Damped Newton on J1_z + J2 from ``u_start``; returns (U, J, evaluations).
+
+    The Hessian is exact for J1 and drops J2's negative curvature (:meth:`AxisProblem.hessian`), so
+    each step is a descent direction; a backtracking (Armijo) line search keeps J decreasing. Stops
+    when an iteration lowers J by less than ``z_ftol_rel``·|J| or after ``z_max_evals`` evaluations.
+    """
+    problem = setup.z
+    cfg = setup.cfg
+    u_max = problem.weights.u_max
+    u = np.clip(u_start, -u_max, u_max)
+    cost, grad, y = problem.cost_grad(u, s0, ref, u0, landing)
+    evals = 1
+    while evals < cfg.z_max_evals:
+        hess = problem.hessian(u, y, landing)
+        try:
+            step = -scipy.linalg.cho_solve(scipy.linalg.cho_factor(hess), grad)
+        except np.linalg.LinAlgError:
+            step = -grad / max(float(np.max(np.diag(hess))), 1e-12)
+        slope = float(grad @ step)
+        if slope >= 0.0:
+            break
+        t = 1.0
+        accepted = False
+        while evals < cfg.z_max_evals:
+            u_new = u + t * step
+            cost_new, grad_new, y_new = problem.cost_grad(u_new, s0, ref, u0, landing)
+            evals += 1
+            if cost_new <= cost + 1e-4 * t * slope:
+                accepted = True
+                break
+            t *= 0.5
+            if t < 1e-6:
+                break
+        if not accepted:
+            break
+        decrease = cost - cost_new
+        u, cost, grad, y = u_new, cost_new, grad_new, y_new
+        if decrease <= cfg.z_ftol_rel * max(abs(cost), 1e-12):
+            break
+    u_out = np.clip(u, -u_max, u_max)
+    if not np.array_equal(u_out, u):
+        cost = problem.cost_grad(u_out, s0, ref, u0, landing)[0]
+    return np.asarray(u_out, dtype=np.float64), cost, evals
+
+
+def solve_z(
+    setup: MpcSetup,
+    s0: FloatArray,
+    ref: FloatArray,
+    u0: float,
+    landing: LandingTerm,
+    warm: FloatArray | None,
+) -> ZSolveResult:
+    """Minimise J1_z + J2 (eq. 16-18) from several starts and keep the best.
+
+    Starts: the warm start (shifted previous plan) when there is one; the "descend now" candidate
+    (the closed-form minimiser of J1 alone, towards the deck); on a cold start also a "wait"
+    candidate (J1 alone towards h_d + 0.3 m above the deck).
+    """
+    starts: list[tuple[str, FloatArray]] = []
+    if warm is not None:
+        starts.append(("warm", warm))
+    starts.append(("descend", setup.z.solve_unconstrained(s0, ref, u0)))
+    if warm is None:
+        n_p = setup.horizon_steps
+        wait_ref = ref.copy()
+        wait_ref[:n_p] = landing.deck_z_ned_m - (landing.h_d_m + _WAIT_MARGIN_M)
+        starts.append(("wait", setup.z.solve_unconstrained(s0, wait_ref, u0)))
+    best = ZSolveResult(u=starts[0][1], cost=math.inf, n_evals=0, start=starts[0][0])
+    total = 0
+    for name, u_start in starts:
+        if setup.nlopt_algorithm < 0:
+            u, cost, n = newton_minimise(setup, u_start, s0, ref, u0, landing)
+        else:
+            u, cost, n = _nlopt_minimise(setup, u_start, s0, ref, u0, landing)
+        total += n
+        if cost < best.cost:
+            best = ZSolveResult(u=u, cost=cost, n_evals=0, start=name)
+    return replace(best, n_evals=total)
+
+
+# -------------------------------------------------------------------------------------------------
+def output_from_plan(
+    setup: MpcSetup,
+    state: ControllerState,
+    s0: FloatArray,
+    plan: FloatArray,
+    hz: HorizonData,
+    t_s: float,
+    cost: float,
+    j2_cost: float,
+    n_evals: int,
+    **state_changes: float | None,
+) -> ControlOutput:
+    """Turn an optimal plan (4, M_c) into the setpoint (eq. 13: the predicted state
+    ``setpoint_lead_steps`` ahead; its velocities and heading rate) and the predicted trajectory."""
+    lifted = setup.lifted
+    n_p = setup.horizon_steps
+    lead = setup.lead_steps
+    ys = np.stack([lifted.rollout(s0[i], plan[i]) for i in range(4)])  # (4, 3 M_p)
+    if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan))):
+        return hold_output(state, t_s, HoldReason.SOLVER_FAILURE)
+    v = ys[:, n_p + lead - 1]
+    setpoint = VelocitySetpoint(
+        t_s=t_s, vel_ned_m_s=(float(v[X]), float(v[Y]), float(v[Z])), yaw_rate_rad_s=float(v[HEADING])
+    )
+    traj = PredictedTrajectory(
+        t_s=hz.t_s,
+        pos_ned_m=ys[:3, :n_p].T.copy(),
+        yaw_rad=ys[HEADING, :n_p].copy(),
+        deck_tilt_sq_rad2=hz.tilt_sq_rad2,
+    )
+    new_state = replace(state, plan=plan, plan_t_s=t_s, **state_changes)  # type: ignore[arg-type]
+    return ControlOutput(
+        setpoint=setpoint,
+        status=ControlStatus.OK,
+        reason=HoldReason.NONE,
+        trajectory=traj,
+        cost=cost,
+        j2_cost=j2_cost,
+        state=new_state,
+        n_evals=n_evals,
+    )
+
+
+def convex_plan(
+    setup: MpcSetup,
+    s0: FloatArray,
+    refs: FloatArray,
+    u_now: FloatArray,
+    axes: tuple[int, ...] = (X, Y, Z, HEADING),
+) -> tuple[FloatArray, float]:
+    """Solve the convex (J1-only) problem of each axis in ``axes``; returns the plan (4, M_c), with
+    zeros for the other axes, and the summed J1."""
+    plan = np.zeros((4, setup.control_steps))
+    cost = 0.0
+    problems = setup.problems()
+    for axis in axes:
+        problem = problems[axis]
+        plan[axis] = problem.solve_convex(s0[axis], refs[axis], float(u_now[axis]))
+        cost += problem.cost_grad(plan[axis], s0[axis], refs[axis], float(u_now[axis]))[0]
+    return plan, cost
+
+
+def mpc_ne_step(
+    setup: MpcSetup,
+    state: ControllerState,
+    uav: UavState,
+    ref: ControlReference,
+    prediction: DeckPrediction | None,
+    j2_enabled: bool,
+    t_s: float,
+) -> ControlOutput:
+    """One MPC-NE iteration at time ``t_s``.
+
+    ``j2_enabled`` (the mission's landing flag) switches the vertical target from the hover height to
+    the deck and adds J2. Bad inputs (non-finite state or reference, missing or stale prediction)
+    give the hold setpoint and a :class:`HoldReason`; the output never carries NaN.
+    """
+    reason = validate_inputs(setup, uav, ref, prediction, t_s)
+    if reason is not HoldReason.NONE or prediction is None:
+        return hold_output(state, t_s, reason if reason is not HoldReason.NONE else HoldReason.NO_PREDICTION)
+    hz = horizon_data(setup, prediction, t_s)
+    s0 = initial_states(uav, ref)
+    warm, u_now = shifted_plan(setup, state, t_s)
+    refs = references(setup, ref, hz, j2_enabled, ref.yaw_rad)
+    use_j2 = j2_enabled and setup.cfg.alpha_l > 0.0
+    plan, cost = convex_plan(setup, s0, refs, u_now, (X, Y, HEADING) if use_j2 else (X, Y, Z, HEADING))
+    j2_cost = 0.0
+    n_evals = 0
+    if use_j2:
+        landing = LandingTerm(
+            deck_z_ned_m=hz.deck_z_ned_m,
+            tilt_sq_rad2=hz.tilt_sq_rad2,
+            alpha_l=setup.cfg.alpha_l,
+            h_d_m=setup.cfg.h_d_m,
+        )
+        result = solve_z(
+            setup, s0[Z], refs[Z], float(u_now[Z]), landing, warm[Z] if state.plan is not None else None
+        )
+        plan[Z] = result.u
+        j1_z = setup.z.cost_grad(result.u, s0[Z], refs[Z], float(u_now[Z]))[0]
+        j2_cost = result.cost - j1_z
+        cost += result.cost
+        n_evals = result.n_evals
+    return output_from_plan(setup, state, s0, plan, hz, t_s, cost, j2_cost, n_evals)

@@ -1,0 +1,296 @@
+"""The MPC-NE objective (paper eq. 16-18), one axis at a time, with analytic gradients.
+
+The cost of eq. 16 separates by axis: J1 is a sum over x, y, z and heading of
+
+    J1_axis(U) = Σ_m w·(y_m - r_m)² + t·Σ_m h_m²
+                 + w_soft·Σ_m [relu(|v_m| - v_max)² + relu(|a_m| - a_max)²] + w_soft·Σ_m relu(|u_m| - u_max)²
+
+with y the stacked predicted (position, velocity, acceleration) of :mod:`companion.core.control.model`,
+r its reference and h the input changes; the soft limits are the paper's "high penalty when v >= v_max,
+a >= a_max". The input bounds u_min <= u <= u_max are hard for the convex axes (active set); inside the
+non-linear z solve they are a penalty of the same weight and the answer is clipped to them.
+Only the z axis also meets J2 (eq. 17-18, :mod:`companion.core.control.landing_cost`).
+So x, y and heading are convex piecewise-quadratic problems in M_c inputs, solved in closed form
+(:meth:`AxisProblem.solve_convex`), and z alone is the small non-convex problem for NLopt.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+from companion.core.control.landing_cost import landing_f
+from companion.core.control.model import LiftedAxis
+
+__all__ = ["AxisProblem", "AxisWeights", "LandingTerm", "axis_problem"]
+
+FloatArray = npt.NDArray[np.float64]
+
+_MAX_ACTIVE_SET_ITERATIONS = 12
+
+
+@dataclass(frozen=True, kw_only=True)
+class AxisWeights:
+    """Weights and limits of one axis (units of the axis: m or rad)."""
+
+    w_pos: float
+    w_vel: float
+    w_acc: float
+    w_dinput: float
+    v_max: float
+    a_max: float
+    w_soft: float
+    u_max: float
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LandingTerm:
+    """Data of J2 over the horizon: deck z (NED, m) and tilt² = roll² + pitch² (rad²), shape (M_p,)."""
+
+    deck_z_ned_m: FloatArray
+    tilt_sq_rad2: FloatArray
+    alpha_l: float
+    h_d_m: float
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class AxisProblem:
+    """One axis' lifted model and weights, with the quadratic part factored once per configuration.
+
+    ``w_diag``: (3 M_p,) the diagonal of S over the horizon; ``hess0``: (M_c, M_c) the Hessian of the
+    quadratic part, 2(Gᵀ W G + t LᵀL); ``chol``: its Cholesky factor; ``gtw``: (M_c, 3 M_p) = 2 Gᵀ W.
+    """
+
+    lifted: LiftedAxis
+    weights: AxisWeights
+    w_diag: FloatArray
+    hess0: FloatArray
+    chol: tuple[FloatArray, bool]
+    gtw: FloatArray
+    gtw_psi: FloatArray
+    dlin_u0: FloatArray  # d(linear term)/d u0, (M_c,)
+    r_inv: FloatArray  # (M_c, M_c) inverse of the upper Cholesky factor R of hess0 (hess0 = RᵀR)
+
+    @property
+    def n_inputs(self) -> int:
+        return self.lifted.control_steps
+
+    # ---------------------------------------------------------------------------------------------
+    def linear_term(self, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
+        """Gradient of the quadratic part at U = 0: 2GᵀW(Ψ s0 - r) - 2t Lᵀ e1 u0, shape (M_c,)."""
+        return np.asarray(self.gtw_psi @ s0 - self.gtw @ ref + self.dlin_u0 * u0, dtype=np.float64)
+
+    def solve_unconstrained(self, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
+        """The closed-form minimiser of the quadratic part alone (no soft limits, no bounds), (M_c,)."""
+        b = self.linear_term(s0, ref, u0)
+        return np.asarray(-scipy.linalg.cho_solve(self.chol, b), dtype=np.float64)
+
+    def cost_grad(
+        self, u: FloatArray, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm | None = None
+    ) -> tuple[float, FloatArray, FloatArray]:
+        """J1 of this axis (plus J2 when ``landing`` is given) at U (M_c,); returns (J, dJ/dU, y).
+
+        ``ref``: (3 M_p,) stacked position/velocity/acceleration reference; ``u0``: the input applied
+        before the horizon (eq. 16, u_0); y: (3 M_p,) the predicted stacked trajectory.
+        """
+        lifted, wt = self.lifted, self.weights
+        y = lifted.psi @ s0 + lifted.g @ u
+        err = y - ref
+        werr = self.w_diag * err
+        h = lifted.diff @ u
+        h[0] -= u0
+        cost = float(err @ werr) + wt.w_dinput * float(h @ h)
+        gy = 2.0 * werr
+        n_p = lifted.horizon_steps
+        if wt.w_soft > 0.0:
+            va = y[n_p:]
+            lim = np.empty(2 * n_p)
+            lim[:n_p] = wt.v_max
+            lim[n_p:] = wt.a_max
+            excess = np.abs(va) - lim
+            over = excess > 0.0
+            if over.any():
+                ex = np.where(over, excess, 0.0)
+                cost += wt.w_soft * float(ex @ ex)
+                gy[n_p:] += 2.0 * wt.w_soft * ex * np.sign(va)
+        out = np.abs(u) - wt.u_max
+        bound_grad = None
+        if (out > 0.0).any():
+            ex_u = np.where(out > 0.0, out, 0.0)
+            cost += wt.w_soft * float(ex_u @ ex_u)
+            bound_grad = 2.0 * wt.w_soft * ex_u * np.sign(u)
+        if landing is not None:
+            z_tilde = landing.deck_z_ned_m - y[:n_p]
+            f, df, _ = landing_f(z_tilde, landing.h_d_m)
+            cost += landing.alpha_l * float(f @ landing.tilt_sq_rad2)
+            gy[:n_p] -= landing.alpha_l * df * landing.tilt_sq_rad2
+        grad = lifted.g.T @ gy + 2.0 * wt.w_dinput * (lifted.diff.T @ h)
+        if bound_grad is not None:
+            grad += bound_grad
+        return cost, np.asarray(grad, dtype=np.float64), np.asarray(y, dtype=np.float64)
+
+    def evaluator(
+        self, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm | None = None
+    ) -> Callable[[FloatArray], tuple[float, FloatArray]]:
+        """A fast ``U -> (J, dJ/dU)`` for fixed (s0, ref, u0, landing): the same function as
+        :meth:`cost_grad`, with everything that does not depend on U computed once (the hot loop of
+        the z solve)."""
+        lifted, wt = self.lifted, self.weights
+        n_p = lifted.horizon_steps
+        g = lifted.g
+        g_t = np.ascontiguousarray(g.T)
+        offset = lifted.psi @ s0 - ref  # err = offset + G U
+        w_diag = self.w_diag
+        t_w = wt.w_dinput
+        lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
+        w_soft, u_max = wt.w_soft, wt.u_max
+        if landing is not None:
+            deck_minus_ref = landing.deck_z_ned_m - ref[:n_p]  # z̃ = deck - y = deck_minus_ref - err_p
+            weight = landing.alpha_l * landing.tilt_sq_rad2
+            h_d = landing.h_d_m
+        ref_va = ref[n_p:]
+
+        def fun(u: FloatArray) -> tuple[float, FloatArray]:
+            err = offset + g @ u
+            werr = w_diag * err
+            h = np.empty_like(u)
+            h[0] = u[0] - u0
+            h[1:] = u[1:] - u[:-1]
+            cost = float(err @ werr) + t_w * float(h @ h)
+            gy = 2.0 * werr
+            excess = np.abs(err[n_p:] + ref_va) - lim
+            if w_soft > 0.0 and excess.max() > 0.0:
+                ex = np.maximum(excess, 0.0)
+                cost += w_soft * float(ex @ ex)
+                gy[n_p:] += 2.0 * w_soft * ex * np.sign(err[n_p:] + ref_va)
+            if landing is not None:
+                f, df, _ = landing_f(deck_minus_ref - err[:n_p], h_d)
+                cost += float(f @ weight)
+                gy[:n_p] -= df * weight
+            grad = g_t @ gy
+            lh = h.copy()
+            lh[:-1] -= h[1:]
+            grad += 2.0 * t_w * lh
+            out = np.abs(u) - u_max
+            if out.max() > 0.0:
+                ex_u = np.maximum(out, 0.0)
+                cost += w_soft * float(ex_u @ ex_u)
+                grad += 2.0 * w_soft * ex_u * np.sign(u)
+            return cost, grad
+
+        return fun
+
+    def hessian(self, u: FloatArray, y: FloatArray, landing: LandingTerm | None = None) -> FloatArray:
+        """The Hessian of :meth:`cost_grad` at U (M_c,) with trajectory y, (M_c, M_c), convexified.
+
+        Exact for J1 (with the soft limits and bound penalties active at U); J2 contributes
+        Gpᵀ diag(alpha_L·tilt²·max(f'', 0)) Gp, i.e. its negative curvature is dropped, so the matrix
+        is positive definite and a Newton step is a descent direction.
+        """
+        lifted, wt = self.lifted, self.weights
+        n_p = lifted.horizon_steps
+        hess = self.hess0.copy()
+        if wt.w_soft > 0.0:
+            va = y[n_p:]
+            over = np.abs(va) > np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
+            if over.any():
+                ga = lifted.g[n_p:][over]
+                hess += 2.0 * wt.w_soft * (ga.T @ ga)
+            out = np.abs(u) > wt.u_max
+            if out.any():
+                hess[np.diag_indices_from(hess)] += 2.0 * wt.w_soft * out
+        if landing is not None:
+            _, _, d2f = landing_f(landing.deck_z_ned_m - y[:n_p], landing.h_d_m)
+            curv = landing.alpha_l * landing.tilt_sq_rad2 * np.maximum(d2f, 0.0)
+            active = curv > 1e-9 * landing.alpha_l
+            if active.any():
+                gp = lifted.g[:n_p][active]
+                hess += gp.T @ (curv[active, None] * gp)
+        return hess
+
+    # ---------------------------------------------------------------------------------------------
+    def solve_convex(self, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
+        """Minimise J1 of this axis within the input bounds; returns U (M_c,).
+
+        Without active soft limits or bounds the answer is the closed form U = -H⁻¹ b with the
+        factor computed once. Otherwise a primal active-set (semi-smooth Newton) iteration: the soft
+        limits that are exceeded add their quadratic terms, inputs beyond a bound are fixed at it,
+        and the reduced quadratic is solved again until the sets settle (at most 12 rounds; the best
+        iterate by true cost is kept).
+        """
+        lifted, wt = self.lifted, self.weights
+        b = self.linear_term(s0, ref, u0)
+        u = np.asarray(-scipy.linalg.cho_solve(self.chol, b), dtype=np.float64)
+        n_p = lifted.horizon_steps
+        free_resp = lifted.psi[n_p:] @ s0  # velocities/accelerations with U = 0
+        lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
+        g_va = lifted.g[n_p:]
+        best_u, best_cost = u, np.inf
+        prev_key: tuple[bytes, bytes] | None = None
+        for _ in range(_MAX_ACTIVE_SET_ITERATIONS):
+            va = free_resp + g_va @ u
+            soft = (np.abs(va) > lim) if wt.w_soft > 0.0 else np.zeros(2 * n_p, dtype=bool)
+            out = np.abs(u) > wt.u_max * (1.0 + 1e-9)
+            if not soft.any() and not out.any():
+                return u
+            cost, _, _ = self.cost_grad(np.clip(u, -wt.u_max, wt.u_max), s0, ref, u0)
+            if cost < best_cost:
+                best_u, best_cost = np.clip(u, -wt.u_max, wt.u_max), cost
+            key = (soft.tobytes(), out.tobytes())
+            if key == prev_key:
+                break
+            prev_key = key
+            hess = self.hess0.copy()
+            rhs = -b.copy()
+            if soft.any():
+                ga = g_va[soft]
+                target = np.sign(va[soft]) * lim[soft] - free_resp[soft]
+                hess += 2.0 * wt.w_soft * (ga.T @ ga)
+                rhs += 2.0 * wt.w_soft * (ga.T @ target)
+            fixed = out
+            u_fixed = np.sign(u) * wt.u_max
+            free = ~fixed
+            u_new = np.where(fixed, u_fixed, 0.0)
+            if free.any():
+                rhs_f = rhs[free] - hess[np.ix_(free, fixed)] @ u_fixed[fixed]
+                u_new[free] = np.linalg.solve(hess[np.ix_(free, free)], rhs_f)
+            u = np.clip(u_new, -wt.u_max, wt.u_max)
+        cost, _, _ = self.cost_grad(u, s0, ref, u0)
+        return u if cost <= best_cost else best_u
+
+
+def axis_problem(lifted: LiftedAxis, weights: AxisWeights) -> AxisProblem:
+    """Precompute the quadratic part of one axis' J1 (once per configuration)."""
+    n_p = lifted.horizon_steps
+    w_diag = np.concatenate(
+        [np.full(n_p, weights.w_pos), np.full(n_p, weights.w_vel), np.full(n_p, weights.w_acc)]
+    )
+    gtw = 2.0 * lifted.g.T * w_diag
+    hess0 = gtw @ lifted.g + 2.0 * weights.w_dinput * (lifted.diff.T @ lifted.diff)
+    # a tiny ridge keeps the factor defined when every weight is zero
+    hess0 = (
+        hess0
+        + 1e-12 * np.trace(hess0) / hess0.shape[0] * np.eye(hess0.shape[0])
+        + 1e-15 * np.eye(hess0.shape[0])
+    )
+    chol = scipy.linalg.cho_factor(hess0)
+    r_upper = scipy.linalg.cholesky(hess0, lower=False)
+    r_inv = scipy.linalg.solve_triangular(r_upper, np.eye(hess0.shape[0]), lower=False)
+    e1 = np.zeros(lifted.control_steps)
+    e1[0] = 1.0
+    dlin_u0 = -2.0 * weights.w_dinput * (lifted.diff.T @ e1)
+    return AxisProblem(
+        lifted=lifted,
+        weights=weights,
+        w_diag=w_diag,
+        hess0=hess0,
+        chol=chol,
+        gtw=gtw,
+        gtw_psi=gtw @ lifted.psi,
+        dlin_u0=dlin_u0,
+        r_inv=np.asarray(r_inv, dtype=np.float64),
+    )

@@ -1,0 +1,87 @@
+"""The objective's analytic gradient, the closed-form axes and the soft limits."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from companion.config.sections.control import ControlConfig
+from companion.core.control.mpc import build_setup
+from companion.core.control.objective import LandingTerm
+
+CFG = ControlConfig()
+SETUP = build_setup(CFG)
+N_P = CFG.horizon_steps
+
+
+def _landing(rng: np.random.Generator) -> LandingTerm:
+    t = np.arange(1, N_P + 1) * CFG.dt_pred_s
+    return LandingTerm(
+        deck_z_ned_m=0.2 * np.sin(2.0 * t),
+        tilt_sq_rad2=(0.3 * np.sin(3.0 * t + rng.uniform(0, 6))) ** 2,
+        alpha_l=CFG.alpha_l,
+        h_d_m=CFG.h_d_m,
+    )
+
+
+def test_gradient_matches_finite_differences_with_j2_soft_limits_and_bounds() -> None:
+    rng = np.random.default_rng(7)
+    problem = SETUP.z
+    landing = _landing(rng)
+    checked_soft = False
+    for trial in range(6):
+        s0 = np.array([-rng.uniform(0.3, 2.0), rng.uniform(-1.5, 1.5), rng.uniform(-2, 2)])
+        ref = np.zeros(3 * N_P)
+        ref[:N_P] = landing.deck_z_ned_m + 0.2
+        u = rng.normal(scale=15.0 if trial % 2 else 3.0, size=problem.n_inputs)
+        cost, grad, y = problem.cost_grad(u, s0, ref, 1.0, landing)
+        checked_soft |= bool(np.any(np.abs(y[N_P : 2 * N_P]) > CFG.v_max_z_m_s))
+        eps = 1e-6
+        fd = np.array(
+            [
+                (
+                    problem.cost_grad(u + eps * e, s0, ref, 1.0, landing)[0]
+                    - problem.cost_grad(u - eps * e, s0, ref, 1.0, landing)[0]
+                )
+                / (2 * eps)
+                for e in np.eye(problem.n_inputs)
+            ]
+        )
+        np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(grad).max()))
+        fast_cost, fast_grad = problem.evaluator(s0, ref, 1.0, landing)(u)
+        assert abs(fast_cost - cost) <= 1e-9 * max(1.0, abs(cost))
+        np.testing.assert_allclose(fast_grad, grad, rtol=1e-9, atol=1e-9)
+    assert checked_soft, "no trial exercised the velocity soft limit"
+
+
+def test_convex_axis_is_the_exact_minimiser() -> None:
+    problem = SETUP.xy
+    s0 = np.array([0.3, -0.2, 0.1])
+    ref = np.zeros(3 * N_P)
+    u = problem.solve_convex(s0, ref, 0.0)
+    _, grad, y = problem.cost_grad(u, s0, ref, 0.0)
+    assert np.abs(y[N_P:]).max() < CFG.v_max_xy_m_s  # no limit active: closed form
+    assert np.abs(grad).max() < 1e-8
+
+
+def test_soft_velocity_limit_bites() -> None:
+    """A 10 m step: with the soft limit the plan stays near v_max; without it, it does not."""
+    s0 = np.array([-10.0, 0.0, 0.0])
+    ref = np.zeros(3 * N_P)
+    limited = SETUP.xy.lifted.rollout(s0, SETUP.xy.solve_convex(s0, ref, 0.0))
+    free_setup = build_setup(replace(CFG, w_soft_limit=0.0))
+    free = free_setup.xy.lifted.rollout(s0, free_setup.xy.solve_convex(s0, ref, 0.0))
+    v_lim = np.abs(limited[N_P : 2 * N_P]).max()
+    v_free = np.abs(free[N_P : 2 * N_P]).max()
+    assert v_free > 1.5 * CFG.v_max_xy_m_s, f"unconstrained plan peaks at {v_free:.2f} m/s"
+    assert v_lim < 1.1 * CFG.v_max_xy_m_s, f"soft-limited plan peaks at {v_lim:.2f} m/s"
+
+
+def test_input_bounds_hold_on_convex_axes() -> None:
+    s0 = np.array([-10.0, 0.0, 0.0])
+    ref = np.zeros(3 * N_P)
+    tight = build_setup(replace(CFG, jerk_max_xy_m_s3=2.0))
+    u = tight.xy.solve_convex(s0, ref, 0.0)
+    assert np.abs(u).max() <= 2.0 + 1e-9
+    assert np.abs(u).max() > 1.9  # the bound is active, not trivially satisfied
