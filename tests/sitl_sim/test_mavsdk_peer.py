@@ -72,6 +72,7 @@ async def test_mavsdk_arms_flies_offboard_and_sees_the_failsafe() -> None:
     cfg = _config(port)
     async with _running_sitl(cfg) as sitl:
         mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        plugins: list = []  # type: ignore[type-arg]  # destroyed before the Mavsdk instance they live in
         try:
             await mav.add_any_connection(f"udpin://127.0.0.1:{port}")
             system = await mav.first_autopilot(timeout_s=15.0)
@@ -80,6 +81,7 @@ async def test_mavsdk_arms_flies_offboard_and_sees_the_failsafe() -> None:
             telemetry = TelemetryAsync(system)
             action = ActionAsync(system)
             offboard = OffboardAsync(system)
+            plugins.extend([info, telemetry, action, offboard])
 
             async def version():  # type: ignore[no-untyped-def]
                 with contextlib.suppress(Exception):
@@ -130,4 +132,7 @@ async def test_mavsdk_arms_flies_offboard_and_sees_the_failsafe() -> None:
 
             await _wait_for(hold_mode, 5.0, "MAVSDK to report HOLD")
         finally:
+            for plugin in plugins:
+                plugin.destroy()
+            plugins.clear()
             mav.destroy()
