@@ -161,7 +161,8 @@ def run(
                 {
                     "method": method,
                     "scenario": label,
-                    "time_to_confident_s": float(np.median(finite)) if finite else math.inf,
+                    # Median over the seeds that became confident; null when none did.
+                    "time_to_confident_s": float(np.median(finite)) if finite else None,
                     "confident_fraction": len(finite) / max(len(acc.confident_s), 1),
                 }
             )
@@ -232,7 +233,9 @@ def _table(out: dict[str, object]) -> str:
         row = f"{s:<19}"
         for m in methods:
             c = next(x for x in confidence if x["method"] == m and x["scenario"] == s)
-            row += f"{c['time_to_confident_s']:>18.1f} ({c['confident_fraction']:.2f})  "
+            ttc = c["time_to_confident_s"]
+            ttc_text = "never" if ttc is None else f"{ttc:.1f}"
+            row += f"{ttc_text:>18} ({c['confident_fraction']:.2f})  "
         lines.append(row)
     lines.append("")
     lines.append(
@@ -265,7 +268,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p = subparsers.add_parser("predict", help="deck-motion prediction: error, confidence time, compute")
     p.add_argument("--json", metavar="FILE", default=None, help="also write the figures as JSON")
     p.add_argument("--harsh-seeds", type=int, default=20, help="harsh-sea seeds (>= 20 for the targets)")
-    p.add_argument("--seeds", type=int, default=4, help="seeds of the other scenarios")
+    p.add_argument(
+        "--seeds", type=int, default=3, help="seeds of paper-gazebo and irregular (harsh-imu: half)"
+    )
     p.add_argument("--duration", type=float, default=120.0, help="observation per seed [s]")
     p.add_argument("--warmup", type=float, default=60.0, help="observation before errors count [s]")
     p.add_argument("--eval-every", type=float, default=0.5, help="time between evaluated predictions [s]")
