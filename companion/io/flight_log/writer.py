@@ -272,11 +272,10 @@ class FlightLogger:
                     _log.error("flight log flush failed; dropping further records", extra={"error": str(err)})
                     broken = True
                 next_flush = time.monotonic() + interval
-        if not broken:
-            try:
-                self._writer.close()
-            except LogWriteError as err:
-                _log.error("flight log close failed", extra={"error": str(err)})
+        try:  # also after a failure: whatever reached the file gets its index and footer if it can
+            self._writer.close()
+        except LogWriteError as err:
+            _log.error("flight log close failed", extra={"error": str(err)})
 
     def _write_one(self, item: object) -> bool:
         """Write one queued item; True when the log is broken (I/O failure)."""

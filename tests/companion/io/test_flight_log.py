@@ -342,3 +342,43 @@ def test_new_log_path_never_reuses_a_directory(tmp_path: Path) -> None:
     second = new_log_path(tmp_path, "sim")
     assert second != first
     assert second.name.startswith(first.name)
+
+
+def test_full_queue_drops_and_counts_instead_of_blocking(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import threading
+
+    release = threading.Event()
+    real_write = FlightLogWriter.write
+
+    def stalled_write(self: FlightLogWriter, record: object) -> None:
+        release.wait(30.0)  # a disk that has stopped answering
+        real_write(self, record)  # type: ignore[arg-type]
+
+    logger = FlightLogger(tmp_path / "run", run_info=run_info(), cfg=LogsConfig(queue_max_messages=100))
+    monkeypatch.setattr(FlightLogWriter, "write", stalled_write)
+    accepted = sum(logger.log(deck(0.01 * k)) for k in range(150))
+    stats = logger.stats()
+    assert accepted == stats.queued
+    assert stats.dropped_queue_full == 150 - accepted
+    assert 100 <= accepted <= 101  # the queue, plus the one the stalled thread holds
+    release.set()
+    final = logger.close()
+    assert final.written == accepted
+    assert len(read_flight_log(tmp_path / "run").records) == accepted
+
+
+def test_write_failure_is_counted_not_raised(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from companion.io.flight_log import LogWriteError
+
+    def broken_write(self: FlightLogWriter, record: object) -> None:
+        raise LogWriteError(f"{self.path}: No space left on device")
+
+    logger = FlightLogger(tmp_path / "run", run_info=run_info(), cfg=LogsConfig())
+    monkeypatch.setattr(FlightLogWriter, "write", broken_write)
+    for k in range(20):
+        assert logger.log(deck(0.1 * k))  # the caller never sees the failure
+    stats = logger.close()
+    assert stats.written == 0
+    assert stats.failed == 20
