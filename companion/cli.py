@@ -18,6 +18,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "benchmarks.cli",
     "sitl_sim.cli",
     "companion.replay.cli",
+    "companion.launch.cli",
 )
 
 

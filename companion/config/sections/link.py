@@ -16,6 +16,11 @@ class LinkConfig:
         unit="-",
         description="MAVLink endpoint: udpin:HOST:PORT, udpout:HOST:PORT or serial:/dev/DEVICE:BAUD",
     )
+    frame_url: str = param(
+        "tcp:127.0.0.1:5601",
+        unit="-",
+        description="Camera frame socket, tcp:HOST:PORT (companion.io.frame_wire; the SITL serves it)",
+    )
     system_id: int = param(1, unit="-", min=1, max=255, description="Our MAVLink system id")
     component_id: int = param(
         191, unit="-", min=1, max=255, description="Our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)"

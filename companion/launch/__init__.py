@@ -1,0 +1,1 @@
+"""Starting the companion: `zerotilt run` (one process) and `zerotilt sim` (SITL + companion)."""

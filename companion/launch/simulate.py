@@ -1,0 +1,317 @@
+"""`zerotilt sim`: the SITL and the companion as two processes over real MAVLink 2 on loopback.
+
+The parent picks three free loopback ports, writes one config per process and starts
+
+- the SITL child (``python -m companion.launch.simulate sitl-child``): :class:`sitl_sim.realtime.RealtimeSitl`
+  in wall-clock time; on SIGTERM it writes the ground truth (touchdowns) as JSON and exits;
+- the companion child (``zerotilt run --config ... --report-json ...``): exactly what flies on the
+  vehicle, ending a few seconds after its mission reaches a terminal state.
+
+When the companion exits (or the time limit passes) the parent stops the SITL and merges both into
+the landing report: outcome, deck tilt at touchdown, relative vertical speed, lateral offset, landing
+gate to touchdown, attempts/aborts, setpoint-stream interval p50/p99/max, MPC time p50/p99, the log.
+
+The drone starts hovering (HOLD) near the pad at about hover height, offset by a seeded 0.5-1.5 m,
+so a run exercises search, alignment, gathering and the landing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import logging
+import math
+import signal
+import socket
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.config.loader import dump_toml, load_config
+from companion.config.model import Config
+
+__all__ = ["LandingReport", "SimOptions", "format_report", "run_sim", "sim_configs"]
+
+_log = logging.getLogger(__name__)
+_SITL_STOP_TIMEOUT_S = 10.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimOptions:
+    scenario: str | None = None
+    wind_m_s: float | None = None
+    seed: int | None = None
+    method: str | None = None
+    camera: str | None = None  # pose | image
+    max_time_s: float = 170.0
+    linger_s: float = 2.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class LandingReport:
+    """The ``zerotilt sim`` report; :meth:`to_json` is the ``--json`` document."""
+
+    outcome: str
+    tilt_deg: float | None
+    rel_vz_m_s: float | None
+    offset_m: float | None
+    gate_to_touchdown_s: float | None
+    attempts: int
+    aborts: int
+    setpoint_interval_ms: dict[str, float]
+    mpc_ms: dict[str, float | None]
+    log: str | None
+    mission_state: str
+    wall_time_s: float
+    detail: str
+
+    @property
+    def safe(self) -> bool:
+        return self.outcome == "landed"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "outcome": self.outcome,
+            "tilt_deg": self.tilt_deg,
+            "rel_vz_m_s": self.rel_vz_m_s,
+            "offset_m": self.offset_m,
+            "gate_to_touchdown_s": self.gate_to_touchdown_s,
+            "attempts": self.attempts,
+            "aborts": self.aborts,
+            "setpoint_interval_ms": self.setpoint_interval_ms,
+            "mpc_ms": self.mpc_ms,
+            "log": self.log,
+            "mission_state": self.mission_state,
+            "wall_time_s": self.wall_time_s,
+            "detail": self.detail,
+        }
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def sim_configs(cfg: Config, opts: SimOptions) -> tuple[Config, Config]:
+    """(SITL config, companion config) for one run on fresh loopback ports."""
+    ap_port, companion_port, frame_port = _free_udp_port(), _free_udp_port(), _free_tcp_port()
+    sim = cfg.sim
+    seed = sim.seed if opts.seed is None else opts.seed
+    rng = np.random.default_rng([seed, 0x515])
+    bearing = float(rng.uniform(0.0, 2.0 * math.pi))
+    dist_m = float(rng.uniform(0.5, 1.5))
+    boat = sim.boat_pos_ned_m
+    sim = dataclasses.replace(
+        sim,
+        scenario=sim.scenario if opts.scenario is None else opts.scenario,
+        wind_mean_m_s=sim.wind_mean_m_s if opts.wind_m_s is None else opts.wind_m_s,
+        seed=seed,
+        camera_mode=sim.camera_mode if opts.camera is None else opts.camera,
+        boat_pos_ned_m=(dist_m * math.cos(bearing), dist_m * math.sin(bearing), boat[2]),
+        start_alt_m=cfg.mission.hover_height_m - boat[2],
+        mavlink_bind_host="127.0.0.1",
+        mavlink_bind_port=ap_port,
+        mavlink_remote_host="127.0.0.1",
+        mavlink_remote_port=companion_port,
+        frame_host="127.0.0.1",
+        frame_port=frame_port,
+    )
+    link = dataclasses.replace(
+        cfg.link, url=f"udpin:127.0.0.1:{companion_port}", frame_url=f"tcp:127.0.0.1:{frame_port}"
+    )
+    both = dataclasses.replace(cfg, sim=sim, link=link)
+    return both, both
+
+
+def _truth_of(path: Path) -> dict[str, Any]:
+    try:
+        doc: dict[str, Any] = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        return {"error": f"no SITL truth at {path}: {err}", "touchdowns": []}
+    return doc
+
+
+def _report_of(path: Path) -> dict[str, Any] | None:
+    try:
+        doc: dict[str, Any] = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return doc
+
+
+def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: float) -> LandingReport:
+    """The landing report from the SITL's truth and the companion's own report."""
+    touches = truth.get("touchdowns", [])
+    app = app or {}
+    mission_state = str(app.get("mission_state", "unknown"))
+    attempts = int(app.get("attempts", 0))
+    aborts = int(app.get("aborts", 0))
+    interval = app.get("setpoint_interval_ms", {"p50": 0.0, "p99": 0.0, "max": 0.0})
+    mpc = app.get("mpc_ms", {"p50": None, "p99": None})
+    common: dict[str, Any] = {
+        "attempts": attempts,
+        "aborts": aborts,
+        "setpoint_interval_ms": interval,
+        "mpc_ms": mpc,
+        "log": app.get("log"),
+        "mission_state": mission_state,
+        "wall_time_s": wall_s,
+    }
+    if not touches:
+        outcome = "aborted" if mission_state in ("aborted", "failsafe", "relinquished") else "timeout"
+        if not app:
+            outcome = "error"
+        detail = truth.get("error") or app.get("error") or f"no touchdown; mission ended in {mission_state}"
+        return LandingReport(
+            outcome=outcome, tilt_deg=None, rel_vz_m_s=None, offset_m=None, gate_to_touchdown_s=None,
+            detail=str(detail), **common,
+        )  # fmt: skip
+    td = touches[0]
+    outcome = "missed" if td["surface"] != "pad" else str(td["outcome"])
+    gate = app.get("land_gate_boot_s")
+    return LandingReport(
+        outcome=outcome,
+        tilt_deg=math.degrees(float(td["deck_tilt_rad"])),
+        rel_vz_m_s=float(td["rel_normal_speed_m_s"]),
+        offset_m=float(td["lateral_offset_m"]),
+        gate_to_touchdown_s=None if gate is None else float(td["t_s"]) - float(gate),
+        detail=f"touched {td['surface']} at t={float(td['t_s']):.1f} s; mission ended in {mission_state}",
+        **common,
+    )
+
+
+def format_report(r: LandingReport) -> str:
+    """The human-readable landing report."""
+
+    def num(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    iv, mpc = r.setpoint_interval_ms, r.mpc_ms
+    lines = [
+        f"outcome                {r.outcome}{'' if r.safe else '  (NOT a safe landing)'}",
+        f"deck tilt at touchdown {num(r.tilt_deg, '.2f')} deg",
+        f"relative vz            {num(r.rel_vz_m_s, '.2f')} m/s",
+        f"lateral offset         {num(r.offset_m, '.2f')} m",
+        f"gate to touchdown      {num(r.gate_to_touchdown_s, '.1f')} s",
+        f"attempts / aborts      {r.attempts} / {r.aborts}",
+        f"setpoint interval      p50 {iv['p50']:.1f}  p99 {iv['p99']:.1f}  max {iv['max']:.1f} ms",
+        f"MPC time               p50 {num(mpc.get('p50'), '.1f')}  p99 {num(mpc.get('p99'), '.1f')} ms",
+        f"mission                {r.mission_state} ({r.detail})",
+        f"wall time              {r.wall_time_s:.1f} s",
+        f"log                    {r.log or '-'}",
+    ]
+    return "\n".join(lines)
+
+
+async def _wait_process(proc: asyncio.subprocess.Process, timeout_s: float) -> int | None:
+    try:
+        async with asyncio.timeout(timeout_s):
+            return await proc.wait()
+    except TimeoutError:
+        return None
+
+
+async def _stop_process(proc: asyncio.subprocess.Process, name: str) -> None:
+    if proc.returncode is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    if await _wait_process(proc, _SITL_STOP_TIMEOUT_S) is None:
+        _log.error("child did not stop on SIGTERM; killing it", extra={"child": name, "pid": proc.pid})
+        proc.kill()
+        await proc.wait()
+
+
+async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None) -> LandingReport:
+    """Fly one landing with the SITL and the companion as two processes; the merged report."""
+    sitl_cfg, companion_cfg = sim_configs(cfg, opts)
+    with tempfile.TemporaryDirectory(prefix="zerotilt-sim-") as tmp_name:
+        tmp = workdir or Path(tmp_name)
+        tmp.mkdir(parents=True, exist_ok=True)
+        sitl_toml, companion_toml = tmp / "sitl.toml", tmp / "companion.toml"
+        sitl_toml.write_text(dump_toml(sitl_cfg))
+        companion_toml.write_text(dump_toml(companion_cfg))
+        truth_json, app_json = tmp / "truth.json", tmp / "companion.json"
+        t0 = time.monotonic()
+        sitl = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "companion.launch.simulate", "sitl-child",
+            "--config", str(sitl_toml), "--truth-json", str(truth_json),
+        )  # fmt: skip
+        run_args = [
+            "--config", str(companion_toml), "--report-json", str(app_json),
+            "--exit-on-terminal", str(opts.linger_s), "--max-time", str(opts.max_time_s),
+        ]  # fmt: skip
+        if opts.method is not None:
+            run_args += ["--method", opts.method]
+        companion = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "companion.cli", "--log-level", "WARNING", "run", *run_args
+        )
+        try:
+            code = await _wait_process(companion, opts.max_time_s + 20.0)
+            if code is None:
+                _log.error("companion did not finish in time; stopping it")
+                await _stop_process(companion, "companion")
+        finally:
+            await _stop_process(companion, "companion")
+            await _stop_process(sitl, "sitl")
+        wall_s = time.monotonic() - t0
+        return merge_report(_truth_of(truth_json), _report_of(app_json), wall_s)
+
+
+# -- the SITL child -------------------------------------------------------------------------------
+async def _sitl_child(cfg: Config) -> dict[str, Any]:
+    from sitl_sim.realtime import RealtimeSitl
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    async with RealtimeSitl(cfg) as sitl:
+        await sitl.run(stop)
+        world = sitl.world
+        return {
+            "t_s": world.t_s,
+            "touchdowns": [
+                {
+                    "t_s": td.t_s,
+                    "surface": td.surface.value,
+                    "outcome": td.outcome.value,
+                    "deck_tilt_rad": td.deck_tilt_rad,
+                    "rel_normal_speed_m_s": td.rel_normal_speed_m_s,
+                    "lateral_offset_m": td.lateral_offset_m,
+                }
+                for td in world.touchdowns
+            ],
+        }
+
+
+def _child_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="python -m companion.launch.simulate")
+    sub = parser.add_subparsers(dest="what", required=True)
+    child = sub.add_parser("sitl-child")
+    child.add_argument("--config", required=True)
+    child.add_argument("--truth-json", required=True)
+    args = parser.parse_args(argv)
+    from companion.io.log_setup import configure_logging
+
+    configure_logging("WARNING")
+    doc = asyncio.run(_sitl_child(load_config(args.config)))
+    Path(args.truth_json).write_text(json.dumps(doc))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main(sys.argv[1:]))
