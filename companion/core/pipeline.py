@@ -1,0 +1,378 @@
+"""The companion's whole functional core, one step at a time: the same code flies and is simulated.
+
+The asyncio app (:mod:`companion.app`) and the lockstep landing runner (:mod:`sitl_sim.episode`)
+both drive exactly these functions; only where inputs come from and where outputs go differ.
+
+Per camera frame
+    :func:`on_frame` (a frame arrived, pad found or not) and :func:`on_deck_observation` (the pad's
+    world-frame pose from vision) feed the deck-motion estimator and the pad-position filter.
+Every ``fft_interval_s``
+    ``setup.estimator.identify_due / begin_identification / identify / apply_identification`` —
+    the heavy ``identify`` is pure and thread-safe, so the app runs it in an executor; see
+    :func:`identification_window` and :func:`apply_identification`.
+Per control tick (``control.rate_hz``)
+    :func:`tick`: the mission state machine decides what to do from a :class:`VehicleStatus`, the
+    estimator's health and the pad track; the reference it asks for becomes a
+    :class:`~companion.core.records.VelocitySetpoint` (the MPC for tracking and landing). The caller
+    measures how long the tick's compute took and reports it with :func:`report_compute`, which the
+    mission sees as MPC health on the next tick.
+
+Nothing here reads a clock, sleeps, or touches a socket; every time is passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from companion.config.model import Config
+from companion.core.control.methods import LandingMethod, make_method
+from companion.core.control.records import (
+    ControllerState,
+    ControlOutput,
+    ControlReference,
+    PredictedTrajectory,
+)
+from companion.core.mission import machine as mission
+from companion.core.mission.records import (
+    Landed,
+    MissionCommand,
+    MissionInput,
+    MissionStatus,
+    MpcHealth,
+    Reference,
+    Transition,
+)
+from companion.core.records import DeckObservation, DeckPrediction, UavState, VelocitySetpoint
+from companion.core.waves import (
+    IdentifiedModes,
+    NotReady,
+    ObservationWindow,
+    WaveEstimator,
+    WaveHealth,
+    WavesState,
+)
+from companion.core.waves import make_estimator as make_wave_estimator
+
+__all__ = [
+    "CoreSetup",
+    "CoreState",
+    "PadTrack",
+    "TickOutput",
+    "VehicleStatus",
+    "apply_identification",
+    "identification_window",
+    "init_core",
+    "make_core",
+    "on_deck_observation",
+    "on_frame",
+    "report_compute",
+    "tick",
+]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoreSetup:
+    """Everything fixed for a flight: the config, the deck-motion estimator and the landing method.
+
+    ``prediction_n`` samples at ``control.dt_pred_s`` cover the horizon the method needs (the MPC's
+    M_p steps; the touchdown planners look further ahead)."""
+
+    cfg: Config
+    estimator: WaveEstimator
+    controller: LandingMethod
+    prediction_n: int
+
+
+def make_core(cfg: Config, *, method: str = "mpc-ne", waves_method: str | None = None) -> CoreSetup:
+    """Build the core for landing ``method`` (``mpc-ne``, ``standard``, ``shrinking-horizon``,
+    ``oracle``) and deck-motion ``waves_method`` (default ``cfg.waves.method``)."""
+    controller = make_method(method, cfg.control)
+    n = math.ceil(controller.prediction_horizon_s / cfg.control.dt_pred_s - 1e-9) + 1
+    return CoreSetup(
+        cfg=cfg,
+        estimator=make_wave_estimator(cfg.waves, waves_method),
+        controller=controller,
+        prediction_n=max(n, cfg.control.horizon_steps + 1),
+    )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PadTrack:
+    """The pad's filtered world position (NED, m) and the time and pose of its last observation.
+
+    ``pos_ned_m`` low-pass filters the observed pad centre (heave and noise averaged out) with time
+    constant ``mission.pad_filter_tau_s``; ``vel_ned_m_s`` is its drift rate.
+    """
+
+    pos_ned_m: tuple[float, float, float]
+    vel_ned_m_s: tuple[float, float, float]
+    last: DeckObservation
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoreState:
+    """The whole memory of the core between steps. Immutable; every function returns a new one."""
+
+    waves: WavesState
+    control: ControllerState
+    mission: MissionStatus
+    pad: PadTrack | None = None
+    last_frame_t_s: float = -math.inf
+    mpc_health: MpcHealth = MpcHealth.IDLE
+    mpc_overruns: int = 0
+    plan: PredictedTrajectory | None = None
+
+
+def init_core(setup: CoreSetup, t_s: float, *, seed: int = 0) -> CoreState:
+    """The core before the first frame or tick, at companion time ``t_s``. ``seed`` feeds the
+    baselines that draw random numbers (standard MPC's random descent delay)."""
+    return CoreState(
+        waves=setup.estimator.init(),
+        control=setup.controller.initial_state(seed),
+        mission=mission.initial_status(t_s),
+    )
+
+
+def on_frame(state: CoreState, t_s: float) -> CoreState:
+    """A camera frame arrived at ``t_s`` (whether or not the pad was found in it)."""
+    return replace(state, last_frame_t_s=max(state.last_frame_t_s, t_s))
+
+
+def on_deck_observation(setup: CoreSetup, state: CoreState, obs: DeckObservation) -> CoreState:
+    """Feed one world-frame deck observation to the estimator and the pad track."""
+    waves = setup.estimator.observe(state.waves, obs)
+    return replace(state, waves=waves, pad=_track_pad(state.pad, obs, setup.cfg.mission.pad_filter_tau_s))
+
+
+def _track_pad(track: PadTrack | None, obs: DeckObservation, tau_s: float) -> PadTrack:
+    if track is None:
+        return PadTrack(pos_ned_m=obs.pos_ned_m, vel_ned_m_s=(0.0, 0.0, 0.0), last=obs)
+    dt_s = obs.t_s - track.last.t_s
+    if dt_s <= 0.0:
+        return track  # out-of-order or duplicate: the estimator counts it, the track ignores it
+    w = 1.0 - math.exp(-dt_s / tau_s)
+    new_pos = tuple(p + w * (o - p) for p, o in zip(track.pos_ned_m, obs.pos_ned_m, strict=True))
+    inst_vel = tuple((n - p) / dt_s for n, p in zip(new_pos, track.pos_ned_m, strict=True))
+    vel = tuple(v + w * (iv - v) for v, iv in zip(track.vel_ned_m_s, inst_vel, strict=True))
+    return PadTrack(
+        pos_ned_m=(new_pos[0], new_pos[1], new_pos[2]), vel_ned_m_s=(vel[0], vel[1], vel[2]), last=obs
+    )
+
+
+def identification_window(
+    setup: CoreSetup, state: CoreState, t_s: float
+) -> tuple[CoreState, ObservationWindow | None]:
+    """If an identification is due at ``t_s``, mark it started and return its window (else None).
+    Run ``setup.estimator.identify(window)`` (heavy, pure) wherever suits, then
+    :func:`apply_identification`."""
+    if not setup.estimator.identify_due(state.waves, t_s):
+        return state, None
+    waves, window = setup.estimator.begin_identification(state.waves, t_s)
+    return replace(state, waves=waves), window
+
+
+def apply_identification(setup: CoreSetup, state: CoreState, modes: IdentifiedModes) -> CoreState:
+    """Take an identification's result into the estimator (cheap)."""
+    return replace(state, waves=setup.estimator.apply_identification(state.waves, modes))
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class VehicleStatus:
+    """What the autopilot link (or the lockstep simulator) says about the vehicle at ``t_s``.
+
+    Ages are seconds on the companion clock (``math.inf``: never). ``uav`` is the newest telemetry
+    sample (NED). ``battery_frac`` in [0, 1] or None when unknown.
+    """
+
+    t_s: float
+    uav: UavState | None
+    heartbeat_age_s: float
+    telemetry_age_s: float
+    armed: bool
+    offboard: bool
+    landed: Landed
+    battery_frac: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class TickOutput:
+    """What one control tick produced.
+
+    ``setpoint`` is what to stream now, or None when the mission says stop commanding (link lost,
+    relinquished, done). ``command`` carries the mode/arming requests for the shell to carry out.
+    """
+
+    t_s: float
+    setpoint: VelocitySetpoint | None
+    command: MissionCommand
+    transitions: tuple[Transition, ...]
+    health: WaveHealth
+    prediction: DeckPrediction | None
+    control: ControlOutput | None
+
+
+def tick(
+    setup: CoreSetup,
+    state: CoreState,
+    vehicle: VehicleStatus,
+    *,
+    truth_prediction: DeckPrediction | None = None,
+) -> tuple[CoreState, TickOutput]:
+    """One control tick at ``vehicle.t_s``.
+
+    ``truth_prediction`` replaces the estimator's prediction (numerical comparisons and the oracle:
+    the true future of the deck); in flight it is None.
+    """
+    t_s = vehicle.t_s
+    health = setup.estimator.health(state.waves, t_s)
+    inp = _mission_input(state, vehicle, health, truth_known=truth_prediction is not None)
+    step = mission.step(state.mission, inp, setup.cfg.mission)
+    command = step.command
+    state = replace(state, mission=step.status)
+    setpoint: VelocitySetpoint | None
+    prediction: DeckPrediction | None = None
+    control: ControlOutput | None = None
+    ref = command.reference
+    if ref not in (Reference.TRACK_PAD, Reference.LAND_ON_PAD):
+        state = replace(state, plan=None)  # the next MPC engagement starts from the measured state
+    if not command.stream or ref is Reference.NONE:
+        setpoint = None
+    elif ref is Reference.STOP:
+        setpoint = VelocitySetpoint.hold_at(t_s)
+    elif ref is Reference.CLIMB:
+        setpoint = VelocitySetpoint(
+            t_s=t_s, vel_ned_m_s=(0.0, 0.0, -command.climb_rate_m_s), yaw_rate_rad_s=0.0
+        )
+    elif ref is Reference.PRESS_DOWN:
+        setpoint = VelocitySetpoint(
+            t_s=t_s, vel_ned_m_s=(0.0, 0.0, command.descent_rate_m_s), yaw_rate_rad_s=0.0
+        )
+    elif vehicle.uav is None or state.pad is None:
+        setpoint = VelocitySetpoint.hold_at(t_s)
+    else:
+        prediction = truth_prediction if truth_prediction is not None else _prediction(setup, state, t_s)
+        landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
+        if landing and truth_prediction is None and not health.confident:
+            landing = False  # never descend on a prediction the estimator does not trust
+        reference = ControlReference(
+            pad_pos_ned_m=state.pad.pos_ned_m,
+            yaw_rad=vehicle.uav.yaw_rad,
+            height_above_deck_m=command.height_above_pad_m,
+        )
+        uav = _reference_state(vehicle.uav, state.plan, t_s, setup.cfg.control.dt_pred_s)
+        control = setup.controller.step(state.control, uav, reference, prediction, landing, t_s)
+        state = replace(state, control=control.state, plan=control.trajectory)
+        setpoint = control.setpoint
+    return state, TickOutput(
+        t_s=t_s,
+        setpoint=setpoint,
+        command=command,
+        transitions=step.transitions,
+        health=health,
+        prediction=prediction,
+        control=control,
+    )
+
+
+def report_compute(setup: CoreSetup, state: CoreState, output: TickOutput, elapsed_s: float) -> CoreState:
+    """Tell the core how long the tick's compute took (``elapsed_s``, measured by the caller) so the
+    mission sees overruns; a controller that held because its solver failed counts as FAILED."""
+    if output.control is None:
+        return replace(state, mpc_health=MpcHealth.IDLE, mpc_overruns=0)
+    if output.control.reason.name == "SOLVER_FAILURE":
+        return replace(state, mpc_health=MpcHealth.FAILED, mpc_overruns=state.mpc_overruns)
+    if not math.isfinite(elapsed_s) or elapsed_s > setup.cfg.control.budget_s:
+        return replace(state, mpc_health=MpcHealth.OVERRUN, mpc_overruns=state.mpc_overruns + 1)
+    return replace(state, mpc_health=MpcHealth.OK, mpc_overruns=0)
+
+
+_PLAN_FRESH_S = 0.25
+
+
+def _reference_state(uav: UavState, plan: PredictedTrajectory | None, t_s: float, dt_s: float) -> UavState:
+    """The state the MPC starts from: the measured position and heading, with the velocity,
+    acceleration and heading rate of the previous plan at ``t_s``.
+
+    Starting from the measured velocity would make the velocity setpoint follow whatever the wind
+    does to the drone (the MPC's next state inherits the measured drift, the autopilot's velocity
+    loop then sees no error): a positive feedback the SITL shows as the drone being blown off the
+    pad. Anchoring the derivatives to the plan (a reference model, as in MRS-style trackers) keeps
+    the position feedback and leaves disturbance rejection to the autopilot's velocity loop.
+    Before the first plan, or when the last one is older than ``_PLAN_FRESH_S``, the measured state
+    is used (a smooth take-over).
+    """
+    if plan is None or plan.t_s.size < 3:
+        return uav
+    k = round((t_s - float(plan.t_s[0])) / dt_s)
+    if k < 1 or k > min(plan.t_s.size - 2, round(_PLAN_FRESH_S / dt_s)):
+        return uav
+    p = plan.pos_ned_m
+    vel = (p[k + 1] - p[k - 1]) / (2.0 * dt_s)
+    acc = (p[k + 1] - 2.0 * p[k] + p[k - 1]) / (dt_s * dt_s)
+    yaw_rate = float(plan.yaw_rad[k + 1] - plan.yaw_rad[k - 1]) / (2.0 * dt_s)
+    return replace(
+        uav,
+        vel_ned_m_s=(float(vel[0]), float(vel[1]), float(vel[2])),
+        acc_ned_m_s2=(float(acc[0]), float(acc[1]), float(acc[2])),
+        yaw_rate_rad_s=yaw_rate,
+    )
+
+
+def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> DeckPrediction:
+    """The estimator's prediction over the MPC horizon, or — before it is ready — the last
+    observed deck pose held constant (enough to track the pad; landing is gated on confidence)."""
+    c = setup.cfg.control
+    n = setup.prediction_n
+    pred = setup.estimator.predict(state.waves, t_s, c.dt_pred_s, n)
+    if not isinstance(pred, NotReady):
+        return pred
+    if state.pad is None:
+        raise ValueError("no pad observation to hold")  # tick() checks state.pad first
+    last = state.pad.last
+    return DeckPrediction(
+        t0_s=t_s,
+        dt_s=c.dt_pred_s,
+        roll_rad=np.full(n, last.roll_rad),
+        pitch_rad=np.full(n, last.pitch_rad),
+        z_ned_m=np.full(n, state.pad.pos_ned_m[2]),
+    )
+
+
+def _mission_input(
+    state: CoreState, vehicle: VehicleStatus, health: WaveHealth, *, truth_known: bool
+) -> MissionInput:
+    t_s = vehicle.t_s
+    uav = vehicle.uav
+    pad = state.pad
+    height = offset = rel_speed = None
+    pad_age = math.inf
+    if pad is not None:
+        pad_age = max(0.0, t_s - pad.last.t_s)
+        if uav is not None:
+            height = pad.pos_ned_m[2] - uav.pos_ned_m[2]
+            offset = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
+            rel_speed = math.hypot(
+                uav.vel_ned_m_s[0] - pad.vel_ned_m_s[0], uav.vel_ned_m_s[1] - pad.vel_ned_m_s[1]
+            )
+    return MissionInput(
+        t_s=t_s,
+        heartbeat_age_s=vehicle.heartbeat_age_s,
+        telemetry_age_s=vehicle.telemetry_age_s,
+        frame_age_s=max(0.0, t_s - state.last_frame_t_s),
+        uav=uav,
+        armed=vehicle.armed,
+        offboard=vehicle.offboard,
+        landed=vehicle.landed,
+        pad_obs_age_s=pad_age,
+        height_above_pad_m=height,
+        pad_offset_horiz_m=offset,
+        pad_rel_speed_horiz_m_s=rel_speed,
+        predictor_confident=health.confident or truth_known,
+        predictor_skill_rad=health.skill_1p0_rad,
+        mpc=state.mpc_health,
+        mpc_consecutive_overruns=state.mpc_overruns,
+        battery_frac=vehicle.battery_frac,
+    )

@@ -1,0 +1,330 @@
+"""One landing in lockstep simulated time: the SITL world driven by the companion's own core.
+
+:func:`run_landing` flies the full mission — from hovering near the pad to touchdown or give-up —
+with :mod:`companion.core.pipeline` (the functions the asyncio app calls in flight) against
+:class:`sitl_sim.lockstep.LockstepSim`. No sockets, no wall clock in the loop: the result is a pure
+function of the spec and the config, so campaigns can run it anywhere and compare seeds.
+
+Fidelities
+    ``numeric``: the deck's true pose at each frame, and the controller is given the true future
+    (the paper's numerical comparison, with the SITL's drone, wind and contact).
+    ``fast``: the SITL's pose-noise camera (true pad pose in the camera frame plus the paper's
+    tag noise) through the companion's world-frame fusion and deck-motion estimator.
+    ``render``: rendered 2 MP frames through the companion's AprilTag detector, fusion and estimator.
+The ``oracle`` method is always given the true future; it is the physical limit to report against.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from companion.config.model import Config
+from companion.core.mission.records import Landed, MissionState, ModeRequest, Transition
+from companion.core.pipeline import (
+    CoreSetup,
+    CoreState,
+    TickOutput,
+    VehicleStatus,
+    apply_identification,
+    identification_window,
+    init_core,
+    make_core,
+    on_deck_observation,
+    on_frame,
+    report_compute,
+    tick,
+)
+from companion.core.records import DeckObservation, DeckPrediction, UavState
+from companion.core.vision.detect import TagDetector
+from companion.core.vision.pipeline import TrackState, make_context, process_frame
+from companion.core.vision.pose import PoseEstimate
+from companion.core.vision.world import deck_observation, interpolate_uav_state
+from companion.core.waves import WavesError
+from sitl_sim.autopilot import LandedState, Px4Mode
+from sitl_sim.camera import CameraFrame
+from sitl_sim.contact import Surface, Touchdown
+from sitl_sim.lockstep import LockstepSim
+from sitl_sim.seas import make_deck_motion
+
+__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "run_landing"]
+
+FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
+METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
+_TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
+_TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
+
+
+@dataclass(frozen=True, kw_only=True)
+class LandingSpec:
+    """One landing to fly: sea scenario, mean wind (m/s), controller method, fidelity, seed."""
+
+    scenario: str
+    wind_m_s: float
+    method: str
+    fidelity: str
+    seed: int
+
+    def __post_init__(self) -> None:
+        if self.fidelity not in FIDELITIES:
+            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {self.fidelity!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if not (math.isfinite(self.wind_m_s) and self.wind_m_s >= 0.0):
+            raise ValueError(f"wind must be finite and >= 0 m/s, got {self.wind_m_s!r}")
+
+    def key(self) -> str:
+        """A stable identifier (resume key)."""
+        return f"{self.scenario}|{self.wind_m_s:g}|{self.method}|{self.fidelity}|{self.seed}"
+
+
+@dataclass(frozen=True, kw_only=True)
+class LandingResult:
+    """How one landing ended.
+
+    ``outcome``: ``landed`` (safe touchdown on the pad), ``tipped``/``slid`` (touched the pad beyond
+    the contact limits), ``missed`` (touched down off the pad), ``timeout`` (no touchdown within
+    the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at the first
+    touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
+    offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's last opening to
+    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults.
+    """
+
+    spec: LandingSpec
+    outcome: str
+    tilt_deg: float | None
+    rel_vz_m_s: float | None
+    offset_m: float | None
+    gate_to_touchdown_s: float | None
+    aborts: int
+    sim_time_s: float
+    wall_time_s: float
+    mpc_p50_ms: float | None = None
+    mpc_p99_ms: float | None = None
+    detail: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        doc = dataclasses.asdict(self)
+        doc["spec"] = dataclasses.asdict(self.spec)
+        return doc
+
+    @classmethod
+    def from_json(cls, doc: dict[str, Any]) -> LandingResult:
+        fields = {f.name for f in dataclasses.fields(cls)}
+        kwargs = {k: v for k, v in doc.items() if k in fields}
+        kwargs["spec"] = LandingSpec(**doc["spec"])
+        return cls(**kwargs)
+
+
+def episode_config(spec: LandingSpec, cfg: Config) -> Config:
+    """The config of one episode: the spec's sea, wind and seed; the drone starting airborne near the
+    pad at about hover height, offset by a seeded random 0.5-1.5 m (what the search/align phases fix)."""
+    rng = np.random.default_rng([spec.seed, 0xE915])
+    bearing = float(rng.uniform(0.0, 2.0 * math.pi))
+    dist_m = float(rng.uniform(0.5, 1.5))
+    base = cfg.sim.boat_pos_ned_m
+    sim = dataclasses.replace(
+        cfg.sim,
+        scenario=spec.scenario,
+        wind_mean_m_s=spec.wind_m_s,
+        seed=spec.seed,
+        boat_pos_ned_m=(dist_m * math.cos(bearing), dist_m * math.sin(bearing), base[2]),
+        start_alt_m=cfg.mission.hover_height_m - base[2],
+        camera_mode="image" if spec.fidelity == "render" else "pose",
+    )
+    return dataclasses.replace(cfg, sim=sim)
+
+
+class _Episode:
+    """The imperative loop around the pure core (kept small: everything decided is in the core)."""
+
+    def __init__(self, spec: LandingSpec, cfg: Config) -> None:
+        self.spec = spec
+        self.cfg = episode_config(spec, cfg)
+        deck = make_deck_motion(spec.scenario, spec.seed)
+        self.sim = LockstepSim(self.cfg, deck=deck)
+        self.setup: CoreSetup = make_core(self.cfg, method=spec.method)
+        self.state: CoreState = init_core(self.setup, self.sim.t_s, seed=spec.seed)
+        self.samples: deque[UavState] = deque(maxlen=_TELEMETRY_KEEP)
+        self.samples.append(self.sim.uav_state())
+        self.truth_future = spec.fidelity == "numeric" or spec.method == "oracle"
+        self.mpc_ms: list[float] = []
+        self.transitions: list[Transition] = []
+        self.vision = None
+        self.track: TrackState | None = None
+        if spec.fidelity == "render":
+            self.vision = make_context(self.cfg.camera, self.cfg.vision)
+            self.detector = TagDetector()
+            self.track = TrackState()
+
+    # -- perception ------------------------------------------------------------------------
+    def _observation(self, frame: CameraFrame) -> DeckObservation | None:
+        if self.spec.fidelity == "numeric":
+            pad = self.sim.world.boat.pose(frame.t_capture_s)
+            return DeckObservation(
+                t_s=frame.t_capture_s,
+                pos_ned_m=pad.pos_ned_m,
+                roll_rad=pad.roll_rad,
+                pitch_rad=pad.pitch_rad,
+                yaw_rad=pad.yaw_rad,
+                tilt_noise_rad=1e-3,
+                pos_noise_m=1e-3,
+            )
+        pose = frame.pose
+        cov = None
+        if frame.image is not None and self.vision is not None and self.track is not None:
+            step = process_frame(frame.image, frame.t_capture_s, self.track, self.vision, self.detector)
+            self.track = step.state
+            if not isinstance(step.outcome, PoseEstimate):
+                return None
+            pose = step.outcome.pose
+            cov = step.outcome.cov_rvec_tvec
+        if pose is None:
+            return None
+        uav = interpolate_uav_state(list(self.samples), pose.t_s)
+        if not isinstance(uav, UavState):
+            return None
+        return deck_observation(pose, uav, self.cfg.camera, cov_rvec_tvec=cov)
+
+    # -- truth -----------------------------------------------------------------------------
+    def _true_future(self, t_s: float) -> DeckPrediction:
+        c = self.cfg.control
+        times = t_s + c.dt_pred_s * np.arange(self.setup.prediction_n, dtype=np.float64)
+        roll, pitch, z = self.sim.world.boat.deck.sample(times)
+        base_z = self.sim.world.boat.pose(t_s).pos_ned_m[2] - float(
+            self.sim.world.boat.deck.sample(np.array([t_s]))[2][0]
+        )
+        return DeckPrediction(t0_s=t_s, dt_s=c.dt_pred_s, roll_rad=roll, pitch_rad=pitch, z_ned_m=z + base_z)
+
+    # -- the shell's duties: carry out the mission's requests --------------------------------
+    def _carry_out(self, out: TickOutput) -> None:
+        sim = self.sim
+        if out.setpoint is not None:
+            sim.offer_setpoint(out.setpoint)
+        cmd = out.command
+        if cmd.want_armed is True and not sim.armed:
+            sim.arm()
+        elif cmd.want_armed is False and sim.armed:
+            sim.disarm()
+        if (
+            cmd.want_mode is ModeRequest.OFFBOARD
+            and sim.mode is not Px4Mode.OFFBOARD
+            and out.setpoint is not None
+        ):
+            sim.set_mode(Px4Mode.OFFBOARD)
+        elif cmd.want_mode is ModeRequest.HOLD and sim.mode is not Px4Mode.HOLD:
+            sim.set_mode(Px4Mode.HOLD)
+        elif cmd.want_mode is ModeRequest.LAND and sim.mode is not Px4Mode.LAND:
+            sim.land()
+
+    def _vehicle(self) -> VehicleStatus:
+        sim = self.sim
+        landed = {
+            LandedState.ON_GROUND: Landed.ON_GROUND,
+            LandedState.IN_AIR: Landed.IN_AIR,
+            LandedState.TAKEOFF: Landed.IN_AIR,
+            LandedState.LANDING: Landed.IN_AIR,
+        }.get(sim.landed_state, Landed.UNKNOWN)
+        return VehicleStatus(
+            t_s=sim.t_s,
+            uav=self.samples[-1],
+            heartbeat_age_s=0.0,
+            telemetry_age_s=0.0,
+            armed=sim.armed,
+            offboard=sim.mode is Px4Mode.OFFBOARD,
+            landed=landed,
+            battery_frac=sim.battery().remaining_frac,
+        )
+
+    def run(self, max_sim_s: float) -> LandingResult:
+        wall0 = time.perf_counter()
+        sim, setup = self.sim, self.setup
+        period_s = 1.0 / self.cfg.control.rate_hz
+        next_tick_s = sim.t_s
+        while sim.t_s < max_sim_s and not self.state.mission.state.terminal:
+            sim.step(_TELEMETRY_DT_S)
+            self.samples.append(sim.uav_state())
+            for frame in sim.camera_output():
+                self.state = on_frame(self.state, frame.t_delivery_s)
+                obs = self._observation(frame)
+                if obs is not None:
+                    self.state = on_deck_observation(setup, self.state, obs)
+            self.state, window = identification_window(setup, self.state, sim.t_s)
+            if window is not None:
+                try:
+                    modes = setup.estimator.identify(window)
+                except WavesError:
+                    modes = None
+                if modes is not None:
+                    self.state = apply_identification(setup, self.state, modes)
+            if sim.t_s + 1e-9 >= next_tick_s:
+                next_tick_s += period_s
+                truth = self._true_future(sim.t_s) if self.truth_future else None
+                t0 = time.perf_counter()
+                self.state, out = tick(setup, self.state, self._vehicle(), truth_prediction=truth)
+                elapsed_s = time.perf_counter() - t0
+                if out.control is not None:
+                    self.mpc_ms.append(1e3 * elapsed_s)
+                # Lockstep runs are reproducible: compute time is recorded, not fed back as overruns.
+                self.state = report_compute(setup, self.state, out, 0.0)
+                self.transitions.extend(out.transitions)
+                self._carry_out(out)
+        return self._result(time.perf_counter() - wall0)
+
+    def _result(self, wall_s: float) -> LandingResult:
+        status = self.state.mission
+        truth = self.sim.truth()
+        touch: Touchdown | None = truth.touchdowns[0] if truth.touchdowns else None
+        aborts = status.reacquires + status.confidence_drops + status.mpc_faults
+        p50 = float(np.percentile(self.mpc_ms, 50)) if self.mpc_ms else None
+        p99 = float(np.percentile(self.mpc_ms, 99)) if self.mpc_ms else None
+        common: dict[str, Any] = {
+            "spec": self.spec,
+            "aborts": aborts,
+            "sim_time_s": self.sim.t_s,
+            "wall_time_s": wall_s,
+            "mpc_p50_ms": p50,
+            "mpc_p99_ms": p99,
+        }
+        if touch is None:
+            outcome = "aborted" if status.state is MissionState.ABORTED else "timeout"
+            return LandingResult(
+                outcome=outcome,
+                tilt_deg=None,
+                rel_vz_m_s=None,
+                offset_m=None,
+                gate_to_touchdown_s=None,
+                detail=f"mission ended in {status.state.value}: {_trail(self.transitions)}",
+                **common,
+            )
+        gate = status.land_gate_s
+        return LandingResult(
+            outcome=_outcome_name(touch),
+            tilt_deg=math.degrees(touch.deck_tilt_rad),
+            rel_vz_m_s=touch.rel_normal_speed_m_s,
+            offset_m=touch.lateral_offset_m,
+            gate_to_touchdown_s=None if gate is None else touch.t_s - gate,
+            detail=f"touched {touch.surface.value}; mission ended in {status.state.value}",
+            **common,
+        )
+
+
+def _trail(transitions: list[Transition], last: int = 4) -> str:
+    return "; ".join(
+        f"{t.t_s:.1f}s {t.from_state.value}->{t.to_state.value} ({t.reason})" for t in transitions[-last:]
+    )
+
+
+def _outcome_name(touch: Touchdown) -> str:
+    return "missed" if touch.surface is not Surface.PAD else touch.outcome.value
+
+
+def run_landing(spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0) -> LandingResult:
+    """Fly one landing in lockstep simulated time (deterministic for a given spec and config)."""
+    return _Episode(spec, cfg).run(max_sim_s)

@@ -1,0 +1,137 @@
+"""The companion core as one pure step: mission, pad track, reference model, compute reporting."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from companion.config import Config
+from companion.core.control.records import PredictedTrajectory
+from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
+from companion.core.pipeline import (
+    VehicleStatus,
+    _reference_state,
+    init_core,
+    make_core,
+    on_deck_observation,
+    on_frame,
+    report_compute,
+    tick,
+)
+from companion.core.records import DeckObservation, UavState
+
+CFG = Config()
+
+
+def _uav(t_s: float, pos: tuple[float, float, float] = (0.0, 0.0, -3.0)) -> UavState:
+    return UavState(
+        t_s=t_s, pos_ned_m=pos, vel_ned_m_s=(0.0, 0.0, 0.0), roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0
+    )
+
+
+def _vehicle(t_s: float, uav: UavState | None) -> VehicleStatus:
+    return VehicleStatus(
+        t_s=t_s,
+        uav=uav,
+        heartbeat_age_s=0.0,
+        telemetry_age_s=0.0,
+        armed=True,
+        offboard=True,
+        landed=Landed.IN_AIR,
+        battery_frac=0.9,
+    )
+
+
+def _obs(t_s: float, pos: tuple[float, float, float]) -> DeckObservation:
+    return DeckObservation(
+        t_s=t_s,
+        pos_ned_m=pos,
+        roll_rad=0.0,
+        pitch_rad=0.0,
+        yaw_rad=0.0,
+        tilt_noise_rad=0.01,
+        pos_noise_m=0.02,
+    )
+
+
+def test_airborne_take_over_searches_by_climbing_then_tracks_the_pad() -> None:
+    setup = make_core(CFG)
+    state = init_core(setup, 0.0)
+    state = on_frame(state, 0.0)
+    state, out = tick(setup, state, _vehicle(0.05, _uav(0.05)))
+    assert state.mission.state is MissionState.SEARCH
+    assert out.command.reference is Reference.CLIMB
+    assert out.setpoint is not None
+    assert out.setpoint.vel_ned_m_s[2] < 0.0  # climbing: negative down velocity
+    # the pad appears 3 m below and 1 m north: the next tick aligns, the MPC steers north
+    for k in range(6):
+        t = 0.1 + 0.033 * k
+        state = on_deck_observation(setup, on_frame(state, t), _obs(t, (1.0, 0.0, 0.0)))
+    state, out = tick(setup, state, _vehicle(0.3, _uav(0.3)))
+    assert state.mission.state is MissionState.ALIGN
+    state, out = tick(setup, state, _vehicle(0.35, _uav(0.35)))
+    assert out.control is not None
+    assert out.setpoint is not None
+    assert out.setpoint.vel_ned_m_s[0] > 0.05, out.setpoint
+    assert all(math.isfinite(v) for v in out.setpoint.vel_ned_m_s)
+
+
+def test_pad_track_filters_position_and_ignores_out_of_order() -> None:
+    setup = make_core(CFG)
+    state = init_core(setup, 0.0)
+    state = on_deck_observation(setup, state, _obs(1.0, (1.0, 0.0, 0.0)))
+    state = on_deck_observation(setup, state, _obs(1.5, (2.0, 0.0, 0.0)))
+    assert state.pad is not None
+    tau = CFG.mission.pad_filter_tau_s
+    expected = 1.0 + (1.0 - math.exp(-0.5 / tau)) * 1.0
+    assert math.isclose(state.pad.pos_ned_m[0], expected, rel_tol=1e-9)
+    before = state.pad
+    state = on_deck_observation(setup, state, _obs(1.2, (9.0, 9.0, 9.0)))
+    assert state.pad == before
+
+
+def test_no_telemetry_gives_the_hold_setpoint_not_nan() -> None:
+    setup = make_core(CFG)
+    state = init_core(setup, 0.0)
+    state = on_deck_observation(setup, on_frame(state, 0.0), _obs(0.0, (0.0, 0.0, 0.0)))
+    state, _ = tick(setup, state, _vehicle(0.05, _uav(0.05)))
+    state, out = tick(setup, state, _vehicle(0.1, None))
+    assert out.setpoint is None or all(math.isfinite(v) for v in out.setpoint.vel_ned_m_s)
+
+
+def test_reference_state_takes_derivatives_from_a_fresh_plan() -> None:
+    dt = 0.01
+    t = 10.0 + dt * np.arange(1, 101)
+    vel = np.array([0.5, -0.25, 0.1])
+    pos = (t - 10.0)[:, None] * vel[None, :]
+    plan = PredictedTrajectory(
+        t_s=t, pos_ned_m=pos, yaw_rad=0.2 * (t - 10.0), deck_tilt_sq_rad2=np.zeros(100)
+    )
+    measured = dataclasses.replace(_uav(10.05), vel_ned_m_s=(3.0, 3.0, 3.0))
+    ref = _reference_state(measured, plan, 10.05, dt)
+    np.testing.assert_allclose(ref.vel_ned_m_s, vel, atol=1e-9)
+    np.testing.assert_allclose(ref.acc_ned_m_s2, 0.0, atol=1e-6)
+    assert math.isclose(ref.yaw_rate_rad_s, 0.2, rel_tol=1e-9)
+    assert ref.pos_ned_m == measured.pos_ned_m
+    # a stale plan (or none) leaves the measured state alone
+    assert _reference_state(measured, plan, 11.0, dt) == measured
+    assert _reference_state(measured, None, 10.05, dt) == measured
+
+
+def test_overruns_count_up_and_reset() -> None:
+    setup = make_core(CFG)
+    state = init_core(setup, 0.0)
+    state = on_deck_observation(setup, on_frame(state, 0.0), _obs(0.0, (0.0, 0.0, 0.0)))
+    state, _ = tick(setup, state, _vehicle(0.05, _uav(0.05)))
+    state, out = tick(setup, state, _vehicle(0.1, _uav(0.1)))
+    assert out.control is not None
+    budget = CFG.control.budget_s
+    state = report_compute(setup, state, out, 2.0 * budget)
+    state = report_compute(setup, state, out, 2.0 * budget)
+    assert state.mpc_health is MpcHealth.OVERRUN
+    assert state.mpc_overruns == 2
+    state = report_compute(setup, state, out, 0.1 * budget)
+    assert state.mpc_health is MpcHealth.OK
+    assert state.mpc_overruns == 0
