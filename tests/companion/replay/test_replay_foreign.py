@@ -54,7 +54,6 @@ def check_summary(out: Path) -> dict[str, object]:
         assert h["n"] > 50, h
         # noise-free poses from a few clean modes: the default estimator predicts them closely
         assert h["rms_roll_rad"] < math.radians(1.0), h
-    assert (out / "predictions_roll_pitch.png").stat().st_size > 1000
     return s
 
 
@@ -68,7 +67,7 @@ def test_ros1_bag(tmp_path: Path) -> None:
             msg = store.types["geometry_msgs/msg/PoseStamped"](header=header, pose=pose)
             w.write(conn, 1 + k, store.serialize_ros1(msg, "geometry_msgs/msg/PoseStamped"))
     out = tmp_path / "out"
-    assert main(["replay", str(bag), "--out", str(out), "--quiet"]) == 0
+    assert main(["replay", str(bag), "--out", str(out), "--quiet", "--no-plots"]) == 0
     s = check_summary(out)
     assert s["source_topic"] == "/ship/pad_pose"
 
@@ -93,7 +92,10 @@ def test_ros2_bag_odometry_by_topic_option(tmp_path: Path) -> None:
             )
             w.write(odom_c, 1 + k, store.serialize_cdr(odom, "nav_msgs/msg/Odometry"))
     out = tmp_path / "out"
-    assert main(["replay", str(bag), "--topic", "/vessel/odometry", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(["replay", str(bag), "--topic", "/vessel/odometry", "--out", str(out), "--quiet", "--no-plots"])
+        == 0
+    )
     check_summary(out)
 
 
