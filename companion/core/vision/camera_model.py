@@ -66,10 +66,14 @@ def parse_camera_info(text: str) -> Intrinsics:
     except (cv2.error, SystemError) as err:
         raise CalibrationError(f"camera_info is not valid YAML: {err}") from err
     try:
+        if not fs.isOpened() or not fs.root().isMap():
+            raise CalibrationError("camera_info must be a YAML mapping of camera_matrix, image_width, ...")
         k = _numbers(fs, "camera_matrix")
         dist = _numbers(fs, "distortion_coefficients")
         w = _numbers(fs, "image_width")
         h = _numbers(fs, "image_height")
+    except (cv2.error, SystemError) as err:
+        raise CalibrationError(f"camera_info has an unexpected structure: {err}") from err
     finally:
         fs.release()
     if k is None or k.size != 9:
@@ -78,6 +82,10 @@ def parse_camera_info(text: str) -> Intrinsics:
         )
     if w is None or h is None:
         raise CalibrationError("camera_info: image_width and image_height are required")
+    if not (
+        w.size == 1 and h.size == 1 and np.isfinite(w[0]) and np.isfinite(h[0]) and w[0] >= 1 and h[0] >= 1
+    ):
+        raise CalibrationError(f"camera_info: image size must be positive, got {w.tolist()} x {h.tolist()}")
     dist = np.zeros(5) if dist is None else dist
     if dist.size not in (4, 5, 8):
         raise CalibrationError(f"camera_info: distortion needs 4, 5 or 8 coefficients, got {dist.size}")

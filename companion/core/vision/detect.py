@@ -119,14 +119,14 @@ def _refine_subpix(gray: ImageU8, corners: FloatArray, decimation: int) -> Float
     return out
 
 
-def refine_corners_edges(gray: ImageU8, corners: FloatArray) -> FloatArray:
+def refine_corners_edges(gray: ImageU8, corners: FloatArray, *, max_move_px: float = 3.0) -> FloatArray:
     """Corners (n, 4, 2) refined by fitting a line to each edge of the black square and intersecting.
 
     Along each edge, 12 profiles normal to the edge (length +/- one border cell, capped at 6 px)
     are sampled bilinearly; each profile's edge is where the intensity crosses the midpoint of its
     dark and bright ends (unbiased for any symmetric blur). A total-least-squares line through
     those points per edge; neighbouring lines intersect at the refined corner. Tags whose fit is
-    degenerate keep their input corners.
+    degenerate, or whose corners would move more than ``max_move_px``, keep their input corners.
     """
     n = len(corners)
     if n == 0:
@@ -178,7 +178,7 @@ def refine_corners_edges(gray: ImageU8, corners: FloatArray) -> FloatArray:
     ok = (
         np.all(sw >= 4.0, axis=1)
         & np.all(np.abs(det) >= 1e-3, axis=1)
-        & np.all(np.abs(new - corners).max(axis=2) < 3.0, axis=1)
+        & np.all(np.abs(new - corners).max(axis=2) < max_move_px, axis=1)
     )
     return np.where(ok[:, None, None], new, corners)
 
@@ -259,5 +259,5 @@ class TagDetector:
         if refinement == CornerRefinement.SUBPIX:
             corners = _refine_subpix(gray, corners, decimation)
         elif refinement == CornerRefinement.EDGES:
-            corners = refine_corners_edges(gray, corners)
+            corners = refine_corners_edges(gray, corners, max_move_px=1.5 * decimation + 1.5)
         return [TagDetection(tag_id=i, corners_px=c) for i, c in zip(ids, corners, strict=True)]

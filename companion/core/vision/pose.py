@@ -169,13 +169,15 @@ def solve_pad_pose(
     ambiguity_ratio: float = 1.5,
     max_reproj_px: float = 3.0,
     min_sigma_px: float = 0.2,
+    outlier_px: float = 1.5,
 ) -> PoseEstimate | VisionRejection:
     """The pad pose X_cam = R X_pad + t from detected tags, or a rejection saying why not.
 
     ``detections``: any ids (those not in ``layout`` are ignored). ``prior_rvec`` (3,): the
     expected R_cam_pad as a Rodrigues vector, used only to resolve an ambiguous IPPE pair.
-    ``max_reproj_px``: RMS reprojection error above which the pose is rejected (one outlying tag
-    is dropped and the rest re-solved first).
+    ``max_reproj_px``: RMS reprojection error above which the pose is rejected. Before that test,
+    tags whose own RMS exceeds both twice the median tag's and ``outlier_px`` are dropped and the
+    rest re-solved once.
     """
     known = [d for d in detections if d.tag_id in layout.corners_pad_m]
     if not known:
@@ -194,21 +196,18 @@ def solve_pad_pose(
         ):
             by_id[d.tag_id] = d
     result = _solve(list(by_id.values()), layout, intr, t_s, prior_rvec, ambiguity_ratio, min_sigma_px)
-    if isinstance(result, PoseEstimate) and result.pose.reproj_err_px > max_reproj_px and len(by_id) > 2:
-        # drop the tag that fits worst and try again
-        est = result
-        worst = max(
-            by_id,
-            key=lambda i: _reproj_rms(
-                layout.corners_pad_m[i],
-                by_id[i].corners_px,
-                np.asarray(est.pose.rvec_cam_pad),
-                np.asarray(est.pose.t_cam_pad_m),
-                intr,
-            ),
-        )
-        rest = [d for i, d in by_id.items() if i != worst]
-        result = _solve(rest, layout, intr, t_s, prior_rvec, ambiguity_ratio, min_sigma_px)
+    if isinstance(result, PoseEstimate) and len(by_id) > 1:
+        # drop tags that fit much worse than the rest (a misdetected or badly refined quad), re-solve
+        rv, tv = np.asarray(result.pose.rvec_cam_pad), np.asarray(result.pose.t_cam_pad_m)
+        per_tag = {
+            i: _reproj_rms(layout.corners_pad_m[i], d.corners_px, rv, tv, intr) for i, d in by_id.items()
+        }
+        limit = max(2.0 * float(np.median(list(per_tag.values()))), outlier_px)
+        keep = [d for i, d in by_id.items() if per_tag[i] <= limit]
+        if keep and len(keep) < len(by_id):
+            retry = _solve(keep, layout, intr, t_s, prior_rvec, ambiguity_ratio, min_sigma_px)
+            if isinstance(retry, PoseEstimate):
+                result = retry
     if isinstance(result, PoseEstimate) and result.pose.reproj_err_px > max_reproj_px:
         return VisionRejection(
             t_s=t_s,
@@ -243,7 +242,12 @@ def _solve(
             t_s=t_s, reason=RejectReason.POSE_FAILED, detail="no finite pose in front of the camera"
         )
     scored.sort(key=lambda s: s[0])
-    ambiguous = len(scored) > 1 and scored[1][0] <= ambiguity_ratio * max(scored[0][0], min_sigma_px)
+    # two candidates are a real ambiguity only when they differ (LM may bring both to one minimum)
+    ambiguous = (
+        len(scored) > 1
+        and scored[1][0] <= ambiguity_ratio * max(scored[0][0], min_sigma_px)
+        and rotation_angle_rad(scored[0][1], scored[1][1]) > math.radians(1.0)
+    )
     best = scored[0]
     if ambiguous and prior_rvec is not None:
         best = min(scored[:2], key=lambda s: rotation_angle_rad(s[1], prior_rvec))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.config.sections.camera import CameraConfig
 from companion.core.vision.camera_model import apply_camera_info, intrinsics_from_config, parse_camera_info
@@ -71,3 +73,13 @@ def test_opencv_calibration_yaml_is_read_and_replaces_config() -> None:
 def test_malformed_camera_info_raises_calibration_error(text: str) -> None:
     with pytest.raises(CalibrationError):
         parse_camera_info(text)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.text(max_size=200))
+def test_arbitrary_text_never_crashes_the_parser(text: str) -> None:
+    try:
+        intr = parse_camera_info(text)
+    except CalibrationError:
+        return
+    assert intr.k.shape == (3, 3)

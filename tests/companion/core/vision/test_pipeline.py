@@ -8,6 +8,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.config.sections.camera import CameraConfig
 from companion.config.sections.vision import PadTag, VisionConfig
@@ -133,3 +135,18 @@ def test_detection_runs_in_executor_threads_with_one_detector_each() -> None:
     with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
         threaded = list(pool.map(work, frames))
     np.testing.assert_allclose(threaded, serial, atol=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.sampled_from([(1080, 1920), (1080, 1920, 3), (100, 100), (0, 1920), (1080,)]),
+    st.integers(0, 255),
+    st.integers(0, 2**16),
+)
+def test_any_frame_gives_a_pose_or_a_reason_never_an_exception(
+    shape: tuple[int, ...], level: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    img = np.clip(rng.normal(level, 30.0, shape), 0, 255).astype(np.uint8)
+    step = process_frame(img, 0.0, TrackState(), CTX, TagDetector(CTX.detector_settings))
+    assert isinstance(step.outcome, (VisionRejection, PoseEstimate))
