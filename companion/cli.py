@@ -19,6 +19,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "sitl_sim.cli",
     "companion.replay.cli",
     "companion.launch.cli",
+    "sitl_sim.campaign.cli",
 )
 
 

@@ -1,0 +1,223 @@
+"""summary.json and summary.md, computed from the records of results.jsonl alone.
+
+Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings flown, errors excluded):
+
+* touchdown tilt: the deck tilt at touchdown of a landing that touched the pad (landed, tipped, slid);
+* ``within_deg[X]``: share of the ``n`` landings that touched the pad with a tilt <= X deg. Landings
+  off the pad, given up (aborted) or timed out count against every share;
+* ``failures``: landings with a touchdown tilt > 20 deg or off the pad (outcome ``missed``), the
+  paper's "successful below 20 deg" criterion plus the pad;
+* ``p95_rel_vz_m_s``: 95th percentile of |relative vertical speed| at pad touchdowns;
+* ``gate_to_touchdown_s``: median and p90 time from the landing gate (identification accurate
+  enough, drone centred) to a pad touchdown; ``touched_down_within_s[T]``: share of ``n`` that
+  touched the pad within T s of the gate;
+* ``landings_per_minute[fidelity]``: campaign throughput, 60 x landings / sum(wall_time / workers).
+Percentiles are numpy's linear interpolation; a statistic over no values is null.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from sitl_sim.campaign.grid import FIDELITIES, METHODS, SCENARIOS
+from sitl_sim.campaign.paper import paper_figures_for
+from sitl_sim.campaign.records import LANDING_OUTCOMES, LandingRecord
+
+__all__ = [
+    "FAILURE_TILT_DEG",
+    "TIME_TARGETS_S",
+    "WITHIN_DEG",
+    "render_markdown",
+    "summarize",
+]
+
+WITHIN_DEG: tuple[int, ...] = (5, 10, 15, 20)
+FAILURE_TILT_DEG = 20.0
+TIME_TARGETS_S: tuple[int, ...] = (30, 50)
+
+Cell = tuple[str, float, str, str]
+
+
+def _percentile(values: Sequence[float], q: float) -> float | None:
+    return float(np.percentile(np.asarray(values, dtype=float), q)) if values else None
+
+
+def _cell_order(cell: Cell) -> tuple[int, float, int, int]:
+    scenario, wind, method, fidelity = cell
+    return (SCENARIOS.index(scenario), wind, FIDELITIES.index(fidelity), METHODS.index(method))
+
+
+def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, object]:
+    """The statistics of one cell (see the module docstring for the definitions)."""
+    scenario, wind, method, fidelity = cell
+    flown = [r for r in records if not r.is_error]
+    n = len(flown)
+    on_pad = [r for r in flown if r.on_pad]
+    tilts = [r.tilt_deg for r in on_pad if r.tilt_deg is not None]
+    rel_vz = [abs(r.rel_vz_m_s) for r in on_pad if r.rel_vz_m_s is not None]
+    gate = [r.gate_to_touchdown_s for r in on_pad if r.gate_to_touchdown_s is not None]
+    failures = sum(
+        1
+        for r in flown
+        if r.outcome == "missed" or (r.on_pad and r.tilt_deg is not None and r.tilt_deg > FAILURE_TILT_DEG)
+    )
+    outcomes = Counter(r.outcome for r in records)
+
+    def share(count: int) -> float | None:
+        return count / n if n else None
+
+    return {
+        "scenario": scenario,
+        "wind_m_s": wind,
+        "method": method,
+        "fidelity": fidelity,
+        "n": n,
+        "errors": outcomes.get("error", 0),
+        "outcomes": {o: outcomes.get(o, 0) for o in LANDING_OUTCOMES},
+        "within_deg": {str(x): share(sum(1 for t in tilts if t <= x)) for x in WITHIN_DEG},
+        "median_tilt_deg": _percentile(tilts, 50.0),
+        "p80_tilt_deg": _percentile(tilts, 80.0),
+        "failures": failures,
+        "failure_share": share(failures),
+        "p95_rel_vz_m_s": _percentile(rel_vz, 95.0),
+        "gate_to_touchdown_s": {"median": _percentile(gate, 50.0), "p90": _percentile(gate, 90.0)},
+        "touched_down_within_s": {str(t): share(sum(1 for g in gate if g <= t)) for t in TIME_TARGETS_S},
+        "aborts_per_landing": (sum(r.aborts for r in flown) / n) if n else None,
+        "mean_sim_time_s": (sum(r.sim_time_s for r in flown) / n) if n else None,
+    }
+
+
+def landings_per_minute(records: Iterable[LandingRecord]) -> dict[str, float]:
+    """Throughput per fidelity: 60 x landings / sum(wall_time_s / workers), errors excluded."""
+    busy_s: dict[str, float] = defaultdict(float)
+    count: Counter[str] = Counter()
+    for r in records:
+        if not r.is_error:
+            busy_s[r.key.fidelity] += r.wall_time_s / r.workers
+            count[r.key.fidelity] += 1
+    return {
+        fidelity: 60.0 * count[fidelity] / busy_s[fidelity]
+        for fidelity in FIDELITIES
+        if count[fidelity] and busy_s[fidelity] > 0
+    }
+
+
+def summarize(records: Iterable[LandingRecord]) -> dict[str, object]:
+    """summary.json's content: ``{"cells": [...], "landings_per_minute": {...}, "landings", "errors"}``.
+
+    ``records`` are the latest record of each landing (:func:`latest_by_key`).
+    """
+    records = list(records)
+    by_cell: dict[Cell, list[LandingRecord]] = defaultdict(list)
+    for r in records:
+        by_cell[r.key.cell].append(r)
+    cells = [summarize_cell(cell, by_cell[cell]) for cell in sorted(by_cell, key=_cell_order)]
+    return {
+        "cells": cells,
+        "landings_per_minute": landings_per_minute(records),
+        "landings": sum(1 for r in records if not r.is_error),
+        "errors": sum(1 for r in records if r.is_error),
+    }
+
+
+# --- summary.md ---------------------------------------------------------------------------------
+
+
+def _float(value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"expected a number in the summary, got {value!r}")
+    return float(value)
+
+
+def _pct(value: object) -> str:
+    return "-" if value is None else f"{100.0 * _float(value):.0f} %"
+
+
+def _num(value: object, unit: str, digits: int = 1) -> str:
+    return "-" if value is None else f"{_float(value):.{digits}f} {unit}".rstrip()
+
+
+def _as_dict(value: object) -> dict[str, object]:
+    if not isinstance(value, dict):
+        raise TypeError(f"expected a mapping in the summary, got {value!r}")
+    return value
+
+
+def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
+    within = _as_dict(cell["within_deg"])
+    gate = _as_dict(cell["gate_to_touchdown_s"])
+    in_time = _as_dict(cell["touched_down_within_s"])
+    outcomes = _as_dict(cell["outcomes"])
+    rows = [(f"within {x}°", _pct(within[str(x)])) for x in WITHIN_DEG]
+    rows += [
+        ("median tilt", _num(cell["median_tilt_deg"], "°")),
+        ("p80 tilt", _num(cell["p80_tilt_deg"], "°")),
+        ("failures", f"{cell['failures']} ({_pct(cell['failure_share'])})"),
+        ("p95 relative vertical speed", _num(cell["p95_rel_vz_m_s"], "m/s", 2)),
+        ("gate to touchdown, median", _num(gate["median"], "s")),
+        ("gate to touchdown, p90", _num(gate["p90"], "s")),
+    ]
+    rows += [(f"touched down within {t} s of the gate", _pct(in_time[str(t)])) for t in TIME_TARGETS_S]
+    rows += [
+        ("aborts per landing", _num(cell["aborts_per_landing"], "", 2)),
+        ("outcomes", ", ".join(f"{o} {c}" for o, c in outcomes.items() if c) or "-"),
+    ]
+    return rows
+
+
+def render_markdown(summary: dict[str, object], *, title: str = "Campaign summary") -> str:
+    """summary.md: an overview table, then one table per cell with the paper's figures beside ours."""
+    cells = [_as_dict(c) for c in summary["cells"]] if isinstance(summary["cells"], list) else []
+    rates = _as_dict(summary["landings_per_minute"])
+    lines = [f"# {title}", ""]
+    lines.append(
+        f"{summary['landings']} landings flown, {summary['errors']} worker errors. Landing i of every "
+        "cell has the same seed (same seas, wind and noise), so methods are compared pairwise."
+    )
+    lines.append("")
+    if rates:
+        lines.append(
+            "Throughput: " + ", ".join(f"{f} {_float(v):.1f} landings/min" for f, v in rates.items())
+        )
+        lines.append("")
+    lines += [
+        (
+            "| scenario | wind | fidelity | method | n | ≤ 5° | ≤ 10° | ≤ 15° | ≤ 20° | median tilt "
+            "| failures | p95 rel. v_z | gate→touchdown median / p90 | aborts/landing |"
+        ),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        within = _as_dict(c["within_deg"])
+        gate = _as_dict(c["gate_to_touchdown_s"])
+        lines.append(
+            f"| {c['scenario']} | {_float(c['wind_m_s']):g} m/s | {c['fidelity']} | {c['method']} "
+            f"| {c['n']} | "
+            + " | ".join(_pct(within[str(x)]) for x in WITHIN_DEG)
+            + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} "
+            f"| {_num(c['p95_rel_vz_m_s'], 'm/s', 2)} "
+            f"| {_num(gate['median'], 's')} / {_num(gate['p90'], 's')} "
+            f"| {_num(c['aborts_per_landing'], '', 2)} |"
+        )
+    lines.append("")
+    for c in cells:
+        method, fidelity = str(c["method"]), str(c["fidelity"])
+        paper = paper_figures_for(method, fidelity)
+        setting = "numerical, true future" if fidelity == "numeric" else "Gazebo, vision"
+        heading = f"{c['scenario']}, {_float(c['wind_m_s']):g} m/s wind, {fidelity}, {method} (n = {c['n']})"
+        lines += [
+            f"## {heading}",
+            "",
+            f"| metric | zerotilt | paper ({setting}) |",
+            "|---|---|---|",
+        ]
+        lines += [f"| {name} | {ours} | {paper.get(name, '')} |" for name, ours in _cell_rows(c)]
+        lines.append("")
+    lines.append(
+        "Definitions: `sitl_sim/campaign/summary.py`. Paper figures: seed paper, section IV-B and Fig. 5 "
+        "(it states no landing count)."
+    )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,186 @@
+"""End-to-end tiny campaigns with a test double of the episode (the command line flies the real one)."""
+
+import json
+import os
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from companion.config.model import Config
+from sitl_sim.campaign.backends import Backend, InlineBackend, LocalPoolBackend
+from sitl_sim.campaign.grid import CampaignGrid, LandingKey, landing_seed
+from sitl_sim.campaign.results import read_results
+from sitl_sim.campaign.runner import CampaignRun, run_campaign
+from sitl_sim.campaign.tasks import LandingFn
+
+GRID = CampaignGrid(
+    scenarios=("harsh",),
+    winds_m_s=(7.0,),
+    methods=("mpc-ne", "standard"),
+    fidelities=("numeric",),
+    landings=4,
+    seed=3,
+)
+BAD_SEED = landing_seed(3, 2)  # landing 2 of GRID
+
+
+@dataclass(frozen=True, kw_only=True)
+class FakeResult:
+    """The attributes of the episode's LandingResult."""
+
+    outcome: str
+    tilt_deg: float | None
+    rel_vz_m_s: float | None
+    offset_m: float | None
+    gate_to_touchdown_s: float | None
+    aborts: int
+    sim_time_s: float
+    wall_time_s: float
+
+
+def fake_landing(key: LandingKey, cfg: Config) -> FakeResult:
+    """A seeded pure function of the landing's key, like run_landing: tilt grows from oracle to standard."""
+    entropy = [
+        key.seed,
+        zlib.crc32(key.method.encode()),
+        zlib.crc32(key.scenario.encode()),
+        int(key.wind_m_s),
+    ]
+    rng = np.random.default_rng(entropy)
+    scale_deg = {"oracle": 3.0, "mpc-ne": 5.0, "shrinking-horizon": 9.0, "standard": 14.0}[key.method]
+    tilt_deg = abs(float(rng.normal(0.0, scale_deg)))
+    offset_m = abs(float(rng.normal(0.0, 0.15)))
+    outcome = "missed" if offset_m > 0.3 else "tipped" if tilt_deg > 20.0 else "landed"
+    gate_s = float(rng.uniform(5.0, 60.0))
+    return FakeResult(
+        outcome=outcome,
+        tilt_deg=tilt_deg,
+        rel_vz_m_s=float(rng.normal(0.3, 0.1)),
+        offset_m=offset_m,
+        gate_to_touchdown_s=gate_s,
+        aborts=int(rng.integers(0, 2)),
+        sim_time_s=gate_s + 20.0,
+        wall_time_s=0.01,
+    )
+
+
+def raising_landing(key: LandingKey, cfg: Config) -> FakeResult:
+    if key.seed == BAD_SEED and key.method == "standard":
+        raise RuntimeError(f"estimator diverged on seed {key.seed}")
+    return fake_landing(key, cfg)
+
+
+def crashing_landing(key: LandingKey, cfg: Config) -> FakeResult:
+    if key.seed == BAD_SEED and key.method == "standard":
+        os._exit(3)  # a segfault or the OOM killer, as the pool sees it
+    return fake_landing(key, cfg)
+
+
+class InterruptAfter:
+    """Ctrl-C after ``n`` landings (inline only: it counts in this process)."""
+
+    def __init__(self, n: int) -> None:
+        self.left = n
+
+    def __call__(self, key: LandingKey, cfg: Config) -> FakeResult:
+        if self.left == 0:
+            raise KeyboardInterrupt
+        self.left -= 1
+        return fake_landing(key, cfg)
+
+
+@pytest.fixture
+def spawnable(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Spawned workers import this module by its name (tests.sitl_sim...): put the repo on sys.path."""
+    monkeypatch.syspath_prepend(str(Path(__file__).parents[3]))
+
+
+def _comparable(out_dir: Path) -> list[dict[str, object]]:
+    """results.jsonl without what depends on the machine (wall time, pool size), in key order."""
+    rows = [r.to_json() for r in sorted(read_results(out_dir / "results.jsonl"), key=lambda r: r.key)]
+    for row in rows:
+        del row["wall_time_s"], row["workers"]
+    return rows
+
+
+def _run(
+    out_dir: Path, backend: Backend, landing: LandingFn = fake_landing, *, retry_errors: bool = False
+) -> CampaignRun:
+    return run_campaign(
+        GRID, Config(), out_dir=out_dir, backend=backend, landing=landing, retry_errors=retry_errors
+    )
+
+
+def test_local_pool_and_inline_fly_the_same_landings(tmp_path: Path, spawnable: None) -> None:
+    run = _run(tmp_path / "pool", LocalPoolBackend(2))
+    _run(tmp_path / "inline", InlineBackend())
+    assert (run.flown, run.errors) == (8, 0)
+    rows = _comparable(tmp_path / "pool")
+    assert len(rows) == 8 == len({json.dumps(r["spec"]) for r in rows})
+    assert rows == _comparable(tmp_path / "inline")
+    summary = json.loads((tmp_path / "pool" / "summary.json").read_text(encoding="utf-8"))
+    assert [(c["method"], c["n"]) for c in summary["cells"]] == [("mpc-ne", 4), ("standard", 4)]
+    assert all(r.workers == 2 for r in read_results(tmp_path / "pool" / "results.jsonl"))
+
+
+def test_dask_local_cluster_gives_identical_results(tmp_path: Path, spawnable: None) -> None:
+    distributed = pytest.importorskip("distributed")
+    from sitl_sim.campaign.backends import DaskBackend
+
+    _run(tmp_path / "local", InlineBackend())
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        backend = DaskBackend(client)
+        assert backend.workers == 2
+        run = _run(tmp_path / "dask", backend, landing=raising_landing)
+    assert run.errors == 1
+    dask_rows = _comparable(tmp_path / "dask")
+    (error,) = [r for r in dask_rows if r["outcome"] == "error"]
+    assert str(error["error"]).startswith(f"RuntimeError: estimator diverged on seed {BAD_SEED}")
+    local_rows = [r for r in _comparable(tmp_path / "local") if r["spec"] != error["spec"]]
+    assert [r for r in dask_rows if r["outcome"] != "error"] == local_rows
+
+
+def test_a_worker_that_dies_is_blamed_alone_and_the_campaign_finishes(
+    tmp_path: Path, spawnable: None
+) -> None:
+    run = _run(tmp_path, LocalPoolBackend(2), landing=crashing_landing)
+    records = {r.key: r for r in read_results(tmp_path / "results.jsonl")}
+    assert run.flown == 8
+    assert len(records) == 8
+    errors = [r for r in records.values() if r.is_error]
+    assert [(r.key.seed, r.key.method) for r in errors] == [(BAD_SEED, "standard")]
+    assert str(errors[0].error).startswith("WorkerDied")
+
+
+def test_resume_after_interruption_flies_only_what_is_missing(tmp_path: Path) -> None:
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path, InlineBackend(), landing=InterruptAfter(3))
+    assert len(read_results(tmp_path / "results.jsonl")) == 3
+    assert (tmp_path / "summary.md").exists()  # a partial summary is written on the way out
+    with (tmp_path / "results.jsonl").open("a", encoding="utf-8") as f:
+        f.write('{"spec": {"scen')  # and the kill tore the line being written
+    run = _run(tmp_path, InlineBackend())
+    assert (run.skipped, run.flown) == (3, 5)
+    again = _run(tmp_path, InlineBackend())
+    assert (again.skipped, again.flown) == (8, 0)
+    _run(tmp_path / "straight", InlineBackend())
+    assert _comparable(tmp_path) == _comparable(tmp_path / "straight")
+
+
+def test_errors_are_kept_on_resume_and_retried_on_request(tmp_path: Path) -> None:
+    first = _run(tmp_path, InlineBackend(), landing=raising_landing)
+    assert first.errors == 1
+    assert _run(tmp_path, InlineBackend()).flown == 0
+    retried = _run(tmp_path, InlineBackend(), retry_errors=True)
+    assert (retried.flown, retried.errors) == (1, 0)
+    summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
+    assert (summary["errors"], summary["landings"]) == (0, 8)
+    assert len((tmp_path / "results.jsonl").read_text(encoding="utf-8").splitlines()) == 9

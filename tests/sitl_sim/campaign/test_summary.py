@@ -1,0 +1,143 @@
+import json
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from sitl_sim.campaign.grid import LandingKey
+from sitl_sim.campaign.records import LANDING_OUTCOMES, LandingRecord
+from sitl_sim.campaign.runner import write_outputs
+from sitl_sim.campaign.summary import render_markdown, summarize
+
+
+def _rec(
+    seed: int,
+    *,
+    method: str = "mpc-ne",
+    fidelity: str = "render",
+    outcome: str = "landed",
+    tilt: float | None = None,
+    vz: float | None = None,
+    gate: float | None = None,
+    aborts: int = 0,
+    wall_s: float = 1.0,
+    workers: int = 1,
+) -> LandingRecord:
+    return LandingRecord(
+        key=LandingKey(scenario="harsh", wind_m_s=7.0, method=method, fidelity=fidelity, seed=seed),
+        outcome=outcome,
+        tilt_deg=tilt,
+        rel_vz_m_s=vz,
+        offset_m=None,
+        gate_to_touchdown_s=gate,
+        aborts=aborts,
+        sim_time_s=10.0,
+        wall_time_s=wall_s,
+        workers=workers,
+    )
+
+
+def _hand_cell() -> list[LandingRecord]:
+    return [
+        _rec(0, tilt=2.0, vz=-0.1, gate=10.0),
+        _rec(1, tilt=7.0, vz=0.2, gate=20.0, aborts=1),
+        _rec(2, tilt=12.0, vz=0.3, gate=30.0),
+        _rec(3, tilt=18.0, vz=0.4, gate=40.0),
+        _rec(4, outcome="tipped", tilt=25.0, vz=0.5, gate=60.0, aborts=2),
+        _rec(5, outcome="missed", tilt=3.0, vz=0.1, gate=15.0),  # off the pad: a failure, not a 3° landing
+        _rec(6, outcome="timeout"),
+        LandingRecord.from_error(_rec(7).key, "RuntimeError: boom", wall_time_s=0.1, workers=1),
+    ]
+
+
+def test_cell_statistics_by_hand() -> None:
+    (cell,) = summarize(_hand_cell())["cells"]  # type: ignore[misc]
+    assert cell["n"] == 7
+    assert cell["errors"] == 1
+    assert cell["within_deg"] == {"5": 1 / 7, "10": 2 / 7, "15": 3 / 7, "20": 4 / 7}
+    assert cell["median_tilt_deg"] == 12.0  # of 2, 7, 12, 18, 25 (pad touchdowns)
+    assert cell["failures"] == 2  # 25° and the miss
+    assert cell["p95_rel_vz_m_s"] == pytest.approx(0.4 + 0.8 * (0.5 - 0.4))  # |vz| of pad touchdowns
+    assert cell["gate_to_touchdown_s"] == {"median": 30.0, "p90": pytest.approx(40.0 + 0.6 * 20.0)}
+    assert cell["touched_down_within_s"] == {"30": 3 / 7, "50": 4 / 7}
+    assert cell["aborts_per_landing"] == pytest.approx(3 / 7)
+    assert cell["outcomes"]["timeout"] == 1
+
+
+def test_throughput_divides_wall_time_by_the_workers_sharing_the_machine() -> None:
+    records = [_rec(i, tilt=1.0, wall_s=4.0, workers=2, fidelity="fast") for i in range(6)]
+    assert summarize(records)["landings_per_minute"] == {"fast": pytest.approx(30.0)}
+
+
+def test_markdown_puts_the_papers_figures_beside_ours() -> None:
+    md = render_markdown(summarize(_hand_cell()))
+    row = next(line for line in md.splitlines() if line.startswith("| within 15° |"))
+    assert row == "| within 15° | 43 % | 72 % |"
+    assert "| failures | 2 (29 %) | 3 (of an unstated N) |" in md
+    numeric = render_markdown(summarize([_rec(1, method="shrinking-horizon", fidelity="numeric", tilt=4.0)]))
+    assert "| within 10° | 100 % | ≈71 % |" in numeric
+
+
+def _by_hand_from_jsonl(path: Path) -> dict[tuple[str, str], dict[str, object]]:
+    """An independent reading of results.jsonl: plain dicts, no campaign code."""
+    latest: dict[str, dict[str, object]] = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        row = json.loads(line)
+        latest[json.dumps(row["spec"], sort_keys=True)] = row
+    cells: dict[tuple[str, str], list[dict[str, object]]] = {}
+    for row in latest.values():
+        spec = row["spec"]
+        cells.setdefault((spec["method"], spec["fidelity"]), []).append(row)  # type: ignore[index]
+    out = {}
+    for cell, rows in cells.items():
+        flown = [r for r in rows if r["outcome"] != "error"]
+        pad_tilts = sorted(r["tilt_deg"] for r in flown if r["outcome"] in ("landed", "tipped", "slid"))
+        out[cell] = {
+            "n": len(flown),
+            "within_10": sum(t <= 10 for t in pad_tilts) / len(flown),
+            "failures": sum(
+                r["outcome"] == "missed" or (r["outcome"] != "missed" and (r["tilt_deg"] or 0) > 20)
+                for r in flown
+            ),
+            "max_tilt": pad_tilts[-1],
+        }
+    return out
+
+
+def test_summary_json_is_recomputed_from_results_jsonl(tmp_path: Path) -> None:
+    records = [
+        *_hand_cell(),
+        *(_rec(i, method="standard", tilt=float(4 * i), gate=5.0 * i, vz=0.1) for i in range(9)),
+    ]
+    (tmp_path / "results.jsonl").write_text(
+        "".join(json.dumps(r.to_json()) + "\n" for r in records), encoding="utf-8"
+    )
+    write_outputs(tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
+    expected = _by_hand_from_jsonl(tmp_path / "results.jsonl")
+    assert {(c["method"], c["fidelity"]) for c in summary["cells"]} == set(expected)
+    for cell in summary["cells"]:
+        want = expected[(cell["method"], cell["fidelity"])]
+        assert cell["n"] == want["n"]
+        assert cell["within_deg"]["10"] == pytest.approx(want["within_10"])
+        assert cell["failures"] == want["failures"]
+    assert (tmp_path / "summary.md").read_text(encoding="utf-8").startswith("# Campaign summary")
+    for png in ("tilt_hist.png", "time_to_land.png"):
+        assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@given(
+    st.lists(
+        st.tuples(st.sampled_from(LANDING_OUTCOMES), st.floats(0.0, 90.0) | st.none()),
+        min_size=1,
+        max_size=30,
+    )
+)
+def test_shares_are_probabilities_that_grow_with_the_tilt_bound(rows: list[tuple[str, float | None]]) -> None:
+    records = [_rec(i, outcome=o, tilt=t) for i, (o, t) in enumerate(rows)]
+    (cell,) = summarize(records)["cells"]  # type: ignore[misc]
+    shares = [cell["within_deg"][x] for x in ("5", "10", "15", "20")]
+    assert all(0.0 <= s <= 1.0 for s in shares)
+    assert shares == sorted(shares)
+    assert shares[-1] + cell["failure_share"] <= 1.0 + 1e-12
