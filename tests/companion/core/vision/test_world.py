@@ -137,3 +137,13 @@ def test_noise_estimate_is_finite_and_includes_the_attitude_error() -> None:
     fallback = deck_observation(_pose(r, t), _uav(0.0), CAM, cov_rvec_tvec=np.full((6, 6), np.nan))
     assert math.isfinite(fallback.tilt_noise_rad)
     assert fallback.tilt_noise_rad > 0.02
+
+
+def test_tilted_camera_mount_is_accounted_for() -> None:
+    cam = dataclasses.replace(CAM, mount_rpy_rad=(0.05, -0.2, 0.1), mount_pos_body_frd_m=(0.1, -0.05, 0.12))
+    uav = dataclasses.replace(_uav(0.0), roll_rad=0.1, pitch_rad=-0.2, yaw_rad=1.0)
+    r, t = pad_pose_in_camera(uav.pos_ned_m, (0.1, -0.2, 1.0), (0.5, 0.5, 0.2), (0.3, -0.1, -2.0), cam)
+    obs = deck_observation(_pose(r, t), uav, cam)
+    np.testing.assert_allclose((obs.roll_rad, obs.pitch_rad, obs.yaw_rad), (0.3, -0.1, -2.0), atol=1e-9)
+    wrong = deck_observation(_pose(r, t), uav, CAM)  # the same pose read with the nominal mount
+    assert abs(wrong.pitch_rad - (-0.1)) > 0.1
