@@ -75,6 +75,8 @@ class Boat:
         self._roll: list[float] = []
         self._pitch: list[float] = []
         self._z: list[float] = []
+        self._block_z_min = 0.0
+        self._block_slope_max = 0.0
 
     def _drift_at(self, axis: int, t_s: float) -> tuple[float, float]:
         x = v = 0.0
@@ -91,6 +93,8 @@ class Boat:
         self._pitch = [float(v) for v in pitch]
         self._z = [float(v) for v in z]
         self._block_i0 = i0
+        self._block_z_min = float(np.min(z))
+        self._block_slope_max = float(np.max(np.hypot(np.tan(roll), np.tan(pitch))))
 
     def deck_at(self, t_s: float) -> tuple[float, float, float, float]:
         """(roll_rad, pitch_rad, z_ned_m, z_rate_ned_m_s) of the scenario at ``t_s`` >= 0 (interpolated)."""
@@ -109,6 +113,12 @@ class Boat:
             z[j] + f * dz,
             dz / self.GRID_S,
         )
+
+    def deck_top_bound_ned_m(self, t_s: float, radius_m: float) -> float:
+        """A lower bound of the deck's z (NED, so its highest point) within ``radius_m`` of the pad
+        centre's station-keeping point, valid over the grid block around ``t_s``."""
+        self.deck_at(t_s)  # makes sure the block around t_s is loaded
+        return self._cfg.boat_pos_ned_m[2] + self._block_z_min - radius_m * self._block_slope_max
 
     def pose(self, t_s: float) -> PadPose:
         """The pad pose at ``t_s``."""

@@ -26,14 +26,15 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.config.model import Config
-from companion.core.frames import Vec3, rotation_ned_from_body
+from companion.core.frames import Vec3
 from companion.core.records import PadPoseInCamera
-from companion.core.vision.geometry import pad_pose_in_camera
+from companion.core.vision.geometry import rotation_body_from_camera
 
 __all__ = ["CameraFrame", "CameraPoseInputs", "SimCamera"]
 
 ImageU8 = npt.NDArray[np.uint8]
 _NOISE_MARGIN_PX = 64
+_BATCH = 1024
 _EXPOSURE_TAU_S = 5.0
 
 
@@ -59,6 +60,22 @@ class CameraPoseInputs:
     pad_rpy_rad: Vec3
 
 
+def _rzyx(roll: float, pitch: float, yaw: float) -> list[list[float]]:
+    """Rz(yaw) Ry(pitch) Rx(roll) as nested lists (same matrix as ``rotation_ned_from_body``)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+
+
+def _matmul(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
+    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)] for i in range(3)]
+
+
 class SimCamera:
     """Capture schedule plus the frame producer of one mode (``pose`` or ``image``)."""
 
@@ -79,6 +96,14 @@ class SimCamera:
         self._k = np.array([[cam.fx_px, 0.0, cam.cx_px], [0.0, cam.fy_px, cam.cy_px], [0.0, 0.0, 1.0]])
         self._renderer: object | None = None
         self._noise: ImageU8 | None = None
+        self._r_body_cam = rotation_body_from_camera(cam).tolist()
+        self._mount_body = tuple(cam.mount_pos_body_frd_m)
+        self._tag_xy = [(tag.x_m, tag.y_m) for tag in cfg.vision.pad_tags]
+        self._uniform: list[list[float]] = []
+        self._normal: list[list[float]] = []
+        self._ik = _BATCH
+        self._timing: list[list[float]] = []
+        self._it = _BATCH
         if mode == "image":
             from sitl_sim.render import PadRenderer
 
@@ -94,7 +119,7 @@ class SimCamera:
 
     def _schedule_next(self, t_s: float) -> None:
         c = self._cfg.sim
-        jitter = float(self._rng.normal(0.0, c.camera_jitter_s)) if c.camera_jitter_s > 0 else 0.0
+        jitter = c.camera_jitter_s * self._timing_draw()[0]
         self.next_capture_s = t_s + max(0.5 * self._period_s, self._period_s + jitter)
 
     def capture(self, t_s: float, truth: CameraPoseInputs) -> CameraFrame | None:
@@ -102,62 +127,94 @@ class SimCamera:
         c = self._cfg.sim
         self._schedule_next(t_s)
         self._seq += 1
-        if self._rng.random() < c.camera_drop_prob:
+        draw = self._timing_draw()
+        if 0.5 * (draw[2] + 1.0) < c.camera_drop_prob:
             self.dropped += 1
             return None
-        latency = max(0.002, float(self._rng.normal(c.camera_latency_s, c.camera_latency_jitter_s)))
+        latency = max(0.002, c.camera_latency_s + c.camera_latency_jitter_s * draw[1])
         t_delivery = max(t_s + latency, self._last_delivery_s)
         self._last_delivery_s = t_delivery
-        r_cam_pad, t_cam_pad = pad_pose_in_camera(
-            truth.uav_pos_ned_m, truth.uav_rpy_rad, truth.pad_pos_ned_m, truth.pad_rpy_rad, self._cfg.camera
-        )
+        r_cam_pad, t_cam_pad = self._true_pose(truth)
         if self.mode == "pose":
             pose = self._noisy_pose(t_s, r_cam_pad, t_cam_pad)
             if pose is None:
                 return None
             return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose)
-        image = self._image(t_s, r_cam_pad, t_cam_pad, truth.uav_body_rate_rad_s)
+        image = self._image(t_s, np.array(r_cam_pad), np.array(t_cam_pad), truth.uav_body_rate_rad_s)
         return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, image=image)
 
-    def _visible_tags(self, r_cam_pad: npt.NDArray[np.float64], t_cam_pad: npt.NDArray[np.float64]) -> int:
+    def _true_pose(self, truth: CameraPoseInputs) -> tuple[list[list[float]], list[float]]:
+        """(R_cam_pad, t_cam_pad) as nested lists, the arithmetic of
+        :func:`companion.core.vision.geometry.pad_pose_in_camera` in scalar code (it runs 30 times a
+        simulated second in campaigns; a test checks both agree)."""
+        r_nb = _rzyx(*truth.uav_rpy_rad)
+        r_np = _rzyx(*truth.pad_rpy_rad)
+        r_nc = _matmul(r_nb, self._r_body_cam)
+        mp = self._mount_body
+        p = truth.uav_pos_ned_m
+        q = truth.pad_pos_ned_m
+        d = [q[i] - p[i] - (r_nb[i][0] * mp[0] + r_nb[i][1] * mp[1] + r_nb[i][2] * mp[2]) for i in range(3)]
+        r_cn = [[r_nc[0][i], r_nc[1][i], r_nc[2][i]] for i in range(3)]
+        t = [r_cn[i][0] * d[0] + r_cn[i][1] * d[1] + r_cn[i][2] * d[2] for i in range(3)]
+        return _matmul(r_cn, r_np), t
+
+    def _visible_tags(self, r: list[list[float]], t: list[float]) -> int:
         cam = self._cfg.camera
-        r = r_cam_pad.tolist()
-        t = t_cam_pad.tolist()
+        fx, fy, cx, cy, w, h = cam.fx_px, cam.fy_px, cam.cx_px, cam.cy_px, cam.width_px, cam.height_px
         n = 0
-        for tag in self._cfg.vision.pad_tags:
-            px = r[0][0] * tag.x_m + r[0][1] * tag.y_m + t[0]
-            py = r[1][0] * tag.x_m + r[1][1] * tag.y_m + t[1]
-            pz = r[2][0] * tag.x_m + r[2][1] * tag.y_m + t[2]
+        for x, y in self._tag_xy:
+            pz = r[2][0] * x + r[2][1] * y + t[2]
             if pz <= 0.05:
                 continue
-            u = cam.fx_px * px / pz + cam.cx_px
-            v = cam.fy_px * py / pz + cam.cy_px
-            if 0.0 <= u < cam.width_px and 0.0 <= v < cam.height_px:
+            u = fx * (r[0][0] * x + r[0][1] * y + t[0]) / pz + cx
+            v = fy * (r[1][0] * x + r[1][1] * y + t[1]) / pz + cy
+            if 0.0 <= u < w and 0.0 <= v < h:
                 n += 1
         return n
 
     def _noisy_pose(
-        self, t_s: float, r_cam_pad: npt.NDArray[np.float64], t_cam_pad: npt.NDArray[np.float64]
+        self, t_s: float, r_cam_pad: list[list[float]], t_cam_pad: list[float]
     ) -> PadPoseInCamera | None:
         c = self._cfg.sim
-        rng_m = float(np.linalg.norm(t_cam_pad))
+        rng_m = math.sqrt(t_cam_pad[0] ** 2 + t_cam_pad[1] ** 2 + t_cam_pad[2] ** 2)
         if rng_m > c.camera_max_range_m or t_cam_pad[2] <= 0.1:
             return None
         n_tags = self._visible_tags(r_cam_pad, t_cam_pad)
         if n_tags == 0:
             return None
-        a = self._rng.uniform(-c.pose_noise_rad, c.pose_noise_rad, 3)
-        r_noisy = r_cam_pad @ rotation_ned_from_body(float(a[0]), float(a[1]), float(a[2]))
-        t_noisy = t_cam_pad + self._rng.normal(0.0, c.pose_noise_range_frac * rng_m, 3)
-        rvec, _ = cv2.Rodrigues(r_noisy)
-        rv = rvec.reshape(3)
+        if self._ik >= _BATCH:
+            self._draw_batch()
+        u = self._uniform[self._ik]
+        g = self._normal[self._ik]
+        self._ik += 1
+        a = c.pose_noise_rad
+        r_noisy = _matmul(r_cam_pad, _rzyx(a * u[0], a * u[1], a * u[2]))
+        sd = c.pose_noise_range_frac * rng_m
+        t_noisy = (t_cam_pad[0] + sd * g[0], t_cam_pad[1] + sd * g[1], t_cam_pad[2] + sd * g[2])
+        rvec, _ = cv2.Rodrigues(np.array(r_noisy))
+        rv = rvec.reshape(3).tolist()
         return PadPoseInCamera(
             t_s=t_s,
-            t_cam_pad_m=(float(t_noisy[0]), float(t_noisy[1]), float(t_noisy[2])),
-            rvec_cam_pad=(float(rv[0]), float(rv[1]), float(rv[2])),
+            t_cam_pad_m=t_noisy,
+            rvec_cam_pad=(rv[0], rv[1], rv[2]),
             n_tags=n_tags,
-            reproj_err_px=float(0.3 + 0.2 * self._rng.random()),
+            reproj_err_px=0.3 + 0.1 * (u[3] + 1.0),
         )
+
+    def _timing_draw(self) -> list[float]:
+        """Two standard normals and one uniform in [-1, 1) from a pre-drawn batch."""
+        if self._it >= _BATCH:
+            normals = self._rng.standard_normal((_BATCH, 2))
+            uniforms = self._rng.uniform(-1.0, 1.0, (_BATCH, 1))
+            self._timing = np.hstack([normals, uniforms]).tolist()
+            self._it = 0
+        self._it += 1
+        return self._timing[self._it - 1]
+
+    def _draw_batch(self) -> None:
+        self._uniform = self._rng.uniform(-1.0, 1.0, (_BATCH, 4)).tolist()
+        self._normal = self._rng.standard_normal((_BATCH, 3)).tolist()
+        self._ik = 0
 
     def _image(
         self,

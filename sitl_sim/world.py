@@ -178,6 +178,13 @@ class SitlWorld:
         s = self.drone
         if s.d_m < min(0.0, c.boat_pos_ned_m[2]) - _NEAR_DECK_M:
             return  # high above everything: nothing to touch
+        gear_d = s.d_m + c.gear_height_m
+        dist = math.hypot(s.n_m - c.boat_pos_ned_m[0], s.e_m - c.boat_pos_ned_m[1])
+        if dist < 0.75 * c.deck_size_m:  # cheap bound first: most steps near the deck touch nothing
+            top = self.boat.deck_top_bound_ned_m(self.t_s, dist + 3.0 * c.boat_drift_std_m + 0.5)
+            home = 0.0 if math.hypot(s.n_m, s.e_m) <= c.home_platform_radius_m else math.inf
+            if gear_d < min(top, home, c.sea_z_ned_m) - 0.02:
+                return
         surface, pad = self._surface_below()
         if pad is not None:
             x, y, z = gear_in_pad_frame((s.n_m, s.e_m, s.d_m), pad)

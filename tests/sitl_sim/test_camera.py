@@ -117,3 +117,26 @@ def test_rendered_frames_show_the_tags_where_the_truth_puts_them() -> None:
                 assert err_px < 3.0, f"tag {d.tag_id} centre {err_px:.1f} px from the truth"
             checked += 1
     assert checked == 3
+
+
+def test_scalar_true_pose_agrees_with_the_vision_geometry() -> None:
+    from sitl_sim.camera import CameraPoseInputs, SimCamera
+
+    cfg = make_cfg()
+    cam = SimCamera(cfg, mode="pose", seed=0)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        uav_pos, pad_pos = tuple(rng.normal(0, 3, 3)), tuple(rng.normal(0, 3, 3))
+        uav_rpy, pad_rpy = tuple(rng.uniform(-0.5, 0.5, 3)), tuple(rng.uniform(-0.5, 0.5, 3))
+        r, t = cam._true_pose(
+            CameraPoseInputs(
+                uav_pos_ned_m=uav_pos,
+                uav_rpy_rad=uav_rpy,
+                uav_body_rate_rad_s=0.0,
+                pad_pos_ned_m=pad_pos,
+                pad_rpy_rad=pad_rpy,
+            )
+        )
+        r_ref, t_ref = pad_pose_in_camera(uav_pos, uav_rpy, pad_pos, pad_rpy, cfg.camera)
+        np.testing.assert_allclose(np.array(r), r_ref, atol=1e-12)
+        np.testing.assert_allclose(np.array(t), t_ref, atol=1e-12)
