@@ -40,7 +40,7 @@ import numpy.typing as npt
 from companion.config.sections.waves import WAVE_METHODS, WavesConfig
 from companion.core.records import DeckObservation, DeckPrediction
 from companion.core.waves import kalman
-from companion.core.waves.errors import UnknownMethodError
+from companion.core.waves.errors import UnknownMethodError, WindowError
 from companion.core.waves.identify import ar_extend, identify_ar, identify_fft, identify_lsq
 from companion.core.waves.kalman import ModeFilter, NoiseModel
 from companion.core.waves.records import (
@@ -237,7 +237,13 @@ class WaveEstimator:
         fn = self._spec.identify
         if fn is None:
             raise UnknownMethodError(f"method {self.method!r} has no identification")
-        return fn(window, self.cfg)
+        try:
+            return fn(window, self.cfg)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError) as err:
+            raise WindowError(
+                f"{self.method} identification failed on {window.n} samples over "
+                f"{window.duration_s:.2f} s: {err}"
+            ) from err
 
     def apply_identification(self, state: WavesState, modes: IdentifiedModes) -> WavesState:
         """Take an identification's result (cheap): new modes start, vanished modes are dropped,
