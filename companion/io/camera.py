@@ -14,6 +14,7 @@ the frame minus ``latency_s`` (device), or at ``index / rate_hz`` (files).
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import logging
 import math
 from collections.abc import AsyncIterator, Callable
@@ -27,7 +28,9 @@ import numpy.typing as npt
 
 from companion.core.records import PadPoseInCamera
 from companion.core.vision.camera_model import Intrinsics, parse_camera_info
+from companion.core.vision.detect import TagDetector
 from companion.core.vision.errors import CalibrationError
+from companion.core.vision.pipeline import FrameStep, TrackState, VisionContext, process_frame
 from companion.io.frame_wire import FrameDecoder, WireImage
 
 __all__ = [
@@ -38,6 +41,7 @@ __all__ = [
     "DeviceCameraSource",
     "FileCameraSource",
     "SocketCameraSource",
+    "VisionWorker",
     "load_camera_info",
 ]
 
@@ -276,3 +280,33 @@ class FileCameraSource:
                 index += 1
         finally:
             await asyncio.to_thread(cap.release)
+
+
+class VisionWorker:
+    """Runs :func:`~companion.core.vision.pipeline.process_frame` off the event loop.
+
+    One dedicated worker thread owns the :class:`~companion.core.vision.detect.TagDetector`
+    (created in that thread on first use), so frames are processed one at a time, in order, and
+    the event loop never blocks on detection (~5-10 ms per 2 MP frame). ``close()`` cancels what
+    has not started.
+    """
+
+    def __init__(self, ctx: VisionContext) -> None:
+        self._ctx = ctx
+        self._pool = concurrent.futures.ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="zerotilt-vision"
+        )
+        self._detector: TagDetector | None = None
+
+    def _run(self, image: npt.NDArray[np.uint8], t_s: float, state: TrackState) -> FrameStep:
+        if self._detector is None:
+            self._detector = TagDetector(self._ctx.detector_settings)
+        return process_frame(image, t_s, state, self._ctx, self._detector)
+
+    async def process(self, image: npt.NDArray[np.uint8], t_s: float, state: TrackState) -> FrameStep:
+        """The step for one frame captured at ``t_s``, computed in the worker thread."""
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(self._pool, self._run, image, t_s, state)
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)

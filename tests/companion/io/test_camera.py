@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -10,8 +11,13 @@ import cv2
 import numpy as np
 import pytest
 
+from companion.config.sections.camera import CameraConfig
+from companion.config.sections.vision import VisionConfig
 from companion.core.records import PadPoseInCamera
 from companion.core.vision.errors import CalibrationError
+from companion.core.vision.geometry import pad_pose_in_camera
+from companion.core.vision.pipeline import TrackState, make_context
+from companion.core.vision.pose import PoseEstimate
 from companion.io.camera import (
     CameraFrame,
     CameraOpenError,
@@ -19,9 +25,11 @@ from companion.io.camera import (
     DeviceCameraSource,
     FileCameraSource,
     SocketCameraSource,
+    VisionWorker,
     load_camera_info,
 )
 from companion.io.frame_wire import encode_image, encode_pose
+from sitl_sim.render import render_pad_image
 
 
 async def _collect(source: Any) -> tuple[list[Any], BaseException | None]:
@@ -155,3 +163,20 @@ def test_camera_info_file_errors_name_the_file(tmp_path: Path) -> None:
     bad.write_text("image_width: 10\n", encoding="utf-8")
     with pytest.raises(CalibrationError, match=r"bad\.yaml"):
         load_camera_info(bad)
+
+
+async def test_vision_worker_processes_frames_off_the_event_loop() -> None:
+    cam, vision = CameraConfig(), VisionConfig()
+    r, t = pad_pose_in_camera((0.0, 0.0, -3.1), (0.0, 0.1, 0.0), (0.0, 0.0, 0.0), (0.1, 0.0, 0.0), cam)
+    img = render_pad_image(cam, vision, r, t)
+    worker = VisionWorker(make_context(cam, vision))
+    try:
+        step = await worker.process(img, 5.0, TrackState())
+        again = await worker.process(img, 5.03, step.state)
+    finally:
+        worker.close()
+    assert isinstance(step.outcome, PoseEstimate)
+    assert step.outcome.pose.t_s == 5.0
+    assert again.searched_roi
+    assert threading.current_thread() is threading.main_thread()
+    np.testing.assert_allclose(step.outcome.t_cam_pad_m, t, atol=0.01)
