@@ -81,11 +81,14 @@ class TagDetection:
     corners_px: FloatArray
 
 
-def frame_problem(image: Any, width_px: int, height_px: int) -> tuple[RejectReason, str] | None:
+def frame_problem(  # noqa: PLR0911  (one return per reason)
+    image: Any, width_px: int, height_px: int
+) -> tuple[RejectReason, str] | None:
     """Why ``image`` cannot be searched for tags, or None when it can.
 
     Checks type and shape (mono8 (h, w) or BGR8 (h, w, 3)), the configured size, and exposure on a
-    1/8-subsampled view (black: 99th percentile < 20; saturated: > 90 % of pixels >= 250).
+    1/8-subsampled view (black: 99th percentile < 20; saturated: > 90 % of pixels >= 250;
+    truncated: the bottom eighth all zero, as a buffer filled only in part leaves it).
     """
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
         kind = type(image).__name__ if not isinstance(image, np.ndarray) else str(image.dtype)
@@ -103,6 +106,9 @@ def frame_problem(image: Any, width_px: int, height_px: int) -> tuple[RejectReas
     saturated = float(np.mean(view >= 250))
     if saturated > 0.9:
         return RejectReason.SATURATED, f"{100 * saturated:.0f} % of pixels saturated"
+    tail_rows = max(2, view.shape[0] // 8)
+    if not np.any(view[-tail_rows:]):
+        return RejectReason.TRUNCATED, f"the last {tail_rows * 8} rows are all zero (frame cut short)"
     return None
 
 

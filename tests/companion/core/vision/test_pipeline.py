@@ -54,6 +54,10 @@ def detector() -> TagDetector:
         (np.zeros(1920 * 1080 // 2, np.uint8), RejectReason.TRUNCATED),
         (np.zeros((1080, 1920, 4), np.uint8), RejectReason.TRUNCATED),
         (b"not an image", RejectReason.TRUNCATED),
+        (
+            np.vstack([np.full((900, 1920), 90, np.uint8), np.zeros((180, 1920), np.uint8)]),
+            RejectReason.TRUNCATED,
+        ),
     ],
 )
 def test_bad_frames_are_rejected_with_a_reason(
