@@ -91,7 +91,7 @@ class Px4MavlinkLink:
         for msg_id, (_, attr) in STREAM_MESSAGES.items():
             rate = float(getattr(c, attr))
             self.interval_s[msg_id] = 1.0 / rate if rate > 0.0 else math.inf
-            self._next_due_s[msg_id] = world.t_s
+            self._next_due_s[msg_id] = world.t_s if rate > 0.0 else math.inf
         self._text_cursor = 0
         self._builders: dict[int, Callable[[], mavlink2.MAVLink_message]] = {
             _MAV.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
@@ -266,7 +266,7 @@ class Px4MavlinkLink:
             self.interval_s[msg_id] = 1.0 / rate if rate > 0.0 else math.inf
         else:
             self.interval_s[msg_id] = max(interval_us * 1e-6, 0.001)
-        self._next_due_s[msg_id] = self.world.t_s + min(self.interval_s[msg_id], 1e9)
+        self._next_due_s[msg_id] = self.world.t_s + self.interval_s[msg_id]
 
     # ------------------------------------------------------------------ set points
     def _setpoint(self, msg: mavlink2.MAVLink_message) -> None:

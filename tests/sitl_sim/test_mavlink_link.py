@@ -111,6 +111,8 @@ def test_set_message_interval_changes_the_rate_and_timesync_is_answered() -> Non
     sim, peer = make_sim(), Peer()
     res = acks(peer.command(sim, m.MAV_CMD_SET_MESSAGE_INTERVAL, float(m.MAVLINK_MSG_ID_ATTITUDE), 50_000.0))
     assert res == [(511, m.MAV_RESULT_ACCEPTED)]
+    res = acks(peer.command(sim, m.MAV_CMD_SET_MESSAGE_INTERVAL, float(m.MAVLINK_MSG_ID_ODOMETRY), -1.0))
+    assert res == [(511, m.MAV_RESULT_ACCEPTED)]
     counts: dict[str, int] = {}
     for _ in range(200):  # 2 s
         sim.step(0.01)
@@ -118,6 +120,7 @@ def test_set_message_interval_changes_the_rate_and_timesync_is_answered() -> Non
             counts[x.get_type()] = counts.get(x.get_type(), 0) + 1
     assert counts["ATTITUDE"] in (39, 40, 41)  # 20 Hz
     assert counts["LOCAL_POSITION_NED"] in (59, 60, 61)  # 30 Hz default
+    assert "ODOMETRY" not in counts  # disabled
     assert counts["EXTENDED_SYS_STATE"] in (10, 11)
     assert counts["DISTANCE_SENSOR"] in (20, 21)
     ts = peer.decode(sim.mavlink_exchange(peer.pack(peer.enc.timesync_encode(0, 123456789))))
