@@ -7,6 +7,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
@@ -126,3 +128,54 @@ def test_landing_in_the_sea_misses() -> None:
     td = sim.truth().touchdowns[0]
     assert td.surface == Surface.SEA
     assert td.outcome == ContactOutcome.MISSED
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-3.0, 3.0),
+    y=st.floats(-3.0, 3.0),
+    roll=st.floats(-0.6, 0.6),
+    pitch=st.floats(-0.6, 0.6),
+    vd=st.floats(0.0, 3.0),
+    vn=st.floats(-2.0, 2.0),
+)
+def test_classification_follows_the_documented_order(
+    x: float, y: float, roll: float, pitch: float, vd: float, vn: float
+) -> None:
+    from sitl_sim.boat import PadPose
+    from sitl_sim.contact import classify_touchdown
+
+    cfg = cfg_with().sim
+    pad = PadPose(
+        t_s=0.0,
+        pos_ned_m=(0.0, 0.0, 0.0),
+        vel_ned_m_s=(0.0, 0.0, 0.0),
+        roll_rad=roll,
+        pitch_rad=pitch,
+        yaw_rad=0.0,
+    )
+    from companion.core.frames import rotation_ned_from_body
+
+    r = rotation_ned_from_body(roll, pitch, 0.0)
+    pos = tuple(float(v) for v in r @ np.array([x, y, -cfg.gear_height_m]))
+    td = classify_touchdown(
+        t_s=0.0,
+        surface=Surface.PAD,
+        drone_pos_ned_m=pos,  # type: ignore[arg-type]
+        drone_vel_ned_m_s=(vn, 0.0, vd),
+        drone_rpy_rad=(roll, pitch, 0.0),
+        pad=pad,
+        cfg=cfg,
+        pad_size_m=2.0,
+    )
+    assert td.offset_pad_xy_m == pytest.approx((x, y), abs=1e-9)
+    if abs(x) > 1.0 or abs(y) > 1.0:
+        assert td.outcome == ContactOutcome.MISSED
+    elif td.deck_tilt_rad > cfg.contact_max_tilt_rad or td.rel_normal_speed_m_s > cfg.contact_max_impact_m_s:
+        assert td.outcome == ContactOutcome.TIPPED
+    elif td.rel_lateral_speed_m_s > cfg.contact_max_slide_m_s:
+        assert td.outcome == ContactOutcome.SLID
+    else:
+        assert td.outcome == ContactOutcome.LANDED
+    assert td.deck_tilt_rad == pytest.approx(math.acos(math.cos(roll) * math.cos(pitch)), abs=1e-9)
+    assert td.drone_tilt_rel_deck_rad == pytest.approx(0.0, abs=1e-6)
