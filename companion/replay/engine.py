@@ -4,8 +4,10 @@ Two schedules:
 
 * ``recorded`` - identifications begin and are applied exactly where the log says the app did
   (``IdentificationStarted`` / ``Identification`` records) and predictions are made at the
-  recorded prediction points on the recorded grids. With the recorded method and config this
-  reproduces the recorded predictions (the app's executor timing included).
+  recorded prediction points on the recorded grids. Records that carry the estimator's
+  observation/identification counts are placed by them (see :func:`_placement`), so a
+  prediction computed on a snapshot in an executor and logged later still replays on that
+  snapshot. With the recorded method and config this reproduces the recorded predictions.
 * ``synchronous`` - after each observation, ``identify_due`` then begin/identify/apply at once
   (what a lockstep simulation does); predictions at the recorded points when the log has them,
   else every ``predict_interval_s`` of observation time. Used for another method or config and for
@@ -132,24 +134,39 @@ def run_estimator(
     if schedule not in SCHEDULES:
         raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
     run = _Run(est=est, state=est.init(), predictions=[], identifications=[], pending={})
+    recorded = schedule == "recorded"
+    inline, keyed = _placement(events, recorded=recorded)
     # without recorded prediction points, predict every predict_interval_s of observation time
     grid = None if any(isinstance(e, PredictionRecord) for e in events) else (predict_dt_s, predict_n)
-    for i, ev in enumerate(events):
+
+    def fire(marker: EstimatorEvent) -> None:
+        if isinstance(marker, PredictionRecord):
+            p = marker.prediction
+            run.predict(marker.t_s, p.t0_s, p.dt_s, p.n, p if marker.method == est.method else None)
+        elif isinstance(marker, IdentificationStarted):
+            run.on_started(marker)
+        elif isinstance(marker, Identification):
+            run.on_applied(marker)
+
+    for marker in keyed.pop(0, []):
+        fire(marker)
+    for i, ev in enumerate(inline):
         if progress is not None and i % 500 == 0:
             progress(i)
         if isinstance(ev, DeckObservation):
-            run.on_observation(
-                ev, synchronous=schedule == "synchronous", grid=grid, every_s=predict_interval_s
-            )
-        elif isinstance(ev, PredictionRecord):
-            p = ev.prediction
-            run.predict(ev.t_s, p.t0_s, p.dt_s, p.n, p)
-        elif schedule == "recorded" and isinstance(ev, IdentificationStarted):
-            run.on_started(ev)
-        elif schedule == "recorded" and isinstance(ev, Identification):
-            run.on_applied(ev)
+            run.on_observation(ev, synchronous=not recorded, grid=grid, every_s=predict_interval_s)
+            for marker in keyed.pop(run.state.n_obs, []):
+                fire(marker)
+        else:
+            fire(ev)
+    if keyed:
+        left = sum(len(v) for v in keyed.values())
+        run.notes.append(
+            f"{left} recorded estimator calls refer to more observations ({min(keyed)}+) than the log "
+            f"holds ({run.state.n_obs}); not replayed"
+        )
     if progress is not None:
-        progress(len(events))
+        progress(len(inline))
     health = est.health(run.state, run.last_obs_t_s) if math.isfinite(run.last_obs_t_s) else None
     return ReplayResult(
         method=est.method,
@@ -162,6 +179,46 @@ def run_estimator(
         final_health=health,
         notes=tuple(run.notes),
     )
+
+
+def _placement(
+    events: Sequence[EstimatorEvent], *, recorded: bool
+) -> tuple[list[EstimatorEvent], dict[int, list[EstimatorEvent]]]:
+    """Split ``events`` into those replayed at their position in the log and those placed by the
+    estimator state they record (``n_observations``; for predictions also ``n_identifications``).
+
+    A keyed event with ``n_observations = k`` runs right after the replay's k-th accepted
+    observation; among those, an identification start first, then applications and predictions
+    by identification count (a prediction made from a state with j identifications after the
+    j-th application and before the next). The synchronous schedule drops recorded
+    identification markers (it identifies on its own).
+    """
+    inline: list[EstimatorEvent] = []
+    items: list[tuple[int, float, int, EstimatorEvent]] = []
+    applied = 0
+    for seq, ev in enumerate(events):
+        if isinstance(ev, DeckObservation):
+            inline.append(ev)
+            continue
+        if not recorded and not isinstance(ev, PredictionRecord):
+            continue
+        if isinstance(ev, Identification):
+            applied += 1
+        n = ev.n_observations
+        if n is None:
+            inline.append(ev)
+            continue
+        if isinstance(ev, IdentificationStarted):
+            sub = -math.inf
+        elif isinstance(ev, Identification):
+            sub = applied - 0.5
+        else:
+            sub = math.inf if not recorded or ev.n_identifications is None else float(ev.n_identifications)
+        items.append((n, sub, seq, ev))
+    keyed: dict[int, list[EstimatorEvent]] = {}
+    for n, _, _, ev in sorted(items, key=lambda x: (x[0], x[1], x[2])):
+        keyed.setdefault(n, []).append(ev)
+    return inline, keyed
 
 
 def max_recorded_difference(result: ReplayResult) -> tuple[int, float]:

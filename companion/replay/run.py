@@ -102,7 +102,6 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
         raise ReplayError(f"{inp.path}: {err}") from err
 
     recorded_methods = {e.method for e in inp.events if isinstance(e, IdentificationStarted)}
-    recorded_methods |= {p.method for p in inp.recorded_predictions}
     same_method = recorded_methods <= {est.method}
     has_schedule = any(isinstance(e, IdentificationStarted) for e in inp.events)
     schedule = "recorded" if has_schedule and config_source == "recorded" and same_method else "synchronous"
@@ -145,7 +144,8 @@ def _summary(
 ) -> dict[str, Any]:
     observed = observed_series(inp.observations)
     replayed = [(p.t_s, p.prediction) for p in result.predictions]
-    recorded = [(p.t_s, p.prediction) for p in inp.recorded_predictions]
+    recorded = [(p.t_s, p.prediction) for p in inp.recorded_predictions if p.method == result.method]
+    n_other = len(inp.recorded_predictions) - len(recorded)
     fig = [s.figures() for s in horizon_scores(replayed, observed, FIG_HORIZONS_S)]
     fig_rec = [s.figures() for s in horizon_scores(recorded, observed, FIG_HORIZONS_S)] if recorded else None
     n_cmp, worst = max_recorded_difference(result)
@@ -175,11 +175,12 @@ def _summary(
         "recorded_horizons": fig_rec,
         "recorded_predictions": {
             "n_recorded": len(recorded),
+            "n_recorded_other_methods": n_other,
             "n_compared": n_cmp,
             "max_abs_diff": _finite_or_none(worst) if n_cmp else None,
             "reproduced": bool(n_cmp == len(recorded) and n_cmp > 0 and worst <= REPRODUCE_TOL),
         }
-        if recorded
+        if inp.recorded_predictions
         else None,
         "confident_from_s": result.confident_from_s,
         "final_health": None
@@ -234,7 +235,7 @@ def _plots(
     ]
     grid = _horizon_grid(result, opts.horizon_step_s)
     curves = [(f"replayed {result.method}", [s.figures() for s in horizon_scores(replayed, observed, grid)])]
-    recorded = [(p.t_s, p.prediction) for p in inp.recorded_predictions]
+    recorded = [(p.t_s, p.prediction) for p in inp.recorded_predictions if p.method == result.method]
     if recorded:
         curves.append(("recorded", [s.figures() for s in horizon_scores(recorded, observed, grid)]))
     summary["error_by_horizon"] = curves[0][1]

@@ -6,6 +6,7 @@ Writing: :class:`FlightLogger` (asyncio-friendly, a writer thread) or :class:`Fl
 :mod:`companion.io.flight_log.messages`.
 """
 
+from companion.io.flight_log.convert import identification_record
 from companion.io.flight_log.errors import (
     FlightLogError,
     ForeignBagError,
@@ -63,6 +64,7 @@ __all__ = [
     "build_typestore",
     "epoch_offset_ns_now",
     "find_mcap",
+    "identification_record",
     "new_log_path",
     "read_flight_log",
     "read_foreign_deck",

@@ -117,6 +117,8 @@ float64 pos_noise_m
     "DeckPrediction": """
 std_msgs/Header header
 float64 t_s
+int64 n_observations
+int64 n_identifications
 string method
 float64 t0_s
 float64 dt_s
@@ -128,11 +130,13 @@ float64[] z_ned_m
 std_msgs/Header header
 float64 t_s
 string method
+int64 n_observations
 """,
     "IdentifiedModes": """
 std_msgs/Header header
 float64 t_s
 float64 t_started_s
+int64 n_observations
 string method
 float64 accuracy
 string[] axis
@@ -328,6 +332,15 @@ def _vec3(values: Any) -> Vec3:
 Encoded = list[tuple[str, Any]]
 
 
+def _count(n: int | None) -> int:
+    """An optional count on the wire: -1 for unknown."""
+    return -1 if n is None else int(n)
+
+
+def _uncount(n: Any) -> int | None:
+    return None if int(n) < 0 else int(n)
+
+
 def encode(codec: _Codec, record: LogRecord) -> Encoded:
     """(topic, message) pairs for ``record``: its exact zerotilt_msgs form and any standard view."""
     handler = _ENCODERS.get(type(record))
@@ -413,6 +426,8 @@ def _enc_prediction(c: _Codec, r: Any) -> Encoded:
         _PKG + "DeckPrediction",
         header=c.header(rec.t_s, "ned"),
         t_s=rec.t_s,
+        n_observations=_count(rec.n_observations),
+        n_identifications=_count(rec.n_identifications),
         method=rec.method,
         t0_s=p.t0_s,
         dt_s=p.dt_s,
@@ -430,6 +445,7 @@ def _enc_modes(c: _Codec, r: Any) -> Encoded:
         header=c.header(rec.t_s),
         t_s=rec.t_s,
         t_started_s=rec.t_s if rec.t_started_s is None else rec.t_started_s,
+        n_observations=_count(rec.n_observations),
         method=rec.method,
         accuracy=rec.accuracy,
         axis=[m.axis for m in rec.modes],
@@ -442,7 +458,13 @@ def _enc_modes(c: _Codec, r: Any) -> Encoded:
 
 def _enc_identify_start(c: _Codec, r: Any) -> Encoded:
     rec: IdentificationStarted = r
-    own = c.msg(_PKG + "IdentificationStarted", header=c.header(rec.t_s), t_s=rec.t_s, method=rec.method)
+    own = c.msg(
+        _PKG + "IdentificationStarted",
+        header=c.header(rec.t_s),
+        t_s=rec.t_s,
+        method=rec.method,
+        n_observations=_count(rec.n_observations),
+    )
     return [(Topic.DECK_IDENTIFY_START, own)]
 
 
@@ -604,7 +626,15 @@ def _dec_prediction(m: Any, _: int) -> list[LogRecord]:
         pitch_rad=_arr(m.pitch_rad),
         z_ned_m=_arr(m.z_ned_m),
     )
-    return [PredictionRecord(t_s=float(m.t_s), method=str(m.method), prediction=pred)]
+    return [
+        PredictionRecord(
+            t_s=float(m.t_s),
+            method=str(m.method),
+            prediction=pred,
+            n_observations=_uncount(m.n_observations),
+            n_identifications=_uncount(m.n_identifications),
+        )
+    ]
 
 
 def _dec_modes(m: Any, _: int) -> list[LogRecord]:
@@ -619,12 +649,17 @@ def _dec_modes(m: Any, _: int) -> list[LogRecord]:
             modes=modes,
             accuracy=float(m.accuracy),
             t_started_s=float(m.t_started_s),
+            n_observations=_uncount(m.n_observations),
         )
     ]
 
 
 def _dec_identify_start(m: Any, _: int) -> list[LogRecord]:
-    return [IdentificationStarted(t_s=float(m.t_s), method=str(m.method))]
+    return [
+        IdentificationStarted(
+            t_s=float(m.t_s), method=str(m.method), n_observations=_uncount(m.n_observations)
+        )
+    ]
 
 
 def _dec_mpc(m: Any, _: int) -> list[LogRecord]:

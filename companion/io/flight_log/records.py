@@ -88,11 +88,17 @@ class ModeEstimate:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class IdentificationStarted:
-    """The app called ``begin_identification(state, t_s)`` here (log it in that order: replay
-    re-runs the identification on the window the estimator had at this point)."""
+    """The app called ``begin_identification(state, t_s)``; replay re-runs the identification on
+    the window the estimator had then.
+
+    ``n_observations`` is ``state.n_obs`` of the state it was called on (the observations the
+    estimator had accepted). With it, replay places the call exactly however late the record was
+    logged; without it, the record's position among the logged observations is used.
+    """
 
     t_s: float
     method: str
+    n_observations: int | None = None
 
     def __post_init__(self) -> None:
         _finite(self, "t_s")
@@ -103,7 +109,9 @@ class Identification:
     """A mode identification applied at ``t_s`` (``apply_identification``) by ``method``.
 
     ``t_started_s`` is the ``t_s`` of its :class:`IdentificationStarted`; ``accuracy`` is the
-    method's accuracy figure (the paper's FFT accuracy in Hz for the FFT methods).
+    method's accuracy figure (the paper's FFT accuracy in Hz for the FFT methods);
+    ``n_observations`` is ``state.n_obs`` of the state it was applied to (see
+    :class:`IdentificationStarted`).
     """
 
     t_s: float
@@ -111,6 +119,7 @@ class Identification:
     modes: tuple[ModeEstimate, ...]
     accuracy: float = 0.0
     t_started_s: float | None = None
+    n_observations: int | None = None
 
     def __post_init__(self) -> None:
         _finite(self, "t_s", "accuracy")
@@ -120,11 +129,20 @@ class Identification:
 
 @dataclass(frozen=True, kw_only=True)
 class PredictionRecord:
-    """The deck prediction the app made at ``t_s`` with ``method`` (and handed to the controller)."""
+    """The deck prediction the app made at ``t_s`` with ``method`` (and handed to the controller).
+
+    ``n_observations`` and ``n_identifications`` are ``state.n_obs`` and ``state.n_ident`` of the
+    estimator state it was made from (a snapshot handed to an executor: log them from the
+    snapshot); with them replay makes its prediction from exactly that state however late the
+    record was logged. A prediction that did not come from the estimator (a fallback) should carry
+    another ``method`` name: replay compares only its own method's.
+    """
 
     t_s: float
     method: str
     prediction: DeckPrediction
+    n_observations: int | None = None
+    n_identifications: int | None = None
 
     def __post_init__(self) -> None:
         _finite(self, "t_s")

@@ -96,10 +96,13 @@ def every_kind(t_s: float) -> list[object]:
             t_s=t_s, t_cam_pad_m=(0.1, -0.2, 4.0), rvec_cam_pad=(0.01, 0.02, 3.1), n_tags=3, reproj_err_px=0.4
         ),
         PredictionRecord(t_s=t_s, method="paper-fft-kf", prediction=pred),
+        PredictionRecord(t_s=t_s, method="lsq-kf", prediction=pred, n_observations=1234, n_identifications=5),
         IdentificationStarted(t_s=t_s, method="paper-fft-kf"),
+        IdentificationStarted(t_s=t_s, method="paper-fft-kf", n_observations=77),
         Identification(
             t_s=t_s,
             t_started_s=t_s - 0.03,
+            n_observations=80,
             method="paper-fft-kf",
             accuracy=0.93,
             modes=(
@@ -127,7 +130,8 @@ def same(a: object, b: object) -> bool:
     if isinstance(a, PredictionRecord) and isinstance(b, PredictionRecord):
         pa, pb = a.prediction, b.prediction
         return (
-            (a.t_s, a.method, pa.t0_s, pa.dt_s) == (b.t_s, b.method, pb.t0_s, pb.dt_s)
+            (a.t_s, a.method, a.n_observations, a.n_identifications, pa.t0_s, pa.dt_s)
+            == (b.t_s, b.method, b.n_observations, b.n_identifications, pb.t0_s, pb.dt_s)
             and np.array_equal(pa.roll_rad, pb.roll_rad)
             and np.array_equal(pa.pitch_rad, pb.pitch_rad)
             and np.array_equal(pa.z_ned_m, pb.z_ned_m)

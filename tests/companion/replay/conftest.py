@@ -2,12 +2,13 @@
 
 Observations arrive at a jittered ~30 Hz (seeded) from a two-mode deck; every 50 ms a controller
 tick asks for a prediction and, when due, begins an identification whose result is applied three
-observations later (as if it ran in an executor thread). Each call is logged in call order.
+observations later (as if it ran in an executor thread).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -18,15 +19,14 @@ from companion import __version__
 from companion.config import Config, dump_toml
 from companion.config.sections.logs import LogsConfig
 from companion.core.records import DeckObservation, DeckPrediction, UavState
-from companion.core.waves import make_estimator
+from companion.core.waves import IdentifiedModes, make_estimator
 from companion.io.flight_log import (
     FlightLogger,
-    Identification,
     IdentificationStarted,
     MissionTransition,
-    ModeEstimate,
     PredictionRecord,
     RunInfo,
+    identification_record,
 )
 
 DURATION_S = 40.0
@@ -49,7 +49,11 @@ def deck_truth(t_s: float) -> tuple[float, float, float]:
     return roll, pitch, heave
 
 
-def fly(path: Path, cfg: Config) -> RecordedFlight:
+def fly(path: Path, cfg: Config, *, keyed: bool = True) -> RecordedFlight:
+    """Fly the estimator loop and log it. ``keyed``: the app's real pattern - the controller tick
+    predicts from a snapshot in an executor and its record is logged one observation later, with
+    the snapshot's counts; otherwise every record is logged at once, in call order, without counts.
+    """
     rng = np.random.default_rng(7)
     est = make_estimator(cfg.waves)
     state = est.init()
@@ -59,7 +63,8 @@ def fly(path: Path, cfg: Config) -> RecordedFlight:
         cfg=LogsConfig(),
     )
     made: list[tuple[float, DeckPrediction]] = []
-    pending: list[tuple[int, float, object]] = []
+    pending: list[tuple[int, float, IdentifiedModes]] = []
+    late: list[PredictionRecord] = []
     t, next_tick, n_obs = 0.0, 0.0, 0
     logger.log(MissionTransition(t_s=0.0, from_state="preflight", to_state="gather", reason="pad seen"))
     while t < DURATION_S:
@@ -77,6 +82,9 @@ def fly(path: Path, cfg: Config) -> RecordedFlight:
         state = est.observe(state, obs)
         logger.log(obs)
         n_obs += 1
+        for rec in late:  # the executor's tick finished after this observation
+            logger.log(rec)
+        late.clear()
         logger.log(
             UavState(
                 t_s=t,
@@ -90,25 +98,40 @@ def fly(path: Path, cfg: Config) -> RecordedFlight:
         for item in [p for p in pending if p[0] <= n_obs]:
             pending.remove(item)
             _, t_started, modes = item
-            state = est.apply_identification(state, modes)  # type: ignore[arg-type]
+            n_before = state.n_obs
+            state = est.apply_identification(state, modes)
             logger.log(
-                Identification(
-                    t_s=t,
-                    method=est.method,
-                    t_started_s=t_started,
-                    modes=(ModeEstimate(axis="roll", frequency_hz=0.1, amplitude=0.18, phase_rad=0.0),),
+                identification_record(
+                    t, modes, t_started_s=t_started, n_observations=n_before if keyed else None
                 )
             )
         if t >= next_tick:
             next_tick += TICK_S
-            if not pending and est.identify_due(state, t):
-                state, window = est.begin_identification(state, t)
-                logger.log(IdentificationStarted(t_s=t, method=est.method))
-                pending.append((n_obs + APPLY_DELAY_OBS, t, est.identify(window)))
-            pred = est.predict(state, t, 0.01, 101)
+            snapshot = state
+            pred = est.predict(snapshot, t, 0.01, 101)
             if isinstance(pred, DeckPrediction):
-                logger.log(PredictionRecord(t_s=t, method=est.method, prediction=pred))
                 made.append((t, pred))
+                if keyed:
+                    late.append(
+                        PredictionRecord(
+                            t_s=t,
+                            method=est.method,
+                            prediction=pred,
+                            n_observations=snapshot.n_obs,
+                            n_identifications=snapshot.n_ident,
+                        )
+                    )
+                else:
+                    logger.log(PredictionRecord(t_s=t, method=est.method, prediction=pred))
+            if not pending and est.identify_due(state, t):
+                n_start = state.n_obs
+                state, window = est.begin_identification(state, t)
+                logger.log(
+                    IdentificationStarted(t_s=t, method=est.method, n_observations=n_start if keyed else None)
+                )
+                pending.append((n_obs + APPLY_DELAY_OBS, t, est.identify(window)))
+    for rec in late:
+        logger.log(rec)
     logger.log(MissionTransition(t_s=30.0, from_state="gather", to_state="land", reason="confident"))
     logger.log(MissionTransition(t_s=36.0, from_state="land", to_state="touchdown", reason="landed state"))
     stats = logger.close()
@@ -122,3 +145,9 @@ def recorded_flight(tmp_path_factory: pytest.TempPathFactory) -> RecordedFlight:
     cfg = Config()
     cfg = replace(cfg, waves=replace(cfg.waves, window_s=30.0))
     return fly(tmp_path_factory.mktemp("flight") / "sim-log", cfg)
+
+
+@pytest.fixture
+def fly_flight() -> Callable[..., RecordedFlight]:
+    """:func:`fly`, for tests that record their own flight."""
+    return fly

@@ -30,6 +30,28 @@ def test_replay_with_recorded_config_reproduces_recorded_predictions(
     assert rec["reproduced"]
 
 
+def test_log_without_state_counts_replays_by_write_order(tmp_path: Path, fly_flight: Any) -> None:
+    from dataclasses import replace as dc_replace
+
+    from companion.config import Config
+
+    cfg = Config()
+    cfg = dc_replace(cfg, waves=dc_replace(cfg.waves, window_s=30.0))
+    flight = fly_flight(tmp_path / "plain-log", cfg, keyed=False)
+    rec = replay(ReplayOptions(log=flight.path, out_dir=tmp_path / "out", plots=False)).summary
+    assert rec["schedule"] == "recorded"
+    assert rec["recorded_predictions"]["n_compared"] == len(flight.predictions)
+    assert rec["recorded_predictions"]["reproduced"], rec["recorded_predictions"]
+
+
+def recorded_flight_module() -> str:
+    import sys
+
+    return next(
+        name for name, mod in sys.modules.items() if name.endswith("conftest") and hasattr(mod, "fly")
+    )
+
+
 def test_replay_writes_plots_and_summary(recorded_flight: Any, tmp_path: Path) -> None:
     out = tmp_path / "out"
     status = main(["replay", str(recorded_flight.path), "--out", str(out), "--quiet"])
@@ -65,6 +87,7 @@ def test_replay_with_another_method_runs_its_own_schedule(recorded_flight: Any, 
     assert s["method"] == "paper-fft-kf"
     assert s["schedule"] == "synchronous"
     assert s["n_identifications"] >= 3
+    assert s["recorded_predictions"]["n_recorded_other_methods"] == len(recorded_flight.predictions)
     assert not s["recorded_predictions"]["reproduced"]
 
 
