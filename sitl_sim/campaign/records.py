@@ -46,6 +46,10 @@ class LandingResultLike(Protocol):
     def sim_time_s(self) -> float: ...
     @property
     def wall_time_s(self) -> float: ...
+    @property
+    def mpc_p99_ms(self) -> float | None: ...
+    @property
+    def detail(self) -> str: ...
 
 
 def _finite_or_none(name: str, value: object) -> float | None:
@@ -81,6 +85,8 @@ class LandingRecord:
     sim_time_s: float
     wall_time_s: float
     workers: int
+    mpc_p99_ms: float | None = None
+    detail: str = ""
     error: str | None = None
 
     def __post_init__(self) -> None:
@@ -88,7 +94,7 @@ class LandingRecord:
             raise ValueError(f"unknown outcome {self.outcome!r}; expected one of {LANDING_OUTCOMES}")
         if (self.outcome == ERROR) != (self.error is not None):
             raise ValueError(f"outcome {self.outcome!r} with error {self.error!r}: an error needs both")
-        for name in ("tilt_deg", "rel_vz_m_s", "offset_m", "gate_to_touchdown_s"):
+        for name in ("tilt_deg", "rel_vz_m_s", "offset_m", "gate_to_touchdown_s", "mpc_p99_ms"):
             _finite_or_none(name, getattr(self, name))
         _finite("sim_time_s", self.sim_time_s)
         _finite("wall_time_s", self.wall_time_s)
@@ -120,6 +126,8 @@ class LandingRecord:
             sim_time_s=_finite("sim_time_s", result.sim_time_s),
             wall_time_s=_finite("wall_time_s", result.wall_time_s),
             workers=workers,
+            mpc_p99_ms=_finite_or_none("mpc_p99_ms", result.mpc_p99_ms),
+            detail=str(result.detail),
         )
 
     @classmethod
@@ -150,6 +158,8 @@ class LandingRecord:
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
             "workers": self.workers,
+            "mpc_p99_ms": self.mpc_p99_ms,
+            "detail": self.detail,
             "error": self.error,
         }
 
@@ -162,7 +172,7 @@ class LandingRecord:
             spec = d["spec"]
             if not isinstance(spec, dict):
                 raise ResultsFileError(f"'spec' must be an object, got {spec!r}")
-            error = d.get("error")
+            error, detail = d.get("error"), d.get("detail", "")
             return cls(
                 key=LandingKey.from_json(spec),
                 outcome=d["outcome"],
@@ -174,6 +184,8 @@ class LandingRecord:
                 sim_time_s=d["sim_time_s"],
                 wall_time_s=d["wall_time_s"],
                 workers=d["workers"],
+                mpc_p99_ms=d.get("mpc_p99_ms"),
+                detail=detail if isinstance(detail, str) else "",
                 error=error if isinstance(error, str) else None,
             )
         except KeyError as err:

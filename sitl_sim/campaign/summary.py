@@ -11,6 +11,8 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
 * ``gate_to_touchdown_s``: median and p90 time from the landing gate (identification accurate
   enough, drone centred) to a pad touchdown; ``touched_down_within_s[T]``: share of ``n`` that
   touched the pad within T s of the gate;
+* ``mpc_p99_ms``: median and worst over landings of each landing's p99 controller step time (wall
+  clock of a loaded machine: indicative only; the budget is 50 ms);
 * ``landings_per_minute[fidelity]``: campaign throughput, 60 x landings / sum(wall_time / workers).
 Percentiles are numpy's linear interpolation; a statistic over no values is null.
 """
@@ -59,6 +61,7 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
     tilts = [r.tilt_deg for r in on_pad if r.tilt_deg is not None]
     rel_vz = [abs(r.rel_vz_m_s) for r in on_pad if r.rel_vz_m_s is not None]
     gate = [r.gate_to_touchdown_s for r in on_pad if r.gate_to_touchdown_s is not None]
+    mpc_p99 = [r.mpc_p99_ms for r in flown if r.mpc_p99_ms is not None]
     failures = sum(
         1
         for r in flown
@@ -87,6 +90,7 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
         "touched_down_within_s": {str(t): share(sum(1 for g in gate if g <= t)) for t in TIME_TARGETS_S},
         "aborts_per_landing": (sum(r.aborts for r in flown) / n) if n else None,
         "mean_sim_time_s": (sum(r.sim_time_s for r in flown) / n) if n else None,
+        "mpc_p99_ms": {"median": _percentile(mpc_p99, 50.0), "max": max(mpc_p99, default=None)},
     }
 
 
@@ -151,6 +155,7 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     gate = _as_dict(cell["gate_to_touchdown_s"])
     in_time = _as_dict(cell["touched_down_within_s"])
     outcomes = _as_dict(cell["outcomes"])
+    mpc = _as_dict(cell["mpc_p99_ms"])
     rows = [(f"within {x}°", _pct(within[str(x)])) for x in WITHIN_DEG]
     rows += [
         ("median tilt", _num(cell["median_tilt_deg"], "°")),
@@ -163,6 +168,10 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     rows += [(f"touched down within {t} s of the gate", _pct(in_time[str(t)])) for t in TIME_TARGETS_S]
     rows += [
         ("aborts per landing", _num(cell["aborts_per_landing"], "", 2)),
+        (
+            "controller step p99, median / worst landing",
+            f"{_num(mpc['median'], 'ms')} / {_num(mpc['max'], 'ms')}",
+        ),
         ("outcomes", ", ".join(f"{o} {c}" for o, c in outcomes.items() if c) or "-"),
     ]
     return rows

@@ -7,7 +7,6 @@
 
 from __future__ import annotations
 
-import importlib
 import logging
 import time
 import traceback
@@ -31,15 +30,16 @@ class SpecMismatchError(ValueError):
 def real_landing(key: LandingKey, cfg: Config) -> LandingResultLike:
     """One landing flown by ``sitl_sim.episode.run_landing``: the lockstep SITL driven by the
     companion's core pipeline, seeded by ``key.seed``."""
-    episode = importlib.import_module("sitl_sim.episode")  # TEMP until sitl_sim/episode.py lands
-    spec = episode.LandingSpec(
+    from sitl_sim.episode import LandingSpec, run_landing
+
+    spec = LandingSpec(
         scenario=key.scenario,
         wind_m_s=key.wind_m_s,
         method=key.method,
         fidelity=key.fidelity,
         seed=key.seed,
     )
-    result = episode.run_landing(spec, cfg)
+    result = run_landing(spec, cfg)
     if result.spec != spec:
         raise SpecMismatchError(f"run_landing({spec!r}) answered for {result.spec!r}")
     landed: LandingResultLike = result

@@ -43,6 +43,8 @@ class _Result:
     aborts: int = 0
     sim_time_s: float = 30.0
     wall_time_s: float = 0.2
+    mpc_p99_ms: float | None = 3.0
+    detail: str = ""
 
 
 def _nan_landing(key: LandingKey, cfg: Config) -> _Result:

@@ -39,6 +39,8 @@ class FakeResult:
     aborts: int
     sim_time_s: float
     wall_time_s: float
+    mpc_p99_ms: float | None = 1.0
+    detail: str = "fake"
 
 
 def fake_landing(key: LandingKey, cfg: Config) -> FakeResult:
@@ -102,7 +104,7 @@ def _comparable(out_dir: Path) -> list[dict[str, object]]:
     """results.jsonl without what depends on the machine (wall time, pool size), in key order."""
     rows = [r.to_json() for r in sorted(read_results(out_dir / "results.jsonl"), key=lambda r: r.key)]
     for row in rows:
-        del row["wall_time_s"], row["workers"]
+        del row["wall_time_s"], row["workers"], row["mpc_p99_ms"]
     return rows
 
 
@@ -184,3 +186,29 @@ def test_errors_are_kept_on_resume_and_retried_on_request(tmp_path: Path) -> Non
     summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
     assert (summary["errors"], summary["landings"]) == (0, 8)
     assert len((tmp_path / "results.jsonl").read_text(encoding="utf-8").splitlines()) == 9
+
+
+def test_two_real_numeric_landings_in_calm_seas(tmp_path: Path) -> None:
+    """The real episode (sitl_sim.episode.run_landing) through the campaign: same results in this
+    process and in a pool of spawned workers."""
+    grid = CampaignGrid(
+        scenarios=("calm",),
+        winds_m_s=(0.0,),
+        methods=("mpc-ne",),
+        fidelities=("numeric",),
+        landings=2,
+        seed=0,
+    )
+    run = run_campaign(grid, Config(), out_dir=tmp_path, backend=InlineBackend())
+    run_campaign(grid, Config(), out_dir=tmp_path / "pool", backend=LocalPoolBackend(2))
+    assert _comparable(tmp_path) == _comparable(tmp_path / "pool")
+    records = read_results(tmp_path / "results.jsonl")
+    assert (run.flown, len(records)) == (2, 2)
+    assert all(r.error is None for r in records), [r.error for r in records]
+    for r in records:
+        assert r.outcome == "landed", r.detail
+        assert r.tilt_deg is not None
+        assert r.tilt_deg < 10.0
+        assert 0.0 < r.sim_time_s < 240.0
+    (cell,) = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))["cells"]
+    assert cell["within_deg"]["10"] == 1.0
