@@ -4,6 +4,21 @@ Writing: :class:`FlightLogger` (asyncio-friendly, a writer thread) or :class:`Fl
 (synchronous). Reading: :func:`read_flight_log` (our logs, even when cut short) and
 :func:`read_foreign_deck` (ROS 1 / ROS 2 bags carrying a deck pose). Topics and frames:
 :mod:`companion.io.flight_log.messages`.
+
+What the app logs so that ``zerotilt replay`` reproduces its predictions (all from the loop
+thread, with ``logger.log(record)``):
+
+* every :class:`~companion.core.records.DeckObservation` handed to the estimator, in that order;
+* ``IdentificationStarted(t_s, method, n_observations=state.waves.n_obs)`` when
+  ``begin_identification`` is called (``n_obs`` of the state it is called on);
+* ``identification_record(t_s, modes, t_started_s=..., n_observations=state.waves.n_obs)`` when
+  ``apply_identification`` is called (``n_obs`` of the state it is applied to);
+* ``PredictionRecord(t_s, method, prediction, n_observations=snap.waves.n_obs,
+  n_identifications=snap.waves.n_ident)`` for each prediction the estimator made, ``snap`` being
+  the state the tick ran on (a fallback prediction gets another ``method`` name).
+
+UavState, VelocitySetpoint, PadPoseInCamera, MpcSolution, MissionTransition, HealthReport and
+camera frames (``log_image``) are for the plots and for viewers (Foxglove, PlotJuggler).
 """
 
 from companion.io.flight_log.convert import identification_record
