@@ -10,6 +10,7 @@ ignored or NACKed; nothing here raises on input.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from struct import error as struct_error
@@ -25,6 +26,7 @@ _MAV = mavlink2
 _FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reports 1.15.0 official, as PX4 packs it
 _CAPABILITIES = (
     _MAV.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | _MAV.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     | _MAV.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | _MAV.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
 )
@@ -58,6 +60,7 @@ class LinkCounters:
     rx_unsupported_commands: int = 0
     rx_setpoints: int = 0
     rx_rejected_setpoints: int = 0
+    rx_param_sets_refused: int = 0
     tx_messages: int = 0
 
 
@@ -171,6 +174,9 @@ class Px4MavlinkLink:
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             if self._for_me(msg.target_system, msg.target_component):
                 self._setpoint(msg)
+        elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            if self._for_me(msg.target_system, msg.target_component):
+                self._param_request(kind, msg)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:
                 now_ns = int(self.world.t_s * 1e9)
@@ -183,6 +189,56 @@ class Px4MavlinkLink:
                     self.world.autopilot.set_mode(mode, self.world.t_s, self.world.drone)
             else:
                 self.counters.rx_wrong_target += 1
+
+    # ------------------------------------------------------------------ parameters (read-only)
+    def _param_table(self) -> list[tuple[str, float, int]]:
+        """(PX4 name, value in PX4's unit, MAV_PARAM_TYPE) of the parameters the SITL reports."""
+        c = self.world.cfg.sim
+        real, int32 = _MAV.MAV_PARAM_TYPE_REAL32, _MAV.MAV_PARAM_TYPE_INT32
+        return [
+            ("COM_OF_LOSS_T", c.com_of_loss_t_s, real),
+            ("COM_OBL_RC_ACT", 5.0 if c.com_obl_rc_act == "hold" else 4.0, int32),
+            ("COM_DISARM_LAND", c.com_disarm_land_s, real),
+            ("MPC_XY_VEL_MAX", c.mpc_xy_vel_max_m_s, real),
+            ("MPC_Z_VEL_MAX_UP", c.mpc_z_vel_max_up_m_s, real),
+            ("MPC_Z_VEL_MAX_DN", c.mpc_z_vel_max_dn_m_s, real),
+            ("MPC_ACC_HOR", c.mpc_acc_hor_m_s2, real),
+            ("MPC_ACC_UP_MAX", c.mpc_acc_up_max_m_s2, real),
+            ("MPC_ACC_DOWN_MAX", c.mpc_acc_down_max_m_s2, real),
+            ("MPC_TILTMAX_AIR", math.degrees(c.mpc_tiltmax_air_rad), real),
+            ("MPC_LAND_SPEED", c.mpc_land_speed_m_s, real),
+            ("MPC_YAWRAUTO_MAX", math.degrees(c.mpc_yawrauto_max_rad_s), real),
+            ("MPC_XY_P", c.mpc_xy_p, real),
+            ("MPC_Z_P", c.mpc_z_p, real),
+            ("MPC_XY_VEL_P_ACC", c.mpc_xy_vel_p_acc, real),
+            ("MPC_XY_VEL_I_ACC", c.mpc_xy_vel_i_acc, real),
+            ("MPC_Z_VEL_P_ACC", c.mpc_z_vel_p_acc, real),
+            ("MPC_Z_VEL_I_ACC", c.mpc_z_vel_i_acc, real),
+            ("MIS_TAKEOFF_ALT", c.mis_takeoff_alt_m, real),
+            ("MAV_SYS_ID", float(c.system_id), int32),
+        ]
+
+    def _send_param(self, index: int, table: list[tuple[str, float, int]]) -> None:
+        name, value, ptype = table[index]
+        if ptype == _MAV.MAV_PARAM_TYPE_INT32:  # PX4 sends integers byte-wise in the float field
+            value = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        self._send(self._tx.param_value_encode(name.encode(), value, ptype, len(table), index))
+
+    def _param_request(self, kind: str, msg: mavlink2.MAVLink_message) -> None:
+        table = self._param_table()
+        if kind == "PARAM_REQUEST_LIST":
+            for i in range(len(table)):
+                self._send_param(i, table)
+            return
+        name = msg.param_id if isinstance(msg.param_id, str) else bytes(msg.param_id).decode(errors="replace")
+        name = name.rstrip("\x00")
+        index = next((i for i, row in enumerate(table) if row[0] == name), -1)
+        if kind == "PARAM_REQUEST_READ" and msg.param_index >= 0:
+            index = msg.param_index if msg.param_index < len(table) else -1
+        if kind == "PARAM_SET":
+            self.counters.rx_param_sets_refused += 1  # read-only: the reply carries the unchanged value
+        if index >= 0:
+            self._send_param(index, table)
 
     # ------------------------------------------------------------------ commands
     def _ack(self, command: int, result: CommandResult, src_sys: int, src_comp: int) -> None:

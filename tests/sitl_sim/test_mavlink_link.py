@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as m
@@ -176,3 +177,23 @@ def test_arbitrary_bytes_never_crash_the_link(data: bytes) -> None:
     sim.mavlink_exchange(data)
     sim.step(0.02)
     assert sim.link.poll() is not None
+
+
+def test_parameters_are_listed_read_by_name_and_read_only() -> None:
+    sim, peer = make_sim(com_of_loss_t_s=0.8), Peer()
+    listed = peer.decode(sim.mavlink_exchange(peer.pack(peer.enc.param_request_list_encode(1, 1))))
+    values = {x.param_id: x for x in listed if x.get_type() == "PARAM_VALUE"}
+    assert len(values) == listed[0].param_count
+    assert values["COM_OF_LOSS_T"].param_value == pytest.approx(0.8)
+    assert values["MPC_TILTMAX_AIR"].param_value == pytest.approx(45.0, abs=0.1)  # PX4's unit: degrees
+    one = peer.decode(
+        sim.mavlink_exchange(peer.pack(peer.enc.param_request_read_encode(1, 1, b"MPC_LAND_SPEED", -1)))
+    )
+    assert [(x.param_id, round(x.param_value, 3)) for x in one] == [("MPC_LAND_SPEED", 0.7)]
+    refused = peer.decode(
+        sim.mavlink_exchange(
+            peer.pack(peer.enc.param_set_encode(1, 1, b"COM_OF_LOSS_T", 5.0, m.MAV_PARAM_TYPE_REAL32))
+        )
+    )
+    assert [round(x.param_value, 3) for x in refused] == [0.8]
+    assert sim.link.counters.rx_param_sets_refused == 1
