@@ -37,7 +37,7 @@ from companion.core.records import UavState
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.errors import VisionRejection
 from companion.core.vision.geometry import pad_pose_in_camera, rpy_from_rotation
-from companion.core.vision.pipeline import TrackState, make_context, process_frame
+from companion.core.vision.pipeline import TrackState, VisionContext, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from sitl_sim.render import PadRenderer
@@ -184,9 +184,68 @@ def _pct(xs: Sequence[float], q: float) -> float:
     return float(np.percentile(xs, q)) if xs else float("nan")
 
 
-def run_config(
-    cfg: DetectorConfig, scenes: Sequence[Scene], cam: CameraConfig, vision: VisionConfig
-) -> list[dict[str, Any]]:
+@dataclass
+class _Tally:
+    """Per (configuration, band) accumulators."""
+
+    full_ms: list[float] = dataclasses.field(default_factory=list)
+    roi_ms: list[float] = dataclasses.field(default_factory=list)
+    tilt_err: list[float] = dataclasses.field(default_factory=list)
+    pos_err: list[float] = dataclasses.field(default_factory=list)
+    frames: int = 0
+    detected_a: int = 0
+    detected_b: int = 0
+    roi_used: int = 0
+
+    def row(self, name: str, lo: float, hi: float) -> dict[str, Any]:
+        n = max(1, self.frames)
+        return {
+            "detector": name,
+            "alt_lo_m": lo,
+            "alt_hi_m": hi,
+            "frames": self.frames,
+            "detection_rate": self.detected_b / n,
+            "full_detection_rate": self.detected_a / n,
+            "roi_fraction": self.roi_used / n,
+            "tilt_rms_deg": _rms(self.tilt_err),
+            "tilt_p95_deg": _pct([abs(x) for x in self.tilt_err], 95),
+            "pos_rms_cm": _rms(self.pos_err),
+            "full_p50_ms": _pct(self.full_ms, 50),
+            "full_p99_ms": _pct(self.full_ms, 99),
+            "roi_p50_ms": _pct(self.roi_ms, 50),
+            "roi_p99_ms": _pct(self.roi_ms, 99),
+        }
+
+
+def _rms(xs: Sequence[float]) -> float:
+    return float(np.sqrt(np.mean(np.square(xs)))) if xs else float("nan")
+
+
+def run_scene(s: Scene, ctx: VisionContext, detector: TagDetector, cam: CameraConfig, tally: _Tally) -> None:
+    """Frame A on the full frame (pose error, full timing), frame B tracked from A (ROI timing)."""
+    tally.frames += 1
+    t0 = time.perf_counter()
+    step_a = process_frame(s.frame_a, 0.0, TrackState(), ctx, detector)
+    tally.full_ms.append(1e3 * (time.perf_counter() - t0))
+    if isinstance(step_a.outcome, PoseEstimate):
+        tally.detected_a += 1
+        obs = deck_observation(step_a.outcome.pose, s.uav_a, cam, cov_rvec_tvec=step_a.outcome.cov_rvec_tvec)
+        r_true = rotation_ned_from_body(*s.deck_rpy_a)
+        r_est = rotation_ned_from_body(obs.roll_rad, obs.pitch_rad, obs.yaw_rad)
+        # tilt error: roll/pitch of the error rotation expressed in the deck frame (yaw-independent)
+        er, ep, _ = rpy_from_rotation(r_true.T @ r_est)
+        tally.tilt_err.extend([math.degrees(er), math.degrees(ep)])
+        err = np.asarray(obs.pos_ned_m) - np.asarray(PAD_POS_NED_M)
+        tally.pos_err.append(100.0 * float(np.linalg.norm(err)))
+    t0 = time.perf_counter()
+    step_b = process_frame(s.frame_b, FRAME_DT_S, step_a.state, ctx, detector)
+    tally.roi_ms.append(1e3 * (time.perf_counter() - t0))
+    tally.roi_used += int(step_b.searched_roi)
+    if not isinstance(step_b.outcome, VisionRejection):
+        tally.detected_b += 1
+
+
+def _setup(cfg: DetectorConfig, cam: CameraConfig, vision: VisionConfig) -> tuple[VisionContext, TagDetector]:
     vis = dataclasses.replace(
         vision,
         detector=cfg.detector,
@@ -194,60 +253,7 @@ def run_config(
         search_decimation=cfg.search_decimation,
     )
     ctx = make_context(cam, vis)
-    detector = TagDetector(ctx.detector_settings)
-    rows: list[dict[str, Any]] = []
-    for lo, hi in BANDS_M:
-        band = [s for s in scenes if lo <= s.alt_m < hi or (hi == BANDS_M[-1][1] and s.alt_m == hi)]
-        if not band:
-            continue
-        full_ms: list[float] = []
-        roi_ms: list[float] = []
-        tilt_err: list[float] = []
-        pos_err: list[float] = []
-        detected_b = 0
-        detected_a = 0
-        roi_used = 0
-        for s in band:
-            t0 = time.perf_counter()
-            step_a = process_frame(s.frame_a, 0.0, TrackState(), ctx, detector)
-            full_ms.append(1e3 * (time.perf_counter() - t0))
-            if isinstance(step_a.outcome, PoseEstimate):
-                detected_a += 1
-                obs = deck_observation(
-                    step_a.outcome.pose, s.uav_a, cam, cov_rvec_tvec=step_a.outcome.cov_rvec_tvec
-                )
-                r_true = rotation_ned_from_body(*s.deck_rpy_a)
-                r_est = rotation_ned_from_body(obs.roll_rad, obs.pitch_rad, obs.yaw_rad)
-                # tilt error: roll/pitch of the error rotation expressed in the deck frame
-                er, ep, _ = rpy_from_rotation(r_true.T @ r_est)
-                tilt_err.extend([math.degrees(er), math.degrees(ep)])
-                err = np.asarray(obs.pos_ned_m) - np.asarray(PAD_POS_NED_M)
-                pos_err.append(100.0 * float(np.linalg.norm(err)))
-            t0 = time.perf_counter()
-            step_b = process_frame(s.frame_b, FRAME_DT_S, step_a.state, ctx, detector)
-            roi_ms.append(1e3 * (time.perf_counter() - t0))
-            roi_used += int(step_b.searched_roi)
-            if not isinstance(step_b.outcome, VisionRejection):
-                detected_b += 1
-        rows.append(
-            {
-                "detector": cfg.name,
-                "alt_lo_m": lo,
-                "alt_hi_m": hi,
-                "frames": len(band),
-                "detection_rate": detected_b / len(band),
-                "full_detection_rate": detected_a / len(band),
-                "roi_fraction": roi_used / len(band),
-                "tilt_rms_deg": float(np.sqrt(np.mean(np.square(tilt_err)))) if tilt_err else float("nan"),
-                "tilt_p95_deg": _pct([abs(x) for x in tilt_err], 95),
-                "pos_rms_cm": float(np.sqrt(np.mean(np.square(pos_err)))) if pos_err else float("nan"),
-                "full_p50_ms": _pct(full_ms, 50),
-                "full_p99_ms": _pct(full_ms, 99),
-                "roi_p50_ms": _pct(roi_ms, 50),
-                "roi_p99_ms": _pct(roi_ms, 99),
-            }
-        )
-    return rows
+    return ctx, TagDetector(ctx.detector_settings)
 
 
 def tilt_leak(
@@ -292,24 +298,30 @@ def _main(args: argparse.Namespace) -> int:
     cam, vision = CameraConfig(), VisionConfig()
     renderer = PadRenderer(cam, vision)
     rng = np.random.default_rng(args.seed)
-    t0 = time.perf_counter()
-    scenes = [
-        make_scene(rng, float(rng.uniform(lo, hi)), cam, renderer)
-        for lo, hi in BANDS_M
-        for _ in range(args.frames)
-    ]
-    t_render = time.perf_counter() - t0
     configs = [c for c in CONFIGS if args.detectors is None or c.name in args.detectors]
-    results: list[dict[str, Any]] = []
+    runners: list[tuple[DetectorConfig, VisionContext, TagDetector]] = []
     for cfg in configs:
         try:
-            results.extend(run_config(cfg, scenes, cam, vision))
+            runners.append((cfg, *_setup(cfg, cam, vision)))
         except ImportError as err:
             print(f"skipping {cfg.name}: {err}")
+    # scenes are streamed (a pair of 2 MP frames at a time) through every configuration in turn
+    tallies = {(c.name, band): _Tally() for c, _, _ in runners for band in BANDS_M}
+    t_render = 0.0
+    n_scenes = 0
+    for lo, hi in BANDS_M:
+        for _ in range(args.frames):
+            t0 = time.perf_counter()
+            scene = make_scene(rng, float(rng.uniform(lo, hi)), cam, renderer)
+            t_render += time.perf_counter() - t0
+            n_scenes += 1
+            for cfg, ctx, detector in runners:
+                run_scene(scene, ctx, detector, cam, tallies[(cfg.name, (lo, hi))])
+    results = [tallies[(c.name, b)].row(c.name, b[0], b[1]) for c, _, _ in runners for b in BANDS_M]
     leak = tilt_leak(cam, vision, renderer, args.leak_frames, args.seed + 1)
     load = os.getloadavg()[0]
     print(
-        f"vision benchmark: {len(scenes)} scene pairs ({args.frames} per band, "
+        f"vision benchmark: {n_scenes} scene pairs ({args.frames} per band, "
         f"rendered+degraded in {t_render:.1f} s), "
         f"1920x1080, load average {load:.1f} on {os.cpu_count()} cores (timings are noisy)"
     )
