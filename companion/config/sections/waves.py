@@ -104,7 +104,7 @@ class WavesConfig:
         "re-initialised from the identification (0 = never)",
     )
     lsq_decimate_hz: float = param(
-        10.0,
+        5.0,
         unit="Hz",
         min=2.0,
         max=200.0,

@@ -281,7 +281,7 @@ def _lsq_axis(
         warm = _prune(t_s, y, sine_fit(t_s, y, prior.freq_hz, iterations=4), cfg, f_min, merge_hz)
         fits.append(_grow(t_s, y, warm, cfg, f_min, merge_hz, rounds=1))
     # A cold start too when there is no prior or the warm fit looks worse than the noise suggests.
-    if not fits or fits[0][5] > 1.3 * max(_noise_floor(t_s, y), prior_rms):
+    if not fits or fits[0][5] > 1.5 * max(_noise_floor(t_s, y), prior_rms):
         fits.append(_grow(t_s, y, sine_fit(t_s, y, np.zeros(0)), cfg, f_min, merge_hz, rounds=3))
     fit = min(fits, key=lambda ft: _score(ft, t_s.size))
     f, a, b, c, var, rms = fit
