@@ -12,8 +12,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from companion.core.records import UavState
-from companion.io.flight_log import MpcSolution
-from companion.replay.analysis import HorizonScores, ObservedSeries, tilt_rad
+from companion.io.flight_log import MissionTransition, MpcSolution
+from companion.replay.analysis import GATE_STATES, TOUCHDOWN_STATES, HorizonScores, ObservedSeries, tilt_rad
 
 __all__ = ["plot_altitude_tilt", "plot_error_by_horizon", "plot_predictions"]
 
@@ -27,20 +27,34 @@ def _figure(rows: int, height_in: float) -> tuple[Figure, list[Axes]]:
     return fig, axes
 
 
+def _gapped(
+    t_s: npt.NDArray[np.float64], y: npt.NDArray[np.float64], max_gap_s: float = 0.5
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """(t, y) with a NaN inserted in every gap longer than ``max_gap_s``, so dropouts show as gaps."""
+    if t_s.size < 2:
+        return t_s, y
+    cut = np.flatnonzero(np.diff(t_s) > max_gap_s) + 1
+    return (
+        np.insert(t_s.astype(np.float64), cut, np.nan),
+        np.insert(y.astype(np.float64), cut, np.nan),
+    )
+
+
 def plot_predictions(
-    path: Path, observed: ObservedSeries, scores: Sequence[HorizonScores], title: str
+    path: Path, observed: ObservedSeries, scores: Sequence[HorizonScores], title: str, *, t0_s: float
 ) -> Path:
-    """Observed roll and pitch against the values predicted 0.25/0.5/1.0 s earlier (paper Fig. 4/6)."""
+    """Observed roll and pitch against the values predicted 0.25/0.5/1.0 s earlier (paper Fig. 4/6).
+
+    Times are seconds since ``t0_s``."""
     fig, (ax_r, ax_p) = _figure(2, 6.5)
     for ax, obs, attr, name in (
         (ax_r, observed.roll_rad, "pred_roll_rad", "roll"),
         (ax_p, observed.pitch_rad, "pred_pitch_rad", "pitch"),
     ):
-        ax.plot(observed.t_s, np.degrees(obs), color="black", lw=1.0, label="observed")
+        ax.plot(*_gapped(observed.t_s - t0_s, np.degrees(obs)), color="black", lw=1.0, label="observed")
         for colour, sc in zip(_COLOURS, scores, strict=False):
             ax.plot(
-                sc.t_target_s,
-                np.degrees(getattr(sc, attr)),
+                *_gapped(sc.t_target_s - t0_s, np.degrees(getattr(sc, attr))),
                 color=colour,
                 lw=0.8,
                 alpha=0.8,
@@ -49,7 +63,7 @@ def plot_predictions(
         ax.set_ylabel(f"{name} (deg)")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
-    ax_p.set_xlabel("time (s)")
+    ax_p.set_xlabel("time since the first observation (s)")
     ax_r.set_title(title)
     fig.savefig(path, dpi=110)
     return path
@@ -69,41 +83,64 @@ def plot_altitude_tilt(
     observed: ObservedSeries,
     uav: Sequence[UavState],
     mpc: Sequence[MpcSolution],
+    transitions: Sequence[MissionTransition],
     *,
-    gate_t_s: float | None,
-    touchdown_t_s: float | None,
+    t0_s: float,
     level_deg: float,
     title: str,
 ) -> Path:
-    """Drone altitude and deck height (up, m), deck tilt (deg), with the gate, J2-on spans, level
-    windows (tilt < ``level_deg``) and touchdown marked."""
+    """Drone altitude and deck height (up, m) and deck tilt (deg) against time since ``t0_s``, with
+    every mission transition (landing gates dashed orange, touchdown red, others grey and named),
+    J2-on spans and level windows (tilt < ``level_deg``) shaded."""
     fig, (ax_z, ax_t) = _figure(2, 6.5)
     if uav:
-        t_u = np.array([s.t_s for s in uav])
-        ax_z.plot(t_u, [-s.pos_ned_m[2] for s in uav], color="tab:blue", lw=1.0, label="drone altitude")
-    ax_z.plot(observed.t_s, -observed.z_ned_m, color="black", lw=1.0, label="deck height")
+        t_u = np.array([s.t_s for s in uav]) - t0_s
+        alt = np.array([-s.pos_ned_m[2] for s in uav])
+        ax_z.plot(*_gapped(t_u, alt), color="tab:blue", lw=1.0, label="drone altitude")
+    t_o = observed.t_s - t0_s
+    ax_z.plot(*_gapped(t_o, -observed.z_ned_m), color="black", lw=1.0, label="deck height")
     ax_z.set_ylabel("up (m)")
     tilt_deg = np.degrees(tilt_rad(observed.roll_rad, observed.pitch_rad))
-    ax_t.plot(observed.t_s, tilt_deg, color="black", lw=1.0, label="deck tilt")
+    ax_t.plot(*_gapped(t_o, tilt_deg), color="black", lw=1.0, label="deck tilt")
     ax_t.axhline(level_deg, color="tab:green", lw=0.8, ls=":")
-    for k, (a, b) in enumerate(_spans(observed.t_s, tilt_deg < level_deg)):
+    for k, (a, b) in enumerate(_spans(t_o, tilt_deg < level_deg)):
         ax_t.axvspan(
             a, b, color="tab:green", alpha=0.15, lw=0, label=f"tilt < {level_deg:g} deg" if k == 0 else None
         )
     if mpc:
-        t_m = np.array([m.t_s for m in mpc])
+        t_m = np.array([m.t_s for m in mpc]) - t0_s
         j2 = np.array([m.j2_enabled for m in mpc])
         for k, (a, b) in enumerate(_spans(t_m, j2)):
             ax_z.axvspan(a, b, color="tab:orange", alpha=0.15, lw=0, label="J2 on" if k == 0 else None)
+    seen: set[str] = set()
+    for tr in transitions:
+        state = tr.to_state.lower()
+        style: dict[str, Any]
+        if state in GATE_STATES:
+            style, label = {"color": "tab:orange", "ls": "--", "lw": 1.2}, "landing gate"
+        elif state in TOUCHDOWN_STATES:
+            style, label = {"color": "tab:red", "ls": "-", "lw": 1.2}, "touchdown"
+        else:
+            style, label = {"color": "0.6", "ls": ":", "lw": 0.8}, ""
+        for ax in (ax_z, ax_t):
+            ax.axvline(tr.t_s - t0_s, label=label if label and label not in seen else None, **style)
+        if label:
+            seen.add(label)
+        ax_z.annotate(
+            tr.to_state,
+            (tr.t_s - t0_s, 1.0),
+            xycoords=("data", "axes fraction"),
+            rotation=90,
+            fontsize=7,
+            va="top",
+            ha="right",
+            color="0.3",
+        )
     for ax in (ax_z, ax_t):
-        if gate_t_s is not None:
-            ax.axvline(gate_t_s, color="tab:orange", lw=1.2, ls="--", label="landing gate")
-        if touchdown_t_s is not None:
-            ax.axvline(touchdown_t_s, color="tab:red", lw=1.2, label="touchdown")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     ax_t.set_ylabel("deck tilt (deg)")
-    ax_t.set_xlabel("time (s)")
+    ax_t.set_xlabel("time since the first observation (s)")
     ax_z.set_title(title)
     fig.savefig(path, dpi=110)
     return path

@@ -165,6 +165,7 @@ def _summary(
         "method": result.method,
         "config_source": config_source,
         "schedule": result.schedule,
+        "t_first_observation_s": float(observed.t_s[0]) if observed.t_s.size else None,
         "duration_s": float(observed.t_s[-1] - observed.t_s[0]) if observed.t_s.size else 0.0,
         "n_observations": int(observed.t_s.size),
         "n_predictions": len(result.predictions),
@@ -215,20 +216,22 @@ def _plots(
     name = inp.path.name
     replayed = [(p.t_s, p.prediction) for p in result.predictions]
     scores = horizon_scores(replayed, observed, FIG_HORIZONS_S)
+    t0_s = float(observed.t_s[0])
     files = [
         plot_predictions(
             out / "predictions_roll_pitch.png",
             observed,
             scores,
             f"{name}: {result.method} ({result.schedule})",
+            t0_s=t0_s,
         ),
         plot_altitude_tilt(
             out / "altitude_tilt.png",
             observed,
             inp.uav,
             inp.mpc,
-            gate_t_s=summary["mission"]["gate_t_s"],
-            touchdown_t_s=summary["mission"]["touchdown_t_s"],
+            inp.transitions,
+            t0_s=t0_s,
             level_deg=opts.level_deg,
             title=f"{name}: altitude and deck tilt",
         ),
