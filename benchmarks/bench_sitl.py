@@ -151,6 +151,13 @@ def _run(args: argparse.Namespace) -> int:
     except ImportError as err:
         results["lockstep_image"] = {"error": str(err)}
     results["realtime"] = asyncio.run(_realtime_rates(_cfg(scenario=args.scenario), args.realtime_s))
+    try:  # the same with the 2 MP renderer in the loop (hovering over the pad, so tags are drawn)
+        image_cfg = _cfg(
+            scenario=args.scenario, camera_mode="image", start_alt_m=3.0, boat_pos_ned_m=[0.0, 0.0, 0.0]
+        )
+        results["realtime_image"] = asyncio.run(_realtime_rates(image_cfg, args.realtime_s))
+    except ImportError as err:
+        results["realtime_image"] = {"error": str(err)}
 
     off, pose, img = results["lockstep_off"], results["lockstep_pose"], results["lockstep_image"]
     cam = base.camera
@@ -177,22 +184,28 @@ def _run(args: argparse.Namespace) -> int:
     if "rtf" in pose:
         print(f"{'pose-camera RTF / baseline RTF':<34}{'':>15}{pose['rtf'] / off['rtf']:>7.2f}x")
     print()
-    rt = results["realtime"]
-    print(f"{'real-time stream':<22}{'configured Hz':>14}{'measured Hz':>13}{'error':>9}{'target':>9}  ok")
     worst = 0.0
-    for name, r in rt.items():
-        if name.startswith("_"):
+    for key, title in (("realtime", "pose-noise camera"), ("realtime_image", "rendered 2 MP camera")):
+        rt = results[key]
+        if "_run" not in rt:
+            print(f"real time, {title}: not run ({rt.get('error')})")
             continue
-        worst = max(worst, abs(r["error"]))
-        ok = "yes" if abs(r["error"]) <= TARGET_RATE_ERR else "NO"
+        print(f"real time, {title}:")
+        print(f"{'  stream':<22}{'configured Hz':>14}{'measured Hz':>13}{'error':>9}{'target':>9}  ok")
+        for name, r in rt.items():
+            if name.startswith("_"):
+                continue
+            worst = max(worst, abs(r["error"]))
+            ok = "yes" if abs(r["error"]) <= TARGET_RATE_ERR else "NO"
+            print(
+                f"  {name:<20}{r['configured_hz']:>14.1f}{r['measured_hz']:>13.2f}"
+                f"{r['error'] * 100:>8.1f}%{'5%':>9}  {ok}"
+            )
         print(
-            f"{name:<22}{r['configured_hz']:>14.1f}{r['measured_hz']:>13.2f}"
-            f"{r['error'] * 100:>8.1f}%{'5%':>9}  {ok}"
+            f"  (over {rt['_run']['wall_s']:.1f} s wall; "
+            f"{rt['_run']['late_steps']:.0f} physics steps ran late "
+            "and caught up)"
         )
-    print(
-        f"(over {rt['_run']['wall_s']:.1f} s wall; {rt['_run']['late_steps']:.0f} physics steps ran late "
-        "and caught up)"
-    )
     results["worst_rate_error"] = worst
     results["targets"] = {
         "pose_rtf_ok": pose["rtf"] >= TARGET_POSE_RTF,

@@ -30,7 +30,7 @@ from companion.core.frames import Vec3
 from companion.core.records import PadPoseInCamera
 from companion.core.vision.geometry import rotation_body_from_camera
 
-__all__ = ["CameraFrame", "CameraPoseInputs", "SimCamera"]
+__all__ = ["CameraFrame", "CameraPoseInputs", "SimCamera", "rodrigues_from_rotation"]
 
 ImageU8 = npt.NDArray[np.uint8]
 _NOISE_MARGIN_PX = 64
@@ -73,7 +73,44 @@ def _rzyx(roll: float, pitch: float, yaw: float) -> list[list[float]]:
 
 
 def _matmul(a: list[list[float]], b: list[list[float]]) -> list[list[float]]:
-    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)] for i in range(3)]
+    b0, b1, b2 = b
+    return [
+        [
+            r[0] * b0[0] + r[1] * b1[0] + r[2] * b2[0],
+            r[0] * b0[1] + r[1] * b1[1] + r[2] * b2[1],
+            r[0] * b0[2] + r[1] * b1[2] + r[2] * b2[2],
+        ]
+        for r in a
+    ]
+
+
+def rodrigues_from_rotation(r: list[list[float]]) -> tuple[float, float, float]:
+    """Rotation vector (axis * angle, rad) of a 3x3 rotation, via the quaternion (Shepperd's method:
+    the largest of w, x, y, z is computed first, so it is exact near 180 degrees too)."""
+    tr = r[0][0] + r[1][1] + r[2][2]
+    if tr > max(r[0][0], r[1][1], r[2][2]):
+        w = 0.5 * math.sqrt(max(0.0, 1.0 + tr))
+        f = 0.25 / w
+        x, y, z = (r[2][1] - r[1][2]) * f, (r[0][2] - r[2][0]) * f, (r[1][0] - r[0][1]) * f
+    elif r[0][0] >= r[1][1] and r[0][0] >= r[2][2]:
+        x = 0.5 * math.sqrt(max(0.0, 1.0 + r[0][0] - r[1][1] - r[2][2]))
+        f = 0.25 / x
+        w, y, z = (r[2][1] - r[1][2]) * f, (r[0][1] + r[1][0]) * f, (r[0][2] + r[2][0]) * f
+    elif r[1][1] >= r[2][2]:
+        y = 0.5 * math.sqrt(max(0.0, 1.0 - r[0][0] + r[1][1] - r[2][2]))
+        f = 0.25 / y
+        w, x, z = (r[0][2] - r[2][0]) * f, (r[0][1] + r[1][0]) * f, (r[1][2] + r[2][1]) * f
+    else:
+        z = 0.5 * math.sqrt(max(0.0, 1.0 - r[0][0] - r[1][1] + r[2][2]))
+        f = 0.25 / z
+        w, x, y = (r[1][0] - r[0][1]) * f, (r[0][2] + r[2][0]) * f, (r[1][2] + r[2][1]) * f
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    k = 2.0 * math.atan2(s, w) / s
+    return (x * k, y * k, z * k)
 
 
 class SimCamera:
@@ -191,12 +228,10 @@ class SimCamera:
         r_noisy = _matmul(r_cam_pad, _rzyx(a * u[0], a * u[1], a * u[2]))
         sd = c.pose_noise_range_frac * rng_m
         t_noisy = (t_cam_pad[0] + sd * g[0], t_cam_pad[1] + sd * g[1], t_cam_pad[2] + sd * g[2])
-        rvec, _ = cv2.Rodrigues(np.array(r_noisy))
-        rv = rvec.reshape(3).tolist()
         return PadPoseInCamera(
             t_s=t_s,
             t_cam_pad_m=t_noisy,
-            rvec_cam_pad=(rv[0], rv[1], rv[2]),
+            rvec_cam_pad=rodrigues_from_rotation(r_noisy),
             n_tags=n_tags,
             reproj_err_px=0.3 + 0.1 * (u[3] + 1.0),
         )

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
@@ -140,3 +142,26 @@ def test_scalar_true_pose_agrees_with_the_vision_geometry() -> None:
         r_ref, t_ref = pad_pose_in_camera(uav_pos, uav_rpy, pad_pos, pad_rpy, cfg.camera)
         np.testing.assert_allclose(np.array(r), r_ref, atol=1e-12)
         np.testing.assert_allclose(np.array(t), t_ref, atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    axis=st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
+        lambda a: math.hypot(*a) > 1e-3
+    ),
+    angle=st.floats(0.0, math.pi),
+)
+def test_scalar_rodrigues_matches_opencv_up_to_180_degrees(
+    axis: tuple[float, float, float], angle: float
+) -> None:
+    import cv2
+
+    from sitl_sim.camera import rodrigues_from_rotation
+
+    a = np.array(axis) / np.linalg.norm(axis) * angle
+    r, _ = cv2.Rodrigues(a)
+    got = np.array(rodrigues_from_rotation(r.tolist()))
+    r_back, _ = cv2.Rodrigues(got)
+    np.testing.assert_allclose(r_back, r, atol=1e-9)  # same rotation (at 180 deg the sign is free)
+    if angle < math.pi - 1e-6:
+        np.testing.assert_allclose(got, a, atol=1e-7)

@@ -197,3 +197,23 @@ def test_parameters_are_listed_read_by_name_and_read_only() -> None:
     )
     assert [round(x.param_value, 3) for x in refused] == [0.8]
     assert sim.link.counters.rx_param_sets_refused == 1
+
+
+def test_position_setpoint_in_local_ned_is_flown_to() -> None:
+    sim, peer = make_sim(start_alt_m=5.0), Peer()
+    target = (3.0, -2.0, -6.0)
+
+    def pos_sp() -> bytes:  # type_mask 3576: position only
+        return peer.pack(
+            peer.enc.set_position_target_local_ned_encode(
+                0, 1, 1, m.MAV_FRAME_LOCAL_NED, 3576, *target, 0, 0, 0, 0, 0, 0, 0.0, 0.0
+            )
+        )
+
+    sim.mavlink_exchange(pos_sp())
+    assert acks(peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, 6.0, 0.0)) == [(176, m.MAV_RESULT_ACCEPTED)]
+    for _ in range(200):
+        sim.mavlink_exchange(pos_sp())
+        sim.step(0.05)
+    p = sim.uav_state().pos_ned_m
+    assert math.dist(p, target) < 0.1, f"at {p}, asked for {target}"
