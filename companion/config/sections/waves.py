@@ -110,7 +110,13 @@ class WavesConfig:
         max=200.0,
         description="lsq-kf: identification thins the window to about this rate (bin means, real times)",
     )
-    ar_order: int = param(24, unit="-", min=1, max=200, description="ar: autoregression order p")
+    ar_order: int = param(
+        48,
+        unit="-",
+        min=1,
+        max=200,
+        description="ar and lsq-kf's AR parts: autoregression order p (best of 12/24/48 measured)",
+    )
     ar_dt_s: float = param(
         0.1, unit="s", min=0.005, max=1.0, description="ar: sample time of the resampled AR grid"
     )
