@@ -217,3 +217,30 @@ def test_position_setpoint_in_local_ned_is_flown_to() -> None:
         sim.step(0.05)
     p = sim.uav_state().pos_ned_m
     assert math.dist(p, target) < 0.1, f"at {p}, asked for {target}"
+
+
+_ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=32)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    command=st.sampled_from([400, 176, 22, 21, 511, 512, 510, 520, 0, 65535]),
+    params=st.lists(_ANY_FLOAT, min_size=7, max_size=7),
+    sp=st.lists(_ANY_FLOAT, min_size=11, max_size=11),
+    mask=st.integers(0, 0xFFFF),
+    frame=st.integers(0, 25),
+)
+def test_well_formed_messages_with_any_values_are_acked_and_keep_the_state_finite(
+    command: int, params: list[float], sp: list[float], mask: int, frame: int
+) -> None:
+    sim, peer = make_sim(start_alt_m=10.0), Peer()
+    out = peer.command(sim, command, *params)
+    assert [a[0] for a in acks(out)] == [command]  # exactly one ACK, whatever the values
+    msg = peer.enc.set_position_target_local_ned_encode(0, 1, 1, frame, mask, *sp)
+    sim.mavlink_exchange(peer.pack(msg))
+    peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, 6.0, 0.0)
+    for _ in range(10):
+        sim.mavlink_exchange(peer.pack(msg))
+        sim.step(0.05)
+    s = sim.uav_state()  # UavState refuses non-finite values: constructing it is the check
+    assert math.hypot(*s.vel_ned_m_s[:2]) <= sim.cfg.sim.mpc_xy_vel_max_m_s + 0.5
