@@ -23,6 +23,7 @@ __all__ = [
     "TOUCHDOWN_STATES",
     "HorizonScores",
     "ObservedSeries",
+    "gate_times",
     "horizon_scores",
     "mission_times",
     "observed_series",
@@ -151,8 +152,17 @@ def horizon_scores(
     return out
 
 
+def gate_times(transitions: Sequence[MissionTransition]) -> list[float]:
+    """Every entry into a :data:`GATE_STATES` state (each landing attempt), in order."""
+    return [tr.t_s for tr in transitions if tr.to_state.lower() in GATE_STATES]
+
+
 def mission_times(transitions: Sequence[MissionTransition]) -> tuple[float | None, float | None]:
-    """(gate, touchdown) times: first entry into a :data:`GATE_STATES` / :data:`TOUCHDOWN_STATES` state."""
-    gate = next((tr.t_s for tr in transitions if tr.to_state.lower() in GATE_STATES), None)
+    """(gate, touchdown): the first entry into a :data:`TOUCHDOWN_STATES` state, and the landing gate
+    that led to it (the last gate entry before touchdown; without touchdown, the first gate)."""
     touchdown = next((tr.t_s for tr in transitions if tr.to_state.lower() in TOUCHDOWN_STATES), None)
-    return gate, touchdown
+    gates = gate_times(transitions)
+    if touchdown is not None:
+        before = [g for g in gates if g <= touchdown]
+        return (before[-1] if before else None), touchdown
+    return (gates[0] if gates else None), None

@@ -11,7 +11,7 @@ import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from companion.core.records import UavState
+from companion.core.records import UavState, VelocitySetpoint
 from companion.io.flight_log import MissionTransition, MpcSolution
 from companion.replay.analysis import GATE_STATES, TOUCHDOWN_STATES, HorizonScores, ObservedSeries, tilt_rad
 
@@ -78,21 +78,65 @@ def _spans(t: npt.NDArray[np.float64], mask: npt.NDArray[np.bool_]) -> list[tupl
     return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True)]
 
 
+def _plot_setpoints(ax_v: Axes, setpoints: Sequence[VelocitySetpoint], t0_s: float) -> None:
+    t_sp = np.array([sp.t_s for sp in setpoints]) - t0_s
+    climb = np.array([-sp.vel_ned_m_s[2] for sp in setpoints])
+    hold = np.array([sp.hold for sp in setpoints])
+    ax_v.plot(*_gapped(t_sp, climb), color="tab:blue", lw=0.8, label="commanded climb rate")
+    if hold.any():
+        ax_v.plot(t_sp[hold], climb[hold], "x", color="tab:red", ms=3, label="hold setpoint")
+    ax_v.set_ylabel("climb (m/s)")
+
+
+def _mark_transitions(axes: Sequence[Axes], transitions: Sequence[MissionTransition], t0_s: float) -> None:
+    """A vertical line per transition on every axis; named at the top of the first."""
+    ax_z = axes[0]
+    seen: set[str] = set()
+    for tr in transitions:
+        state = tr.to_state.lower()
+        style: dict[str, Any]
+        if state in GATE_STATES:
+            style, label = {"color": "tab:orange", "ls": "--", "lw": 1.2}, "landing gate"
+        elif state in TOUCHDOWN_STATES:
+            style, label = {"color": "tab:red", "ls": "-", "lw": 1.2}, "touchdown"
+        else:
+            style, label = {"color": "0.6", "ls": ":", "lw": 0.8}, ""
+        for ax in axes:
+            ax.axvline(tr.t_s - t0_s, label=label if label and label not in seen else None, **style)
+        if label:
+            seen.add(label)
+        ax_z.annotate(
+            tr.to_state,
+            (tr.t_s - t0_s, 1.0),
+            xycoords=("data", "axes fraction"),
+            rotation=90,
+            fontsize=7,
+            va="top",
+            ha="right",
+            color="0.3",
+        )
+
+
 def plot_altitude_tilt(
     path: Path,
     observed: ObservedSeries,
     uav: Sequence[UavState],
     mpc: Sequence[MpcSolution],
     transitions: Sequence[MissionTransition],
+    setpoints: Sequence[VelocitySetpoint] = (),
     *,
     t0_s: float,
     level_deg: float,
     title: str,
 ) -> Path:
-    """Drone altitude and deck height (up, m) and deck tilt (deg) against time since ``t0_s``, with
-    every mission transition (landing gates dashed orange, touchdown red, others grey and named),
-    J2-on spans and level windows (tilt < ``level_deg``) shaded."""
-    fig, (ax_z, ax_t) = _figure(2, 6.5)
+    """Drone altitude and deck height (up, m), deck tilt (deg) and, when logged, the commanded climb
+    rate (m/s, holds marked) against time since ``t0_s``, with every mission transition (landing
+    gates dashed orange, touchdown red, others grey and named), J2-on spans and level windows
+    (tilt < ``level_deg``) shaded."""
+    fig, axes = _figure(3 if setpoints else 2, 8.5 if setpoints else 6.5)
+    ax_z, ax_t = axes[0], axes[1]
+    if setpoints:
+        _plot_setpoints(axes[2], setpoints, t0_s)
     if uav:
         t_u = np.array([s.t_s for s in uav]) - t0_s
         alt = np.array([-s.pos_ned_m[2] for s in uav])
@@ -112,35 +156,12 @@ def plot_altitude_tilt(
         j2 = np.array([m.j2_enabled for m in mpc])
         for k, (a, b) in enumerate(_spans(t_m, j2)):
             ax_z.axvspan(a, b, color="tab:orange", alpha=0.15, lw=0, label="J2 on" if k == 0 else None)
-    seen: set[str] = set()
-    for tr in transitions:
-        state = tr.to_state.lower()
-        style: dict[str, Any]
-        if state in GATE_STATES:
-            style, label = {"color": "tab:orange", "ls": "--", "lw": 1.2}, "landing gate"
-        elif state in TOUCHDOWN_STATES:
-            style, label = {"color": "tab:red", "ls": "-", "lw": 1.2}, "touchdown"
-        else:
-            style, label = {"color": "0.6", "ls": ":", "lw": 0.8}, ""
-        for ax in (ax_z, ax_t):
-            ax.axvline(tr.t_s - t0_s, label=label if label and label not in seen else None, **style)
-        if label:
-            seen.add(label)
-        ax_z.annotate(
-            tr.to_state,
-            (tr.t_s - t0_s, 1.0),
-            xycoords=("data", "axes fraction"),
-            rotation=90,
-            fontsize=7,
-            va="top",
-            ha="right",
-            color="0.3",
-        )
-    for ax in (ax_z, ax_t):
+    _mark_transitions(axes, transitions, t0_s)
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     ax_t.set_ylabel("deck tilt (deg)")
-    ax_t.set_xlabel("time since the first observation (s)")
+    axes[-1].set_xlabel("time since the first observation (s)")
     ax_z.set_title(title)
     fig.savefig(path, dpi=110)
     return path

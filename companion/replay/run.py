@@ -18,6 +18,7 @@ from companion.core.waves import WavesError, make_estimator
 from companion.io.flight_log import IdentificationStarted
 from companion.replay.analysis import (
     FIG_HORIZONS_S,
+    gate_times,
     horizon_scores,
     mission_times,
     observed_series,
@@ -197,7 +198,9 @@ def _summary(
         },
         "mission": {
             "gate_t_s": gate,
+            "gate_times_s": gate_times(inp.transitions),
             "touchdown_t_s": touchdown,
+            "gate_to_touchdown_s": None if gate is None or touchdown is None else touchdown - gate,
             "tilt_at_touchdown_deg": tilt_td,
             "transitions": [
                 {"t_s": t.t_s, "from": t.from_state, "to": t.to_state, "reason": t.reason}
@@ -231,6 +234,7 @@ def _plots(
             inp.uav,
             inp.mpc,
             inp.transitions,
+            inp.setpoints,
             t0_s=t0_s,
             level_deg=opts.level_deg,
             title=f"{name}: altitude and deck tilt",

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from companion.core.records import DeckObservation, UavState
+from companion.core.records import DeckObservation, UavState, VelocitySetpoint
 from companion.io.flight_log import (
     ForeignBagError,
     Identification,
@@ -38,6 +38,7 @@ class ReplayInput:
     uav: tuple[UavState, ...]
     transitions: tuple[MissionTransition, ...]
     mpc: tuple[MpcSolution, ...]
+    setpoints: tuple[VelocitySetpoint, ...]
     source_topic: str
     problems: tuple[str, ...]
 
@@ -76,6 +77,7 @@ def load_input(path: Path | str, *, topic: str | None = None, frame: str = "enu"
         uav=(),
         transitions=(),
         mpc=(),
+        setpoints=(),
         source_topic=deck.topic,
         problems=deck.problems,
     )
@@ -101,6 +103,7 @@ def _own(path: Path) -> ReplayInput:
         uav=tuple(log.of_type(UavState)),
         transitions=tuple(log.of_type(MissionTransition)),
         mpc=tuple(log.of_type(MpcSolution)),
+        setpoints=tuple(log.of_type(VelocitySetpoint)),
         source_topic="/zerotilt/deck/observation",
         problems=tuple(problems),
     )

@@ -75,6 +75,8 @@ def test_replay_writes_plots_and_summary(recorded_flight: Any, tmp_path: Path) -
             assert math.radians(0.4) < h[key] < math.radians(1.5), (h["horizon_s"], key, h[key])
     assert s["mission"]["gate_t_s"] == 30.0
     assert s["mission"]["touchdown_t_s"] == 36.0
+    assert s["mission"]["gate_times_s"] == [30.0]
+    assert s["mission"]["gate_to_touchdown_s"] == 6.0
     assert s["mission"]["tilt_at_touchdown_deg"] is not None
     assert s["error_by_horizon"][0]["horizon_s"] == 0.0
 
