@@ -55,6 +55,7 @@ class LinkCounters:
 
     rx_messages: int = 0
     rx_bad_packets: int = 0
+    rx_bad_signature: int = 0
     rx_wrong_target: int = 0
     rx_nan_commands: int = 0
     rx_unsupported_commands: int = 0
@@ -74,6 +75,19 @@ class _Sink:
         self.packets.append(bytes(data))
 
 
+def _signing_key(key_hex: str) -> bytes:
+    """The 32-byte signing key from 64 hex digits (a config error otherwise)."""
+    from sitl_sim.errors import SitlConfigError
+
+    try:
+        key = bytes.fromhex(key_hex)
+    except ValueError as err:
+        raise SitlConfigError(f"sim.mavlink_signing_key_hex is not hex: {err}") from err
+    if len(key) != 32:
+        raise SitlConfigError(f"sim.mavlink_signing_key_hex must be 32 bytes (64 hex digits), got {len(key)}")
+    return key
+
+
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -88,6 +102,14 @@ class Px4MavlinkLink:
         self.component_id = c.component_id
         self._sink = _Sink()
         self._tx = _MAV.MAVLink(self._sink, srcSystem=self.system_id, srcComponent=self.component_id)
+        self._rx_signing = _MAV.MAVLinkSigning()
+        if c.mavlink_signing_key_hex:
+            key = _signing_key(c.mavlink_signing_key_hex)
+            self._tx.signing.secret_key = key
+            self._tx.signing.sign_outgoing = True
+            self._tx.signing.link_id = 0
+            self._tx.signing.timestamp = 1
+            self._rx_signing.secret_key = key
         self.counters = LinkCounters()
         self.interval_s: dict[int, float] = {}
         self._next_due_s: dict[int, float] = {}
@@ -140,6 +162,7 @@ class Px4MavlinkLink:
         """
         rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
         rx.robust_parsing = True
+        rx.signing = self._rx_signing  # replay-protection timestamps persist across datagrams
         try:
             msgs = rx.parse_buffer(data) or []
         except (mavlink2.MAVError, ValueError, TypeError, IndexError, struct_error):
@@ -160,7 +183,10 @@ class Px4MavlinkLink:
     def _dispatch(self, msg: mavlink2.MAVLink_message) -> None:  # noqa: PLR0912  (one branch per message)
         kind = msg.get_type()
         if kind == "BAD_DATA":
-            self.counters.rx_bad_packets += 1
+            if "signature" in str(getattr(msg, "reason", "")):
+                self.counters.rx_bad_signature += 1
+            else:
+                self.counters.rx_bad_packets += 1
             return
         self.counters.rx_messages += 1
         if kind == "COMMAND_LONG":

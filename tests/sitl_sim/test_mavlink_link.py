@@ -244,3 +244,30 @@ def test_well_formed_messages_with_any_values_are_acked_and_keep_the_state_finit
         sim.step(0.05)
     s = sim.uav_state()  # UavState refuses non-finite values: constructing it is the check
     assert math.hypot(*s.vel_ned_m_s[:2]) <= sim.cfg.sim.mpc_xy_vel_max_m_s + 0.5
+
+
+def test_with_a_signing_key_only_correctly_signed_packets_are_obeyed() -> None:
+    key = bytes(range(32))
+    sim = make_sim(mavlink_signing_key_hex=key.hex())
+
+    def signer(secret: bytes, timestamp: int) -> Peer:
+        peer = Peer()
+        for mav in (peer.enc, peer.dec):
+            mav.signing.secret_key = secret
+            mav.signing.link_id = 0
+            mav.signing.timestamp = timestamp
+        peer.enc.signing.sign_outgoing = True
+        return peer
+
+    assert peer_acks(Peer(), sim) == []  # unsigned
+    assert peer_acks(signer(bytes(32), 1), sim) == []  # wrong key
+    assert sim.link.counters.rx_bad_signature == 2
+    assert not sim.armed
+    good = signer(key, 1000)  # pymavlink notes a stream's timestamp even from a bad signature
+    assert peer_acks(good, sim) == [(400, m.MAV_RESULT_ACCEPTED)]  # the reply verifies with the key
+    assert sim.armed
+    assert good.dec.signing.goodsig_count >= 1
+
+
+def peer_acks(peer: Peer, sim: LockstepSim) -> list[tuple[int, int]]:
+    return acks(peer.command(sim, m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0))

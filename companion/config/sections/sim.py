@@ -148,6 +148,12 @@ class SimConfig:
     mavlink_remote_port: int = param(
         14540, unit="-", min=1, max=65535, description="UDP port of the companion (PX4 SITL: 14540)"
     )
+    mavlink_signing_key_hex: str = param(
+        "",
+        unit="-",
+        description="MAVLink 2 signing key, 64 hex digits; empty = no signing. When set the autopilot "
+        "signs what it sends and drops unsigned or badly signed packets (counted)",
+    )
     rate_heartbeat_hz: float = param(1.0, unit="Hz", min=0.0, max=10.0, description="HEARTBEAT rate")
     rate_attitude_hz: float = param(100.0, unit="Hz", min=0.0, max=250.0, description="ATTITUDE rate")
     rate_local_position_ned_hz: float = param(
