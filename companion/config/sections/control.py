@@ -53,10 +53,10 @@ class ControlConfig:
         0.05, unit="s^4/m^2", min=0.0, max=1e6, description="S: horizontal acceleration weight"
     )
     w_pos_z: float = param(
-        2.0, unit="1/m^2", min=0.0, max=1e6, description="S: vertical position-error weight (to the deck)"
+        10.0, unit="1/m^2", min=0.0, max=1e6, description="S: vertical position-error weight (to the deck)"
     )
     w_vel_z: float = param(
-        1.0, unit="s^2/m^2", min=0.0, max=1e6, description="S: vertical velocity-error weight (vs deck)"
+        0.5, unit="s^2/m^2", min=0.0, max=1e6, description="S: vertical velocity-error weight (vs deck)"
     )
     w_acc_z: float = param(
         0.05, unit="s^4/m^2", min=0.0, max=1e6, description="S: vertical acceleration weight"
@@ -83,7 +83,7 @@ class ControlConfig:
         2.0, unit="m/s", min=0.05, max=30.0, description="Soft limit on each horizontal speed component"
     )
     v_max_z_m_s: float = param(
-        1.0, unit="m/s", min=0.05, max=10.0, description="Soft limit on vertical speed"
+        2.0, unit="m/s", min=0.05, max=10.0, description="Soft limit on vertical speed"
     )
     a_max_xy_m_s2: float = param(
         3.0, unit="m/s^2", min=0.05, max=30.0, description="Soft limit on each horizontal acceleration"
@@ -148,6 +148,12 @@ class ControlConfig:
     z_ftol_rel: float = param(
         1e-6, unit="-", min=0.0, max=1.0, description="Relative cost tolerance of the z solve"
     )
+    z_wait_start_always: bool = param(
+        False,
+        unit="-",
+        description="Also start the z solve from the 'wait' candidate when a warm start exists "
+        "(otherwise only on a cold start)",
+    )
     # --- baselines -----------------------------------------------------------------------------------
     standard_delay_max_s: float = param(
         100.0,
@@ -172,4 +178,11 @@ class ControlConfig:
         min=0.05,
         max=5.0,
         description="Planners: a touchdown time is reachable when the mean descent speed is below this",
+    )
+    planner_touchdown_speed_m_s: float = param(
+        0.3,
+        unit="m/s",
+        min=0.0,
+        max=3.0,
+        description="Planners: planned descent speed relative to the deck at the touchdown time",
     )

@@ -4,8 +4,9 @@
   uniform random 0..``standard_delay_max_s`` delay (drawn from the state's seed) and then descends.
 - **shrinking-horizon** (in the spirit of SHMPC, Greer & Sultan 2020): from the predicted deck motion
   it picks the reachable touchdown time with the lowest predicted tilt within ``planner_horizon_s``,
-  commits to it and plans the descent to arrive then, re-planning the remaining (shrinking) descent
-  at each step. It re-selects only when the committed time has become unreachable.
+  commits to it and plans the descent to arrive then; the MPC tracks the planned descent with a
+  horizon that shrinks onto the touchdown. It chooses again only when the time has passed without
+  contact.
 - **oracle**: the same planner over ``oracle_horizon_s`` of the true future: the best reachable
   touchdown, the physical limit to report against (the caller must pass the true future).
 
@@ -37,7 +38,7 @@ __all__ = ["best_touchdown_time", "planner_step", "standard_step"]
 
 FloatArray = npt.NDArray[np.float64]
 
-_REPLAN_SLACK = 1.5  # re-select t* when the mean descent speed needed exceeds this x the nominal
+_MISSED_S = 1.0  # a committed touchdown time this far in the past without contact: choose again
 
 
 def standard_step(
@@ -85,19 +86,29 @@ def best_touchdown_time(
 
 
 def _descent_reference(
-    setup: MpcSetup, refs: FloatArray, hz: HorizonData, height_m: float, t_s: float, t_touch_s: float
+    setup: MpcSetup, refs: FloatArray, hz: HorizonData, start_height_m: float, t_touch_s: float
 ) -> None:
-    """Overwrite the z reference (in place) with a smooth descent from ``height_m`` now to the deck
-    (minus the landing sink) at ``t_touch_s``: h(τ) = h·(1 - smoothstep(τ/T)), quintic smoothstep."""
+    """Overwrite the z reference (in place) with the planned descent onto the deck at ``t_touch_s``.
+
+    The plan holds ``start_height_m`` until ``t_touch_s - T`` (T = start height / nominal descent
+    speed), then follows a cubic Hermite from (height, rest) to (deck, touchdown speed) over T and
+    keeps sinking at that speed afterwards, down to ``landing_sink_m`` below the deck; velocities are
+    relative to the deck's heave.
+    """
     n_p = setup.horizon_steps
-    span = max(t_touch_s - t_s, 1e-3)
-    tau = np.clip((hz.t_s - t_s) / span, 0.0, 1.0)
-    smooth = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-    dsmooth = 30.0 * tau**2 * (1.0 - tau) ** 2 / span
-    sink = setup.cfg.landing_sink_m
-    h_ref = (height_m + sink) * (1.0 - smooth) - sink
-    refs[Z, :n_p] = hz.deck_z_ned_m - h_ref
-    refs[Z, n_p : 2 * n_p] = hz.deck_vz_ned_m_s + (height_m + sink) * dsmooth
+    cfg = setup.cfg
+    duration = max(start_height_m, 0.0) / cfg.planner_descent_speed_m_s
+    v_td = cfg.planner_touchdown_speed_m_s
+    t = hz.t_s
+    tau = np.clip((t - (t_touch_s - duration)) / max(duration, 1e-3), 0.0, 1.0)
+    m1 = -v_td * duration
+    h = start_height_m * (2 * tau**3 - 3 * tau**2 + 1) + m1 * (tau**3 - tau**2)
+    dh = (start_height_m * (6 * tau**2 - 6 * tau) + m1 * (3 * tau**2 - 2 * tau)) / max(duration, 1e-3)
+    after = t > t_touch_s
+    h = np.where(after, np.maximum(-v_td * (t - t_touch_s), -cfg.landing_sink_m), h)
+    dh = np.where(after, np.where(h > -cfg.landing_sink_m, -v_td, 0.0), dh)
+    refs[Z, :n_p] = hz.deck_z_ned_m - h
+    refs[Z, n_p : 2 * n_p] = hz.deck_vz_ned_m_s - dh
 
 
 def planner_step(
@@ -121,15 +132,13 @@ def planner_step(
     height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2])
     touch = state.touchdown_at_s
     speed = setup.cfg.planner_descent_speed_m_s
-    if landing_enabled:
-        remaining = (touch - t_s) if touch is not None else -1.0
-        if touch is None or (
-            height_m > 0.05 and (remaining <= 0.0 or height_m / remaining > _REPLAN_SLACK * speed)
-        ):
-            touch = best_touchdown_time(prediction, t_s, height_m, horizon_s, speed)
+    start_height = ref.height_above_deck_m
+    if landing_enabled and (touch is None or (t_s > touch + _MISSED_S and height_m > 0.05)):
+        # commit (or, after a missed touchdown, commit again) to the best reachable time
+        touch = best_touchdown_time(prediction, t_s, max(height_m, start_height), horizon_s, speed)
     refs = references(setup, ref, hz, False, ref.yaw_rad)
     if landing_enabled and touch is not None:
-        _descent_reference(setup, refs, hz, height_m, t_s, touch)
+        _descent_reference(setup, refs, hz, start_height, touch)
     plan, cost = convex_plan(setup, s0, refs, u_now)
     changes: dict[str, float | None] = {"touchdown_at_s": touch}
     return output_from_plan(setup, state, s0, plan, hz, t_s, cost, 0.0, 0, **changes)

@@ -359,7 +359,7 @@ def solve_z(
     if warm is not None:
         starts.append(("warm", warm))
     starts.append(("descend", setup.z.solve_unconstrained(s0, ref, u0)))
-    if warm is None:
+    if warm is None or setup.cfg.z_wait_start_always:
         n_p = setup.horizon_steps
         wait_ref = ref.copy()
         wait_ref[:n_p] = landing.deck_z_ned_m - (landing.h_d_m + _WAIT_MARGIN_M)

@@ -1,0 +1,191 @@
+"""`zerotilt bench mpc`: the production MPC-NE step vs the paper-like formulation, same problems.
+
+Problems are harvested from MPC-NE landings in the ``harsh`` scenario (true future as the prediction,
+J2 on, the warm start the controller really had). On each problem the production step
+(:func:`mpc_ne_step`: all four axes, sampling the prediction, the multi-start z solve) and the
+paper-like formulation (:mod:`companion.core.control.paper_like`: 160 coupled inputs, forward-difference
+gradient, LD_LBFGS) are timed in the same run. The table also gives each one's cost J on the same
+problems (lower is better), so the speed is not bought with worse answers. Timings are wall-clock
+(``time.perf_counter``) and CPU (``time.thread_time``) on a shared, loaded machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.bench_land_numeric import PLANT_TAU_S, START_HEIGHT_M
+from companion.config.sections.control import ControlConfig
+from companion.core.control.mpc import (
+    MpcSetup,
+    build_setup,
+    horizon_data,
+    initial_states,
+    mpc_ne_step,
+    references,
+    shifted_plan,
+)
+from companion.core.control.objective import LandingTerm
+from companion.core.control.paper_like import solve_paper_like
+from companion.core.control.records import ControllerState, ControlReference
+from companion.core.records import DeckPrediction, UavState
+from sitl_sim.seas import make_deck_motion
+
+__all__ = ["Problem", "harvest_problems", "register"]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Problem:
+    state: ControllerState
+    uav: UavState
+    ref: ControlReference
+    prediction: DeckPrediction
+    t_s: float
+
+
+def harvest_problems(setup: MpcSetup, n_problems: int, seed: int) -> list[Problem]:
+    """Fly short MPC-NE landings (harsh seas, lockstep, first-order lag plant) and keep every
+    few steps' inputs as a problem, until ``n_problems`` are collected."""
+    cfg = setup.cfg
+    period = 1.0 / cfg.rate_hz
+    ref = ControlReference(pad_pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=0.0, height_above_deck_m=START_HEIGHT_M)
+    problems: list[Problem] = []
+    landing = 0
+    while len(problems) < n_problems:
+        deck = make_deck_motion("harsh", seed + landing)
+        rng = np.random.default_rng([seed + landing, 77])
+        pos = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), -START_HEIGHT_M])
+        vel = np.zeros(3)
+        acc = np.zeros(3)
+        state = ControllerState()
+        for k in range(int(12.0 / period)):
+            t = k * period
+            times = t + cfg.dt_pred_s * np.arange(cfg.horizon_steps + 2)
+            roll, pitch, z = deck.sample(times)
+            prediction = DeckPrediction(t0_s=t, dt_s=cfg.dt_pred_s, roll_rad=roll, pitch_rad=pitch, z_ned_m=z)
+            uav = UavState(
+                t_s=t,
+                pos_ned_m=(float(pos[0]), float(pos[1]), float(pos[2])),
+                vel_ned_m_s=(float(vel[0]), float(vel[1]), float(vel[2])),
+                acc_ned_m_s2=(float(acc[0]), float(acc[1]), float(acc[2])),
+                roll_rad=0.0,
+                pitch_rad=0.0,
+                yaw_rad=0.0,
+            )
+            if k % 4 == 0 and len(problems) < n_problems:
+                problems.append(Problem(state=state, uav=uav, ref=ref, prediction=prediction, t_s=t))
+            out = mpc_ne_step(setup, state, uav, ref, prediction, True, t)
+            state = out.state
+            v_cmd = np.array(out.setpoint.vel_ned_m_s)
+            decay = math.exp(-period / PLANT_TAU_S)
+            pos = pos + v_cmd * period + (vel - v_cmd) * PLANT_TAU_S * (1.0 - decay)
+            vel = v_cmd + (vel - v_cmd) * decay
+            acc = (v_cmd - vel) / PLANT_TAU_S
+            if pos[2] >= float(deck.sample(np.array([t + period]))[2][0]):
+                break
+        landing += 1
+    return problems
+
+
+def _percentiles(samples_s: list[float]) -> tuple[float, float]:
+    arr = np.array(samples_s) * 1e3
+    return float(np.percentile(arr, 50)), float(np.percentile(arr, 99))
+
+
+def _main(args: argparse.Namespace) -> int:
+    cfg = ControlConfig()
+    setup = build_setup(cfg)
+    print(
+        f"mpc: {args.problems} problems from harsh-sea MPC-NE landings (seed {args.seed}); production x"
+        f"{args.repeats} repeats, paper-like x1; machine {platform.machine()} x{os.cpu_count()}, shared and "
+        "loaded: compare the two columns of one run, not runs",
+        flush=True,
+    )
+    problems = harvest_problems(setup, args.problems, args.seed)
+    prod_wall: list[float] = []
+    prod_cpu: list[float] = []
+    paper_wall: list[float] = []
+    paper_cpu: list[float] = []
+    prod_cost: list[float] = []
+    paper_cost: list[float] = []
+    for i, p in enumerate(problems):
+        for _ in range(args.repeats):
+            w0, c0 = time.perf_counter(), time.thread_time()
+            out = mpc_ne_step(setup, p.state, p.uav, p.ref, p.prediction, True, p.t_s)
+            prod_cpu.append(time.thread_time() - c0)
+            prod_wall.append(time.perf_counter() - w0)
+        prod_cost.append(out.cost)
+        # the paper-like formulation on the same problem, with the same warm start
+        w0, c0 = time.perf_counter(), time.thread_time()
+        hz = horizon_data(setup, p.prediction, p.t_s)
+        s0 = initial_states(p.uav, p.ref)
+        warm, u_now = shifted_plan(setup, p.state, p.t_s)
+        refs = references(setup, p.ref, hz, True, p.ref.yaw_rad)
+        landing = LandingTerm(
+            deck_z_ned_m=hz.deck_z_ned_m, tilt_sq_rad2=hz.tilt_sq_rad2, alpha_l=cfg.alpha_l, h_d_m=cfg.h_d_m
+        )
+        res = solve_paper_like(setup, s0, refs, u_now, landing, warm, max_evals=args.paper_max_evals)
+        paper_cpu.append(time.thread_time() - c0)
+        paper_wall.append(time.perf_counter() - w0)
+        paper_cost.append(res.cost)
+        if (i + 1) % 10 == 0:
+            print(f"  {i + 1}/{len(problems)} problems", flush=True)
+    rows = [
+        ("production", _percentiles(prod_wall), _percentiles(prod_cpu), float(np.median(prod_cost))),
+        ("paper-like", _percentiles(paper_wall), _percentiles(paper_cpu), float(np.median(paper_cost))),
+    ]
+    speedup = rows[1][1][0] / rows[0][1][0]
+    speedup_cpu = rows[1][2][0] / rows[0][2][0]
+    rel_gap = np.array(prod_cost) / np.maximum(np.array(paper_cost), 1e-12) - 1.0
+    print()
+    head = (
+        f"{'solver':12s} {'wall p50':>9s} {'wall p99':>9s} {'cpu p50':>9s} {'cpu p99':>9s} {'median J':>10s}"
+    )
+    print(head)
+    print("-" * len(head))
+    for name, (w50, w99), (c50, c99), med_cost in rows:
+        print(f"{name:12s} {w50:7.2f}ms {w99:7.2f}ms {c50:7.2f}ms {c99:7.2f}ms {med_cost:10.2f}")
+    print(f"speedup (p50 wall) {speedup:.1f}x, (p50 cpu) {speedup_cpu:.1f}x")
+    print(
+        f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
+        f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems"
+    )
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps(
+                {
+                    "results": [
+                        {"solver": name, "p50_ms": w50, "p99_ms": w99, "cpu_p50_ms": c50, "cpu_p99_ms": c99}
+                        for name, (w50, w99), (c50, c99), _ in rows
+                    ],
+                    "speedup_vs_paper_like": speedup,
+                },
+                indent=2,
+            )
+            + "\n"
+        )
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add `mpc` to `zerotilt bench`."""
+    p = subparsers.add_parser("mpc", help="MPC step time: production vs the paper-like coupled formulation")
+    p.add_argument("--json", metavar="FILE", default=None, help="also write the figures as JSON")
+    p.add_argument(
+        "--paper-max-evals",
+        type=int,
+        default=161 * 100,
+        help="objective evaluations allowed to the paper-like solve (161 per gradient)",
+    )
+    p.add_argument("--problems", type=int, default=40, help="problems (harvested from landings)")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats of the production step per problem")
+    p.add_argument("--seed", type=int, default=0, help="first harsh-sea seed of the harvest")
+    p.set_defaults(func=_main)

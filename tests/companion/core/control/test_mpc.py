@@ -1,0 +1,162 @@
+"""One MPC-NE step: bad inputs hold, warm start shifts, and J2's wait/descend behaviour in simulated time."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.config.sections.control import ControlConfig
+from companion.core.control.mpc import build_setup, mpc_ne_step, shifted_plan
+from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
+from companion.core.records import DeckPrediction, UavState
+
+CFG = ControlConfig()
+SETUP = build_setup(CFG)
+REF = ControlReference(pad_pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=0.0, height_above_deck_m=3.0)
+TAU_S = 0.25  # the test plant's velocity-tracking lag
+
+
+def _uav(t_s: float, z_m: float = -2.0, vz: float = 0.0) -> UavState:
+    return UavState(
+        t_s=t_s,
+        pos_ned_m=(0.0, 0.0, z_m),
+        vel_ned_m_s=(0.0, 0.0, vz),
+        roll_rad=0.0,
+        pitch_rad=0.0,
+        yaw_rad=0.0,
+    )
+
+
+def _prediction(t_s: float, roll: Callable[[np.ndarray], np.ndarray], n: int = 110) -> DeckPrediction:
+    times = t_s + 0.01 * np.arange(n)
+    return DeckPrediction(
+        t0_s=t_s, dt_s=0.01, roll_rad=roll(times), pitch_rad=np.zeros(n), z_ned_m=np.zeros(n)
+    )
+
+
+def _fly(
+    roll: Callable[[np.ndarray], np.ndarray], duration_s: float, z0_m: float
+) -> tuple[list[float], float | None]:
+    """Fly MPC-NE with J2 on over a deck at z = 0 (NED) rolling per ``roll``; lockstep simulated time.
+
+    Returns the heights above the deck at each step and the touchdown time (None if none)."""
+    state = ControllerState()
+    pos = np.array([0.0, 0.0, z0_m])
+    vel = np.zeros(3)
+    acc = np.zeros(3)
+    period = 1.0 / CFG.rate_hz
+    heights: list[float] = []
+    t = 0.0
+    while t < duration_s:
+        uav = UavState(
+            t_s=t,
+            pos_ned_m=tuple(pos),  # type: ignore[arg-type]
+            vel_ned_m_s=tuple(vel),  # type: ignore[arg-type]
+            acc_ned_m_s2=tuple(acc),  # type: ignore[arg-type]
+            roll_rad=0.0,
+            pitch_rad=0.0,
+            yaw_rad=0.0,
+        )
+        out = mpc_ne_step(SETUP, state, uav, REF, _prediction(t, roll), True, t)
+        assert out.status is ControlStatus.OK
+        state = out.state
+        v_cmd = np.array(out.setpoint.vel_ned_m_s)
+        decay = math.exp(-period / TAU_S)
+        pos = pos + v_cmd * period + (vel - v_cmd) * TAU_S * (1.0 - decay)
+        vel = v_cmd + (vel - v_cmd) * decay
+        acc = (v_cmd - vel) / TAU_S
+        t += period
+        heights.append(-float(pos[2]))
+        if pos[2] >= 0.0:
+            return heights, t
+    return heights, None
+
+
+def test_j2_holds_near_h_d_while_the_deck_is_tilted() -> None:
+    heights, touchdown = _fly(lambda t: 0.35 + 0.05 * np.sin(t), duration_s=12.0, z0_m=-3.0)
+    assert touchdown is None, f"landed at t={touchdown:.2f} s on a deck tilted ~20 deg"
+    settled = heights[len(heights) // 2 :]
+    assert min(settled) > 0.7 * CFG.h_d_m, f"sank to {min(settled):.2f} m while the deck was tilted"
+    assert max(settled) < CFG.h_d_m + 1.2, f"waited too high ({max(settled):.2f} m)"
+
+
+def test_j2_descends_into_a_predicted_level_window() -> None:
+    """Tilted for 8 s, then level: the drone waits, then lands inside the level window."""
+    level_from_s = 8.0
+    heights, touchdown = _fly(lambda t: np.where(t < level_from_s, 0.35, 0.0), duration_s=14.0, z0_m=-2.0)
+    assert touchdown is not None, f"no touchdown; final height {heights[-1]:.2f} m"
+    assert touchdown > level_from_s - 0.3, f"touched down at {touchdown:.2f} s, before the window"
+    assert touchdown < level_from_s + 4.0, f"touched down late, at {touchdown:.2f} s"
+    waiting = heights[int(5.0 * CFG.rate_hz) : int(7.0 * CFG.rate_hz)]
+    assert min(waiting) > 0.7 * CFG.h_d_m
+
+
+def test_warm_start_is_the_previous_plan_shifted_by_the_elapsed_steps() -> None:
+    plan = np.tile(np.arange(40, dtype=float), (4, 1))
+    state = ControllerState(plan=plan, plan_t_s=10.0)
+    shifted, u_now = shifted_plan(SETUP, state, 10.05)  # 5 model steps later
+    np.testing.assert_array_equal(shifted[:, :35], plan[:, 5:])
+    np.testing.assert_array_equal(shifted[:, 35:], np.full((4, 5), 39.0))
+    np.testing.assert_array_equal(u_now, np.full(4, 4.0))
+    out = mpc_ne_step(SETUP, ControllerState(), _uav(0.0), REF, _prediction(0.0, np.zeros_like), True, 0.0)
+    assert out.state.plan is not None
+    assert out.state.plan_t_s == 0.0
+
+
+def _bad_state() -> UavState:
+    uav = _uav(1.0)
+    object.__setattr__(uav, "vel_ned_m_s", (math.nan, 0.0, 0.0))  # bypass the record's own check
+    return uav
+
+
+@pytest.mark.parametrize(
+    ("uav", "prediction", "t_s", "reason"),
+    [
+        (_bad_state(), _prediction(1.0, np.zeros_like), 1.0, HoldReason.NON_FINITE_STATE),
+        (_uav(1.0), None, 1.0, HoldReason.NO_PREDICTION),
+        (_uav(5.0), _prediction(1.0, np.zeros_like), 5.0, HoldReason.STALE_PREDICTION),
+        (_uav(1.0), _prediction(1.0, np.zeros_like), math.nan, HoldReason.NON_FINITE_STATE),
+    ],
+)
+def test_bad_inputs_give_the_hold_setpoint(
+    uav: UavState, prediction: DeckPrediction | None, t_s: float, reason: HoldReason
+) -> None:
+    warm = ControllerState(plan=np.ones((4, 40)), plan_t_s=0.9)
+    out = mpc_ne_step(SETUP, warm, uav, REF, prediction, True, t_s)
+    assert out.status is ControlStatus.HOLD
+    assert out.reason is reason
+    assert out.setpoint.hold
+    assert out.setpoint.vel_ned_m_s == (0.0, 0.0, 0.0)
+    assert out.setpoint.yaw_rate_rad_s == 0.0
+    assert out.state.plan is None  # the stale warm start is dropped
+
+
+def test_non_finite_reference_holds() -> None:
+    ref = ControlReference(pad_pos_ned_m=(0.0, math.inf, 0.0), yaw_rad=0.0)
+    out = mpc_ne_step(SETUP, ControllerState(), _uav(0.0), ref, _prediction(0.0, np.zeros_like), False, 0.0)
+    assert out.reason is HoldReason.NON_FINITE_REFERENCE
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.tuples(*(st.floats(min_value=-50, max_value=50) for _ in range(3))),
+    st.tuples(*(st.floats(min_value=-8, max_value=8) for _ in range(3))),
+    st.floats(min_value=-10, max_value=10),
+    st.floats(min_value=-0.6, max_value=0.6),
+    st.booleans(),
+)
+def test_setpoint_is_finite_for_any_finite_state(
+    pos: tuple[float, float, float], vel: tuple[float, float, float], yaw: float, roll: float, j2: bool
+) -> None:
+    uav = UavState(t_s=0.0, pos_ned_m=pos, vel_ned_m_s=vel, roll_rad=0.0, pitch_rad=0.0, yaw_rad=yaw)
+    out = mpc_ne_step(SETUP, ControllerState(), uav, REF, _prediction(0.0, lambda t: roll + 0 * t), j2, 0.0)
+    assert out.status is ControlStatus.OK
+    assert all(math.isfinite(v) for v in out.setpoint.vel_ned_m_s)
+    assert math.isfinite(out.setpoint.yaw_rate_rad_s)
+    assert out.trajectory is not None
+    assert out.trajectory.pos_ned_m.shape == (CFG.horizon_steps, 3)
