@@ -28,7 +28,9 @@ import asyncio
 import dataclasses
 import logging
 import math
+import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Coroutine
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -63,9 +65,9 @@ from companion.core.vision.pipeline import FrameStep, TrackState, make_context, 
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import IdentifiedModes, ObservationWindow, WavesError
-from companion.io.camera import CameraError, CameraFrame, SocketCameraSource
 from companion.io.clock import WallClock
 from companion.io.errors import LinkError, LinkUrlError
+from companion.io.frame_wire import FrameDecoder, WireImage
 from companion.io.mavlink_link import MavlinkLink
 from companion.io.sd_notify import SdNotifier
 from companion.io.setpoint_streamer import SetpointStreamer
@@ -79,6 +81,8 @@ _log = logging.getLogger(__name__)
 _COMMAND_RETRY_S = 1.0  # the same mode/arming request is not re-sent faster than this
 _OFFBOARD_PRESTREAM_S = 0.5  # setpoints must have flowed this long before asking for OFFBOARD
 _FRAME_RECONNECT_S = 0.5
+_GIL_SWITCH_INTERVAL_S = 0.0005
+_FRAME_CHUNK_BYTES = 1 << 22
 _MAX_TICK_FAILURES = 20  # consecutive control-tick exceptions before the app gives up commanding
 _HOLD_REQUEST_TIMEOUT_S = 2.0
 _LANDED = {
@@ -124,6 +128,7 @@ class AppReport:
     frames: int
     observations: int
     vision_rejected: int
+    rejections: dict[str, int]
     link: dict[str, Any]
     transitions: tuple[dict[str, Any], ...]
     log: str | None
@@ -139,6 +144,7 @@ class _Counters:
     frames_dropped: int = 0
     observations: int = 0
     vision_rejected: int = 0
+    rejections: Counter[str] = field(default_factory=Counter)
     tick_failures: int = 0
     mpc_ms: list[float] = field(default_factory=list)
     transitions: list[Transition] = field(default_factory=list)
@@ -180,7 +186,7 @@ class CompanionApp:
         self._notifier = notifier or SdNotifier()
         self._command = command
         self._counters = _Counters()
-        self._latest_frame: CameraFrame | PadPoseInCamera | None = None
+        self._latest_frame: WireImage | PadPoseInCamera | None = None
         self._frame_ready = asyncio.Event()
         self._track = TrackState()
         self._vision_ctx = make_context(cfg.camera, cfg.vision)
@@ -203,6 +209,9 @@ class CompanionApp:
     async def run(self, stop: asyncio.Event) -> AppReport:
         """Fly until ``stop`` is set (or the mission ends, with ``exit_on_terminal_s``)."""
         self._stop = stop
+        # the event loop shares the GIL with the vision and MPC threads; a short switch interval
+        # bounds how long the loop (setpoint stream, telemetry) waits for it after each syscall
+        sys.setswitchinterval(_GIL_SWITCH_INTERVAL_S)
         self._open_flight_log()
         await self.link.start()
         try:
@@ -252,18 +261,35 @@ class CompanionApp:
 
     # -- frames and vision ------------------------------------------------------------------------
     async def _frames(self) -> None:
-        """Frames from the camera socket; reconnects while the camera is not (yet) up."""
+        """Frames from the camera socket (reconnecting while it is not up). Reads with
+        ``asyncio.timeout`` so cancellation is never lost to a read completing at the same time
+        (Python 3.11's ``wait_for`` can swallow it under a continuous stream)."""
         host, port = self.frame_address
+        timeout_s = self.cfg.mission.frame_timeout_s
         while True:
-            source = SocketCameraSource(host, port, frame_timeout_s=self.cfg.mission.frame_timeout_s)
             try:
-                async for msg in source:
-                    self._on_frame(msg)
-            except CameraError as err:
-                _log.debug("camera not delivering", extra={"address": f"{host}:{port}", "error": str(err)})
+                reader, writer = await asyncio.open_connection(host, port)
+            except OSError as err:
+                _log.debug("camera socket not up", extra={"address": f"{host}:{port}", "error": str(err)})
+                await asyncio.sleep(_FRAME_RECONNECT_S)
+                continue
+            _log.info("camera socket connected", extra={"address": f"{host}:{port}"})
+            decoder = FrameDecoder()
+            try:
+                while True:
+                    async with asyncio.timeout(timeout_s):
+                        chunk = await reader.read(_FRAME_CHUNK_BYTES)
+                    if not chunk:
+                        break
+                    for msg in decoder.feed(chunk):
+                        self._on_frame(msg)
+            except (TimeoutError, ConnectionError) as err:
+                _log.warning("camera socket stalled or lost", extra={"error": repr(err)})
+            finally:
+                writer.close()
             await asyncio.sleep(_FRAME_RECONNECT_S)
 
-    def _on_frame(self, msg: CameraFrame | PadPoseInCamera) -> None:
+    def _on_frame(self, msg: WireImage | PadPoseInCamera) -> None:
         now = self.clock.now_s()
         self._counters.frames += 1
         self.state = on_frame(self.state, now)
@@ -281,7 +307,7 @@ class CompanionApp:
             if msg is None:
                 continue
             tel = self.link.telemetry
-            if isinstance(msg, CameraFrame):
+            if isinstance(msg, WireImage):
                 t_local = tel.boot_to_local_s(msg.t_capture_s)
                 step: FrameStep = await loop.run_in_executor(
                     self._vision_pool,
@@ -294,7 +320,7 @@ class CompanionApp:
                 )
                 self._track = step.state
                 if not isinstance(step.outcome, PoseEstimate):
-                    self._counters.vision_rejected += 1
+                    self._reject(step.outcome.reason.value)
                     continue
                 pose, cov = step.outcome.pose, step.outcome.cov_rvec_tvec
                 if self._logger is not None:
@@ -303,6 +329,10 @@ class CompanionApp:
                 pose, cov = replace(msg, t_s=tel.boot_to_local_s(msg.t_s)), None
             await self._fuse(pose, cov)
 
+    def _reject(self, reason: str) -> None:
+        self._counters.vision_rejected += 1
+        self._counters.rejections[reason] += 1
+
     async def _fuse(self, pose: PadPoseInCamera, cov: Any) -> None:
         tel = self.link.telemetry
         latest = tel.latest_state()
@@ -310,12 +340,12 @@ class CompanionApp:
             await asyncio.sleep(0.02)  # the telemetry of the capture instant is still on its way
         uav = interpolate_uav_state(tel.samples_around(pose.t_s), pose.t_s)
         if not isinstance(uav, UavState):
-            self._counters.vision_rejected += 1
+            self._reject(uav.reason.value)
             return
         try:
             obs = deck_observation(pose, uav, self.cfg.camera, cov_rvec_tvec=cov)
         except (VisionError, RecordError) as err:
-            self._counters.vision_rejected += 1
+            self._reject(type(err).__name__)
             _log.debug("deck observation rejected", extra={"error": str(err)})
             return
         self._counters.observations += 1
@@ -541,6 +571,7 @@ class CompanionApp:
             frames=self._counters.frames,
             observations=self._counters.observations,
             vision_rejected=self._counters.vision_rejected,
+            rejections=dict(self._counters.rejections),
             link=self.link.report(),
             transitions=tuple(
                 {"t_s": t.t_s, "from": t.from_state.value, "to": t.to_state.value, "reason": t.reason}

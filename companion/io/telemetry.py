@@ -263,6 +263,7 @@ class TelemetryBuffer:
         self.distance: DistanceReading | None = None
         self.status_texts: deque[StatusText] = deque(maxlen=32)
         self.out_of_order = 0
+        self._last_sample_rx_s = -math.inf
 
     # -- feeding -------------------------------------------------------------------------------
     def observe_boot_time(self, *, t_boot_s: float, t_local_s: float) -> None:
@@ -293,7 +294,8 @@ class TelemetryBuffer:
                     pitch_rad=record.pitch_rad,
                     yaw_rad=record.yaw_rad,
                     yaw_rate_rad_s=record.yaw_rate_rad_s,
-                )
+                ),
+                record.t_s,
             )
         elif isinstance(record, ExtendedSysState):
             self.extended_sys_state = record
@@ -321,10 +323,11 @@ class TelemetryBuffer:
                 pitch_rad=att.pitch_rad,
                 yaw_rad=att.yaw_rad,
                 yaw_rate_rad_s=att.yaw_rate_rad_s,
-            )
+            ),
+            att.t_s,
         )
 
-    def _append(self, state: UavState) -> None:
+    def _append(self, state: UavState, rx_s: float) -> None:
         """Store a sample stamped in boot time (``state.t_s`` is boot seconds here)."""
         if self._samples and state.t_s <= self._samples[-1].t_s:
             if state.t_s < self._samples[-1].t_s - _REBOOT_JUMP_S:
@@ -333,6 +336,7 @@ class TelemetryBuffer:
                 self.out_of_order += 1
                 return
         self._samples.append(state)
+        self._last_sample_rx_s = rx_s
         horizon = state.t_s - self._window_s
         while self._samples[0].t_s < horizon:
             self._samples.popleft()
@@ -364,10 +368,12 @@ class TelemetryBuffer:
         return tuple(self._to_local(items[i]) for i in range(lo, hi))
 
     def state_age_s(self, now_s: float) -> float:
-        """Seconds since the newest sample's time (inf before any)."""
-        if not self._samples:
-            return math.inf
-        return now_s - self.boot_to_local_s(self._samples[-1].t_s)
+        """Seconds since the message that made the newest sample arrived (inf before any).
+
+        Arrival time, not the sample's own stamp: this is the link's freshness, and an autopilot
+        (or SITL) whose clock runs late relative to ours must not read as a lost link.
+        """
+        return now_s - self._last_sample_rx_s
 
     def heartbeat_age_s(self, now_s: float) -> float:
         """Seconds since the last HEARTBEAT arrived (inf before any)."""

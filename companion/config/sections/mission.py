@@ -40,7 +40,11 @@ class MissionConfig:
         60.0, unit="s", min=1.0, max=3600.0, description="Give up when preflight checks do not pass in time"
     )
     heartbeat_timeout_s: float = param(
-        1.5, unit="s", min=0.1, max=30.0, description="Autopilot HEARTBEAT older than this: link lost"
+        3.0,
+        unit="s",
+        min=0.1,
+        max=30.0,
+        description="Autopilot HEARTBEAT (1 Hz) older than this: link lost (3 missed beats)",
     )
     telemetry_timeout_s: float = param(
         0.5, unit="s", min=0.05, max=30.0, description="UAV state older than this: telemetry stale"
@@ -92,7 +96,7 @@ class MissionConfig:
         5.0, unit="s", min=0.1, max=60.0, description="Still armed this long after asking to disarm: abort"
     )
     mpc_overrun_limit: int = param(
-        3, unit="-", min=1, max=100, description="Consecutive MPC budget overruns that count as a fault"
+        5, unit="-", min=1, max=100, description="Consecutive MPC budget overruns that count as a fault"
     )
     mpc_recover_timeout_s: float = param(
         10.0, unit="s", min=0.5, max=600.0, description="MPC still faulty this long in hold: abort"

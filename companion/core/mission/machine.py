@@ -20,8 +20,8 @@ Aborts, checked before the state's own logic, in this order:
    TOUCHDOWN) the descent goes on with J2 off, so it touches down now.
 4. MPC failed, or overran ``mpc_overrun_limit`` iterations in a row, while it steers (ALIGN, GATHER,
    LAND) -> HOLD (zero velocity) until healthy for ``mpc_recover_s`` -> ALIGN; at most
-   ``max_mpc_faults`` times. In HOLD the app keeps iterating the MPC without streaming its output,
-   so its health can be seen to return.
+   ``max_mpc_faults`` times. The MPC does not run in HOLD: no new fault (IDLE or OK) for
+   ``mpc_recover_s`` counts as healthy.
 
 State-specific retries: pad lost during descent (above ``blind_height_m``) for
 ``pad_lost_descent_s``, or drifted more than ``land_offset_max_m`` off it -> REACQUIRE (climb back
@@ -366,7 +366,10 @@ def _disarm(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[M
 
 
 def _hold(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
-    healthy = inp.mpc is MpcHealth.OK and inp.mpc_consecutive_overruns == 0
+    # IDLE counts as healthy: the MPC is not run while holding, and a fault that does not repeat
+    # for mpc_recover_s (load spike, one bad solve) should not end the flight; if it comes back
+    # after resuming, the next HOLD spends another of max_mpc_faults
+    healthy = inp.mpc is not MpcHealth.FAILED and inp.mpc_consecutive_overruns == 0
     st = _with_timer(st, healthy, inp.t_s)
     if healthy and _held_for(st, inp.t_s) >= cfg.mpc_recover_s:
         return st, (S.ALIGN, f"MPC healthy for {cfg.mpc_recover_s:g} s: aligning again")
