@@ -53,6 +53,8 @@ def _run_one(
     acc: _Acc,
     update_ms: list[float],
     ident_ms: list[float],
+    update_cpu_ms: list[float],
+    ident_cpu_ms: list[float],
 ) -> None:
     motion = make_deck_motion(scenario, seed)
     stream = observe(
@@ -67,14 +69,16 @@ def _run_one(
     confident_at = math.inf
     n_grid = round(max(HORIZONS_S) / 0.25) + 1
     for obs in records:
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         state = est.observe(state, obs)
         update_ms.append((time.perf_counter() - t0) * 1e3)
+        update_cpu_ms.append((time.thread_time() - c0) * 1e3)
         if est.identify_due(state, obs.t_s):
             state, window = est.begin_identification(state, obs.t_s)
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             modes = est.identify(window)
             ident_ms.append((time.perf_counter() - t0) * 1e3)
+            ident_cpu_ms.append((time.thread_time() - c0) * 1e3)
             state = est.apply_identification(state, modes)
         if obs.t_s >= next_health and not math.isfinite(confident_at):
             next_health = obs.t_s + 0.5
@@ -127,6 +131,8 @@ def run(
     for method in methods:
         update_ms: list[float] = []
         ident_ms: list[float] = []
+        update_cpu_ms: list[float] = []
+        ident_cpu_ms: list[float] = []
         for label, scenario, stream, n_seeds in scenarios:
             acc = _Acc()
             for seed in range(n_seeds):
@@ -142,6 +148,8 @@ def run(
                     acc,
                     update_ms,
                     ident_ms,
+                    update_cpu_ms,
+                    ident_cpu_ms,
                 )
             for h in HORIZONS_S:
                 results.append(
@@ -173,6 +181,9 @@ def run(
                 "update_p99_ms": float(np.percentile(update_ms, 99)),
                 "identify_p50_ms": float(np.percentile(ident_ms, 50)) if ident_ms else 0.0,
                 "identify_p99_ms": float(np.percentile(ident_ms, 99)) if ident_ms else 0.0,
+                # Thread CPU time: what the call costs without the other engineers' processes.
+                "update_cpu_p99_ms": float(np.percentile(update_cpu_ms, 99)),
+                "identify_cpu_p99_ms": float(np.percentile(ident_cpu_ms, 99)) if ident_cpu_ms else 0.0,
             }
         )
     return {
@@ -240,11 +251,13 @@ def _table(out: dict[str, object]) -> str:
     lines.append("")
     lines.append(
         f"{'method':<14}{'update p50 ms':>15}{'update p99 ms':>15}{'ident p50 ms':>14}{'ident p99 ms':>14}"
+        f"{'update cpu p99':>16}{'ident cpu p99':>15}"
     )
     for c in compute:
         lines.append(
             f"{c['method']:<14}{c['update_p50_ms']:>15.3f}{c['update_p99_ms']:>15.3f}"
             f"{c['identify_p50_ms']:>14.2f}{c['identify_p99_ms']:>14.2f}"
+            f"{c['update_cpu_p99_ms']:>16.3f}{c['identify_cpu_p99_ms']:>15.2f}"
         )
     return "\n".join(lines)
 

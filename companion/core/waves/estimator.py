@@ -41,7 +41,7 @@ from companion.config.sections.waves import WAVE_METHODS, WavesConfig
 from companion.core.records import DeckObservation, DeckPrediction
 from companion.core.waves import kalman
 from companion.core.waves.errors import UnknownMethodError, WindowError
-from companion.core.waves.identify import ar_extend, identify_ar, identify_fft, identify_lsq
+from companion.core.waves.identify import ar_extend, ar_gain, identify_ar, identify_fft, identify_lsq
 from companion.core.waves.kalman import ModeFilter, NoiseModel
 from companion.core.waves.records import (
     IdentifiedModes,
@@ -67,6 +67,7 @@ SKILL_HORIZONS_S: tuple[float, float] = (0.5, 1.0)
 _SKILL_GRID_S = np.array([-0.1, -0.05, 0.0, 0.05, 0.1])
 _MAX_ANGLE_RAD = 0.5 * math.pi
 _CHOICE_CHECKS = 200
+_AR_GAIN_HORIZON_S = 2.0
 _MAX_ABS_Z_M = 1.0e4
 
 
@@ -109,6 +110,7 @@ class WavesState:
     pending: tuple[_Pending, ...] = ()
     checks: tuple[_Check, ...] = ()
     choice: tuple[int, int, int] = (0, 0, 0)  # lsq-kf: 0 = modes (+ residual AR), 1 = AR fallback
+    ar_gains: tuple[FloatArray | None, FloatArray | None] = (None, None)  # of ar_coeffs, raw_ar_coeffs
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -249,7 +251,12 @@ class WaveEstimator:
         """Take an identification's result (cheap): new modes start, vanished modes are dropped,
         surviving modes keep their state and covariance (sec. III-A-2)."""
         axes = self._spec.filtered_axes
-        state = replace(state, modes=modes, n_ident=state.n_ident + 1)
+        steps = math.ceil(_AR_GAIN_HORIZON_S / self.cfg.ar_dt_s)
+        gains = (
+            ar_gain(modes.ar_coeffs, steps) if modes.ar_coeffs is not None else None,
+            ar_gain(modes.raw_ar_coeffs, steps) if modes.raw_ar_coeffs is not None else None,
+        )
+        state = replace(state, modes=modes, n_ident=state.n_ident + 1, ar_gains=gains)
         if not axes or state.n_obs == 0:
             return state
         filt = state.filt
@@ -299,11 +306,11 @@ class WaveEstimator:
         out = kalman.values_at(state.filt, t_s)
         modes = state.modes
         if modes is not None and modes.ar_coeffs is not None and np.any(modes.ar_coeffs):
-            out = out + self._ar_run(state, t_s, modes.ar_coeffs, np.zeros(3), state.filt)
+            out = out + self._ar_run(state, t_s, modes.ar_coeffs, np.zeros(3), state.filt, state.ar_gains[0])
         if 2 not in self._spec.filtered_axes:
             out[2] = last[2]
         if modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None:
-            alt = self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None)
+            alt = self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None, state.ar_gains[1])
             return np.stack([out, alt])
         return out[None]
 
@@ -317,7 +324,7 @@ class WaveEstimator:
         modes = state.modes
         if modes is None or modes.ar_coeffs is None or modes.ar_mean is None:
             raise UnknownMethodError("AR coefficients missing on a ready state")
-        return self._ar_run(state, t_s, modes.ar_coeffs, modes.ar_mean, None)
+        return self._ar_run(state, t_s, modes.ar_coeffs, modes.ar_mean, None, state.ar_gains[0])
 
     def _ar_run(
         self,
@@ -326,19 +333,26 @@ class WaveEstimator:
         coeffs: FloatArray,
         mean: FloatArray,
         filt: ModeFilter | None,
+        gain: FloatArray | None,
     ) -> FloatArray:
         """AR(p) forecast (3, n) at ``t_s`` of the observations, or, with ``filt``, of the
-        observations' residual about the filter's modes."""
+        observations' residual about the filter's modes. ``gain`` (see identify.ar_gain) makes it
+        one matrix product when the horizon fits; otherwise the AR recursion runs step by step."""
         p = coeffs.shape[1]
         dt = self.cfg.ar_dt_s
         t_last = state.log.last_t_s
         t_hist, v_hist = state.log.window(t_last - (p + 1) * dt)
         grid = np.asarray(t_last - dt * np.arange(p)[::-1], dtype=np.float64)  # oldest .. newest
         hist = np.stack([np.interp(grid, t_hist, v_hist[j]) for j in range(3)]) - mean[:, None]
+        hist = np.asarray(hist, dtype=np.float64)
         if filt is not None:
             hist = hist - kalman.values_at(filt, grid)
         n_steps = max(math.ceil((float(np.max(t_s)) - t_last) / dt), 0)
-        series = ar_extend(coeffs, hist, n_steps)
+        if gain is not None and n_steps <= gain.shape[1]:
+            fut = np.einsum("jsp,jp->js", gain[:, :n_steps], hist)
+            series = np.concatenate([hist, fut], axis=1)
+        else:
+            series = ar_extend(coeffs, hist, n_steps)
         t_grid = t_last + dt * (np.arange(p + n_steps) - (p - 1))
         out = np.stack([np.interp(t_s, t_grid, series[j]) for j in range(3)]) + mean[:, None]
         return np.asarray(out, dtype=np.float64)

@@ -21,7 +21,7 @@ from companion.config.sections.waves import WavesConfig
 from companion.core.waves.errors import WindowError
 from companion.core.waves.records import AxisModes, IdentifiedModes, ObservationWindow
 
-__all__ = ["ar_extend", "identify_ar", "identify_fft", "identify_lsq", "sine_fit"]
+__all__ = ["ar_extend", "ar_gain", "identify_ar", "identify_fft", "identify_lsq", "sine_fit"]
 
 FloatArray = npt.NDArray[np.float64]
 _TWO_PI = 2.0 * math.pi
@@ -316,6 +316,17 @@ def ar_extend(coeffs: FloatArray, hist: FloatArray, n_steps: int) -> FloatArray:
     for i in range(n_steps):
         series[:, p + i] = np.einsum("ji,ji->j", rev, series[:, i : i + p])
     return series
+
+
+def ar_gain(coeffs: FloatArray, n_steps: int) -> FloatArray:
+    """The AR forecast as a linear map: ``G`` (k, n_steps, p) with ``y_{+s} = G[:, s-1] @ hist``.
+
+    ``hist`` is the (k, p) history oldest..newest; computed once per identification so a forecast
+    is one small matrix product instead of a loop over steps."""
+    k, p = coeffs.shape
+    basis = np.tile(np.eye(p), (k, 1))  # (k p, p): unit histories
+    series = ar_extend(np.repeat(coeffs, p, axis=0), basis, n_steps)[:, p:]  # (k p, n_steps)
+    return np.ascontiguousarray(series.reshape(k, p, n_steps).transpose(0, 2, 1))
 
 
 def _residual_ar(t_s: FloatArray, resid: FloatArray, cfg: WavesConfig) -> FloatArray:
