@@ -113,14 +113,15 @@ def horizon_scores(
     observed: ObservedSeries,
     horizons_s: Sequence[float],
     *,
-    match_s: float = 0.02,
+    match_s: float = 0.05,
 ) -> list[HorizonScores]:
     """Score each (made-at time, prediction) at every horizon against the observations.
 
-    The prediction made at ``t`` is compared with the observation nearest ``t + h`` (within
-    ``match_s``), evaluated at that observation's own time, so noisy samples are never smoothed
-    by interpolation and the effective horizon is ``h`` to within ``match_s``. Targets with no
-    observation that close (dropouts, the end of the log) are not scored.
+    The prediction made at ``t`` is compared with the observation nearest ``t + h`` among those
+    on the prediction's grid (within ``match_s``, about one frame at 20-30 Hz), evaluated at that
+    observation's own time: noisy samples are never smoothed by interpolation, and the effective
+    horizon is ``h`` to within ``match_s``. Targets with no observation that close (dropouts, the
+    end of the log) are not scored.
     """
     out: list[HorizonScores] = []
     t_obs = observed.t_s
@@ -128,11 +129,20 @@ def horizon_scores(
         usable = [(t, p) for t, p in predictions if t + h <= p.t_end_s + 1e-9]
         target = np.array([t + h for t, _ in usable], dtype=np.float64)
         if t_obs.size and target.size:
-            j = np.clip(np.searchsorted(t_obs, target), 1, max(t_obs.size - 1, 1))
+            starts = np.array([p.t0_s for _, p in usable], dtype=np.float64)
+            ends = np.array([p.t_end_s for _, p in usable], dtype=np.float64) + 1e-9
+            j = np.searchsorted(t_obs, target)
             left = np.clip(j - 1, 0, t_obs.size - 1)
             right = np.clip(j, 0, t_obs.size - 1)
-            nearest = np.where(np.abs(t_obs[left] - target) <= np.abs(t_obs[right] - target), left, right)
-            ok = np.abs(t_obs[nearest] - target) <= match_s
+            best_gap = np.full(target.size, np.inf)
+            nearest = np.zeros(target.size, dtype=np.intp)
+            for cand in (left, right):  # the closest neighbour that lies on the prediction's grid
+                t_c = t_obs[cand]
+                gap = np.where((t_c >= starts) & (t_c <= ends), np.abs(t_c - target), np.inf)
+                better = gap < best_gap
+                nearest = np.where(better, cand, nearest)
+                best_gap = np.where(better, gap, best_gap)
+            ok = best_gap <= match_s
         else:
             nearest = np.zeros(target.size, dtype=np.intp)
             ok = np.zeros(target.size, dtype=bool)
