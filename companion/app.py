@@ -247,9 +247,10 @@ class CompanionApp:
         raise _StopRequestedError
 
     async def _ask_hold(self) -> None:
-        """If we are commanding an armed vehicle in OFFBOARD, ask it to hold (AUTO.LOITER)."""
+        """If we are streaming setpoints to an armed vehicle, ask it to hold (AUTO.LOITER). Not
+        conditional on the HEARTBEAT showing OFFBOARD: the switch may be newer than the last beat."""
         hb = self.link.telemetry.heartbeat
-        if not (self.streamer.active and hb is not None and hb.armed and hb.offboard):
+        if not (self.streamer.active and hb is not None and hb.armed):
             return
         try:
             async with asyncio.timeout(_HOLD_REQUEST_TIMEOUT_S):

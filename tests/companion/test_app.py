@@ -1,0 +1,128 @@
+"""The companion app against the real-time SITL in one event loop, over real loopback MAVLink.
+
+Each test flies until the mission is tracking the pad in OFFBOARD, then makes something go wrong
+on the SITL's side (or in the controller) and checks what the companion does about it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+from collections.abc import AsyncIterator, Callable
+from typing import Any
+
+import pytest
+
+from companion.app import AppReport, CompanionApp
+from companion.config.model import Config
+from companion.core.mission.records import MissionState
+from companion.launch.simulate import SimOptions, sim_configs
+from sitl_sim.autopilot import Px4Mode
+from sitl_sim.realtime import RealtimeSitl
+
+S = MissionState
+pytestmark = pytest.mark.slow
+
+
+@dataclasses.dataclass
+class Flight:
+    app: CompanionApp
+    sitl: RealtimeSitl
+    stop: asyncio.Event
+    task: asyncio.Task[AppReport]
+    sitl_stop: asyncio.Event
+    sitl_task: asyncio.Task[None]
+
+    async def until(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+        async with asyncio.timeout(timeout_s):
+            while not predicate():
+                if self.task.done():
+                    raise AssertionError(f"app ended before {what}: {self.task.result()}")
+                await asyncio.sleep(0.05)
+
+    def state(self) -> MissionState:
+        return self.app.state.mission.state
+
+    def reasons(self) -> list[str]:
+        return [t["reason"] for t in self.app.report().transitions]
+
+
+def _offboard(f: Flight) -> bool:
+    hb = f.app.link.telemetry.heartbeat
+    return f.sitl.world.mode is Px4Mode.OFFBOARD and hb is not None and hb.offboard
+
+
+@pytest.fixture
+async def flight() -> AsyncIterator[Flight]:
+    base = Config()
+    cfg, _ = sim_configs(base, SimOptions(scenario="calm", wind_m_s=1.0, seed=3, camera="pose"))
+    cfg = dataclasses.replace(cfg, logs=dataclasses.replace(cfg.logs, enabled=False))
+    sitl = RealtimeSitl(cfg)
+    await sitl.start()
+    sitl_stop = asyncio.Event()
+    sitl_task = asyncio.create_task(sitl.run(sitl_stop))
+    app = CompanionApp(cfg)
+    stop = asyncio.Event()
+    task = asyncio.create_task(app.run(stop))
+    f = Flight(app=app, sitl=sitl, stop=stop, task=task, sitl_stop=sitl_stop, sitl_task=sitl_task)
+    await f.until(lambda: f.state() in (S.ALIGN, S.GATHER) and _offboard(f), 20.0, "tracking in OFFBOARD")
+    yield f
+    stop.set()
+    async with asyncio.timeout(10.0):
+        await task
+    sitl_stop.set()
+    await sitl_task
+    await sitl.close()
+
+
+async def test_stop_request_asks_the_autopilot_to_hold_before_the_stream_ends(flight: Flight) -> None:
+    flight.stop.set()
+    async with asyncio.timeout(10.0):
+        report = await flight.task
+    assert flight.sitl.world.mode is Px4Mode.HOLD
+    assert report.error is None
+    assert not flight.app.streamer.active
+
+
+async def test_link_loss_stops_commanding_and_leaves_it_to_the_autopilot(flight: Flight) -> None:
+    flight.sitl_stop.set()  # the autopilot goes silent
+    await flight.sitl_task
+    await flight.sitl.close()
+    await flight.until(lambda: flight.state() is S.FAILSAFE, 5.0, "FAILSAFE")
+    assert not flight.app.streamer.active
+    assert "link lost" in flight.reasons()[-1]
+    sent = flight.app.streamer.sent
+    await asyncio.sleep(0.3)
+    assert flight.app.streamer.sent == sent  # nothing is streamed any more
+
+
+async def test_a_controller_exception_holds_position(flight: Flight) -> None:
+    class Exploding:
+        """The real controller, except that its step raises (a solver bug, a numerical blow-up)."""
+
+        def __init__(self, inner: Any) -> None:
+            self._inner = inner
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self._inner, name)
+
+        def step(self, *args: Any, **kwargs: Any) -> Any:
+            raise RuntimeError("solver exploded")
+
+    setup = flight.app.setup
+    flight.app.setup = dataclasses.replace(setup, controller=Exploding(setup.controller))
+    await flight.until(lambda: flight.state() is S.HOLD, 5.0, "HOLD")
+    assert "MPC failed" in flight.reasons()[-1]
+    last = flight.app.streamer.last_sent
+    await asyncio.sleep(0.4)  # the failed ticks produce no output: the streamer's stale fallback holds
+    last = flight.app.streamer.last_sent
+    assert last is not None
+    assert last.vel_ned_m_s == (0.0, 0.0, 0.0)
+
+
+async def test_low_battery_hands_the_landing_to_the_autopilot(flight: Flight) -> None:
+    world = flight.sitl.world
+    world.consumed_mah = 0.9 * flight.app.cfg.sim.battery_capacity_mah  # 10 % left
+    await flight.until(lambda: flight.state() is S.LAND_NOW, 5.0, "LAND_NOW")
+    await flight.until(lambda: world.mode is Px4Mode.LAND, 5.0, "AUTO.LAND")
+    assert not flight.app.streamer.active
