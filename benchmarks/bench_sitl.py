@@ -114,6 +114,10 @@ async def _realtime_rates(cfg_base: Config, wall_s: float) -> dict[str, dict[str
     try:
         async with RealtimeSitl(cfg) as sitl:
             task = asyncio.create_task(sitl.run(stop))
+            sink = None
+            if sitl.world.camera is not None:  # a frame client, so the camera works as for a companion
+                reader, writer = await asyncio.open_connection(*sitl.frame_address)
+                sink = asyncio.create_task(_drain(reader))
             await asyncio.sleep(1.0)  # warm-up
             window["on"] = True
             t0 = loop.time()
@@ -123,6 +127,10 @@ async def _realtime_rates(cfg_base: Config, wall_s: float) -> dict[str, dict[str
             stop.set()
             await task
             late = sitl.counters.late_steps
+            frames_sent = sitl.counters.frames_sent
+            if sink is not None:
+                writer.close()
+                sink.cancel()
     finally:
         rx_transport.close()
     out: dict[str, dict[str, float]] = {}
@@ -137,8 +145,13 @@ async def _realtime_rates(cfg_base: Config, wall_s: float) -> dict[str, dict[str
             "error": (got - rate) / rate if rate else 0.0,
             "received": float(len(ts)),
         }
-    out["_run"] = {"wall_s": elapsed, "late_steps": float(late)}
+    out["_run"] = {"wall_s": elapsed, "late_steps": float(late), "frames_sent": float(frames_sent)}
     return out
+
+
+async def _drain(reader: asyncio.StreamReader) -> None:
+    while await reader.read(1 << 20):
+        pass
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -150,7 +163,8 @@ def _run(args: argparse.Namespace) -> int:
         results["lockstep_image"] = lockstep_rtf(base, "image", args.image_sim_s)
     except ImportError as err:
         results["lockstep_image"] = {"error": str(err)}
-    results["realtime"] = asyncio.run(_realtime_rates(_cfg(scenario=args.scenario), args.realtime_s))
+    hover = {"start_alt_m": 3.0, "boat_pos_ned_m": [0.0, 0.0, 0.0]}  # over the pad: the camera sees it
+    results["realtime"] = asyncio.run(_realtime_rates(_cfg(scenario=args.scenario, **hover), args.realtime_s))
     try:  # the same with the 2 MP renderer in the loop (hovering over the pad, so tags are drawn)
         image_cfg = _cfg(
             scenario=args.scenario, camera_mode="image", start_alt_m=3.0, boat_pos_ned_m=[0.0, 0.0, 0.0]
@@ -202,9 +216,8 @@ def _run(args: argparse.Namespace) -> int:
                 f"{r['error'] * 100:>8.1f}%{'5%':>9}  {ok}"
             )
         print(
-            f"  (over {rt['_run']['wall_s']:.1f} s wall; "
-            f"{rt['_run']['late_steps']:.0f} physics steps ran late "
-            "and caught up)"
+            f"  (over {rt['_run']['wall_s']:.1f} s wall; {rt['_run']['frames_sent']:.0f} frames sent; "
+            f"{rt['_run']['late_steps']:.0f} physics steps ran late and caught up)"
         )
     results["worst_rate_error"] = worst
     results["targets"] = {

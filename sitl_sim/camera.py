@@ -30,7 +30,7 @@ from companion.core.frames import Vec3
 from companion.core.records import PadPoseInCamera
 from companion.core.vision.geometry import rotation_body_from_camera
 
-__all__ = ["CameraFrame", "CameraPoseInputs", "SimCamera", "rodrigues_from_rotation"]
+__all__ = ["CameraFrame", "CameraPoseInputs", "RenderJob", "SimCamera", "rodrigues_from_rotation"]
 
 ImageU8 = npt.NDArray[np.uint8]
 _NOISE_MARGIN_PX = 64
@@ -39,14 +39,31 @@ _EXPOSURE_TAU_S = 5.0
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class RenderJob:
+    """Everything a rendered frame depends on, fixed at capture (all randomness drawn then), so the
+    pixels can be computed later, on any thread, deterministically: :meth:`SimCamera.render`."""
+
+    r_cam_pad: npt.NDArray[np.float64]
+    t_cam_pad_m: npt.NDArray[np.float64]
+    blur_kernel_px: int
+    gain: float
+    noise_offset_px: tuple[int, int]
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class CameraFrame:
-    """One camera output: a pose (pose mode) or an image (image mode), with its capture time."""
+    """One camera output with its capture time: a pose (pose mode) or an image (image mode).
+
+    In image mode the world hands out frames with ``image`` filled in; the real-time driver asks for
+    them unrendered (``render_job`` set, ``image`` None) and renders them on a worker thread.
+    """
 
     seq: int
     t_capture_s: float
     t_delivery_s: float
     pose: PadPoseInCamera | None = None
     image: ImageU8 | None = None
+    render_job: RenderJob | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -177,8 +194,8 @@ class SimCamera:
             if pose is None:
                 return None
             return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose)
-        image = self._image(t_s, np.array(r_cam_pad), np.array(t_cam_pad), truth.uav_body_rate_rad_s)
-        return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, image=image)
+        job = self._render_job(t_s, np.array(r_cam_pad), np.array(t_cam_pad), truth.uav_body_rate_rad_s)
+        return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, render_job=job)
 
     def _true_pose(self, truth: CameraPoseInputs) -> tuple[list[list[float]], list[float]]:
         """(R_cam_pad, t_cam_pad) as nested lists, the arithmetic of
@@ -251,27 +268,16 @@ class SimCamera:
         self._normal = self._rng.standard_normal((_BATCH, 3)).tolist()
         self._ik = 0
 
-    def _image(
+    def _render_job(
         self,
         t_s: float,
         r_cam_pad: npt.NDArray[np.float64],
         t_cam_pad: npt.NDArray[np.float64],
         body_rate_rad_s: float,
-    ) -> ImageU8:
-        from sitl_sim.render import PadRenderer, RenderError
-
+    ) -> RenderJob:
         c = self._cfg.sim
-        renderer = self._renderer
-        if not isinstance(renderer, PadRenderer) or self._noise is None:
-            raise RuntimeError("image camera without a renderer")
-        try:
-            ideal = renderer.render(r_cam_pad, t_cam_pad, sea_seed=self._cfg.sim.seed)
-        except RenderError:  # pose the renderer cannot draw (camera under the pad): a grey frame
-            ideal = np.full((self._cfg.camera.height_px, self._cfg.camera.width_px), 90, dtype=np.uint8)
         blur_px = c.image_blur_px_per_rad_s * abs(body_rate_rad_s)
-        if blur_px >= 1.5:
-            k = min(31, int(blur_px) | 1)
-            ideal = np.asarray(cv2.blur(ideal, (k, k)), dtype=np.uint8)
+        kernel = min(31, int(blur_px) | 1) if blur_px >= 1.5 else 0
         dt = max(0.0, t_s - self._t_gain_s)
         self._t_gain_s = t_s
         a = math.exp(-dt / _EXPOSURE_TAU_S)
@@ -280,9 +286,30 @@ class SimCamera:
             + a * (self._gain - 1.0)
             + c.image_exposure_drift * math.sqrt(1 - a * a) * float(self._rng.standard_normal())
         )
-        gain = min(max(self._gain, 0.3), 1.8)
-        h, w = ideal.shape
         oy, ox = (int(v) for v in self._rng.integers(0, _NOISE_MARGIN_PX, 2))
+        return RenderJob(
+            r_cam_pad=r_cam_pad,
+            t_cam_pad_m=t_cam_pad,
+            blur_kernel_px=kernel,
+            gain=min(max(self._gain, 0.3), 1.8),
+            noise_offset_px=(oy, ox),
+        )
+
+    def render(self, job: RenderJob) -> ImageU8:
+        """The frame of ``job``: ideal render, motion blur, exposure gain, pixel noise (thread-safe)."""
+        from sitl_sim.render import PadRenderer, RenderError
+
+        renderer = self._renderer
+        if not isinstance(renderer, PadRenderer) or self._noise is None:
+            raise TypeError("render() needs a camera built in image mode")
+        try:
+            ideal = renderer.render(job.r_cam_pad, job.t_cam_pad_m, sea_seed=self._cfg.sim.seed)
+        except RenderError:  # a pose the renderer cannot draw (camera under the pad): a grey frame
+            ideal = np.full((self._cfg.camera.height_px, self._cfg.camera.width_px), 90, dtype=np.uint8)
+        if job.blur_kernel_px:
+            k = job.blur_kernel_px
+            ideal = np.asarray(cv2.blur(ideal, (k, k)), dtype=np.uint8)
+        h, w = ideal.shape
+        oy, ox = job.noise_offset_px
         noise = self._noise[oy : oy + h, ox : ox + w]
-        out = cv2.addWeighted(ideal, gain, noise, 1.0, -128.0)
-        return np.asarray(out, dtype=np.uint8)
+        return np.asarray(cv2.addWeighted(ideal, job.gain, noise, 1.0, -128.0), dtype=np.uint8)

@@ -6,6 +6,11 @@ datagram arrives; from then on it replies to the address it last heard from. Cam
 every client of a TCP frame socket (``frame_host:frame_port``) in the :mod:`companion.io.frame_wire`
 format, at their delivery time, with their capture times in the boot-time base of time_boot_ms.
 
+Rendered frames (image mode) are drawn on one worker thread from the moment they are captured and
+sent at their delivery time or when drawn, whichever is later, in capture order; the event loop never
+waits for the renderer (at most ``_MAX_RENDERS_IN_FLIGHT`` frames are queued; more are dropped and
+counted). With no frame client connected nothing is drawn.
+
 Timing: simulated time = loop clock - start. Each tick advances the world in ``physics_dt_s`` steps up
 to the clock and polls telemetry after every step, so a late tick catches up with correctly stamped
 messages and the configured rates hold on average. A slow frame client loses frames (counted), it never
@@ -17,7 +22,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
 
 from companion.config.model import Config
 from companion.io.frame_wire import encode_image, encode_pose
@@ -30,6 +39,7 @@ __all__ = ["RealtimeCounters", "RealtimeSitl"]
 
 _LOG = logging.getLogger(__name__)
 _FRAME_BUFFER_LIMIT_BYTES = 16 * 1024 * 1024
+_MAX_RENDERS_IN_FLIGHT = 4
 
 
 @dataclass(slots=True)
@@ -39,6 +49,8 @@ class RealtimeCounters:
     tx_datagrams: int = 0
     frames_sent: int = 0
     frames_dropped_slow_client: int = 0
+    frames_dropped_render_backlog: int = 0
+    render_errors: int = 0
 
 
 class _MavlinkProtocol(asyncio.DatagramProtocol):
@@ -67,9 +79,22 @@ class RealtimeSitl:
         self._transport: asyncio.DatagramTransport | None = None
         self._server: asyncio.Server | None = None
         self._clients: list[asyncio.StreamWriter] = []
+        self._client_tasks: set[asyncio.Task[None]] = set()
         self._t0: float = 0.0
         self.mavlink_address: tuple[str, int] = (c.mavlink_bind_host, c.mavlink_bind_port)
         self.frame_address: tuple[str, int] = (c.frame_host, c.frame_port)
+        cam = self.world.camera
+        self._render_pool = (
+            ThreadPoolExecutor(max_workers=1, thread_name_prefix="sitl-render")
+            if cam is not None and cam.mode == "image"
+            else None
+        )
+        self._renders: dict[int, asyncio.Future[npt.NDArray[np.uint8]]] = {}
+        self._last_submitted_seq = 0
+        self._to_publish: asyncio.Queue[tuple[CameraFrame, asyncio.Future[npt.NDArray[np.uint8]]]] = (
+            asyncio.Queue()
+        )
+        self._publisher: asyncio.Task[None] | None = None
 
     # ------------------------------------------------------------------ set-up
     async def start(self) -> None:
@@ -85,16 +110,27 @@ class RealtimeSitl:
             self._server = await asyncio.start_server(self._on_client, *self.frame_address)
             fsock = self._server.sockets[0].getsockname()
             self.frame_address = (str(fsock[0]), int(fsock[1]))
+        if self._render_pool is not None:
+            self._publisher = asyncio.create_task(self._publish_rendered(), name="sitl-frame-publisher")
         self._t0 = loop.time()
 
     async def close(self) -> None:
+        if self._publisher is not None:
+            self._publisher.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._publisher
+        if self._render_pool is not None:
+            self._render_pool.shutdown(wait=False, cancel_futures=True)
         if self._transport is not None:
             self._transport.close()
+        if self._server is not None:
+            self._server.close()
         for w in self._clients:
             w.close()
         self._clients.clear()
+        if self._client_tasks:  # their reads end at EOF now that the sockets are closed
+            await asyncio.wait(self._client_tasks, timeout=2.0)
         if self._server is not None:
-            self._server.close()
             await self._server.wait_closed()
 
     async def __aenter__(self) -> RealtimeSitl:
@@ -105,6 +141,10 @@ class RealtimeSitl:
         await self.close()
 
     async def _on_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        task = asyncio.current_task()
+        if task is not None:
+            self._client_tasks.add(task)
+            task.add_done_callback(self._client_tasks.discard)
         self._clients.append(writer)
         _LOG.info("frame client connected", extra={"peer": str(writer.get_extra_info("peername"))})
         with contextlib.suppress(ConnectionError):
@@ -126,23 +166,55 @@ class RealtimeSitl:
             self._transport.sendto(pkt, self.remote)
             self.counters.tx_datagrams += 1
 
+    def _write(self, data: bytes) -> None:
+        for w in list(self._clients):
+            if w.is_closing():
+                self._clients.remove(w)
+                continue
+            if w.transport.get_write_buffer_size() > _FRAME_BUFFER_LIMIT_BYTES:
+                self.counters.frames_dropped_slow_client += 1
+                continue
+            w.write(data)
+            self.counters.frames_sent += 1
+
+    def _submit_renders(self) -> None:
+        cam = self.world.camera
+        if self._render_pool is None or cam is None:
+            return
+        loop = asyncio.get_running_loop()
+        for fr in self.world.captured_frames():
+            if fr.seq <= self._last_submitted_seq or fr.render_job is None:
+                continue
+            self._last_submitted_seq = fr.seq
+            if not self._clients:
+                continue  # nobody would see it: do not draw it
+            if len(self._renders) >= _MAX_RENDERS_IN_FLIGHT:
+                self.counters.frames_dropped_render_backlog += 1
+                continue
+            self._renders[fr.seq] = loop.run_in_executor(self._render_pool, cam.render, fr.render_job)
+
     def _publish(self, frames: list[CameraFrame]) -> None:
         for fr in frames:
             if fr.pose is not None:
-                data = encode_pose(fr.seq, fr.pose)
+                self._write(encode_pose(fr.seq, fr.pose))
             elif fr.image is not None:
-                data = encode_image(fr.seq, fr.t_capture_s, fr.image)
-            else:
+                self._write(encode_image(fr.seq, fr.t_capture_s, fr.image))
+            elif fr.render_job is not None:
+                fut = self._renders.pop(fr.seq, None)
+                if fut is not None:  # None: dropped for the backlog
+                    self._to_publish.put_nowait((fr, fut))
+
+    async def _publish_rendered(self) -> None:
+        """Send rendered frames in capture order as their renders finish."""
+        while True:
+            fr, fut = await self._to_publish.get()
+            try:
+                image = await fut
+            except (ValueError, RuntimeError, TypeError) as err:  # a renderer fault loses one frame
+                self.counters.render_errors += 1
+                _LOG.warning("render failed", extra={"seq": fr.seq, "error": str(err)})
                 continue
-            for w in list(self._clients):
-                if w.is_closing():
-                    self._clients.remove(w)
-                    continue
-                if w.transport.get_write_buffer_size() > _FRAME_BUFFER_LIMIT_BYTES:
-                    self.counters.frames_dropped_slow_client += 1
-                    continue
-                w.write(data)
-                self.counters.frames_sent += 1
+            self._write(encode_image(fr.seq, fr.t_capture_s, image))
 
     # ------------------------------------------------------------------ the loop
     def sim_time_now_s(self) -> float:
@@ -157,7 +229,8 @@ class RealtimeSitl:
         while self.world.t_s + dt <= target + 1e-9:
             self.world.advance(dt)
             self._send(self.link.poll())
-            self._publish(self.world.delivered_frames())
+            self._submit_renders()
+            self._publish(self.world.delivered_frames(render=False))
             n += 1
         self.counters.ticks += 1
         if n > 1:

@@ -8,6 +8,7 @@ frame is taken of the exact state at its capture time.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -237,12 +238,26 @@ class SitlWorld:
             self._pending.append(frame)
 
     # ------------------------------------------------------------------ reading
-    def delivered_frames(self) -> list[CameraFrame]:
-        """Camera outputs whose delivery time has passed, oldest first (each returned once)."""
+    def delivered_frames(self, *, render: bool = True) -> list[CameraFrame]:
+        """Camera outputs whose delivery time has passed, oldest first (each returned once).
+
+        Image-mode frames come rendered; with ``render=False`` they keep their ``render_job`` for the
+        caller to render (the real-time driver does it on a worker thread).
+        """
         out: list[CameraFrame] = []
         while self._pending and self._pending[0].t_delivery_s <= self.t_s + 1e-9:
-            out.append(self._pending.popleft())
+            frame = self._pending.popleft()
+            if render and frame.render_job is not None and self.camera is not None:
+                frame = dataclasses.replace(
+                    frame, image=self.camera.render(frame.render_job), render_job=None
+                )
+            out.append(frame)
         return out
+
+    def captured_frames(self) -> list[CameraFrame]:
+        """Frames captured and not yet delivered, oldest first (not consumed): lets the real-time
+        driver start rendering at capture time."""
+        return list(self._pending)
 
     def next_delivery_s(self) -> float:
         """When the next pending frame is delivered (inf when none is pending)."""
