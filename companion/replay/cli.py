@@ -43,6 +43,18 @@ def register(subparsers: Any) -> None:
         help="deck-pose topic of a foreign bag (PoseStamped, Odometry or Imu); default: picked from the bag",
     )
     p.add_argument("--frame", choices=("enu", "ned"), default="enu", help="frame of a foreign bag's poses")
+    p.add_argument(
+        "--tilt-noise-rad",
+        type=float,
+        default=0.01,
+        help="1-sigma angle noise given to a foreign bag's poses",
+    )
+    p.add_argument(
+        "--pos-noise-m",
+        type=float,
+        default=0.05,
+        help="1-sigma position noise given to a foreign bag's poses",
+    )
     p.add_argument("--level-deg", type=float, default=5.0, help="deck tilt below which a window is marked")
     p.add_argument("--no-plots", action="store_true", help="write summary.json only")
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -63,6 +75,8 @@ def _main(args: argparse.Namespace) -> int:
         method=args.method,
         topic=args.topic,
         frame=args.frame,
+        tilt_noise_rad=args.tilt_noise_rad,
+        pos_noise_m=args.pos_noise_m,
         level_deg=args.level_deg,
         plots=not args.no_plots,
     )

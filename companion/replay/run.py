@@ -47,6 +47,8 @@ class ReplayOptions:
     method: str | None = None
     topic: str | None = None
     frame: str = "enu"
+    tilt_noise_rad: float = 0.01
+    pos_noise_m: float = 0.05
     level_deg: float = 5.0
     horizon_step_s: float = 0.05
     plots: bool = True
@@ -94,7 +96,13 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
 
     ``progress(done, total)`` is called as the estimator works through the log's events.
     """
-    inp = load_input(opts.log, topic=opts.topic, frame=opts.frame)
+    inp = load_input(
+        opts.log,
+        topic=opts.topic,
+        frame=opts.frame,
+        tilt_noise_rad=opts.tilt_noise_rad,
+        pos_noise_m=opts.pos_noise_m,
+    )
     problems = list(inp.problems)
     cfg, config_source = _choose_config(inp, opts, problems)
     try:

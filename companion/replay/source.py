@@ -48,11 +48,20 @@ class ReplayInput:
         return [e for e in self.events if isinstance(e, PredictionRecord)]
 
 
-def load_input(path: Path | str, *, topic: str | None = None, frame: str = "enu") -> ReplayInput:
+def load_input(
+    path: Path | str,
+    *,
+    topic: str | None = None,
+    frame: str = "enu",
+    tilt_noise_rad: float = 0.01,
+    pos_noise_m: float = 0.05,
+) -> ReplayInput:
     """Read ``path``: a zerotilt log when it is one, else a foreign ROS 1/ROS 2 bag.
 
     ``topic``/``frame`` choose the deck-pose topic and its frame in a foreign bag (a ``topic``
-    forces the foreign path). Raises :class:`ReplayError` naming the file when nothing is readable.
+    forces the foreign path); ``tilt_noise_rad``/``pos_noise_m`` are the 1-sigma noise its poses
+    are given (a foreign bag does not say; the estimator weighs observations by it). Raises
+    :class:`ReplayError` naming the file when nothing is readable.
     """
     path = Path(path)
     if not path.exists():
@@ -65,7 +74,9 @@ def load_input(path: Path | str, *, topic: str | None = None, frame: str = "enu"
         except LogReadError as err:
             raise ReplayError(str(err)) from err
     try:
-        deck = read_foreign_deck(path, topic=topic, frame=frame)
+        deck = read_foreign_deck(
+            path, topic=topic, frame=frame, tilt_noise_rad=tilt_noise_rad, pos_noise_m=pos_noise_m
+        )
     except ForeignBagError as err:
         raise ReplayError(str(err)) from err
     return ReplayInput(
