@@ -17,7 +17,7 @@ import math
 import os
 import platform
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +100,46 @@ def _percentiles(samples_s: list[float]) -> tuple[float, float]:
     return float(np.percentile(arr, 50)), float(np.percentile(arr, 99))
 
 
+def _compare_z_algorithms(cfg: ControlConfig, problems: list[Problem]) -> list[dict[str, float | str]]:
+    """The production step with each z solver on the same problems: CPU time and cost vs the best."""
+    names = ("LD_LBFGS", "LD_VAR2", "LD_TNEWTON_PRECOND_RESTART", "LD_MMA", "LD_SLSQP", "newton")
+    costs: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}
+    for name in names:
+        setup = build_setup(replace(cfg, z_algorithm=name))
+        costs[name], cpu[name] = [], []
+        for p in problems:
+            c0 = time.thread_time()
+            out = mpc_ne_step(setup, p.state, p.uav, p.ref, p.prediction, True, p.t_s)
+            cpu[name].append(time.thread_time() - c0)
+            costs[name].append(out.cost)
+    best = np.min(np.array([costs[n] for n in names]), axis=0)
+    rows: list[dict[str, float | str]] = []
+    print()
+    print(
+        f"{'z solver, same problems, ' + str(cfg.z_max_evals) + ' evaluations per start':46s} "
+        f"{'cpu p50':>9s} {'cpu p99':>9s} {'J gap p50':>10s} {'J gap p90':>10s}"
+    )
+    for name in names:
+        gap = np.array(costs[name]) / np.maximum(best, 1e-12) - 1.0
+        c50, c99 = _percentiles(cpu[name])
+        marker = " (configured)" if name == cfg.z_algorithm else ""
+        print(
+            f"  {name + marker:44s} {c50:7.2f}ms {c99:7.2f}ms {100 * np.median(gap):9.3f}% "
+            f"{100 * np.percentile(gap, 90):9.3f}%"
+        )
+        rows.append(
+            {
+                "algorithm": name,
+                "cpu_p50_ms": c50,
+                "cpu_p99_ms": c99,
+                "cost_gap_p50": float(np.median(gap)),
+                "cost_gap_p90": float(np.percentile(gap, 90)),
+            }
+        )
+    return rows
+
+
 def _main(args: argparse.Namespace) -> int:
     cfg = ControlConfig()
     setup = build_setup(cfg)
@@ -158,6 +198,7 @@ def _main(args: argparse.Namespace) -> int:
         f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
         f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems"
     )
+    algos = _compare_z_algorithms(cfg, problems)
     if args.json:
         Path(args.json).write_text(
             json.dumps(
@@ -167,6 +208,7 @@ def _main(args: argparse.Namespace) -> int:
                         for name, (w50, w99), (c50, c99), _ in rows
                     ],
                     "speedup_vs_paper_like": speedup,
+                    "z_algorithms": algos,
                 },
                 indent=2,
             )

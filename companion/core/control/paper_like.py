@@ -47,7 +47,8 @@ def solve_paper_like(
     """Minimise the whole J over the 160 coupled inputs from ``start`` (4, M_c).
 
     ``s0``: (4, 3) per-axis initial states; ``refs``: (4, 3 M_p) references; ``u_now``: (4,) inputs
-    in force. Uses LD_LBFGS with the relative tolerance of the production z solve.
+    in force. Uses LD_LBFGS with the relative tolerance of the production z solve; ``max_evals``
+    counts objective evaluations, the finite differences included (161 per gradient).
     """
     n_c = setup.control_steps
     problems = setup.problems()
@@ -105,7 +106,7 @@ def solve_paper_like(
     opt = nlopt.opt(nlopt.LD_LBFGS, 4 * n_c)
     opt.set_min_objective(fun)
     opt.set_ftol_rel(setup.cfg.z_ftol_rel)
-    opt.set_maxeval(max_evals)
+    opt.set_maxeval(max(max_evals // (4 * n_c + 1), 1))  # NLopt counts calls; each costs 161 evaluations
     with contextlib.suppress(nlopt.RoundoffLimited, nlopt.ForcedStop, RuntimeError, ValueError):
         opt.optimize(start.reshape(-1).copy())
     return PaperLikeResult(plan=best_u[0].reshape(4, n_c), cost=best_cost[0], n_evals=evals[0])
