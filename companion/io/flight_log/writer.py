@@ -16,8 +16,10 @@ from __future__ import annotations
 import logging
 import os
 import queue
+import struct
 import threading
 import time
+import zlib
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -50,7 +52,19 @@ _log = logging.getLogger(__name__)
 
 
 class _FlushingMcapWriter(McapWriter):
-    """rosbags' MCAP storage with a way to end the pending chunk and push it to the OS."""
+    """rosbags' MCAP storage with a way to end the pending chunk and push it to the OS, and chunk
+    CRCs (rosbags writes 0, "no checksum"), so a reader can tell a damaged chunk from a good one."""
+
+    def close_chunk(self) -> None:
+        raw = self.chunk.bio.getvalue()
+        record_start = self.bio.tell()
+        super().close_chunk()
+        # Chunk record: opcode u8, length u64, message_start_time u64, message_end_time u64,
+        # uncompressed_size u64, uncompressed_crc u32 (MCAP specification).
+        end = self.bio.tell()
+        self.bio.seek(record_start + 1 + 8 + 24)
+        self.bio.write(struct.pack("<I", zlib.crc32(raw)))
+        self.bio.seek(end)
 
     def flush_chunk(self, *, fsync: bool) -> None:
         if self.chunk.bio.tell():

@@ -169,7 +169,7 @@ def test_log_validates_with_the_independent_mcap_reader(tmp_path: Path) -> None:
     records = [r for k in range(20) for r in every_kind(0.1 * k)]
     write_log(tmp_path / "log", records, flush_every=7)
     with (tmp_path / "log" / "log.mcap").open("rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)  # our chunks carry CRCs; rosbags' alone do not
         summary = reader.get_summary()
         assert summary is not None
         assert summary.statistics is not None
@@ -274,6 +274,27 @@ def test_corrupt_chunk_stops_there_with_a_message(tmp_path: Path) -> None:
     assert 40 <= n < 300, n
     assert list(log.records) == records[:n]
     assert any(str(mcap) in p for p in log.problems), log.problems
+
+
+def test_damaged_chunk_payload_is_caught_by_its_crc(tmp_path: Path) -> None:
+    records = [deck(0.1 * k) for k in range(300)]
+    write_log(tmp_path / "log", records, flush_every=20, compression="none")
+    mcap = tmp_path / "log" / "log.mcap"
+    data = bytearray(mcap.read_bytes())
+    pos, chunks = 8, []
+    while pos < len(data) and data[pos] != 0x0F:
+        length = int.from_bytes(data[pos + 1 : pos + 9], "little")
+        if data[pos] == 0x06:
+            chunks.append((pos, length))
+        pos += 9 + length
+    start, length = chunks[len(chunks) // 2]
+    data[start + 9 + length - 5] ^= 0x01  # one bit of a float in the chunk's last message
+    mcap.write_bytes(bytes(data))
+    log = read_flight_log(tmp_path / "log")
+    n = len(log.records)
+    assert 40 <= n < 300, n
+    assert list(log.records) == records[:n]
+    assert any("checksum" in p for p in log.problems), log.problems
 
 
 def test_not_a_log_names_the_file(tmp_path: Path) -> None:
