@@ -22,5 +22,10 @@ lint: $(STAMP)
 test: lint
 	$(VENV)/bin/pytest
 
+# One landing: SITL + companion as two processes over loopback MAVLink 2, the authors' published
+# wave modes (paper-gazebo) and 7 m/s wind; prints the landing report, exit status 0 only if safe.
+demo: $(STAMP)
+	$(VENV)/bin/zerotilt sim --scenario paper-gazebo --wind 7 --seed 0 --json logs/demo-report.json
+
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
