@@ -330,8 +330,9 @@ def ar_gain(coeffs: FloatArray, n_steps: int) -> FloatArray:
 
 
 def _residual_ar(t_s: FloatArray, resid: FloatArray, cfg: WavesConfig) -> FloatArray:
-    """AR(p) of a fit's residual (what the modes miss: a continuous spectrum), or zeros when it does
-    not beat predicting zero 1 s ahead on the window by at least 10 %."""
+    """AR(p) of a fit's residual on the raw samples (what the modes miss: a continuous spectrum),
+    resampled exactly as ``predict`` resamples its history; zeros unless it beats predicting zero
+    by 20 % at every horizon the skill is judged on (0.25, 0.5 and 1 s)."""
     p = cfg.ar_order
     dt = cfg.ar_dt_s
     n = int((t_s[-1] - t_s[0]) / dt) + 1
@@ -341,15 +342,23 @@ def _residual_ar(t_s: FloatArray, resid: FloatArray, cfg: WavesConfig) -> FloatA
     r = np.interp(tu, t_s, resid)
     coef = _ar_fit(r, p)
     steps = max(round(1.0 / dt), 1)
-    starts = np.arange(p, n - steps, max((n - steps - p) // 40, 1))
+    starts = np.arange(p, n - steps, max((n - steps - p) // 60, 1))
     if starts.size == 0:
         return np.zeros(p)
     hist = np.stack([r[s - p : s] for s in starts])
-    pred = ar_extend(np.repeat(coef[None, :], starts.size, axis=0), hist, steps)[:, -1]
-    truth = r[starts + steps - 1]
-    if float(np.mean((pred - truth) ** 2)) >= 0.9 * float(np.mean(truth**2)):
-        return np.zeros(p)
+    pred = ar_extend(np.repeat(coef[None, :], starts.size, axis=0), hist, steps)[:, p:]
+    for h_s in (0.25, 0.5, 1.0):
+        k = min(max(round(h_s / dt), 1), steps)
+        truth = r[starts - 1 + k]  # hist ends at r[s - 1]; step k is r[s - 1 + k]
+        if float(np.mean((pred[:, k - 1] - truth) ** 2)) >= 0.8 * float(np.mean(truth**2)):
+            return np.zeros(p)
     return coef
+
+
+def _modes_at(ax: AxisModes, t_s: FloatArray, t_ref_s: float) -> FloatArray:
+    """Eq. 1 evaluated at ``t_s``: ``offset + sum_i A_i sin(2 pi f_i (t - t_ref) + Phi_i)``."""
+    ph = np.outer(t_s - t_ref_s, _TWO_PI * ax.freq_hz) + ax.phase_rad
+    return np.asarray(ax.offset + np.sin(ph) @ ax.amplitude, dtype=np.float64)
 
 
 def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
@@ -372,7 +381,12 @@ def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes
         )
         for j in range(3)
     ]
-    ar = np.stack([_residual_ar(tb, res[2], cfg) for res in results])
+    ar = np.stack(
+        [
+            _residual_ar(window.t_s, window.values[j] - _modes_at(results[j][0], window.t_s, t_ref), cfg)
+            for j in range(3)
+        ]
+    )
     raw = identify_ar(window, cfg)
     return IdentifiedModes(
         method="lsq-kf",
