@@ -65,10 +65,14 @@ class DetectorConfig:
     detector: str
     refinement: str
     search_decimation: int
+    max_decimation: int = 4
 
 
 CONFIGS: tuple[DetectorConfig, ...] = (
-    DetectorConfig(name="aruco-fullres-none", detector="aruco", refinement="none", search_decimation=1),
+    # the baseline: OpenCV's detector at full resolution (ROI, no decimation), its own corners
+    DetectorConfig(
+        name="aruco-fullres-none", detector="aruco", refinement="none", search_decimation=1, max_decimation=1
+    ),
     DetectorConfig(name="aruco-subpix", detector="aruco", refinement="subpix", search_decimation=2),
     DetectorConfig(name="aruco-edges", detector="aruco", refinement="edges", search_decimation=2),
     DetectorConfig(name="apriltag", detector="apriltag", refinement="none", search_decimation=2),
@@ -107,7 +111,7 @@ def degrade(img: npt.NDArray[np.uint8], rng: np.random.Generator) -> npt.NDArray
         for s in np.linspace(-length / 2, length / 2, 4 * k):
             kernel[round(c + s * math.sin(ang)), round(c + s * math.cos(ang))] += 1.0
         f = np.asarray(cv2.filter2D(f, -1, kernel / kernel.sum()), np.float32)
-    f += rng.normal(0.0, rng.uniform(1.5, 4.0), f.shape).astype(np.float32)
+    f += rng.standard_normal(f.shape, dtype=np.float32) * np.float32(rng.uniform(1.5, 4.0))
     return np.asarray(np.clip(f, 0, 255), dtype=np.uint8)
 
 
