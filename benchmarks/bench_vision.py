@@ -255,6 +255,7 @@ def _setup(cfg: DetectorConfig, cam: CameraConfig, vision: VisionConfig) -> tupl
         detector=cfg.detector,
         corner_refinement=cfg.refinement,
         search_decimation=cfg.search_decimation,
+        max_decimation=cfg.max_decimation,
     )
     ctx = make_context(cam, vis)
     return ctx, TagDetector(ctx.detector_settings)
