@@ -74,7 +74,7 @@ from companion.io.setpoint_streamer import SetpointStreamer
 from companion.io.telemetry import Heartbeat, LandedState, Px4AutoSubMode, Px4MainMode
 from companion.io.transports import Transport, make_transport
 
-__all__ = ["AppReport", "CompanionApp", "parse_frame_url"]
+__all__ = ["AppReport", "CompanionApp", "FrameSource", "parse_frame_url"]
 
 _log = logging.getLogger(__name__)
 
@@ -93,13 +93,26 @@ _LANDED = {
 }
 
 
-def parse_frame_url(url: str) -> tuple[str, int]:
-    """``tcp:HOST:PORT`` of the frame socket."""
+@dataclass(frozen=True, kw_only=True)
+class FrameSource:
+    """Where frames come from. ``tcp``: the SITL's frame socket (capture times in the autopilot's
+    boot time); ``device``: an OpenCV camera on this computer (capture times on our clock)."""
+
+    kind: str
+    host: str = ""
+    port: int = 0
+    device: int | str = 0
+
+
+def parse_frame_url(url: str) -> FrameSource:
+    """``tcp:HOST:PORT`` or ``device:/dev/video0`` (or ``device:0``, a V4L2 index)."""
     scheme, _, rest = url.partition(":")
+    if scheme == "device" and rest:
+        return FrameSource(kind="device", device=int(rest) if rest.isdigit() else rest)
     host, _, port = rest.rpartition(":")
     if scheme != "tcp" or not host or not port.isdigit():
-        raise LinkUrlError(f"frame url {url!r} is not tcp:HOST:PORT")
-    return host, int(port)
+        raise LinkUrlError(f"frame url {url!r} is not tcp:HOST:PORT or device:PATH")
+    return FrameSource(kind="tcp", host=host, port=int(port))
 
 
 class _StopRequestedError(Exception):
@@ -164,7 +177,7 @@ class CompanionApp:
         method: str = "mpc-ne",
         clock: Clock | None = None,
         transport: Transport | None = None,
-        frame_address: tuple[str, int] | None = None,
+        frame_source: FrameSource | None = None,
         exit_on_terminal_s: float | None = None,
         notifier: SdNotifier | None = None,
         command: str = "run",
@@ -172,7 +185,7 @@ class CompanionApp:
         self.cfg = cfg
         self.clock: Clock = clock if clock is not None else WallClock()
         self.link = MavlinkLink(cfg.link, transport or make_transport(cfg.link.url), self.clock)
-        self.frame_address = frame_address or parse_frame_url(cfg.link.frame_url)
+        self.frame_source = frame_source or parse_frame_url(cfg.link.frame_url)
         self.setup: CoreSetup = make_core(cfg, method=method)
         self.state: CoreState = init_core(self.setup, self.clock.now_s(), seed=cfg.sim.seed)
         self.streamer = SetpointStreamer(
@@ -262,11 +275,40 @@ class CompanionApp:
 
     # -- frames and vision ------------------------------------------------------------------------
     async def _frames(self) -> None:
-        """Frames from the camera socket (reconnecting while it is not up). Reads with
-        ``asyncio.timeout`` so cancellation is never lost to a read completing at the same time
-        (Python 3.11's ``wait_for`` can swallow it under a continuous stream)."""
-        host, port = self.frame_address
+        if self.frame_source.kind == "device":
+            await self._device_frames()
+        else:
+            await self._socket_frames()
+
+    async def _device_frames(self) -> None:
+        """Frames from an OpenCV camera (reopened after it stops), stamped on our clock."""
+        from companion.io.camera import CameraError, DeviceCameraSource
+
+        cam = self.cfg.camera
+        while True:
+            source = DeviceCameraSource(
+                self.frame_source.device,
+                clock=self.clock.now_s,
+                width_px=cam.width_px,
+                height_px=cam.height_px,
+                frame_timeout_s=self.cfg.mission.frame_timeout_s,
+            )
+            try:
+                async for frame in source:
+                    self._on_frame(WireImage(seq=frame.seq, t_capture_s=frame.t_capture_s, image=frame.image))
+            except CameraError as err:
+                _log.warning("camera device stopped", extra={"error": str(err)})
+            await asyncio.sleep(_FRAME_RECONNECT_S)
+
+    async def _socket_frames(self) -> None:
+        """Frames from the camera socket (reconnecting while it is not up), capture times mapped
+        from the autopilot's boot time. Reads with ``asyncio.timeout`` so cancellation is never
+        lost to a read completing at the same time (Python 3.11's ``wait_for`` can swallow it
+        under a continuous stream)."""
+        src = self.frame_source
+        host, port = src.host, src.port
         timeout_s = self.cfg.mission.frame_timeout_s
+        tel = self.link.telemetry
         while True:
             try:
                 reader, writer = await asyncio.open_connection(host, port)
@@ -282,8 +324,11 @@ class CompanionApp:
                         chunk = await reader.read(_FRAME_CHUNK_BYTES)
                     if not chunk:
                         break
-                    for msg in decoder.feed(chunk):
-                        self._on_frame(msg)
+                    for raw in decoder.feed(chunk):
+                        if isinstance(raw, WireImage):
+                            self._on_frame(replace(raw, t_capture_s=tel.boot_to_local_s(raw.t_capture_s)))
+                        else:
+                            self._on_frame(replace(raw, t_s=tel.boot_to_local_s(raw.t_s)))
             except (TimeoutError, ConnectionError) as err:
                 _log.warning("camera socket stalled or lost", extra={"error": repr(err)})
             finally:
@@ -291,6 +336,7 @@ class CompanionApp:
             await asyncio.sleep(_FRAME_RECONNECT_S)
 
     def _on_frame(self, msg: WireImage | PadPoseInCamera) -> None:
+        """A frame (capture time already on our clock) arrived."""
         now = self.clock.now_s()
         self._counters.frames += 1
         self.state = on_frame(self.state, now)
@@ -307,9 +353,8 @@ class CompanionApp:
             msg, self._latest_frame = self._latest_frame, None
             if msg is None:
                 continue
-            tel = self.link.telemetry
             if isinstance(msg, WireImage):
-                t_local = tel.boot_to_local_s(msg.t_capture_s)
+                t_local = msg.t_capture_s
                 step: FrameStep = await loop.run_in_executor(
                     self._vision_pool,
                     process_frame,
@@ -327,7 +372,7 @@ class CompanionApp:
                 if self._logger is not None:
                     self._logger.log_image(t_local, msg.image)
             else:
-                pose, cov = replace(msg, t_s=tel.boot_to_local_s(msg.t_s)), None
+                pose, cov = msg, None
             await self._fuse(pose, cov)
 
     def _reject(self, reason: str) -> None:

@@ -21,7 +21,6 @@ from sitl_sim.autopilot import Px4Mode
 from sitl_sim.realtime import RealtimeSitl
 
 S = MissionState
-pytestmark = pytest.mark.slow
 
 
 @dataclasses.dataclass
@@ -75,6 +74,7 @@ async def flight() -> AsyncIterator[Flight]:
     await sitl.close()
 
 
+@pytest.mark.slow
 async def test_stop_request_asks_the_autopilot_to_hold_before_the_stream_ends(flight: Flight) -> None:
     flight.stop.set()
     async with asyncio.timeout(10.0):
@@ -84,6 +84,7 @@ async def test_stop_request_asks_the_autopilot_to_hold_before_the_stream_ends(fl
     assert not flight.app.streamer.active
 
 
+@pytest.mark.slow
 async def test_link_loss_stops_commanding_and_leaves_it_to_the_autopilot(flight: Flight) -> None:
     flight.sitl_stop.set()  # the autopilot goes silent
     await flight.sitl_task
@@ -96,6 +97,7 @@ async def test_link_loss_stops_commanding_and_leaves_it_to_the_autopilot(flight:
     assert flight.app.streamer.sent == sent  # nothing is streamed any more
 
 
+@pytest.mark.slow
 async def test_a_controller_exception_holds_position(flight: Flight) -> None:
     class Exploding:
         """The real controller, except that its step raises (a solver bug, a numerical blow-up)."""
@@ -120,9 +122,21 @@ async def test_a_controller_exception_holds_position(flight: Flight) -> None:
     assert last.vel_ned_m_s == (0.0, 0.0, 0.0)
 
 
+@pytest.mark.slow
 async def test_low_battery_hands_the_landing_to_the_autopilot(flight: Flight) -> None:
     world = flight.sitl.world
     world.consumed_mah = 0.9 * flight.app.cfg.sim.battery_capacity_mah  # 10 % left
     await flight.until(lambda: flight.state() is S.LAND_NOW, 5.0, "LAND_NOW")
     await flight.until(lambda: world.mode is Px4Mode.LAND, 5.0, "AUTO.LAND")
     assert not flight.app.streamer.active
+
+
+def test_frame_urls_name_the_socket_or_the_device() -> None:
+    from companion.app import FrameSource, parse_frame_url
+    from companion.io.errors import LinkUrlError
+
+    assert parse_frame_url("tcp:127.0.0.1:5601") == FrameSource(kind="tcp", host="127.0.0.1", port=5601)
+    assert parse_frame_url("device:/dev/video0") == FrameSource(kind="device", device="/dev/video0")
+    assert parse_frame_url("device:2") == FrameSource(kind="device", device=2)
+    with pytest.raises(LinkUrlError, match="not tcp:HOST:PORT"):
+        parse_frame_url("udp:1.2.3.4:5")

@@ -19,7 +19,7 @@ class LinkConfig:
     frame_url: str = param(
         "tcp:127.0.0.1:5601",
         unit="-",
-        description="Camera frame socket, tcp:HOST:PORT (companion.io.frame_wire; the SITL serves it)",
+        description="Camera: tcp:HOST:PORT (frame socket, the SITL serves it) or device:/dev/videoN (OpenCV)",
     )
     system_id: int = param(1, unit="-", min=1, max=255, description="Our MAVLink system id")
     component_id: int = param(
