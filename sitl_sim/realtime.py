@@ -146,7 +146,7 @@ class RealtimeSitl:
             self._client_tasks.add(task)
             task.add_done_callback(self._client_tasks.discard)
         self._clients.append(writer)
-        _LOG.info("frame client connected", extra={"peer": str(writer.get_extra_info("peername"))})
+        _LOG.debug("frame client connected", extra={"peer": str(writer.get_extra_info("peername"))})
         with contextlib.suppress(ConnectionError):
             await reader.read()  # returns at EOF: the client went away
         if writer in self._clients:
