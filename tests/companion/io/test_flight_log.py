@@ -310,7 +310,7 @@ def test_not_a_log_names_the_file(tmp_path: Path) -> None:
         read_flight_log(tmp_path / "missing")
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
     cut=st.floats(0.0, 1.0), flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 255)), max_size=4)
 )

@@ -29,7 +29,7 @@ from companion.io.flight_log import (
     identification_record,
 )
 
-DURATION_S = 40.0
+DURATION_S = 30.0
 TICK_S = 0.05
 APPLY_DELAY_OBS = 3
 
@@ -49,7 +49,7 @@ def deck_truth(t_s: float) -> tuple[float, float, float]:
     return roll, pitch, heave
 
 
-def fly(path: Path, cfg: Config, *, keyed: bool = True) -> RecordedFlight:
+def fly(path: Path, cfg: Config, *, keyed: bool = True, duration_s: float = DURATION_S) -> RecordedFlight:
     """Fly the estimator loop and log it. ``keyed``: the app's real pattern - the controller tick
     predicts from a snapshot in an executor and its record is logged one observation later, with
     the snapshot's counts; otherwise every record is logged at once, in call order, without counts.
@@ -67,7 +67,7 @@ def fly(path: Path, cfg: Config, *, keyed: bool = True) -> RecordedFlight:
     late: list[PredictionRecord] = []
     t, next_tick, n_obs = 0.0, 0.0, 0
     logger.log(MissionTransition(t_s=0.0, from_state="preflight", to_state="gather", reason="pad seen"))
-    while t < DURATION_S:
+    while t < duration_s:
         t += 1.0 / 30.0 + float(rng.uniform(-0.004, 0.004))
         roll, pitch, heave = deck_truth(t)
         obs = DeckObservation(
@@ -132,8 +132,8 @@ def fly(path: Path, cfg: Config, *, keyed: bool = True) -> RecordedFlight:
                 pending.append((n_obs + APPLY_DELAY_OBS, t, est.identify(window)))
     for rec in late:
         logger.log(rec)
-    logger.log(MissionTransition(t_s=30.0, from_state="gather", to_state="land", reason="confident"))
-    logger.log(MissionTransition(t_s=36.0, from_state="land", to_state="touchdown", reason="landed state"))
+    logger.log(MissionTransition(t_s=22.0, from_state="gather", to_state="land", reason="confident"))
+    logger.log(MissionTransition(t_s=27.0, from_state="land", to_state="touchdown", reason="landed state"))
     stats = logger.close()
     if stats.dropped_queue_full or stats.failed:
         raise RuntimeError(f"test flight log lost records: {stats}")

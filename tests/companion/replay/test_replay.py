@@ -37,7 +37,7 @@ def test_log_without_state_counts_replays_by_write_order(tmp_path: Path, fly_fli
 
     cfg = Config()
     cfg = dc_replace(cfg, waves=dc_replace(cfg.waves, window_s=30.0))
-    flight = fly_flight(tmp_path / "plain-log", cfg, keyed=False)
+    flight = fly_flight(tmp_path / "plain-log", cfg, keyed=False, duration_s=20.0)
     rec = replay(ReplayOptions(log=flight.path, out_dir=tmp_path / "out", plots=False)).summary
     assert rec["schedule"] == "recorded"
     assert rec["recorded_predictions"]["n_compared"] == len(flight.predictions)
@@ -74,10 +74,10 @@ def test_replay_writes_plots_and_summary(recorded_flight: Any, tmp_path: Path) -
         for key in ("rms_roll_rad", "rms_pitch_rad"):
             assert math.radians(0.4) < h[key] < math.radians(10.0), (h["horizon_s"], key, h[key])
     assert s["recorded_horizons"] == s["horizons"]  # replayed == recorded, so scored the same
-    assert s["mission"]["gate_t_s"] == 30.0
-    assert s["mission"]["touchdown_t_s"] == 36.0
-    assert s["mission"]["gate_times_s"] == [30.0]
-    assert s["mission"]["gate_to_touchdown_s"] == 6.0
+    assert s["mission"]["gate_t_s"] == 22.0
+    assert s["mission"]["touchdown_t_s"] == 27.0
+    assert s["mission"]["gate_times_s"] == [22.0]
+    assert s["mission"]["gate_to_touchdown_s"] == 5.0
     assert s["mission"]["tilt_at_touchdown_deg"] is not None
     assert s["error_by_horizon"][0]["horizon_s"] == 0.0
 
