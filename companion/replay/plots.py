@@ -22,8 +22,10 @@ _COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple")
 
 def _figure(rows: int, height_in: float) -> tuple[Figure, list[Axes]]:
     # A bare Figure draws with the Agg canvas: no pyplot, no global backend state, no display.
-    fig = Figure(figsize=(11.0, height_in), layout="constrained")
+    fig = Figure(figsize=(11.0, height_in))
     axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
+    # fixed margins instead of a layout engine: one draw per figure instead of two
+    fig.subplots_adjust(left=0.07, right=0.985, top=0.94, bottom=0.08 if rows > 1 else 0.11, hspace=0.22)
     return fig, axes
 
 
