@@ -238,16 +238,16 @@ class FlightLogger:
     def log_image(self, t_s: float, image: npt.NDArray[Any]) -> bool:
         """Queue a camera frame (H x W gray or H x W x 3 BGR, uint8) if the image rate allows.
 
-        A frame that is taken is scaled down to ``image_max_width_px`` here (bilinear, well under
-        1 ms for 1080p; a full-size copy would cost more) or copied, so the caller may reuse its
-        buffer; JPEG encoding happens on the writer thread.
+        A frame that is taken is copied here (a plain copy, about 1 ms for 1080p BGR; cheaper
+        than scaling on this thread), so the caller may reuse its buffer; scaling to
+        ``image_max_width_px`` and JPEG encoding happen on the writer thread.
         """
         rate = self._cfg.image_rate_hz
         if rate <= 0.0 or t_s < self._next_image_t_s:
             self._images_skipped += 1
             return False
         self._next_image_t_s = t_s + 1.0 / rate
-        if self._put(_Image(t_s=t_s, image=self._shrink(image))):
+        if self._put(_Image(t_s=t_s, image=np.array(image, copy=True))):
             self._images += 1
             return True
         return False
@@ -306,18 +306,12 @@ class FlightLogger:
             _log.warning("flight log record skipped", extra={"error": str(err), "type": type(item).__name__})
         return False
 
-    def _shrink(self, image: npt.NDArray[Any]) -> npt.NDArray[Any]:
-        width = int(image.shape[1])
-        if width <= self._cfg.image_max_width_px:
-            return np.array(image, copy=True)
-        height = max(1, round(image.shape[0] * self._cfg.image_max_width_px / width))
-        small: npt.NDArray[Any] = cv2.resize(
-            image, (self._cfg.image_max_width_px, height), interpolation=cv2.INTER_LINEAR
-        )
-        return small
-
     def _jpeg(self, item: _Image) -> CameraFrame:
         img = item.image
+        width = int(img.shape[1])
+        if width > self._cfg.image_max_width_px:
+            height = max(1, round(img.shape[0] * self._cfg.image_max_width_px / width))
+            img = cv2.resize(img, (self._cfg.image_max_width_px, height), interpolation=cv2.INTER_AREA)
         ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self._cfg.image_jpeg_quality])
         if not ok:
             raise ValueError(f"JPEG encoding failed for a frame of shape {item.image.shape}")
