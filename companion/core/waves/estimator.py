@@ -67,6 +67,7 @@ SKILL_HORIZONS_S: tuple[float, float] = (0.5, 1.0)
 _SKILL_GRID_S = np.array([-0.1, -0.05, 0.0, 0.05, 0.1])
 _MAX_ANGLE_RAD = 0.5 * math.pi
 _CHOICE_CHECKS = 200
+_CHOICE_INTERVAL_S = 1.0
 _AR_GAIN_HORIZON_S = 2.0
 _MAX_ABS_Z_M = 1.0e4
 
@@ -111,6 +112,7 @@ class WavesState:
     checks: tuple[_Check, ...] = ()
     choice: tuple[int, int, int] = (0, 0, 0)  # lsq-kf: 0 = modes (+ residual AR), 1 = AR fallback
     ar_gains: tuple[FloatArray | None, FloatArray | None] = (None, None)  # of ar_coeffs, raw_ar_coeffs
+    next_choice_t_s: float = -math.inf
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -210,8 +212,8 @@ class WaveEstimator:
             pending=pending,
             checks=checks,
         )
-        if self.method == "lsq-kf" and new_checks:
-            state = replace(state, choice=self._choose(state))
+        if self.method == "lsq-kf" and new_checks and t >= state.next_choice_t_s:
+            state = replace(state, choice=self._choose(state), next_choice_t_s=t + _CHOICE_INTERVAL_S)
         if t >= state.next_skill_t_s and self._ready(state):
             state = self._record_skill(state, t)
         return state
