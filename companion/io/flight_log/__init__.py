@@ -17,11 +17,12 @@ thread, with ``logger.log(record)``):
   n_identifications=snap.waves.n_ident)`` for each prediction the estimator made, ``snap`` being
   the state the tick ran on (a fallback prediction gets another ``method`` name).
 
-UavState, VelocitySetpoint, PadPoseInCamera, MpcSolution, MissionTransition, HealthReport and
-camera frames (``log_image``) are for the plots and for viewers (Foxglove, PlotJuggler).
+UavState, VelocitySetpoint, PadPoseInCamera, MpcSolution, MissionTransition, HealthReport
+(``wave_health_record(est.health(...))`` at ~1 Hz) and camera frames (``log_image``) are for the
+plots and for viewers (Foxglove, PlotJuggler).
 """
 
-from companion.io.flight_log.convert import identification_record
+from companion.io.flight_log.convert import identification_record, wave_health_record
 from companion.io.flight_log.errors import (
     FlightLogError,
     ForeignBagError,
@@ -83,4 +84,5 @@ __all__ = [
     "new_log_path",
     "read_flight_log",
     "read_foreign_deck",
+    "wave_health_record",
 ]

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
-from companion.core.waves import IdentifiedModes
-from companion.io.flight_log.records import Identification, ModeEstimate
+from companion.core.waves import IdentifiedModes, WaveHealth
+from companion.io.flight_log.records import HealthReport, Identification, ModeEstimate
 
-__all__ = ["identification_record"]
+__all__ = ["identification_record", "wave_health_record"]
 
 _AXIS_NAMES = ("roll", "pitch", "heave")
 
@@ -32,3 +32,32 @@ def identification_record(
         t_started_s=t_started_s,
         n_observations=n_observations,
     )
+
+
+def wave_health_record(h: WaveHealth) -> HealthReport:
+    """The estimator's health as a ``/diagnostics`` entry named ``waves``: ok when confident, warn
+    when ready but not confident, stale when its last observation is stale, error when not ready."""
+    if h.confident:
+        level = "ok"
+    elif not h.ready:
+        level = "error"
+    elif "stale" in h.reason:
+        level = "stale"
+    else:
+        level = "warn"
+
+    def fmt(x: float) -> str:
+        return f"{x:.5g}" if math.isfinite(x) else "inf"
+
+    values = (
+        ("method", h.method),
+        ("skill_0p5_rad", fmt(h.skill_0p5_rad)),
+        ("skill_1p0_rad", fmt(h.skill_1p0_rad)),
+        ("fft_accuracy_hz", fmt(h.fft_accuracy_hz)),
+        ("n_modes", ",".join(str(n) for n in h.n_modes)),
+        ("last_obs_age_s", fmt(h.last_obs_age_s)),
+        ("n_observations", str(h.n_observations)),
+        ("n_identifications", str(h.n_identifications)),
+        ("rejected", str(h.rejected.total)),
+    )
+    return HealthReport(t_s=h.t_s, name="waves", level=level, message=h.reason, values=values)

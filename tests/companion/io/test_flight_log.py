@@ -407,3 +407,26 @@ def test_write_failure_is_counted_not_raised(tmp_path: Path, monkeypatch: pytest
     stats = logger.close()
     assert stats.written == 0
     assert stats.failed == 20
+
+
+def test_wave_health_and_identification_records_from_the_estimator(tmp_path: Path) -> None:
+    from companion.core.waves import make_estimator
+    from companion.io.flight_log import identification_record, wave_health_record
+
+    est = make_estimator(Config().waves)
+    state = est.init()
+    for k in range(360):  # 12 s of a clean deck at 30 Hz
+        state = est.observe(state, deck(k / 30.0))
+    h = wave_health_record(est.health(state, 12.0))
+    assert h.name == "waves"
+    assert h.level == "error"  # nothing identified yet
+    assert dict(h.values)["n_observations"] == "360"
+    state, window = est.begin_identification(state, 12.0)
+    modes = est.identify(window)
+    rec = identification_record(12.0, modes, t_started_s=12.0, n_observations=state.n_obs)
+    assert {m.axis for m in rec.modes} <= {"roll", "pitch", "heave"}
+    assert rec.modes
+    write_log(tmp_path / "log", [h, rec])
+    back = read_flight_log(tmp_path / "log").records
+    assert back[1] == rec
+    assert same(h, back[0])
