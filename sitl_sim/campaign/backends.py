@@ -21,9 +21,10 @@ import logging
 import multiprocessing
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from functools import partial
 from typing import Any, Protocol
 
 from companion.config.model import Config
@@ -50,7 +51,16 @@ class Backend(Protocol):
         """For the log and the progress line (``local x2``, ``dask tcp://...``)."""
         ...
 
-    def run(self, landing: LandingFn, keys: Iterable[LandingKey], cfg: Config) -> Iterator[LandingRecord]: ...
+    def run(
+        self,
+        landing: LandingFn,
+        keys: Iterable[LandingKey],
+        cfg: Config,
+        *,
+        wall_limit_s: float | None = None,
+    ) -> Iterator[LandingRecord]:
+        """``wall_limit_s``: per-landing wall-clock limit where the backend can enforce it."""
+        ...
 
 
 class InlineBackend:
@@ -59,9 +69,16 @@ class InlineBackend:
     workers = 1
     name = "inline"
 
-    def run(self, landing: LandingFn, keys: Iterable[LandingKey], cfg: Config) -> Iterator[LandingRecord]:
+    def run(
+        self,
+        landing: LandingFn,
+        keys: Iterable[LandingKey],
+        cfg: Config,
+        *,
+        wall_limit_s: float | None = None,
+    ) -> Iterator[LandingRecord]:
         for key in keys:
-            yield run_task(landing, key, cfg, 1)
+            yield run_task(landing, key, cfg, 1, wall_limit_s)
 
 
 class LocalPoolBackend:
@@ -81,22 +98,30 @@ class LocalPoolBackend:
     def name(self) -> str:
         return f"local x{self._workers}"
 
-    def run(self, landing: LandingFn, keys: Iterable[LandingKey], cfg: Config) -> Iterator[LandingRecord]:
+    def run(
+        self,
+        landing: LandingFn,
+        keys: Iterable[LandingKey],
+        cfg: Config,
+        *,
+        wall_limit_s: float | None = None,
+    ) -> Iterator[LandingRecord]:
         pending: deque[LandingKey] = deque(keys)
         suspects: deque[LandingKey] = deque()  # in flight when a worker died: re-run one at a time
         context = multiprocessing.get_context("spawn")
         while pending or suspects:
             pool = ProcessPoolExecutor(max_workers=self._workers, mp_context=context)
             try:
-                yield from self._drain(pool, landing, cfg, pending, suspects)
+                yield from self._drain(pool, partial(run_task, landing), cfg, wall_limit_s, pending, suspects)
             finally:
                 pool.shutdown(wait=False, cancel_futures=True)
 
     def _drain(
         self,
         pool: ProcessPoolExecutor,
-        landing: LandingFn,
+        task: Callable[..., LandingRecord],
         cfg: Config,
+        wall_limit_s: float | None,
         pending: deque[LandingKey],
         suspects: deque[LandingKey],
     ) -> Iterator[LandingRecord]:
@@ -107,14 +132,14 @@ class LocalPoolBackend:
         while pending or suspects or in_flight:
             if suspects and not in_flight:
                 key = suspects.popleft()
-                in_flight[pool.submit(run_task, landing, key, cfg, self._workers)] = (
+                in_flight[pool.submit(task, key, cfg, self._workers, wall_limit_s)] = (
                     key,
                     time.perf_counter(),
                 )
                 solo = True
             while not suspects and not solo and pending and len(in_flight) < 2 * self._workers:
                 key = pending.popleft()
-                in_flight[pool.submit(run_task, landing, key, cfg, self._workers)] = (
+                in_flight[pool.submit(task, key, cfg, self._workers, wall_limit_s)] = (
                     key,
                     time.perf_counter(),
                 )
@@ -180,7 +205,16 @@ class DaskBackend:
     def name(self) -> str:
         return f"dask {self._address} x{self._workers}"
 
-    def run(self, landing: LandingFn, keys: Iterable[LandingKey], cfg: Config) -> Iterator[LandingRecord]:
+    def run(
+        self,
+        landing: LandingFn,
+        keys: Iterable[LandingKey],
+        cfg: Config,
+        *,
+        wall_limit_s: float | None = None,
+    ) -> Iterator[LandingRecord]:
+        """``wall_limit_s`` is not enforced on Dask (tasks run in worker threads); see Dask's own
+        worker lifetime options for a cluster that must recycle hung workers."""
         distributed: Any = importlib.import_module("distributed")
         pending: deque[LandingKey] = deque(keys)
         if not pending:

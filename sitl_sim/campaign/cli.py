@@ -43,6 +43,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="local worker processes (default: all cores; 0 = in this process)",
     )
     where.add_argument("--dask", metavar="tcp://HOST:PORT", help="run on this Dask scheduler instead")
+    p.add_argument(
+        "--landing-timeout",
+        type=float,
+        default=3600.0,
+        metavar="S",
+        help="wall-clock seconds after which a hung landing is recorded as an error (default 3600; "
+        "local pool and --workers 0 only)",
+    )
     p.add_argument("--retry-errors", action="store_true", help="re-fly landings recorded as errors")
     p.add_argument(
         "--report-only", action="store_true", help="only recompute the summary and plots from results.jsonl"
@@ -81,6 +89,8 @@ def _run(args: argparse.Namespace) -> int:
             cfg,
             out_dir=out_dir,
             backend=backend,
+            wall_limit_s=args.landing_timeout if args.landing_timeout > 0 else None,
+            retry_errors=args.retry_errors,
             progress_stream=sys.stderr,
             interactive=sys.stderr.isatty(),
             command=_command_line(args, grid),

@@ -44,10 +44,18 @@ def format_progress(*, done: int, total: int, skipped: int, errors: int, elapsed
 
 class Progress:
     """Writes :func:`format_progress` to ``stream``: rewritten in place on a terminal, otherwise a
-    line every ``total / 20`` landings (logs stay short)."""
+    line every ``total / 20`` landings or when a landing ends ``quiet_s`` after the last line (logs
+    stay short, slow campaigns still show their pace)."""
 
     def __init__(
-        self, *, total: int, skipped: int, stream: TextIO, clock: Callable[[], float], interactive: bool
+        self,
+        *,
+        total: int,
+        skipped: int,
+        stream: TextIO,
+        clock: Callable[[], float],
+        interactive: bool,
+        quiet_s: float = 60.0,
     ) -> None:
         self._total = total
         self._skipped = skipped
@@ -58,18 +66,22 @@ class Progress:
         self._done = 0
         self._errors = 0
         self._every = max(1, (total - skipped) // 20)
+        self._quiet_s = quiet_s
+        self._last_write_s = self._t0_s
 
     def update(self, *, error: bool) -> None:
         self._done += 1
         self._errors += int(error)
         last = self._skipped + self._done >= self._total
-        if self._interactive or last or self._done % self._every == 0:
+        quiet = self._clock() - self._last_write_s >= self._quiet_s
+        if self._interactive or last or quiet or self._done % self._every == 0:
             self._write()
 
     def start(self) -> None:
         self._write()
 
     def _write(self) -> None:
+        self._last_write_s = self._clock()
         text = format_progress(
             done=self._done,
             total=self._total,

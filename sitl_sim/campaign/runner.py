@@ -58,6 +58,7 @@ def run_campaign(
     backend: Backend,
     landing: LandingFn = real_landing,
     retry_errors: bool = False,
+    wall_limit_s: float | None = None,
     progress_stream: TextIO | None = None,
     interactive: bool = False,
     clock: Callable[[], float] = time.monotonic,
@@ -66,7 +67,8 @@ def run_campaign(
     """Fly every landing of ``grid`` not yet in ``out_dir/results.jsonl`` and write the outputs.
 
     ``landing`` is the seam for tests; the command line always passes the real episode. Landings
-    whose record is an error are re-flown only with ``retry_errors``. Raises
+    whose record is an error are re-flown only with ``retry_errors``. A landing running past
+    ``wall_limit_s`` of wall time is recorded as an error (local backends). Raises
     :class:`ResultsFileError` if the folder was made with another configuration.
     """
     check_manifest(out_dir, cfg)
@@ -92,7 +94,7 @@ def run_campaign(
         progress.start()
     try:
         with ResultsWriter(results_path) as writer:
-            for record in backend.run(landing, todo, cfg):
+            for record in backend.run(landing, todo, cfg, wall_limit_s=wall_limit_s):
                 writer.append(record)
                 flown += 1
                 errors += int(record.is_error)

@@ -8,15 +8,19 @@
 from __future__ import annotations
 
 import logging
+import signal
+import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from types import FrameType
 
 from companion.config.model import Config
 from sitl_sim.campaign.grid import LandingKey
 from sitl_sim.campaign.records import LandingRecord, LandingResultLike
 
-__all__ = ["LandingFn", "SpecMismatchError", "real_landing", "run_task"]
+__all__ = ["LandingFn", "SpecMismatchError", "WallClockLimitError", "real_landing", "run_task"]
 
 LandingFn = Callable[[LandingKey, Config], LandingResultLike]
 
@@ -25,6 +29,38 @@ _log = logging.getLogger(__name__)
 
 class SpecMismatchError(ValueError):
     """The episode answered for another landing than the one asked (a bug in the episode)."""
+
+
+class WallClockLimitError(Exception):
+    """The landing ran past its wall-clock limit (a hang, not a slow machine: the limit is generous)."""
+
+
+@contextmanager
+def _wall_limit(limit_s: float | None) -> Iterator[None]:
+    """Raise :class:`WallClockLimitError` in this thread after ``limit_s`` of wall time (SIGALRM).
+
+    Only where a signal can be delivered: the main thread of a POSIX process (a pool worker, the
+    inline backend); Dask runs tasks in worker threads, where this is a no-op. A hang inside one C
+    call (a solver) is interrupted when that call returns to Python.
+    """
+    if (
+        limit_s is None
+        or not hasattr(signal, "setitimer")
+        or threading.current_thread() is not threading.main_thread()
+    ):
+        yield
+        return
+
+    def on_alarm(signum: int, frame: FrameType | None) -> None:
+        raise WallClockLimitError(f"the landing exceeded its wall-clock limit of {limit_s:g} s")
+
+    previous = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, limit_s)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def real_landing(key: LandingKey, cfg: Config) -> LandingResultLike:
@@ -53,13 +89,17 @@ def _describe(err: Exception) -> str:
     return f"{type(err).__name__}: {err}{where}"
 
 
-def run_task(landing: LandingFn, key: LandingKey, cfg: Config, workers: int) -> LandingRecord:
-    """Fly one landing and return its record. Any exception of the landing (or a result holding NaN)
-    is caught, logged with its traceback and returned as an ``"error"`` record: a campaign of
-    hundreds of landings must not die or hang on one bad seed."""
+def run_task(
+    landing: LandingFn, key: LandingKey, cfg: Config, workers: int, wall_limit_s: float | None = None
+) -> LandingRecord:
+    """Fly one landing and return its record. Any exception of the landing (or a result holding NaN,
+    or running past ``wall_limit_s``) is caught, logged with its traceback and returned as an
+    ``"error"`` record: a campaign of hundreds of landings must not die or hang on one bad seed."""
     t0_s = time.perf_counter()
     try:
-        return LandingRecord.from_result(key, landing(key, cfg), workers=workers)
+        with _wall_limit(wall_limit_s):
+            result = landing(key, cfg)
+        return LandingRecord.from_result(key, result, workers=workers)
     except Exception as err:  # recorded in results.jsonl, not swallowed
         wall_time_s = time.perf_counter() - t0_s
         _log.exception("landing failed", extra={"spec": key.to_json()})

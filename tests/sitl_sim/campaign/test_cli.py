@@ -74,3 +74,16 @@ def test_the_command_line_in_the_summary_reproduces_the_grid() -> None:
         "zerotilt campaign --scenario harsh --wind 7 --method mpc-ne --method standard --fidelity fast "
         "--landings 10 --seed 0 --out 'c d' --workers 2"
     )
+
+
+def test_a_real_one_landing_campaign_from_the_command_line(tmp_path: Path) -> None:
+    argv = ["campaign", "--scenario", "calm", "--wind", "0", "--method", "mpc-ne", "--fidelity", "numeric"]
+    argv += ["--landings", "1", "--workers", "0", "--out", str(tmp_path)]
+    assert _main(argv) == 0
+    assert _main([*argv, "--retry-errors"]) == 0  # nothing to retry, nothing flown again
+    assert len((tmp_path / "results.jsonl").read_text(encoding="utf-8").splitlines()) == 1
+    summary_md = (tmp_path / "summary.md").read_text(encoding="utf-8")
+    assert (
+        "Command: `zerotilt campaign --scenario calm --wind 0 --method mpc-ne --fidelity numeric"
+        in summary_md
+    )

@@ -28,3 +28,13 @@ def test_non_interactive_progress_writes_a_bounded_number_of_lines() -> None:
     assert 20 <= len(lines) <= 22
     assert lines[-1].startswith("[" + "#" * 24 + "] 200/200")
     assert "60.0/min" in lines[-1]
+
+
+def test_a_slow_campaign_still_reports_after_a_quiet_minute() -> None:
+    stream = io.StringIO()
+    t_s = [0.0]
+    progress = Progress(total=400, skipped=0, stream=stream, clock=lambda: t_s[0], interactive=False)
+    for minutes in (0.5, 1.2, 1.5, 2.5):
+        t_s[0] = 60.0 * minutes
+        progress.update(error=False)
+    assert [line.split("]")[1].split()[0] for line in stream.getvalue().splitlines()] == ["2/400", "4/400"]

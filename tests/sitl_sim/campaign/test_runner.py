@@ -78,6 +78,9 @@ def raising_landing(key: LandingKey, cfg: Config) -> FakeResult:
 def crashing_landing(key: LandingKey, cfg: Config) -> FakeResult:
     if key.seed == BAD_SEED and key.method == "standard":
         os._exit(3)  # a segfault or the OOM killer, as the pool sees it
+    if key.seed == BAD_SEED and key.method == "mpc-ne":
+        while True:  # a hang (in Python): only the wall-clock limit ends it
+            pass
     return fake_landing(key, cfg)
 
 
@@ -109,10 +112,21 @@ def _comparable(out_dir: Path) -> list[dict[str, object]]:
 
 
 def _run(
-    out_dir: Path, backend: Backend, landing: LandingFn = fake_landing, *, retry_errors: bool = False
+    out_dir: Path,
+    backend: Backend,
+    landing: LandingFn = fake_landing,
+    *,
+    retry_errors: bool = False,
+    wall_limit_s: float | None = None,
 ) -> CampaignRun:
     return run_campaign(
-        GRID, Config(), out_dir=out_dir, backend=backend, landing=landing, retry_errors=retry_errors
+        GRID,
+        Config(),
+        out_dir=out_dir,
+        backend=backend,
+        landing=landing,
+        retry_errors=retry_errors,
+        wall_limit_s=wall_limit_s,
     )
 
 
@@ -135,7 +149,7 @@ def test_dask_local_cluster_gives_identical_results(tmp_path: Path, spawnable: N
     _run(tmp_path / "local", InlineBackend())
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
@@ -150,16 +164,17 @@ def test_dask_local_cluster_gives_identical_results(tmp_path: Path, spawnable: N
     assert [r for r in dask_rows if r["outcome"] != "error"] == local_rows
 
 
-def test_a_worker_that_dies_is_blamed_alone_and_the_campaign_finishes(
-    tmp_path: Path, spawnable: None
-) -> None:
-    run = _run(tmp_path, LocalPoolBackend(2), landing=crashing_landing)
+def test_a_dead_worker_is_blamed_alone_and_a_hang_is_cut_off(tmp_path: Path, spawnable: None) -> None:
+    run = _run(tmp_path, LocalPoolBackend(2), landing=crashing_landing, wall_limit_s=1.0)
     records = {r.key: r for r in read_results(tmp_path / "results.jsonl")}
     assert run.flown == 8
     assert len(records) == 8
-    errors = [r for r in records.values() if r.is_error]
-    assert [(r.key.seed, r.key.method) for r in errors] == [(BAD_SEED, "standard")]
-    assert str(errors[0].error).startswith("WorkerDied")
+    errors = {r.key.method: str(r.error) for r in records.values() if r.is_error}
+    assert {r.key.seed for r in records.values() if r.is_error} == {BAD_SEED}
+    assert errors["standard"].startswith("WorkerDied")
+    assert errors["mpc-ne"].startswith(
+        "WallClockLimitError: the landing exceeded its wall-clock limit of 1 s"
+    )
 
 
 def test_resume_after_interruption_flies_only_what_is_missing(tmp_path: Path) -> None:
