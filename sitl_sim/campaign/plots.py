@@ -87,7 +87,7 @@ def plot_time_to_land(records: Sequence[LandingRecord], path: Path) -> None:
             )
             share = np.arange(1, len(times) + 1) / max(1, len(rs))
             ax.step(
-                np.concatenate(([0.0], times)),
+                np.concatenate(([min(0.0, float(times[0])) if len(times) else 0.0], times)),
                 np.concatenate(([0.0], share)),
                 where="post",
                 label=f"{_group_label(scenario, wind, fidelity)} (n={len(rs)})",

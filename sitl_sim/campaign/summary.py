@@ -6,7 +6,9 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
 * ``within_deg[X]``: share of the ``n`` landings that touched the pad with a tilt <= X deg. Landings
   off the pad, given up (aborted) or timed out count against every share;
 * ``failures``: landings with a touchdown tilt > 20 deg or off the pad (outcome ``missed``), the
-  paper's "successful below 20 deg" criterion plus the pad;
+  paper's "successful below 20 deg" criterion plus the pad. Landings that never touched down
+  (``timeout``, ``aborted``) are not failures but are in no ``within_deg`` share either; summary.md
+  shows them as "no touchdown";
 * ``p95_rel_vz_m_s``: 95th percentile of |relative vertical speed| at pad touchdowns;
 * ``gate_to_touchdown_s``: median and p90 time from the landing gate (identification accurate
   enough, drone centred) to a pad touchdown; ``touched_down_within_s[T]``: share of ``n`` that
@@ -150,6 +152,12 @@ def _as_dict(value: object) -> dict[str, object]:
     return value
 
 
+def _no_touchdown(cell: dict[str, object]) -> int:
+    """Landings that never touched down: timed out or given up."""
+    outcomes = _as_dict(cell["outcomes"])
+    return int(_float(outcomes["timeout"])) + int(_float(outcomes["aborted"]))
+
+
 def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     within = _as_dict(cell["within_deg"])
     gate = _as_dict(cell["gate_to_touchdown_s"])
@@ -161,6 +169,7 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
         ("median tilt", _num(cell["median_tilt_deg"], "°")),
         ("p80 tilt", _num(cell["p80_tilt_deg"], "°")),
         ("failures", f"{cell['failures']} ({_pct(cell['failure_share'])})"),
+        ("no touchdown (timeout or given up)", str(_no_touchdown(cell))),
         ("p95 relative vertical speed", _num(cell["p95_rel_vz_m_s"], "m/s", 2)),
         ("gate to touchdown, median", _num(gate["median"], "s")),
         ("gate to touchdown, p90", _num(gate["p90"], "s")),
@@ -195,9 +204,9 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
     lines += [
         (
             "| scenario | wind | fidelity | method | n | ≤ 5° | ≤ 10° | ≤ 15° | ≤ 20° | median tilt "
-            "| failures | p95 rel. v_z | gate→touchdown median / p90 | aborts/landing |"
+            "| failures | no touchdown | p95 rel. v_z | gate→touchdown median / p90 | aborts/landing |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cells:
         within = _as_dict(c["within_deg"])
@@ -206,7 +215,7 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
             f"| {c['scenario']} | {_float(c['wind_m_s']):g} m/s | {c['fidelity']} | {c['method']} "
             f"| {c['n']} | "
             + " | ".join(_pct(within[str(x)]) for x in WITHIN_DEG)
-            + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} "
+            + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} | {_no_touchdown(c)} "
             f"| {_num(c['p95_rel_vz_m_s'], 'm/s', 2)} "
             f"| {_num(gate['median'], 's')} / {_num(gate['p90'], 's')} "
             f"| {_num(c['aborts_per_landing'], '', 2)} |"
