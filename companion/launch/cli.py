@@ -52,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sim.add_argument("--camera", choices=("pose", "image"), help="SITL camera: pose noise or rendered frames")
     sim.add_argument("--max-time", type=float, default=170.0, help="give up after this many seconds")
     sim.add_argument("--json", help="also write the report as JSON to this file")
+    sim.add_argument("--keep", metavar="DIR", help="keep both configs and both children's reports in DIR")
     sim.set_defaults(func=_sim)
 
 
@@ -101,7 +102,7 @@ def _sim(args: argparse.Namespace) -> int:
         camera=args.camera,
         max_time_s=args.max_time,
     )
-    report = asyncio.run(run_sim(cfg, opts))
+    report = asyncio.run(run_sim(cfg, opts, workdir=Path(args.keep) if args.keep else None))
     print(format_report(report))
     if args.json:
         Path(args.json).write_text(json.dumps(report.to_json(), indent=2))
