@@ -29,7 +29,9 @@ __all__ = [
     "ResultsWriter",
     "check_manifest",
     "config_fingerprint",
+    "last_command",
     "latest_by_key",
+    "note_run",
     "read_results",
 ]
 
@@ -126,11 +128,7 @@ def check_manifest(out_dir: Path, cfg: Config) -> None:
     path = out_dir / MANIFEST_NAME
     fingerprint = config_fingerprint(cfg)
     if path.exists():
-        try:
-            manifest = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as err:
-            raise ResultsFileError(f"cannot read {path}: {err}") from err
-        found = manifest.get("config_sha256") if isinstance(manifest, dict) else None
+        found = _read_manifest(out_dir).get("config_sha256")
         if found != fingerprint:
             raise ResultsFileError(
                 f"{out_dir} holds landings flown with another configuration (config_sha256 {found!r}, "
@@ -147,3 +145,38 @@ def check_manifest(out_dir: Path, cfg: Config) -> None:
         path.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
     except OSError as err:
         raise ResultsFileError(f"cannot write {path}: {err}") from err
+
+
+def _read_manifest(out_dir: Path) -> dict[str, object]:
+    path = out_dir / MANIFEST_NAME
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise ResultsFileError(f"cannot read {path}: {err}") from err
+    if not isinstance(manifest, dict):
+        raise ResultsFileError(f"{path} is not a JSON object")
+    return manifest
+
+
+def note_run(out_dir: Path, *, command: str | None, backend: str, started_utc: str, to_fly: int) -> None:
+    """Append this invocation to ``campaign.json``'s ``runs`` (after :func:`check_manifest`)."""
+    manifest = _read_manifest(out_dir)
+    runs = manifest.get("runs")
+    runs = runs if isinstance(runs, list) else []
+    runs.append({"command": command, "backend": backend, "started_utc": started_utc, "to_fly": to_fly})
+    manifest["runs"] = runs
+    path = out_dir / MANIFEST_NAME
+    try:
+        path.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
+    except OSError as err:
+        raise ResultsFileError(f"cannot write {path}: {err}") from err
+
+
+def last_command(out_dir: Path) -> str | None:
+    """The command line of the latest run noted in ``campaign.json`` (None if none was)."""
+    if not (out_dir / MANIFEST_NAME).exists():
+        return None
+    runs = _read_manifest(out_dir).get("runs")
+    commands = [r.get("command") for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
+    named = [c for c in commands if isinstance(c, str)]
+    return named[-1] if named else None

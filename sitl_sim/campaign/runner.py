@@ -8,6 +8,7 @@ same file gives the same summary whoever runs :func:`write_outputs`.
 
 from __future__ import annotations
 
+import datetime
 import json
 import logging
 import time
@@ -26,7 +27,9 @@ from sitl_sim.campaign.results import (
     RESULTS_NAME,
     ResultsWriter,
     check_manifest,
+    last_command,
     latest_by_key,
+    note_run,
     read_results,
 )
 from sitl_sim.campaign.summary import render_markdown, summarize
@@ -77,6 +80,8 @@ def run_campaign(
     keys = grid.landing_keys()
     todo = [k for k in keys if k not in finished or (retry_errors and finished[k].is_error)]
     skipped = len(keys) - len(todo)
+    started_utc = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    note_run(out_dir, command=command, backend=backend.name, started_utc=started_utc, to_fly=len(todo))
     _log.info(
         "campaign start",
         extra={"out": str(out_dir), "landings": len(keys), "resumed": skipped, "backend": backend.name},
@@ -118,7 +123,10 @@ def run_campaign(
 
 
 def write_outputs(out_dir: Path, *, command: str | None = None) -> dict[str, object]:
-    """Recompute summary.json, summary.md and the two plots from ``out_dir/results.jsonl``."""
+    """Recompute summary.json, summary.md and the two plots from ``out_dir/results.jsonl``.
+
+    ``command`` (default: the latest run's, from ``campaign.json``) heads summary.md."""
+    command = command if command is not None else last_command(out_dir)
     records = list(latest_by_key(read_results(out_dir / RESULTS_NAME)).values())
     summary = summarize(records)
     markdown = render_markdown(summary)
