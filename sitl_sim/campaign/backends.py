@@ -205,6 +205,10 @@ class DaskBackend:
     def name(self) -> str:
         return f"dask {self._address} x{self._workers}"
 
+    def close(self) -> None:
+        """Close the client (the cluster keeps running)."""
+        self._client.close()
+
     def run(
         self,
         landing: LandingFn,

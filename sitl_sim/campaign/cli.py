@@ -84,17 +84,21 @@ def _run(args: argparse.Namespace) -> int:
             backend = InlineBackend()
         else:
             backend = LocalPoolBackend(args.workers)
-        run = run_campaign(
-            grid,
-            cfg,
-            out_dir=out_dir,
-            backend=backend,
-            wall_limit_s=args.landing_timeout if args.landing_timeout > 0 else None,
-            retry_errors=args.retry_errors,
-            progress_stream=sys.stderr,
-            interactive=sys.stderr.isatty(),
-            command=_command_line(args, grid),
-        )
+        try:
+            run = run_campaign(
+                grid,
+                cfg,
+                out_dir=out_dir,
+                backend=backend,
+                wall_limit_s=args.landing_timeout if args.landing_timeout > 0 else None,
+                retry_errors=args.retry_errors,
+                progress_stream=sys.stderr,
+                interactive=sys.stderr.isatty(),
+                command=_command_line(args, grid),
+            )
+        finally:
+            if isinstance(backend, DaskBackend):
+                backend.close()
     except (CampaignError, ConfigError) as err:
         print(f"zerotilt campaign: {err}", file=sys.stderr)
         return 1

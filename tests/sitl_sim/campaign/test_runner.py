@@ -151,11 +151,13 @@ def test_dask_local_cluster_gives_identical_results(tmp_path: Path, spawnable: N
         distributed.LocalCluster(
             n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None
         ) as cluster,
-        distributed.Client(cluster) as client,
     ):
-        backend = DaskBackend(client)
+        backend = DaskBackend.connect(cluster.scheduler_address)
         assert backend.workers == 2
-        run = _run(tmp_path / "dask", backend, landing=raising_landing)
+        try:
+            run = _run(tmp_path / "dask", backend, landing=raising_landing)
+        finally:
+            backend.close()
     assert run.errors == 1
     dask_rows = _comparable(tmp_path / "dask")
     (error,) = [r for r in dask_rows if r["outcome"] == "error"]
@@ -227,3 +229,12 @@ def test_two_real_numeric_landings_in_calm_seas(tmp_path: Path) -> None:
         assert 0.0 < r.sim_time_s < 240.0
     (cell,) = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))["cells"]
     assert cell["within_deg"]["10"] == 1.0
+
+
+def test_an_unreachable_scheduler_is_a_clear_error() -> None:
+    pytest.importorskip("distributed")
+    from sitl_sim.campaign.backends import DaskBackend
+    from sitl_sim.campaign.errors import ClusterError
+
+    with pytest.raises(ClusterError, match=r"cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
+        DaskBackend.connect("tcp://127.0.0.1:9", timeout_s=0.5)
