@@ -82,6 +82,7 @@ _COMMAND_RETRY_S = 1.0  # the same mode/arming request is not re-sent faster tha
 _OFFBOARD_PRESTREAM_S = 0.5  # setpoints must have flowed this long before asking for OFFBOARD
 _FRAME_RECONNECT_S = 0.5
 _GIL_SWITCH_INTERVAL_S = 0.0005
+_WALL_OVERRUN_FACTOR = 3.0  # a tick later than 3 budgets (150 ms at 50 ms) is an overrun regardless
 _FRAME_CHUNK_BYTES = 1 << 22
 _MAX_TICK_FAILURES = 20  # consecutive control-tick exceptions before the app gives up commanding
 _HOLD_REQUEST_TIMEOUT_S = 2.0
@@ -115,6 +116,25 @@ def parse_frame_url(url: str) -> FrameSource:
     return FrameSource(kind="tcp", host=host, port=int(port))
 
 
+def _timed_tick(
+    setup: CoreSetup, state: CoreState, vehicle: VehicleStatus
+) -> tuple[CoreState, TickOutput, float]:
+    """:func:`tick` and the CPU time its thread spent on it (s); runs in the control thread."""
+    c0 = time.thread_time()
+    new, out = tick(setup, state, vehicle)
+    return new, out, time.thread_time() - c0
+
+
+def _budget_time(wall_s: float, cpu_s: float, cfg: Config) -> float:
+    """The compute time held against ``control.budget_s``: the tick's own CPU time, unless the
+    wall-clock latency is so long (beyond ``_WALL_OVERRUN_FACTOR`` budgets) that the setpoint is
+    late whatever the cause. On a dedicated flight computer the two agree; on a shared machine
+    the wall time also counts the wait for a free core, which says nothing about the solver."""
+    if wall_s > _WALL_OVERRUN_FACTOR * cfg.control.budget_s:
+        return wall_s
+    return cpu_s
+
+
 class _StopRequestedError(Exception):
     """Raised by the stopper task to end the task group on a stop request."""
 
@@ -124,7 +144,8 @@ class AppReport:
     """What the run did, for ``zerotilt run --report-json`` and the ``zerotilt sim`` landing report.
 
     Times are on the companion clock; ``land_gate_boot_s`` is the landing gate's last opening in
-    the autopilot's boot time (so it can be compared with the SITL's touchdown time).
+    the autopilot's boot time (so it can be compared with the SITL's touchdown time). ``mpc_ms``:
+    wall-clock latency of the control ticks that ran the MPC; ``mpc_cpu_ms``: their CPU time.
     """
 
     mission_state: str
@@ -138,6 +159,7 @@ class AppReport:
     setpoints_sent: int
     holds_sent: int
     mpc_ms: dict[str, float | None]
+    mpc_cpu_ms: dict[str, float | None]
     frames: int
     observations: int
     vision_rejected: int
@@ -160,6 +182,7 @@ class _Counters:
     rejections: Counter[str] = field(default_factory=Counter)
     tick_failures: int = 0
     mpc_ms: list[float] = field(default_factory=list)
+    mpc_cpu_ms: list[float] = field(default_factory=list)
     transitions: list[Transition] = field(default_factory=list)
 
 
@@ -425,18 +448,23 @@ class CompanionApp:
             snapshot = self.state
             t0 = time.perf_counter()
             try:
-                new, out = await loop.run_in_executor(self._control_pool, tick, self.setup, snapshot, vehicle)
+                new, out, cpu_s = await loop.run_in_executor(
+                    self._control_pool, _timed_tick, self.setup, snapshot, vehicle
+                )
             except (ArithmeticError, ValueError, LookupError, TypeError, RuntimeError) as err:
                 self._on_tick_failure(err, now_s)
             else:
-                elapsed_s = time.perf_counter() - t0
+                wall_s = time.perf_counter() - t0
                 self._counters.tick_failures = 0
                 # the tick owns mission and controller state; frames and identifications may have
                 # updated the rest of the core state meanwhile
                 self.state = replace(self.state, mission=new.mission, control=new.control)
-                self.state = report_compute(self.setup, self.state, out, elapsed_s)
+                self.state = report_compute(
+                    self.setup, self.state, out, _budget_time(wall_s, cpu_s, self.cfg)
+                )
                 if out.control is not None:
-                    self._counters.mpc_ms.append(1e3 * elapsed_s)
+                    self._counters.mpc_ms.append(1e3 * wall_s)
+                    self._counters.mpc_cpu_ms.append(1e3 * cpu_s)
                 self._carry_out(out, vehicle, now_s)
             self._last_tick_s = self.clock.now_s()
             self._maybe_identify(now_s)
@@ -596,11 +624,8 @@ class CompanionApp:
         m = self.state.mission
         offset = self.link.telemetry.clock_offset.offset_s
         gate_boot = None if m.land_gate_s is None or offset is None else m.land_gate_s - offset
-        mpc = np.asarray(self._counters.mpc_ms, dtype=np.float64)
-        mpc_ms: dict[str, float | None] = {
-            "p50": float(np.percentile(mpc, 50)) if mpc.size else None,
-            "p99": float(np.percentile(mpc, 99)) if mpc.size else None,
-        }
+        mpc_ms = _percentiles(self._counters.mpc_ms)
+        mpc_cpu_ms = _percentiles(self._counters.mpc_cpu_ms)
         log_path = None if self._logger is None else str(Path(self._logger.path).resolve())
         return AppReport(
             mission_state=m.state.value,
@@ -614,6 +639,7 @@ class CompanionApp:
             setpoints_sent=self.streamer.sent,
             holds_sent=self.streamer.holds_sent,
             mpc_ms=mpc_ms,
+            mpc_cpu_ms=mpc_cpu_ms,
             frames=self._counters.frames,
             observations=self._counters.observations,
             vision_rejected=self._counters.vision_rejected,
@@ -626,3 +652,11 @@ class CompanionApp:
             log=log_path,
             error=self._error,
         )
+
+
+def _percentiles(values_ms: list[float]) -> dict[str, float | None]:
+    arr = np.asarray(values_ms, dtype=np.float64)
+    if not arr.size:
+        return {"p50": None, "p99": None}
+    p50, p99 = np.percentile(arr, [50.0, 99.0])
+    return {"p50": float(p50), "p99": float(p99)}

@@ -68,6 +68,7 @@ class LandingReport:
     setpoint_interval_ms: dict[str, float]
     mpc_ms: dict[str, float | None]
     log: str | None
+    mpc_cpu_ms: dict[str, float | None] = dataclasses.field(default_factory=dict)
     mission_state: str
     wall_time_s: float
     detail: str
@@ -87,6 +88,7 @@ class LandingReport:
             "aborts": self.aborts,
             "setpoint_interval_ms": self.setpoint_interval_ms,
             "mpc_ms": self.mpc_ms,
+            "mpc_cpu_ms": self.mpc_cpu_ms,
             "log": self.log,
             "mission_state": self.mission_state,
             "wall_time_s": self.wall_time_s,
@@ -167,6 +169,7 @@ def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: floa
         "aborts": aborts,
         "setpoint_interval_ms": interval,
         "mpc_ms": mpc,
+        "mpc_cpu_ms": app.get("mpc_cpu_ms", {}),
         "log": app.get("log"),
         "mission_state": mission_state,
         "wall_time_s": wall_s,
@@ -200,7 +203,7 @@ def format_report(r: LandingReport) -> str:
     def num(v: float | None, fmt: str) -> str:
         return "-" if v is None else format(v, fmt)
 
-    iv, mpc = r.setpoint_interval_ms, r.mpc_ms
+    iv, mpc, cpu = r.setpoint_interval_ms, r.mpc_ms, r.mpc_cpu_ms
     lines = [
         f"outcome                {r.outcome}{'' if r.safe else '  (NOT a safe landing)'}",
         f"deck tilt at touchdown {num(r.tilt_deg, '.2f')} deg",
@@ -209,7 +212,10 @@ def format_report(r: LandingReport) -> str:
         f"gate to touchdown      {num(r.gate_to_touchdown_s, '.1f')} s",
         f"attempts / aborts      {r.attempts} / {r.aborts}",
         f"setpoint interval      p50 {iv['p50']:.1f}  p99 {iv['p99']:.1f}  max {iv['max']:.1f} ms",
-        f"MPC time               p50 {num(mpc.get('p50'), '.1f')}  p99 {num(mpc.get('p99'), '.1f')} ms",
+        (
+            f"MPC time               p50 {num(mpc.get('p50'), '.1f')}  p99 {num(mpc.get('p99'), '.1f')} ms"
+            f"  (CPU p50 {num(cpu.get('p50'), '.1f')}  p99 {num(cpu.get('p99'), '.1f')} ms)"
+        ),
         f"mission                {r.mission_state} ({r.detail})",
         f"wall time              {r.wall_time_s:.1f} s",
         f"log                    {r.log or '-'}",

@@ -140,3 +140,17 @@ def test_frame_urls_name_the_socket_or_the_device() -> None:
     assert parse_frame_url("device:2") == FrameSource(kind="device", device=2)
     with pytest.raises(LinkUrlError, match="not tcp:HOST:PORT"):
         parse_frame_url("udp:1.2.3.4:5")
+
+
+@pytest.mark.slow
+async def test_pad_occluded_while_tracking_goes_back_to_search(flight: Flight) -> None:
+    world = flight.sitl.world
+    original = world.delivered_frames
+    world.delivered_frames = lambda *a, **k: []  # type: ignore[method-assign]  # the camera sees nothing
+    try:
+        await flight.until(lambda: flight.state() is S.SEARCH, 6.0, "SEARCH")
+        assert "pad lost" in flight.reasons()[-1]
+        assert flight.app.streamer.active  # still commanding: climbing to find the pad again
+    finally:
+        world.delivered_frames = original  # type: ignore[method-assign]
+    await flight.until(lambda: flight.state() is S.ALIGN, 10.0, "ALIGN again")
