@@ -325,12 +325,11 @@ class CompanionApp:
 
     async def _socket_frames(self) -> None:
         """Frames from the camera socket (reconnecting while it is not up), capture times mapped
-        from the autopilot's boot time. Reads with ``asyncio.timeout`` so cancellation is never
-        lost to a read completing at the same time (Python 3.11's ``wait_for`` can swallow it
-        under a continuous stream)."""
+        from the autopilot's boot time. Plain reads, no ``wait_for``: Python 3.11's ``wait_for``
+        can swallow a cancellation when the read completes at the same moment, which under a
+        continuous stream hangs the shutdown."""
         src = self.frame_source
         host, port = src.host, src.port
-        timeout_s = self.cfg.mission.frame_timeout_s
         tel = self.link.telemetry
         while True:
             try:
@@ -342,18 +341,16 @@ class CompanionApp:
             _log.info("camera socket connected", extra={"address": f"{host}:{port}"})
             decoder = FrameDecoder()
             try:
-                while True:
-                    async with asyncio.timeout(timeout_s):
-                        chunk = await reader.read(_FRAME_CHUNK_BYTES)
-                    if not chunk:
-                        break
+                # no read timeout: a silent camera (pose mode sends nothing while the pad is out
+                # of view) is not a broken socket; the mission watches the frame age
+                while chunk := await reader.read(_FRAME_CHUNK_BYTES):
                     for raw in decoder.feed(chunk):
                         if isinstance(raw, WireImage):
                             self._on_frame(replace(raw, t_capture_s=tel.boot_to_local_s(raw.t_capture_s)))
                         else:
                             self._on_frame(replace(raw, t_s=tel.boot_to_local_s(raw.t_s)))
-            except (TimeoutError, ConnectionError) as err:
-                _log.warning("camera socket stalled or lost", extra={"error": repr(err)})
+            except ConnectionError as err:
+                _log.warning("camera socket lost", extra={"error": repr(err)})
             finally:
                 writer.close()
             await asyncio.sleep(_FRAME_RECONNECT_S)
