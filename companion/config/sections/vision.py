@@ -116,6 +116,11 @@ class VisionConfig:
             PadTag(tag_id=5, size_m=0.2, x_m=-0.2, y_m=0.2),
             PadTag(tag_id=6, size_m=0.2, x_m=-0.2, y_m=-0.2),
             PadTag(tag_id=7, size_m=0.2, x_m=0.2, y_m=-0.2),
+            # Four 0.1 m tags on the axes near the centre: from 0.3 m up to ~5 m, bridging the tiers.
+            PadTag(tag_id=12, size_m=0.1, x_m=0.17, y_m=0.0),
+            PadTag(tag_id=13, size_m=0.1, x_m=0.0, y_m=0.17),
+            PadTag(tag_id=14, size_m=0.1, x_m=-0.17, y_m=0.0),
+            PadTag(tag_id=15, size_m=0.1, x_m=0.0, y_m=-0.17),
             # A 2x2 cluster of 0.06 m tags around the pad centre: touchdown (0.3 m) up to ~4 m.
             PadTag(tag_id=8, size_m=0.06, x_m=0.04, y_m=0.04),
             PadTag(tag_id=9, size_m=0.06, x_m=-0.04, y_m=0.04),
