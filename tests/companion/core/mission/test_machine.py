@@ -416,3 +416,12 @@ def test_any_input_sequence_keeps_the_safety_invariants(seq: list[tuple[int, dic
             assert s.confidence_drops <= CFG.max_confidence_drops
             assert s.mpc_faults <= CFG.max_mpc_faults
             assert (s.outcome is Outcome.NONE) == (not state.terminal)
+
+
+def test_hold_resumes_when_the_idle_mpc_shows_no_new_fault() -> None:
+    f = _airborne_in_gather()
+    f.set(mpc=MpcHealth.OVERRUN, mpc_consecutive_overruns=CFG.mpc_overrun_limit)
+    assert f.tick().status.state is S.HOLD
+    f.set(mpc=MpcHealth.IDLE, mpc_consecutive_overruns=0)  # the MPC is not run while holding
+    out = f.run_until(S.ALIGN, max_s=CFG.mpc_recover_s + 0.2)
+    assert out.status.mpc_faults == 1
