@@ -194,6 +194,8 @@ class _Tally:
 
     full_ms: list[float] = dataclasses.field(default_factory=list)
     roi_ms: list[float] = dataclasses.field(default_factory=list)
+    full_cpu_ms: list[float] = dataclasses.field(default_factory=list)
+    roi_cpu_ms: list[float] = dataclasses.field(default_factory=list)
     tilt_err: list[float] = dataclasses.field(default_factory=list)
     pos_err: list[float] = dataclasses.field(default_factory=list)
     frames: int = 0
@@ -218,6 +220,8 @@ class _Tally:
             "full_p99_ms": _pct(self.full_ms, 99),
             "roi_p50_ms": _pct(self.roi_ms, 50),
             "roi_p99_ms": _pct(self.roi_ms, 99),
+            "full_cpu_p99_ms": _pct(self.full_cpu_ms, 99),
+            "roi_cpu_p99_ms": _pct(self.roi_cpu_ms, 99),
         }
 
 
@@ -228,9 +232,10 @@ def _rms(xs: Sequence[float]) -> float:
 def run_scene(s: Scene, ctx: VisionContext, detector: TagDetector, cam: CameraConfig, tally: _Tally) -> None:
     """Frame A on the full frame (pose error, full timing), frame B tracked from A (ROI timing)."""
     tally.frames += 1
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     step_a = process_frame(s.frame_a, 0.0, TrackState(), ctx, detector)
     tally.full_ms.append(1e3 * (time.perf_counter() - t0))
+    tally.full_cpu_ms.append(1e3 * (time.process_time() - c0))
     if isinstance(step_a.outcome, PoseEstimate):
         tally.detected_a += 1
         obs = deck_observation(step_a.outcome.pose, s.uav_a, cam, cov_rvec_tvec=step_a.outcome.cov_rvec_tvec)
@@ -241,9 +246,10 @@ def run_scene(s: Scene, ctx: VisionContext, detector: TagDetector, cam: CameraCo
         tally.tilt_err.extend([math.degrees(er), math.degrees(ep)])
         err = np.asarray(obs.pos_ned_m) - np.asarray(PAD_POS_NED_M)
         tally.pos_err.append(100.0 * float(np.linalg.norm(err)))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     step_b = process_frame(s.frame_b, FRAME_DT_S, step_a.state, ctx, detector)
     tally.roi_ms.append(1e3 * (time.perf_counter() - t0))
+    tally.roi_cpu_ms.append(1e3 * (time.process_time() - c0))
     tally.roi_used += int(step_b.searched_roi)
     if not isinstance(step_b.outcome, VisionRejection):
         tally.detected_b += 1
@@ -333,7 +339,8 @@ def _main(args: argparse.Namespace) -> int:
     head = (
         f"{'detector':<20} {'alt band m':>10} {'n':>4} {'det %':>6} {'full %':>6} {'roi %':>6} "
         f"{'tilt rms':>8} "
-        f"{'tilt p95':>8} {'pos cm':>7} {'full p50':>8} {'full p99':>8} {'roi p50':>8} {'roi p99':>8}"
+        f"{'tilt p95':>8} {'pos cm':>7} {'full p50':>8} {'full p99':>8} {'roi p50':>8} {'roi p99':>8} "
+        f"{'fullcpu99':>9} {'roicpu99':>8}"
     )
     print(head)
     print("-" * len(head))
@@ -343,13 +350,17 @@ def _main(args: argparse.Namespace) -> int:
             f"{100 * float(r['detection_rate']):>6.1f} {100 * float(r['full_detection_rate']):>6.1f} "
             f"{100 * float(r['roi_fraction']):>6.1f} {r['tilt_rms_deg']:>8.3f} {r['tilt_p95_deg']:>8.3f} "
             f"{r['pos_rms_cm']:>7.2f} {r['full_p50_ms']:>8.1f} {r['full_p99_ms']:>8.1f} "
-            f"{r['roi_p50_ms']:>8.1f} {r['roi_p99_ms']:>8.1f}"
+            f"{r['roi_p50_ms']:>8.1f} {r['roi_p99_ms']:>8.1f} "
+            f"{r['full_cpu_p99_ms']:>9.1f} {r['roi_cpu_p99_ms']:>8.1f}"
         )
     print(
         "(det %: pipeline on frame B with ROI from frame A and full-frame fallback; "
         "full %: frame A, full frame;"
     )
-    print(" tilt: deck roll/pitch error in the world frame, deg; times: detection + pose, ms)")
+    print(" tilt: deck roll/pitch error in the world frame, deg; times: detection + pose, ms, wall clock;")
+    print(
+        " cpu99: 99th percentile of the process CPU time per frame, ms: what a frame costs without contention)"
+    )
     print(
         f"tilt leak, drone tilted 0.3 rad rolling at 1 rad/s, 1-5 m, {int(leak['frames'])} frames: "
         f"attitude at capture time {leak['tilt_rms_deg_capture_time']:.3f} deg RMS, "
