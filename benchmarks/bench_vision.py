@@ -358,9 +358,7 @@ def _main(args: argparse.Namespace) -> int:
         "full %: frame A, full frame;"
     )
     print(" tilt: deck roll/pitch error in the world frame, deg; times: detection + pose, ms, wall clock;")
-    print(
-        " cpu99: 99th percentile of the process CPU time per frame, ms: what a frame costs without contention)"
-    )
+    print(" cpu99: 99th percentile of the process CPU time per frame, ms (the cost without contention))")
     print(
         f"tilt leak, drone tilted 0.3 rad rolling at 1 rad/s, 1-5 m, {int(leak['frames'])} frames: "
         f"attitude at capture time {leak['tilt_rms_deg_capture_time']:.3f} deg RMS, "
