@@ -28,7 +28,9 @@ import asyncio
 import dataclasses
 import logging
 import math
+import os
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Coroutine
@@ -82,6 +84,8 @@ _COMMAND_RETRY_S = 1.0  # the same mode/arming request is not re-sent faster tha
 _OFFBOARD_PRESTREAM_S = 0.5  # setpoints must have flowed this long before asking for OFFBOARD
 _FRAME_RECONNECT_S = 0.5
 _GIL_SWITCH_INTERVAL_S = 0.0005
+_VISION_NICE = 8  # nice increments of the worker threads (the loop thread keeps its own)
+_CONTROL_NICE = 3
 _WALL_OVERRUN_FACTOR = 3.0  # a tick later than 3 budgets (150 ms at 50 ms) is an overrun regardless
 _FRAME_CHUNK_BYTES = 1 << 22
 _MAX_TICK_FAILURES = 20  # consecutive control-tick exceptions before the app gives up commanding
@@ -114,6 +118,21 @@ def parse_frame_url(url: str) -> FrameSource:
     if scheme != "tcp" or not host or not port.isdigit():
         raise LinkUrlError(f"frame url {url!r} is not tcp:HOST:PORT or device:PATH")
     return FrameSource(kind="tcp", host=host, port=int(port))
+
+
+def _lower_priority(increment: int) -> None:
+    """Thread initializer: raise this worker thread's nice value (Linux: per-thread priority)."""
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + increment)
+    except (OSError, AttributeError) as err:  # not Linux, or not permitted: keep the default
+        _log.debug("worker priority unchanged", extra={"error": str(err)})
+
+
+def _worker_pool(name: str, nice_increment: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(
+        max_workers=1, thread_name_prefix=name, initializer=_lower_priority, initargs=(nice_increment,)
+    )
 
 
 def _timed_tick(
@@ -227,9 +246,11 @@ class CompanionApp:
         self._track = TrackState()
         self._vision_ctx = make_context(cfg.camera, cfg.vision)
         self._detector = TagDetector()
-        self._vision_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vision")
-        self._control_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="control")
-        self._identify_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="identify")
+        # the event loop (setpoint stream, telemetry) keeps the process's priority; the CPU-heavy
+        # workers run nicer, so on a busy computer the stream gets the core first
+        self._vision_pool = _worker_pool("vision", _VISION_NICE)
+        self._control_pool = _worker_pool("control", _CONTROL_NICE)
+        self._identify_pool = _worker_pool("identify", _VISION_NICE)
         self._identify_task: asyncio.Task[None] | None = None
         self._command_task: asyncio.Task[None] | None = None
         self._last_request_s: dict[str, float] = {}
