@@ -77,6 +77,13 @@ class MissionConfig:
         max=5.0,
         description="Below this height above the pad a lost pad no longer aborts (too close to see)",
     )
+    land_wait_height_m: float = param(
+        1.1,
+        unit="m",
+        min=0.2,
+        max=10.0,
+        description="Height above the pad to hold in LAND whenever J2 is off (prediction not trusted)",
+    )
     land_offset_max_m: float = param(
         0.5, unit="m", min=0.01, max=10.0, description="Horizontal offset above which landing is aborted"
     )

@@ -450,7 +450,11 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
     if state in (S.ALIGN, S.GATHER):
         return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
     if state is S.LAND:
-        return _offboard(Reference.LAND_ON_PAD, j2_enabled=not _battery_low(inp, cfg))
+        if _battery_low(inp, cfg):  # land now: straight onto the pad, no waiting for a level deck
+            return _offboard(Reference.LAND_ON_PAD, j2_enabled=False, height_above_pad_m=0.0)
+        # the height is what the controller tracks if J2 is switched off below us (the pipeline
+        # does so on any tick the predictor is not confident): wait there rather than dive
+        return _offboard(Reference.LAND_ON_PAD, j2_enabled=True, height_above_pad_m=cfg.land_wait_height_m)
     if state is S.REACQUIRE:
         target = _reacquire_target_alt(status, cfg)
         if target is not None and alt is not None and alt >= target:

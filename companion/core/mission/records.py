@@ -78,7 +78,8 @@ class Reference(enum.Enum):
     STOP = "stop"  # zero velocity, zero yaw rate (VelocitySetpoint.hold_at)
     CLIMB = "climb"  # straight up at ``climb_rate_m_s``
     TRACK_PAD = "track_pad"  # MPC, J1 only: over the pad at ``height_above_pad_m``
-    LAND_ON_PAD = "land_on_pad"  # MPC with J2 (``j2_enabled``): descend, touch down when level
+    LAND_ON_PAD = "land_on_pad"  # MPC with J2 (``j2_enabled``): descend, touch down when level;
+    # with J2 off it tracks ``height_above_pad_m`` (the waiting height, or 0 to land now)
     PRESS_DOWN = "press_down"  # straight down at ``descent_rate_m_s`` (after contact)
 
 

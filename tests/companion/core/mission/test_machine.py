@@ -146,6 +146,8 @@ def test_happy_path_from_the_ground_to_disarmed_on_the_pad() -> None:
     out = f.tick()
     assert out.status.state is S.LAND
     assert (out.command.reference, out.command.j2_enabled) == (Reference.LAND_ON_PAD, True)
+    # should J2 be switched off below us (prediction not trusted on a tick), wait, do not dive
+    assert out.command.height_above_pad_m == CFG.land_wait_height_m
     f.over_pad(0.2)
     f.set(landed=Landed.ON_GROUND)
     out = f.tick()
@@ -334,6 +336,7 @@ def test_low_battery_during_descent_finishes_on_the_pad_without_waiting() -> Non
     out = f.tick()
     assert out.status.state is S.LAND
     assert out.command.j2_enabled is False
+    assert out.command.height_above_pad_m == 0.0  # straight down onto the pad
 
 
 def test_autopilot_leaving_offboard_relinquishes_control() -> None:
