@@ -40,7 +40,13 @@ class ControlConfig:
         1200.0, unit="1/rad^2", min=0.0, max=1e6, description="Weight of the landing cost J2 (eq. 16)"
     )
     h_d_m: float = param(
-        1.1, unit="m", min=0.2, max=10.0, description="Waiting height of the landing barrier (eq. 18)"
+        0.6,
+        unit="m",
+        min=0.2,
+        max=10.0,
+        description="Waiting height of the landing barrier (eq. 18). The paper's 1.1 m, with the touchdown "
+        "envelope, waits too high to reach a harsh sea's short level windows: 0.6 m measured best "
+        "(lockstep harsh seas, numeric and fast fidelity)",
     )
     # --- S of eq. 16: state-error weights, per step -------------------------------------------------
     w_pos_xy: float = param(
@@ -117,6 +123,24 @@ class ControlConfig:
         min=0.0,
         max=2.0,
         description="While landing, J1's vertical reference lies this far below the predicted deck",
+    )
+    w_touchdown_envelope: float = param(
+        1000.0,
+        unit="s^2/m^2",
+        min=0.0,
+        max=1e9,
+        description="Weight of the touchdown-speed envelope (not in the paper; 0 = the paper's J2 alone): "
+        "descent faster than touchdown_speed_m_s + gain * height above the deck is penalised while landing",
+    )
+    touchdown_speed_m_s: float = param(
+        0.3, unit="m/s", min=0.0, max=3.0, description="Descent rate the envelope allows at the deck"
+    )
+    touchdown_envelope_gain_1_s: float = param(
+        1.5,
+        unit="1/s",
+        min=0.0,
+        max=20.0,
+        description="Envelope slope: extra descent rate per metre of height",
     )
     setpoint_lead_s: float = param(
         0.2,

@@ -472,6 +472,10 @@ def mpc_ne_step(
             tilt_sq_rad2=hz.tilt_sq_rad2,
             alpha_l=setup.cfg.alpha_l,
             h_d_m=setup.cfg.h_d_m,
+            w_envelope=setup.cfg.w_touchdown_envelope,
+            touchdown_speed_m_s=setup.cfg.touchdown_speed_m_s,
+            envelope_gain_1_s=setup.cfg.touchdown_envelope_gain_1_s,
+            deck_vz_ned_m_s=hz.deck_vz_ned_m_s,
         )
         result = solve_z(
             setup, s0[Z], refs[Z], float(u_now[Z]), landing, warm[Z] if state.plan is not None else None

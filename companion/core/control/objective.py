@@ -49,12 +49,33 @@ class AxisWeights:
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class LandingTerm:
-    """Data of J2 over the horizon: deck z (NED, m) and tilt² = roll² + pitch² (rad²), shape (M_p,)."""
+    """Data of J2 over the horizon: deck z (NED, m) and tilt² = roll² + pitch² (rad²), shape (M_p,).
+
+    The touchdown-speed envelope (our addition to the paper; off when ``w_envelope`` is 0) is a soft
+    limit on the descent rate that shrinks with the height above the deck:
+
+        J_env = w_envelope · Σ_m relu(v_m - vdeck_m - v_td - k·z̃_m)²,   z̃_m = deck_m - z_m   (NED, down +)
+
+    with v_td = ``touchdown_speed_m_s``, k = ``envelope_gain_1_s`` and vdeck the predicted heave rate
+    ``deck_vz_ned_m_s`` (so the limit is on the speed relative to the deck; zeros when not given).
+    It is linear in the states, so the term is convex; it makes the plan arrive at the deck at about v_td instead of diving through
+    the barrier at the speed limit (which the SITL's contact model classifies as a hard landing).
+    """
 
     deck_z_ned_m: FloatArray
     tilt_sq_rad2: FloatArray
     alpha_l: float
     h_d_m: float
+    w_envelope: float = 0.0
+    touchdown_speed_m_s: float = 0.3
+    envelope_gain_1_s: float = 1.5
+    deck_vz_ned_m_s: FloatArray | None = None
+
+    def envelope_speed_m_s(self) -> FloatArray | float:
+        """The allowed descent rate at zero height: v_td plus the deck's own heave rate, (M_p,) or scalar."""
+        if self.deck_vz_ned_m_s is None:
+            return self.touchdown_speed_m_s
+        return self.touchdown_speed_m_s + self.deck_vz_ned_m_s
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -128,6 +149,12 @@ class AxisProblem:
             f, df, _ = landing_f(z_tilde, landing.h_d_m)
             cost += landing.alpha_l * float(f @ landing.tilt_sq_rad2)
             gy[:n_p] -= landing.alpha_l * df * landing.tilt_sq_rad2
+            if landing.w_envelope > 0.0:
+                k = landing.envelope_gain_1_s
+                ex_env = np.maximum(y[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k * z_tilde, 0.0)
+                cost += landing.w_envelope * float(ex_env @ ex_env)
+                gy[n_p : 2 * n_p] += 2.0 * landing.w_envelope * ex_env
+                gy[:n_p] += 2.0 * landing.w_envelope * k * ex_env
         grad = lifted.g.T @ gy + 2.0 * wt.w_dinput * (lifted.diff.T @ h)
         if bound_grad is not None:
             grad += bound_grad
@@ -148,10 +175,14 @@ class AxisProblem:
         t_w = wt.w_dinput
         lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
         w_soft, u_max = wt.w_soft, wt.u_max
+        w_env = 0.0
         if landing is not None:
             deck_minus_ref = landing.deck_z_ned_m - ref[:n_p]  # z̃ = deck - y = deck_minus_ref - err_p
             weight = landing.alpha_l * landing.tilt_sq_rad2
             h_d = landing.h_d_m
+            w_env, k_env = landing.w_envelope, landing.envelope_gain_1_s
+            # excess = v - v_td - k z̃ = err_v + k err_p + (ref_v - v_td - k deck_minus_ref)
+            env_offset = ref[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k_env * deck_minus_ref
         ref_va = ref[n_p:]
 
         def fun(u: FloatArray) -> tuple[float, FloatArray]:
@@ -171,6 +202,11 @@ class AxisProblem:
                 f, df, _ = landing_f(deck_minus_ref - err[:n_p], h_d)
                 cost += float(f @ weight)
                 gy[:n_p] -= df * weight
+                if w_env > 0.0:
+                    ex_env = np.maximum(err[n_p : 2 * n_p] + k_env * err[:n_p] + env_offset, 0.0)
+                    cost += w_env * float(ex_env @ ex_env)
+                    gy[n_p : 2 * n_p] += 2.0 * w_env * ex_env
+                    gy[:n_p] += 2.0 * w_env * k_env * ex_env
             grad = g_t @ gy
             lh = h.copy()
             lh[:-1] -= h[1:]
@@ -210,6 +246,13 @@ class AxisProblem:
             if active.any():
                 gp = lifted.g[:n_p][active]
                 hess += gp.T @ (curv[active, None] * gp)
+            if landing.w_envelope > 0.0:
+                k = landing.envelope_gain_1_s
+                z_tilde = landing.deck_z_ned_m - y[:n_p]
+                on = y[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k * z_tilde > 0.0
+                if on.any():
+                    ge = lifted.g[n_p : 2 * n_p][on] + k * lifted.g[:n_p][on]
+                    hess += 2.0 * landing.w_envelope * (ge.T @ ge)
         return hess
 
     # ---------------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import nlopt
 import numpy as np
 
 from companion.config.sections.control import ControlConfig
@@ -85,3 +86,74 @@ def test_input_bounds_hold_on_convex_axes() -> None:
     u = tight.xy.solve_convex(s0, ref, 0.0)
     assert np.abs(u).max() <= 2.0 + 1e-9
     assert np.abs(u).max() > 1.9  # the bound is active, not trivially satisfied
+
+
+def _enveloped(rng: np.random.Generator) -> LandingTerm:
+    base = _landing(rng)
+    deck_vz = np.gradient(base.deck_z_ned_m, CFG.dt_pred_s)
+    return replace(base, w_envelope=CFG.w_touchdown_envelope, deck_vz_ned_m_s=deck_vz)
+
+
+def test_envelope_gradient_and_hessian_match_finite_differences() -> None:
+    rng = np.random.default_rng(11)
+    problem = SETUP.z
+    landing = _enveloped(rng)
+    s0 = np.array([-0.5, 1.5, 0.0])  # 0.5 m above the deck, already sinking at 1.5 m/s: envelope active
+    ref = np.zeros(3 * N_P)
+    ref[:N_P] = landing.deck_z_ned_m + 0.2
+    u = rng.normal(scale=3.0, size=problem.n_inputs)
+    cost, grad, y = problem.cost_grad(u, s0, ref, 0.0, landing)
+    z_tilde = landing.deck_z_ned_m - y[:N_P]
+    excess = y[N_P : 2 * N_P] - landing.envelope_speed_m_s() - CFG.touchdown_envelope_gain_1_s * z_tilde
+    assert (excess > 0.0).any(), "the trial did not exercise the envelope"
+    eps = 1e-6
+    fd = np.array(
+        [
+            (
+                problem.cost_grad(u + eps * e, s0, ref, 0.0, landing)[0]
+                - problem.cost_grad(u - eps * e, s0, ref, 0.0, landing)[0]
+            )
+            / (2 * eps)
+            for e in np.eye(problem.n_inputs)
+        ]
+    )
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(grad).max()))
+    fast_cost, fast_grad = problem.evaluator(s0, ref, 0.0, landing)(u)
+    assert abs(fast_cost - cost) <= 1e-9 * max(1.0, abs(cost))
+    np.testing.assert_allclose(fast_grad, grad, rtol=1e-9, atol=1e-9)
+
+
+def test_envelope_slows_the_arrival_at_the_deck() -> None:
+    """Descending onto a level deck from 0.5 m: with the envelope the plan reaches the deck at about
+    touchdown_speed_m_s; the paper's J2 alone lets J1 pull it in faster."""
+    t = np.arange(1, N_P + 1) * CFG.dt_pred_s
+    flat = LandingTerm(
+        deck_z_ned_m=np.zeros(N_P), tilt_sq_rad2=np.zeros(N_P), alpha_l=CFG.alpha_l, h_d_m=CFG.h_d_m
+    )
+    s0 = np.array([-0.5, 0.8, 0.0])
+    ref = np.zeros(3 * N_P)
+    ref[:N_P] = CFG.landing_sink_m
+
+    def arrival_speed(term: LandingTerm) -> float:
+        u = SETUP.z.solve_convex(s0, ref, 0.0)
+        fun = SETUP.z.evaluator(s0, ref, 0.0, term)
+        opt = nlopt.opt(nlopt.LD_LBFGS, u.size)
+
+        def f(x: np.ndarray, g: np.ndarray) -> float:
+            c, gr = fun(x)
+            if g.size:
+                g[:] = gr
+            return c
+
+        opt.set_min_objective(f)
+        opt.set_maxeval(400)
+        x = opt.optimize(u)
+        y = SETUP.z.lifted.rollout(s0, x)
+        crossing = np.flatnonzero(y[:N_P] >= 0.0)
+        assert crossing.size, f"the plan never reached the deck within {t[-1]:.1f} s"
+        return float(y[N_P + crossing[0]])
+
+    free = arrival_speed(flat)
+    enveloped = arrival_speed(replace(flat, w_envelope=CFG.w_touchdown_envelope))
+    assert enveloped < free
+    assert enveloped < CFG.touchdown_speed_m_s + 0.25, f"arrives at {enveloped:.2f} m/s"
