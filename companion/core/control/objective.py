@@ -58,8 +58,9 @@ class LandingTerm:
 
     with v_td = ``touchdown_speed_m_s``, k = ``envelope_gain_1_s`` and vdeck the predicted heave rate
     ``deck_vz_ned_m_s`` (so the limit is on the speed relative to the deck; zeros when not given).
-    It is linear in the states, so the term is convex; it makes the plan arrive at the deck at about v_td instead of diving through
-    the barrier at the speed limit (which the SITL's contact model classifies as a hard landing).
+    It is linear in the states, so the term is convex; it makes the plan arrive at the deck at about
+    v_td instead of diving through the barrier at the speed limit (which the SITL's contact model
+    classifies as a hard landing).
     """
 
     deck_z_ned_m: FloatArray
