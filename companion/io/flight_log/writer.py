@@ -51,9 +51,20 @@ __all__ = ["FlightLogWriter", "FlightLogger", "LoggerStats", "epoch_offset_ns_no
 _log = logging.getLogger(__name__)
 
 
+_CHUNK_MAX_BYTES = 128 * 1024  # rosbags' own bound is 1 MiB; a smaller one bounds a crash's loss by size too
+
+
 class _FlushingMcapWriter(McapWriter):
     """rosbags' MCAP storage with a way to end the pending chunk and push it to the OS, and chunk
-    CRCs (rosbags writes 0, "no checksum"), so a reader can tell a damaged chunk from a good one."""
+    CRCs (rosbags writes 0, "no checksum"), so a reader can tell a damaged chunk from a good one.
+
+    Chunks also end at ``_CHUNK_MAX_BYTES``, so a burst of records (or a log written faster than
+    wall time, as in tests and replays) never piles up in one chunk that a truncation loses whole."""
+
+    def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
+        super().write(connection, timestamp, data)
+        if self.chunk.bio.tell() > _CHUNK_MAX_BYTES:
+            self.close_chunk()
 
     def close_chunk(self) -> None:
         raw = self.chunk.bio.getvalue()
