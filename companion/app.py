@@ -476,7 +476,8 @@ class CompanionApp:
                 self._counters.tick_failures = 0
                 # the tick owns mission and controller state; frames and identifications may have
                 # updated the rest of the core state meanwhile
-                self.state = replace(self.state, mission=new.mission, control=new.control)
+                self.state = replace(self.state, mission=new.mission, control=new.control, plan=new.plan)
+                self._log_prediction(out, snapshot)
                 self.state = report_compute(
                     self.setup, self.state, out, _budget_time(wall_s, cpu_s, self.cfg)
                 )
@@ -578,9 +579,17 @@ class CompanionApp:
             return
         self.state, window = identification_window(self.setup, self.state, now_s)
         if window is not None:
-            self._identify_task = asyncio.create_task(self._identify(window), name="identify")
+            if self._logger is not None:
+                from companion.io.flight_log import IdentificationStarted
 
-    async def _identify(self, window: ObservationWindow) -> None:
+                self._logger.log(
+                    IdentificationStarted(
+                        t_s=now_s, method=self.setup.estimator.method, n_observations=self.state.waves.n_obs
+                    )
+                )
+            self._identify_task = asyncio.create_task(self._identify(window, now_s), name="identify")
+
+    async def _identify(self, window: ObservationWindow, t_started_s: float) -> None:
         loop = asyncio.get_running_loop()
         try:
             modes: IdentifiedModes = await loop.run_in_executor(
@@ -589,7 +598,16 @@ class CompanionApp:
         except WavesError as err:
             _log.warning("identification failed", extra={"error": str(err)})
             return
+        n_before = self.state.waves.n_obs
         self.state = apply_identification(self.setup, self.state, modes)
+        if self._logger is not None:
+            from companion.io.flight_log import identification_record
+
+            self._logger.log(
+                identification_record(
+                    self.clock.now_s(), modes, t_started_s=t_started_s, n_observations=n_before
+                )
+            )
 
     async def _watchdog(self) -> None:
         notifier = self._notifier
@@ -625,6 +643,24 @@ class CompanionApp:
     def _log_record(self, record: Any) -> None:
         if self._logger is not None:
             self._logger.log(record)
+
+    def _log_prediction(self, out: TickOutput, snapshot: CoreState) -> None:
+        """The prediction the tick used, keyed by the snapshot's counts so replay can re-make it; a
+        held (not-yet-ready) prediction is logged under its own method name."""
+        if self._logger is None or out.prediction is None:
+            return
+        from companion.io.flight_log import PredictionRecord
+
+        est = out.prediction_source == "estimator"
+        self._logger.log(
+            PredictionRecord(
+                t_s=out.t_s,
+                method=self.setup.estimator.method if est else out.prediction_source,
+                prediction=out.prediction,
+                n_observations=snapshot.waves.n_obs,
+                n_identifications=snapshot.waves.n_ident,
+            )
+        )
 
     def _log_transition(self, tr: Transition) -> None:
         if self._logger is None:

@@ -203,6 +203,8 @@ class TickOutput:
 
     ``setpoint`` is what to stream now, or None when the mission says stop commanding (link lost,
     relinquished, done). ``command`` carries the mode/arming requests for the shell to carry out.
+    ``prediction_source`` says where ``prediction`` came from: ``estimator``, ``held`` (the last
+    observed deck pose held constant, before the estimator is ready) or ``truth``; "" when none.
     """
 
     t_s: float
@@ -212,6 +214,7 @@ class TickOutput:
     health: WaveHealth
     prediction: DeckPrediction | None
     control: ControlOutput | None
+    prediction_source: str = ""
 
 
 def tick(
@@ -234,6 +237,7 @@ def tick(
     state = replace(state, mission=step.status)
     setpoint: VelocitySetpoint | None
     prediction: DeckPrediction | None = None
+    source = ""
     control: ControlOutput | None = None
     ref = command.reference
     if ref not in (Reference.TRACK_PAD, Reference.LAND_ON_PAD):
@@ -253,7 +257,10 @@ def tick(
     elif vehicle.uav is None or state.pad is None:
         setpoint = VelocitySetpoint.hold_at(t_s)
     else:
-        prediction = truth_prediction if truth_prediction is not None else _prediction(setup, state, t_s)
+        if truth_prediction is not None:
+            prediction, source = truth_prediction, "truth"
+        else:
+            prediction, source = _prediction(setup, state, t_s)
         landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
         if landing and truth_prediction is None and not health.confident:
             landing = False  # never descend on a prediction the estimator does not trust
@@ -274,6 +281,7 @@ def tick(
         health=health,
         prediction=prediction,
         control=control,
+        prediction_source=source,
     )
 
 
@@ -321,24 +329,26 @@ def _reference_state(uav: UavState, plan: PredictedTrajectory | None, t_s: float
     )
 
 
-def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> DeckPrediction:
+def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPrediction, str]:
     """The estimator's prediction over the MPC horizon, or — before it is ready — the last
-    observed deck pose held constant (enough to track the pad; landing is gated on confidence)."""
+    observed deck pose held constant (enough to track the pad; landing is gated on confidence);
+    with its source, ``estimator`` or ``held``."""
     c = setup.cfg.control
     n = setup.prediction_n
     pred = setup.estimator.predict(state.waves, t_s, c.dt_pred_s, n)
     if not isinstance(pred, NotReady):
-        return pred
+        return pred, "estimator"
     if state.pad is None:
         raise ValueError("no pad observation to hold")  # tick() checks state.pad first
     last = state.pad.last
-    return DeckPrediction(
+    held = DeckPrediction(
         t0_s=t_s,
         dt_s=c.dt_pred_s,
         roll_rad=np.full(n, last.roll_rad),
         pitch_rad=np.full(n, last.pitch_rad),
         z_ned_m=np.full(n, state.pad.pos_ned_m[2]),
     )
+    return held, "held"
 
 
 def _mission_input(
