@@ -92,7 +92,7 @@ class LandingResult:
     the contact limits), ``missed`` (touched down off the pad), ``timeout`` (no touchdown within
     the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at the first
     touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
-    offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's last opening to
+    offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's first opening to
     touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults.
     """
 
@@ -303,7 +303,7 @@ class _Episode:
                 detail=f"mission ended in {status.state.value}: {_trail(self.transitions)}",
                 **common,
             )
-        gate = status.land_gate_s
+        gate = _first_gate_s(self.transitions)
         return LandingResult(
             outcome=_outcome_name(touch),
             tilt_deg=math.degrees(touch.deck_tilt_rad),
@@ -313,6 +313,12 @@ class _Episode:
             detail=f"touched {touch.surface.value}; mission ended in {status.state.value}",
             **common,
         )
+
+
+def _first_gate_s(transitions: list[Transition]) -> float | None:
+    """When the landing gate first opened (the first entry into LAND): the paper's "time from the
+    FFT threshold" counts from there, whatever aborts and retries followed."""
+    return next((t.t_s for t in transitions if t.to_state is MissionState.LAND), None)
 
 
 def _trail(transitions: list[Transition], last: int = 4) -> str:
