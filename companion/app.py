@@ -45,7 +45,14 @@ from companion import __version__
 from companion.config.loader import dump_toml
 from companion.config.model import Config
 from companion.core.clock import Clock
-from companion.core.mission.records import Landed, MissionCommand, ModeRequest, MpcHealth, Transition
+from companion.core.mission.records import (
+    Landed,
+    MissionCommand,
+    MissionState,
+    ModeRequest,
+    MpcHealth,
+    Transition,
+)
 from companion.core.pipeline import (
     CoreSetup,
     CoreState,
@@ -162,8 +169,9 @@ class _StopRequestedError(Exception):
 class AppReport:
     """What the run did, for ``zerotilt run --report-json`` and the ``zerotilt sim`` landing report.
 
-    Times are on the companion clock; ``land_gate_boot_s`` is the landing gate's last opening in
-    the autopilot's boot time (so it can be compared with the SITL's touchdown time). ``mpc_ms``:
+    Times are on the companion clock; ``land_gate_s`` is the landing gate's first opening (the first
+    entry into LAND: later openings after aborts do not restart the count) and ``land_gate_boot_s``
+    the same in the autopilot's boot time (so it can be compared with the SITL's touchdown time). ``mpc_ms``:
     wall-clock latency of the control ticks that ran the MPC; ``mpc_cpu_ms``: their CPU time.
     """
 
@@ -677,7 +685,8 @@ class CompanionApp:
     def report(self) -> AppReport:
         m = self.state.mission
         offset = self.link.telemetry.clock_offset.offset_s
-        gate_boot = None if m.land_gate_s is None or offset is None else m.land_gate_s - offset
+        gate_s = next((tr.t_s for tr in self._counters.transitions if tr.to_state is MissionState.LAND), None)
+        gate_boot = None if gate_s is None or offset is None else gate_s - offset
         mpc_ms = _percentiles(self._counters.mpc_ms)
         mpc_cpu_ms = _percentiles(self._counters.mpc_cpu_ms)
         log_path = None if self._logger is None else str(Path(self._logger.path).resolve())
@@ -686,7 +695,7 @@ class CompanionApp:
             outcome=m.outcome.value,
             attempts=m.attempts,
             aborts=m.reacquires + m.confidence_drops + m.mpc_faults,
-            land_gate_s=m.land_gate_s,
+            land_gate_s=gate_s,
             land_gate_boot_s=gate_boot,
             touchdown_s=m.touchdown_s,
             setpoint_interval_ms=self.streamer.interval_stats().as_dict(),
