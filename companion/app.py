@@ -80,7 +80,7 @@ from companion.io.frame_wire import FrameDecoder, WireImage
 from companion.io.mavlink_link import MavlinkLink
 from companion.io.sd_notify import SdNotifier
 from companion.io.setpoint_streamer import SetpointStreamer
-from companion.io.telemetry import Heartbeat, LandedState, Px4AutoSubMode, Px4MainMode
+from companion.io.telemetry import Heartbeat, Px4AutoSubMode, Px4MainMode
 from companion.io.transports import Transport, make_transport
 
 __all__ = ["AppReport", "CompanionApp", "FrameSource", "parse_frame_url"]
@@ -97,12 +97,6 @@ _WALL_OVERRUN_FACTOR = 3.0  # a tick later than 3 budgets (150 ms at 50 ms) is a
 _FRAME_CHUNK_BYTES = 1 << 22
 _MAX_TICK_FAILURES = 20  # consecutive control-tick exceptions before the app gives up commanding
 _HOLD_REQUEST_TIMEOUT_S = 2.0
-_LANDED = {
-    LandedState.ON_GROUND: Landed.ON_GROUND,
-    LandedState.IN_AIR: Landed.IN_AIR,
-    LandedState.TAKEOFF: Landed.IN_AIR,
-    LandedState.LANDING: Landed.IN_AIR,
-}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -460,7 +454,7 @@ class CompanionApp:
             telemetry_age_s=max(0.0, tel.state_age_s(now_s)),
             armed=hb is not None and hb.armed,
             offboard=hb is not None and hb.offboard,
-            landed=_LANDED.get(tel.landed_state, Landed.UNKNOWN),
+            landed=Landed.from_mav_landed_state(tel.landed_state),
             battery_frac=None if battery is None else battery.remaining_frac,
         )
 

@@ -47,7 +47,7 @@ from companion.core.vision.pipeline import TrackState, make_context, process_fra
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import WavesError
-from sitl_sim.autopilot import LandedState, Px4Mode
+from sitl_sim.autopilot import Px4Mode
 from sitl_sim.camera import CameraFrame
 from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
@@ -197,9 +197,7 @@ class _Episode:
         c = self.cfg.control
         times = t_s + c.dt_pred_s * np.arange(self.setup.prediction_n, dtype=np.float64)
         roll, pitch, z = self.sim.world.boat.deck.sample(times)
-        base_z = self.sim.world.boat.pose(t_s).pos_ned_m[2] - float(
-            self.sim.world.boat.deck.sample(np.array([t_s]))[2][0]
-        )
+        base_z = self.cfg.sim.boat_pos_ned_m[2]  # the pad's z is the boat's plus the scenario's heave
         return DeckPrediction(t0_s=t_s, dt_s=c.dt_pred_s, roll_rad=roll, pitch_rad=pitch, z_ned_m=z + base_z)
 
     # -- the shell's duties: carry out the mission's requests --------------------------------
@@ -225,12 +223,6 @@ class _Episode:
 
     def _vehicle(self) -> VehicleStatus:
         sim = self.sim
-        landed = {
-            LandedState.ON_GROUND: Landed.ON_GROUND,
-            LandedState.IN_AIR: Landed.IN_AIR,
-            LandedState.TAKEOFF: Landed.IN_AIR,
-            LandedState.LANDING: Landed.IN_AIR,
-        }.get(sim.landed_state, Landed.UNKNOWN)
         return VehicleStatus(
             t_s=sim.t_s,
             uav=self.samples[-1],
@@ -238,7 +230,7 @@ class _Episode:
             telemetry_age_s=0.0,
             armed=sim.armed,
             offboard=sim.mode is Px4Mode.OFFBOARD,
-            landed=landed,
+            landed=Landed.from_mav_landed_state(sim.landed_state),
             battery_frac=sim.battery().remaining_frac,
         )
 

@@ -63,6 +63,16 @@ class Landed(enum.Enum):
     ON_GROUND = "on_ground"
     IN_AIR = "in_air"
 
+    @classmethod
+    def from_mav_landed_state(cls, value: int) -> Landed:
+        """Reduce a MAV_LANDED_STATE value (EXTENDED_SYS_STATE.landed_state): 1 ON_GROUND; 2 IN_AIR,
+        3 TAKEOFF, 4 LANDING are in the air; anything else (0 UNDEFINED, unknown values) is UNKNOWN."""
+        if value == 1:
+            return cls.ON_GROUND
+        if value in (2, 3, 4):
+            return cls.IN_AIR
+        return cls.UNKNOWN
+
 
 class MpcHealth(enum.Enum):
     OK = "ok"  # the last iteration finished within budget

@@ -428,3 +428,12 @@ def test_hold_resumes_when_the_idle_mpc_shows_no_new_fault() -> None:
     f.set(mpc=MpcHealth.IDLE, mpc_consecutive_overruns=0)  # the MPC is not run while holding
     out = f.run_until(S.ALIGN, max_s=CFG.mpc_recover_s + 0.2)
     assert out.status.mpc_faults == 1
+
+
+def test_mav_landed_state_reduces_to_three_values() -> None:
+    from companion.core.mission.records import Landed
+
+    assert Landed.from_mav_landed_state(1) is Landed.ON_GROUND
+    assert [Landed.from_mav_landed_state(v) for v in (2, 3, 4)] == [Landed.IN_AIR] * 3
+    assert Landed.from_mav_landed_state(0) is Landed.UNKNOWN
+    assert Landed.from_mav_landed_state(99) is Landed.UNKNOWN
