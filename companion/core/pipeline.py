@@ -33,6 +33,7 @@ from companion.core.control.records import (
     ControllerState,
     ControlOutput,
     ControlReference,
+    HoldReason,
     PredictedTrajectory,
 )
 from companion.core.mission import machine as mission
@@ -290,7 +291,7 @@ def report_compute(setup: CoreSetup, state: CoreState, output: TickOutput, elaps
     mission sees overruns; a controller that held because its solver failed counts as FAILED."""
     if output.control is None:
         return replace(state, mpc_health=MpcHealth.IDLE, mpc_overruns=0)
-    if output.control.reason.name == "SOLVER_FAILURE":
+    if output.control.reason is HoldReason.SOLVER_FAILURE:
         return replace(state, mpc_health=MpcHealth.FAILED, mpc_overruns=state.mpc_overruns)
     if not math.isfinite(elapsed_s) or elapsed_s > setup.cfg.control.budget_s:
         return replace(state, mpc_health=MpcHealth.OVERRUN, mpc_overruns=state.mpc_overruns + 1)
