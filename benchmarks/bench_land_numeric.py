@@ -3,7 +3,9 @@
 A 3 m landing manoeuvre onto a deck moving per the ``harsh`` and ``paper-gazebo`` scenarios of
 :mod:`sitl_sim.seas`, the future deck motion known exactly (each method receives the true future as its
 prediction, as in the paper's numerical comparison), the plant = the UAV model plus a first-order
-velocity-tracking lag (the autopilot). Every method flies the same seeds. Lockstep simulated time: the
+velocity-tracking lag (the autopilot). Each iteration starts from the measured position with the
+previous plan's derivatives (:func:`companion.core.control.anchor.plan_anchored_state`), exactly as
+the companion flies the controller. Every method flies the same seeds. Lockstep simulated time: the
 plant is integrated in closed form between controller steps; the controller's compute time is measured
 but does not advance the simulation.
 
@@ -30,8 +32,9 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.config.sections.control import ControlConfig
+from companion.core.control.anchor import plan_anchored_state
 from companion.core.control.methods import METHOD_NAMES, LandingMethod, make_method
-from companion.core.control.records import ControlReference
+from companion.core.control.records import ControlReference, PredictedTrajectory
 from companion.core.records import DeckPrediction, UavState
 from sitl_sim.seas import DeckMotion, make_deck_motion
 
@@ -80,6 +83,7 @@ def fly_landing(
     yaw_rate = 0.0
     ref = ControlReference(pad_pos_ned_m=(0.0, 0.0, 0.0), yaw_rad=0.0, height_above_deck_m=START_HEIGHT_M)
     state = method.initial_state(seed)
+    plan: PredictedTrajectory | None = None
     period = 1.0 / cfg.rate_hz
     n_sub = max(round(period / SUBSTEP_S), 1)
     sub_t = SUBSTEP_S * np.arange(1, n_sub + 1)
@@ -100,9 +104,9 @@ def fly_landing(
         )
         prediction = _prediction(deck, t, method.prediction_horizon_s)
         c0 = time.perf_counter()
-        out = method.step(state, uav, ref, prediction, True, t)
+        out = method.step(state, plan_anchored_state(uav, plan, t, cfg.dt_pred_s), ref, prediction, True, t)
         step_times.append(time.perf_counter() - c0)
-        state = out.state
+        state, plan = out.state, out.trajectory
         v_cmd = np.array(out.setpoint.vel_ned_m_s)
         # closed-form first-order lag over the control period, on the 10 ms grid
         dv = vel - v_cmd

@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from companion.config.model import Config
+from companion.core.control.anchor import plan_anchored_state
 from companion.core.control.methods import LandingMethod, make_method
 from companion.core.control.records import (
     ControllerState,
@@ -270,7 +271,7 @@ def tick(
             yaw_rad=vehicle.uav.yaw_rad,
             height_above_deck_m=command.height_above_pad_m,
         )
-        uav = _reference_state(vehicle.uav, state.plan, t_s, setup.cfg.control.dt_pred_s)
+        uav = plan_anchored_state(vehicle.uav, state.plan, t_s, setup.cfg.control.dt_pred_s)
         control = setup.controller.step(state.control, uav, reference, prediction, landing, t_s)
         state = replace(state, control=control.state, plan=control.trajectory)
         setpoint = control.setpoint
@@ -296,38 +297,6 @@ def report_compute(setup: CoreSetup, state: CoreState, output: TickOutput, elaps
     if not math.isfinite(elapsed_s) or elapsed_s > setup.cfg.control.budget_s:
         return replace(state, mpc_health=MpcHealth.OVERRUN, mpc_overruns=state.mpc_overruns + 1)
     return replace(state, mpc_health=MpcHealth.OK, mpc_overruns=0)
-
-
-_PLAN_FRESH_S = 0.25
-
-
-def _reference_state(uav: UavState, plan: PredictedTrajectory | None, t_s: float, dt_s: float) -> UavState:
-    """The state the MPC starts from: the measured position and heading, with the velocity,
-    acceleration and heading rate of the previous plan at ``t_s``.
-
-    Starting from the measured velocity would make the velocity setpoint follow whatever the wind
-    does to the drone (the MPC's next state inherits the measured drift, the autopilot's velocity
-    loop then sees no error): a positive feedback the SITL shows as the drone being blown off the
-    pad. Anchoring the derivatives to the plan (a reference model, as in MRS-style trackers) keeps
-    the position feedback and leaves disturbance rejection to the autopilot's velocity loop.
-    Before the first plan, or when the last one is older than ``_PLAN_FRESH_S``, the measured state
-    is used (a smooth take-over).
-    """
-    if plan is None or plan.t_s.size < 3:
-        return uav
-    k = round((t_s - float(plan.t_s[0])) / dt_s)
-    if k < 1 or k > min(plan.t_s.size - 2, round(_PLAN_FRESH_S / dt_s)):
-        return uav
-    p = plan.pos_ned_m
-    vel = (p[k + 1] - p[k - 1]) / (2.0 * dt_s)
-    acc = (p[k + 1] - 2.0 * p[k] + p[k - 1]) / (dt_s * dt_s)
-    yaw_rate = float(plan.yaw_rad[k + 1] - plan.yaw_rad[k - 1]) / (2.0 * dt_s)
-    return replace(
-        uav,
-        vel_ned_m_s=(float(vel[0]), float(vel[1]), float(vel[2])),
-        acc_ned_m_s2=(float(acc[0]), float(acc[1]), float(acc[2])),
-        yaw_rate_rad_s=yaw_rate,
-    )
 
 
 def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPrediction, str]:

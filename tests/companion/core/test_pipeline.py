@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
-import numpy as np
-
 from companion.config import Config
-from companion.core.control.records import PredictedTrajectory
 from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
 from companion.core.pipeline import (
     VehicleStatus,
-    _reference_state,
     init_core,
     make_core,
     on_deck_observation,
@@ -99,25 +94,6 @@ def test_no_telemetry_gives_the_hold_setpoint_not_nan() -> None:
     state, _ = tick(setup, state, _vehicle(0.05, _uav(0.05)))
     state, out = tick(setup, state, _vehicle(0.1, None))
     assert out.setpoint is None or all(math.isfinite(v) for v in out.setpoint.vel_ned_m_s)
-
-
-def test_reference_state_takes_derivatives_from_a_fresh_plan() -> None:
-    dt = 0.01
-    t = 10.0 + dt * np.arange(1, 101)
-    vel = np.array([0.5, -0.25, 0.1])
-    pos = (t - 10.0)[:, None] * vel[None, :]
-    plan = PredictedTrajectory(
-        t_s=t, pos_ned_m=pos, yaw_rad=0.2 * (t - 10.0), deck_tilt_sq_rad2=np.zeros(100)
-    )
-    measured = dataclasses.replace(_uav(10.05), vel_ned_m_s=(3.0, 3.0, 3.0))
-    ref = _reference_state(measured, plan, 10.05, dt)
-    np.testing.assert_allclose(ref.vel_ned_m_s, vel, atol=1e-9)
-    np.testing.assert_allclose(ref.acc_ned_m_s2, 0.0, atol=1e-6)
-    assert math.isclose(ref.yaw_rate_rad_s, 0.2, rel_tol=1e-9)
-    assert ref.pos_ned_m == measured.pos_ned_m
-    # a stale plan (or none) leaves the measured state alone
-    assert _reference_state(measured, plan, 11.0, dt) == measured
-    assert _reference_state(measured, None, 10.05, dt) == measured
 
 
 def test_overruns_count_up_and_reset() -> None:
