@@ -33,11 +33,41 @@ class RecordError(ValueError):
 
 
 def _check_finite(record: object, names: tuple[str, ...]) -> None:
+    """Raise :class:`RecordError` naming the first non-finite field of ``names`` (scalars or tuples).
+
+    Records call it only when the sum of their fields is not finite: a sum of floats is finite only
+    if every term is (NaN and infinities propagate), so one ``math.isfinite`` of the sum checks all
+    fields at construction, and this scan runs to name the culprit (or finds none when the sum of
+    finite fields merely overflowed).
+    """
     for name in names:
         value = getattr(record, name)
         values = value if isinstance(value, tuple) else (value,)
         if not all(math.isfinite(v) for v in values):
             raise RecordError(f"{type(record).__name__}.{name} must be finite, got {value!r}")
+
+
+_DECK_OBSERVATION_FIELDS = (
+    "t_s",
+    "pos_ned_m",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "tilt_noise_rad",
+    "pos_noise_m",
+)
+_PAD_POSE_FIELDS = ("t_s", "t_cam_pad_m", "rvec_cam_pad", "reproj_err_px")
+_UAV_STATE_FIELDS = (
+    "t_s",
+    "pos_ned_m",
+    "vel_ned_m_s",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "yaw_rate_rad_s",
+    "acc_ned_m_s2",
+)
+_SETPOINT_FIELDS = ("t_s", "vel_ned_m_s", "yaw_rate_rad_s")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -57,9 +87,9 @@ class DeckObservation:
     pos_noise_m: float
 
     def __post_init__(self) -> None:
-        _check_finite(
-            self, ("t_s", "pos_ned_m", "roll_rad", "pitch_rad", "yaw_rad", "tilt_noise_rad", "pos_noise_m")
-        )
+        total = self.t_s + sum(self.pos_ned_m) + self.roll_rad + self.pitch_rad + self.yaw_rad
+        if not math.isfinite(total + self.tilt_noise_rad + self.pos_noise_m):
+            _check_finite(self, _DECK_OBSERVATION_FIELDS)
         if self.tilt_noise_rad < 0.0 or self.pos_noise_m < 0.0:
             raise RecordError(
                 f"noise figures must be >= 0, got tilt {self.tilt_noise_rad!r} rad, "
@@ -83,7 +113,8 @@ class PadPoseInCamera:
     reproj_err_px: float
 
     def __post_init__(self) -> None:
-        _check_finite(self, ("t_s", "t_cam_pad_m", "rvec_cam_pad", "reproj_err_px"))
+        if not math.isfinite(self.t_s + sum(self.t_cam_pad_m) + sum(self.rvec_cam_pad) + self.reproj_err_px):
+            _check_finite(self, _PAD_POSE_FIELDS)
         if self.n_tags < 1:
             raise RecordError(f"PadPoseInCamera needs at least one tag, got n_tags={self.n_tags}")
 
@@ -102,19 +133,9 @@ class UavState:
     acc_ned_m_s2: Vec3 = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        _check_finite(
-            self,
-            (
-                "t_s",
-                "pos_ned_m",
-                "vel_ned_m_s",
-                "roll_rad",
-                "pitch_rad",
-                "yaw_rad",
-                "yaw_rate_rad_s",
-                "acc_ned_m_s2",
-            ),
-        )
+        total = self.t_s + sum(self.pos_ned_m) + sum(self.vel_ned_m_s) + sum(self.acc_ned_m_s2)
+        if not math.isfinite(total + self.roll_rad + self.pitch_rad + self.yaw_rad + self.yaw_rate_rad_s):
+            _check_finite(self, _UAV_STATE_FIELDS)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -131,7 +152,8 @@ class VelocitySetpoint:
     hold: bool = False
 
     def __post_init__(self) -> None:
-        _check_finite(self, ("t_s", "vel_ned_m_s", "yaw_rate_rad_s"))
+        if not math.isfinite(self.t_s + sum(self.vel_ned_m_s) + self.yaw_rate_rad_s):
+            _check_finite(self, _SETPOINT_FIELDS)
 
     @classmethod
     def hold_at(cls, t_s: float) -> VelocitySetpoint:

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from companion.config.sections.camera import CameraConfig
 from companion.core.frames import Vec3
@@ -30,6 +30,26 @@ FloatArray = npt.NDArray[np.float64]
 
 def _lerp3(a: Vec3, b: Vec3, w: float) -> Vec3:
     return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
+
+
+def _sample_time(sample: UavState) -> float:
+    return sample.t_s
+
+
+def _slerp_zyx(a: UavState, b: UavState, w: float) -> FloatArray:
+    """Z-Y-X angles (yaw, pitch, roll) of ``R_a exp(w log(R_a^T R_b))``, 0 <= w <= 1.
+
+    The arithmetic of ``scipy.spatial.transform.Slerp([0, 1], [R_a, R_b])([w])`` (same operations,
+    bit for bit; a test checks it), done on the pair at once: building a ``Slerp`` per frame costs
+    several times more in scipy's per-call overhead than the rotations themselves.
+    """
+    rots = Rotation.from_euler(
+        "ZYX", [[a.yaw_rad, a.pitch_rad, a.roll_rad], [b.yaw_rad, b.pitch_rad, b.roll_rad]]
+    )
+    rotvec = (rots.inv() * rots[::-1]).as_rotvec()  # row 0: log(R_a^T R_b)
+    step = np.zeros((2, 3))
+    step[0] = rotvec[0] * w
+    return np.asarray((rots * Rotation.from_rotvec(step)).as_euler("ZYX")[0], dtype=np.float64)
 
 
 def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
@@ -80,7 +100,7 @@ def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
             yaw_rate_rad_s=last.yaw_rate_rad_s,
             acc_ned_m_s2=last.acc_ned_m_s2,
         )
-    i = bisect.bisect_right([s.t_s for s in samples], t_s)
+    i = bisect.bisect_right(samples, t_s, key=_sample_time)
     if i >= len(samples):
         return last  # t_s == last.t_s
     a, b = samples[i - 1], samples[i]
@@ -97,10 +117,7 @@ def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
     if span <= 0.0:
         return b
     w = (t_s - a.t_s) / span
-    rots = Rotation.from_euler(
-        "ZYX", [[a.yaw_rad, a.pitch_rad, a.roll_rad], [b.yaw_rad, b.pitch_rad, b.roll_rad]]
-    )
-    yaw, pitch, roll = Slerp([0.0, 1.0], rots)([w]).as_euler("ZYX")[0]
+    yaw, pitch, roll = _slerp_zyx(a, b, w)
     return UavState(
         t_s=t_s,
         pos_ned_m=_lerp3(a.pos_ned_m, b.pos_ned_m, w),

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -61,6 +62,7 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 ESTIMATOR_METHODS: tuple[str, ...] = WAVE_METHODS
 SKILL_HORIZONS_S: tuple[float, float] = (0.5, 1.0)
@@ -121,6 +123,13 @@ class _MethodSpec:
     filtered_axes: tuple[int, ...]  # axes the Kalman observer measures; () for no filter
     gates_on_fft_accuracy: bool
 
+    @cached_property
+    def filtered_index(self) -> IntArray:
+        """``filtered_axes`` as a read-only index array (k,)."""
+        idx = np.array(self.filtered_axes, dtype=np.intp)
+        idx.flags.writeable = False
+        return idx
+
 
 _METHODS: dict[str, _MethodSpec] = {
     "lsq-kf": _MethodSpec(identify=identify_lsq, filtered_axes=(0, 1, 2), gates_on_fft_accuracy=False),
@@ -150,6 +159,11 @@ class WaveEstimator:
         return _METHODS[self.method]
 
     def _noise_model(self, state: WavesState) -> NoiseModel:
+        """The Kalman observer's noise model (a function of the config and method only)."""
+        return self._noise
+
+    @cached_property
+    def _noise(self) -> NoiseModel:
         c = self.cfg
         if self.method == "paper-fft-kf":
             q = (c.kalman_q, c.kalman_q, c.kalman_q)
@@ -165,10 +179,14 @@ class WaveEstimator:
         )
 
     def _r_var(self, state: WavesState) -> FloatArray:
-        axes = self._spec.filtered_axes
+        return self._r_var_of(state.noise)
+
+    def _r_var_of(self, noise: tuple[float, float, float]) -> FloatArray:
+        """Measurement variances (k,) of the filtered axes for the sensor's 1-sigma ``noise``."""
+        spec = self._spec
         if self.method == "paper-fft-kf":
-            return np.full(len(axes), self.cfg.kalman_r)
-        r = np.maximum(np.asarray(state.noise, dtype=np.float64)[list(axes)], 1e-4) ** 2
+            return np.full(len(spec.filtered_axes), self.cfg.kalman_r)
+        r = np.maximum(np.asarray(noise, dtype=np.float64)[spec.filtered_index], 1e-4) ** 2
         return np.asarray(r, dtype=np.float64)
 
     # -- per sample -------------------------------------------------------------------------
@@ -182,29 +200,30 @@ class WaveEstimator:
         """Take one observation (cheap). Out-of-order, duplicate, non-finite or absurd samples are
         refused and counted in ``state.rejected``; they never raise and never reach the filter."""
         t = float(obs.t_s)
-        vals = np.array([obs.roll_rad, obs.pitch_rad, obs.pos_ned_m[2]], dtype=np.float64)
+        roll, pitch, z = float(obs.roll_rad), float(obs.pitch_rad), float(obs.pos_ned_m[2])
         rej = state.rejected
-        if not (math.isfinite(t) and np.all(np.isfinite(vals))):
+        if not (math.isfinite(t) and math.isfinite(roll) and math.isfinite(pitch) and math.isfinite(z)):
             return replace(state, rejected=replace(rej, non_finite=rej.non_finite + 1))
         if state.n_obs and t == state.log.last_t_s:
             return replace(state, rejected=replace(rej, duplicate=rej.duplicate + 1))
         if state.n_obs and t < state.log.last_t_s:
             return replace(state, rejected=replace(rej, out_of_order=rej.out_of_order + 1))
-        if abs(vals[0]) > _MAX_ANGLE_RAD or abs(vals[1]) > _MAX_ANGLE_RAD or abs(vals[2]) > _MAX_ABS_Z_M:
+        if abs(roll) > _MAX_ANGLE_RAD or abs(pitch) > _MAX_ANGLE_RAD or abs(z) > _MAX_ABS_Z_M:
             return replace(state, rejected=replace(rej, out_of_range=rej.out_of_range + 1))
 
+        vals = np.array([roll, pitch, z], dtype=np.float64)
         pending, checks = self._check_skill(state, t, vals)
         new_checks = bool(checks) and (not state.checks or checks[-1] is not state.checks[-1])
         noise = (float(obs.tilt_noise_rad), float(obs.tilt_noise_rad), float(obs.pos_noise_m))
         filt = state.filt
-        axes = self._spec.filtered_axes
-        if filt is not None and axes:
+        spec = self._spec
+        if filt is not None and spec.filtered_axes:
             filt = kalman.propagate(filt, t, self._noise_model(state))
-            idx = np.array(axes, dtype=np.intp)
-            filt, _ = kalman.update(filt, vals[idx], idx, self._r_var(replace(state, noise=noise)))
+            idx = spec.filtered_index
+            filt, _ = kalman.update(filt, vals[idx], idx, self._r_var_of(noise))
         state = replace(
             state,
-            log=state.log.append(t, float(vals[0]), float(vals[1]), float(vals[2])),
+            log=state.log.append(t, roll, pitch, z),
             filt=filt,
             first_obs_t_s=t if state.n_obs == 0 else state.first_obs_t_s,
             n_obs=state.n_obs + 1,

@@ -68,9 +68,9 @@ class ModeFilter:
         """H (len(axes), 2M+3): the sum of each axis' mode displacements plus its offset (eq. 6-7)."""
         m = self.n_modes
         H = np.zeros((axes.size, 2 * m + 3))
-        for row, j in enumerate(axes):
-            H[row, 2 * np.flatnonzero(self.axis == j)] = 1.0
-            H[row, 2 * m + int(j)] = 1.0
+        rows, modes = np.nonzero(axes[:, None] == self.axis[None, :])
+        H[rows, 2 * modes] = 1.0
+        H[np.arange(axes.size), 2 * m + axes] = 1.0
         return H
 
 

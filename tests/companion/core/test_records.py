@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -97,3 +98,34 @@ def test_prediction_arrays_are_read_only_copies() -> None:
 def test_prediction_refuses_malformed(roll: np.ndarray, pitch: np.ndarray, dt: float, match: str) -> None:
     with pytest.raises(RecordError, match=match):
         DeckPrediction(t0_s=0.0, dt_s=dt, roll_rad=roll, pitch_rad=pitch, z_ned_m=np.zeros(roll.size))
+
+
+_UAV = UavState(
+    t_s=1.0,
+    pos_ned_m=(0.0, 0.0, -3.0),
+    vel_ned_m_s=(0.0, 0.0, 0.0),
+    roll_rad=0.0,
+    pitch_rad=0.0,
+    yaw_rad=0.0,
+    yaw_rate_rad_s=0.0,
+    acc_ned_m_s2=(0.0, 0.0, 0.0),
+)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("name", [f.name for f in dataclasses.fields(UavState)])
+def test_uav_state_names_any_non_finite_field(name: str, bad: float) -> None:
+    value = getattr(_UAV, name)
+    changes: dict[str, Any] = {name: (value[0], bad, value[2]) if isinstance(value, tuple) else bad}
+    with pytest.raises(RecordError, match=f"UavState.{name} must be finite"):
+        dataclasses.replace(_UAV, **changes)
+
+
+def test_huge_finite_values_are_accepted_even_when_their_sum_overflows() -> None:
+    # the finiteness check sums the fields first; an overflowing sum of finite values is not a NaN
+    state = dataclasses.replace(_UAV, pos_ned_m=(1e308, 1e308, 0.0), vel_ned_m_s=(-1e308, -1e308, 0.0))
+    assert state.pos_ned_m[0] == 1e308
+    obs = _obs(pos_ned_m=(1e308, 1e308, 1e308), t_s=1e308)
+    assert obs.t_s == 1e308
+    sp = VelocitySetpoint(t_s=1e308, vel_ned_m_s=(1e308, 1e308, 1e308), yaw_rate_rad_s=1e308)
+    assert sp.yaw_rate_rad_s == 1e308

@@ -59,6 +59,28 @@ def test_heading_interpolates_across_the_wrap_not_through_zero() -> None:
     assert abs(abs(mid.yaw_rad) - math.pi) < 1e-6
 
 
+_angle = st.floats(-1.5, 1.5)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.tuples(_angle, _angle, st.floats(-math.pi, math.pi)),
+    st.tuples(_angle, _angle, st.floats(-math.pi, math.pi)),
+    st.floats(0.0, 1.0, exclude_max=True),
+)
+def test_attitude_is_exactly_scipys_slerp(
+    rpy_a: tuple[float, float, float], rpy_b: tuple[float, float, float], w: float
+) -> None:
+    from scipy.spatial.transform import Rotation, Slerp
+
+    a, b = _uav(0.0, *rpy_a), _uav(1.0, *rpy_b)
+    mid = interpolate_uav_state([a, b], w, max_gap_s=1.0)
+    assert isinstance(mid, UavState)
+    rots = Rotation.from_euler("ZYX", [rpy_a[::-1], rpy_b[::-1]])
+    yaw, pitch, roll = Slerp([0.0, 1.0], rots)([w]).as_euler("ZYX")[0]
+    assert (mid.roll_rad, mid.pitch_rad, mid.yaw_rad) == (roll, pitch, yaw)  # bit for bit
+
+
 def test_combined_roll_and_pitch_follow_the_geodesic() -> None:
     # quaternion slerp of a rotation about a tilted axis stays on that axis
     a, b = _uav(0.0, roll=0.0, pitch=0.0), _uav(0.01, roll=0.3, pitch=0.3)
