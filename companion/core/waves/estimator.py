@@ -74,7 +74,7 @@ _AR_GAIN_HORIZON_S = 2.0
 _MAX_ABS_Z_M = 1.0e4
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class _Pending:
     """A prediction made for ``t_target_s`` = made time + horizon, on the short grid around it."""
 
@@ -84,7 +84,7 @@ class _Pending:
     choice: tuple[int, int, int]  # the candidate predict() used per axis when this was made
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, slots=True)
 class _Check:
     """One checked prediction: pooled roll/pitch squared error of what predict() said, and each
     candidate's squared error per axis, ``sq`` (C, 3)."""
@@ -312,34 +312,46 @@ class WaveEstimator:
             return state.modes is not None and state.modes.ar_coeffs is not None
         return state.filt is not None and state.filt.n_modes > 0
 
+    def _n_candidates(self, state: WavesState) -> int:
+        """C, the number of candidate forecasts: ``lsq-kf`` has two once its identification gave
+        an AR of the observations, the other methods one."""
+        modes = state.modes
+        if self.method in ("hold", "ar") or modes is None:
+            return 1
+        return 2 if modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None else 1
+
+    def _candidate(self, state: WavesState, t_s: FloatArray, k: int) -> FloatArray:
+        """Candidate ``k`` < C (see :meth:`_candidates`), shape (3, n) (the state must be ready)."""
+        if self.method == "hold":
+            return np.repeat(state.log.last_values()[:, None], t_s.size, axis=1)
+        if self.method == "ar":
+            return self._ar_values(state, t_s)
+        modes = state.modes
+        if k == 1 and modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None:
+            return self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None, state.ar_gains[1])
+        if state.filt is None:
+            raise UnknownMethodError("filter missing on a ready state")  # unreachable by _ready
+        out = kalman.values_at(state.filt, t_s)
+        if modes is not None and modes.ar_coeffs is not None and np.any(modes.ar_coeffs):
+            out = out + self._ar_run(state, t_s, modes.ar_coeffs, np.zeros(3), state.filt, state.ar_gains[0])
+        if 2 not in self._spec.filtered_axes:
+            out[2] = state.log.last_values()[2]
+        return out
+
     def _candidates(self, state: WavesState, t_s: FloatArray) -> FloatArray:
         """Each candidate forecast (C, 3, n) of roll, pitch, z at ``t_s`` (the state must be ready).
 
         ``lsq-kf`` has two: the Kalman modes plus the residual AR, and the AR of the observations
         (the fallback for a sea no few sinusoids describe); the other methods have one."""
-        last = state.log.last_values()
-        if self.method == "hold":
-            return np.repeat(last[None, :, None], t_s.size, axis=2)
-        if self.method == "ar":
-            return self._ar_values(state, t_s)[None]
-        if state.filt is None:
-            raise UnknownMethodError("filter missing on a ready state")  # unreachable by _ready
-        out = kalman.values_at(state.filt, t_s)
-        modes = state.modes
-        if modes is not None and modes.ar_coeffs is not None and np.any(modes.ar_coeffs):
-            out = out + self._ar_run(state, t_s, modes.ar_coeffs, np.zeros(3), state.filt, state.ar_gains[0])
-        if 2 not in self._spec.filtered_axes:
-            out[2] = last[2]
-        if modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None:
-            alt = self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None, state.ar_gains[1])
-            return np.stack([out, alt])
-        return out[None]
+        return np.stack([self._candidate(state, t_s, k) for k in range(self._n_candidates(state))])
 
     def _values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
-        """The forecast (3, n) predict() gives: per axis the candidate ``state.choice`` selects."""
-        cands = self._candidates(state, t_s)
-        pick = [min(c, cands.shape[0] - 1) for c in state.choice]
-        return np.stack([cands[pick[j], j] for j in range(3)])
+        """The forecast (3, n) predict() gives: per axis the candidate ``state.choice`` selects
+        (only the candidates chosen are computed)."""
+        n_cands = self._n_candidates(state)
+        pick = [min(c, n_cands - 1) for c in state.choice]
+        cands = {k: self._candidate(state, t_s, k) for k in sorted(set(pick))}
+        return np.stack([cands[pick[j]][j] for j in range(3)])
 
     def _ar_values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
         modes = state.modes
@@ -460,12 +472,12 @@ class WaveEstimator:
         """The estimator's own view of its quality at ``t_s`` (see :class:`WaveHealth`)."""
         c = self.cfg
         t_from = t_s - c.skill_window_s
-        skills: list[float] = []
-        counts: list[int] = []
-        for k in range(len(SKILL_HORIZONS_S)):
-            sq = [c.sq_pooled for c in state.checks if c.horizon == k and c.t_s >= t_from]
-            counts.append(len(sq))
-            skills.append(math.sqrt(sum(sq) / len(sq)) if sq else math.inf)
+        per_horizon: list[list[float]] = [[] for _ in SKILL_HORIZONS_S]
+        for chk in state.checks:  # one pass; each horizon's errors in time order
+            if chk.t_s >= t_from:
+                per_horizon[chk.horizon].append(chk.sq_pooled)
+        counts = [len(sq) for sq in per_horizon]
+        skills = [math.sqrt(sum(sq) / len(sq)) if sq else math.inf for sq in per_horizon]
         age = t_s - state.log.last_t_s if state.n_obs else math.inf
         fft_acc = state.modes.fft_accuracy_hz if state.modes is not None else math.inf
         ready = self._ready(state)
