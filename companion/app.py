@@ -205,6 +205,8 @@ class _Counters:
     mpc_ms: list[float] = field(default_factory=list)
     mpc_cpu_ms: list[float] = field(default_factory=list)
     transitions: list[Transition] = field(default_factory=list)
+    ident_started: int = 0
+    ident_applied: int = 0
 
 
 class CompanionApp:
@@ -383,6 +385,7 @@ class CompanionApp:
         now = self.clock.now_s()
         self._counters.frames += 1
         self.state = on_frame(self.state, now)
+        self._log_frame_event(now, msg.t_capture_s if isinstance(msg, WireImage) else msg.t_s, "arrived")
         if self._latest_frame is not None:
             self._counters.frames_dropped += 1  # vision is busy: only the newest frame is kept
         self._latest_frame = msg
@@ -409,7 +412,7 @@ class CompanionApp:
                 )
                 self._track = step.state
                 if not isinstance(step.outcome, PoseEstimate):
-                    self._reject(step.outcome.reason.value)
+                    self._reject(step.outcome.reason.value, t_local)
                     continue
                 pose, cov = step.outcome.pose, step.outcome.cov_rvec_tvec
                 if self._logger is not None:
@@ -418,9 +421,10 @@ class CompanionApp:
                 pose, cov = msg, None
             await self._fuse(pose, cov)
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str, t_capture_s: float) -> None:
         self._counters.vision_rejected += 1
         self._counters.rejections[reason] += 1
+        self._log_frame_event(self.clock.now_s(), t_capture_s, "no_pad", reason)
 
     async def _fuse(self, pose: PadPoseInCamera, cov: Any) -> None:
         tel = self.link.telemetry
@@ -429,12 +433,12 @@ class CompanionApp:
             await asyncio.sleep(0.02)  # the telemetry of the capture instant is still on its way
         uav = interpolate_uav_state(tel.samples_around(pose.t_s), pose.t_s)
         if not isinstance(uav, UavState):
-            self._reject(uav.reason.value)
+            self._reject(uav.reason.value, pose.t_s)
             return
         try:
             obs = deck_observation(pose, uav, self.cfg.camera, cov_rvec_tvec=cov)
         except (VisionError, RecordError) as err:
-            self._reject(type(err).__name__)
+            self._reject(type(err).__name__, pose.t_s)
             _log.debug("deck observation rejected", extra={"error": str(err)})
             return
         self._counters.observations += 1
@@ -465,7 +469,7 @@ class CompanionApp:
         while True:
             now_s = self.clock.now_s()
             vehicle = self._vehicle(now_s)
-            snapshot = self.state
+            snapshot, seen = self.state, self._core_counts()
             t0 = time.perf_counter()
             try:
                 new, out, cpu_s = await loop.run_in_executor(
@@ -473,6 +477,7 @@ class CompanionApp:
                 )
             except (ArithmeticError, ValueError, LookupError, TypeError, RuntimeError) as err:
                 self._on_tick_failure(err, now_s)
+                self._log_tick(vehicle, seen, None, error=f"{type(err).__name__}: {err}")
             else:
                 wall_s = time.perf_counter() - t0
                 self._counters.tick_failures = 0
@@ -480,9 +485,9 @@ class CompanionApp:
                 # updated the rest of the core state meanwhile
                 self.state = replace(self.state, mission=new.mission, control=new.control, plan=new.plan)
                 self._log_prediction(out, snapshot)
-                self.state = report_compute(
-                    self.setup, self.state, out, _budget_time(wall_s, cpu_s, self.cfg)
-                )
+                compute_s = _budget_time(wall_s, cpu_s, self.cfg)
+                self.state = report_compute(self.setup, self.state, out, compute_s)
+                self._log_tick(vehicle, seen, out, compute_s=compute_s, wall_s=wall_s, cpu_s=cpu_s)
                 if out.control is not None:
                     self._counters.mpc_ms.append(1e3 * wall_s)
                     self._counters.mpc_cpu_ms.append(1e3 * cpu_s)
@@ -581,6 +586,7 @@ class CompanionApp:
             return
         self.state, window = identification_window(self.setup, self.state, now_s)
         if window is not None:
+            self._counters.ident_started += 1
             if self._logger is not None:
                 from companion.io.flight_log import IdentificationStarted
 
@@ -602,6 +608,7 @@ class CompanionApp:
             return
         n_before = self.state.waves.n_obs
         self.state = apply_identification(self.setup, self.state, modes)
+        self._counters.ident_applied += 1
         if self._logger is not None:
             from companion.io.flight_log import identification_record
 
@@ -637,6 +644,17 @@ class CompanionApp:
             epoch_offset_ns=epoch_offset_ns_now(self.clock.now_s()),
         )
         self._logger = FlightLogger(new_log_path(logs.directory, self._command), run_info=info, cfg=logs)
+        from companion.io.flight_log import CoreStart
+
+        self._logger.log(
+            CoreStart(
+                t_s=self.state.mission.started_s,  # init_core's time: no tick has run yet
+                method=self.setup.controller.name,
+                waves_method=self.setup.estimator.method,
+                seed=self.cfg.sim.seed,
+                prediction_n=self.setup.prediction_n,
+            )
+        )
 
     async def _close_flight_log(self) -> None:
         if self._logger is not None:
@@ -661,6 +679,60 @@ class CompanionApp:
                 prediction=out.prediction,
                 n_observations=snapshot.waves.n_obs,
                 n_identifications=snapshot.waves.n_ident,
+            )
+        )
+
+    def _core_counts(self) -> tuple[int, int, int, int]:
+        """The core events the current state has seen: frames arrived, deck observations,
+        identifications begun and applied (the keys a logged tick's snapshot is replayed at)."""
+        c = self._counters
+        return (c.frames, c.observations, c.ident_started, c.ident_applied)
+
+    def _log_frame_event(self, t_s: float, t_capture_s: float, event: str, reason: str = "") -> None:
+        if self._logger is None:
+            return
+        from companion.io.flight_log import FrameEvent
+
+        try:
+            record = FrameEvent(t_s=t_s, t_capture_s=t_capture_s, event=event, reason=reason)
+        except RecordError as err:  # never let logging stop the frames task
+            _log.debug("frame event not logged", extra={"error": str(err)})
+            return
+        self._logger.log(record)
+
+    def _log_tick(
+        self,
+        vehicle: VehicleStatus,
+        seen: tuple[int, int, int, int],
+        out: TickOutput | None,
+        *,
+        compute_s: float = 0.0,
+        wall_s: float = 0.0,
+        cpu_s: float = 0.0,
+        error: str = "",
+    ) -> None:
+        """What the tick was given (``vehicle``, the snapshot's core-event counts ``seen``) and what
+        came of it (``out``, None when it raised ``error``), for replay."""
+        if self._logger is None:
+            return
+        from companion.io.flight_log import ControlTick
+
+        reason = "" if out is None or out.control is None else out.control.reason.value
+        self._logger.log(
+            ControlTick(
+                vehicle=vehicle,
+                n_frames=seen[0],
+                n_observations=seen[1],
+                n_ident_started=seen[2],
+                n_ident_applied=seen[3],
+                setpoint=None if out is None else out.setpoint,
+                command=None if out is None else out.command,
+                prediction_source="" if out is None else out.prediction_source,
+                hold_reason=reason,
+                compute_s=compute_s,
+                wall_s=wall_s,
+                cpu_s=cpu_s,
+                error=error,
             )
         )
 

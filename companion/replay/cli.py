@@ -1,4 +1,5 @@
-"""``zerotilt replay LOG``: re-run the estimator on a recorded flight (or a foreign bag) and draw it."""
+"""``zerotilt replay LOG``: re-run the estimator, the mission and the controller on a recorded flight
+(or the estimator on a foreign bag) and draw it."""
 
 from __future__ import annotations
 
@@ -14,11 +15,16 @@ def register(subparsers: Any) -> None:
     """Add the ``replay`` sub-command."""
     p: argparse.ArgumentParser = subparsers.add_parser(
         "replay",
-        help="re-run the estimator on a flight log or a ROS 1/ROS 2 bag; plots and summary.json",
+        help="re-run the estimator and the controller's decisions on a flight log (or the estimator "
+        "on a ROS 1/ROS 2 bag); plots and summary.json",
         description=(
             "Read LOG (a zerotilt log directory or .mcap, a ROS 2 bag directory or .mcap, or a ROS 1 "
-            ".bag), re-run the deck estimator in simulated time and write PNG plots and summary.json "
-            "to DIR. With the recorded config and method it reproduces the recorded predictions."
+            ".bag), re-run the deck estimator and, where the log has what they need, the mission state "
+            "machine and the controller tick by tick in simulated time, and write PNG plots and "
+            "summary.json to DIR. With the recorded config and method it reproduces the recorded "
+            "predictions, setpoints and mission transitions; with another --method or --config it "
+            "shows what they would have commanded on the same inputs (open loop: the vehicle did not "
+            "respond to them)."
         ),
     )
     p.add_argument("log", type=Path, metavar="LOG")
@@ -29,7 +35,19 @@ def register(subparsers: Any) -> None:
         metavar="FILE",
         help="config to replay with (default: the one recorded in the log)",
     )
-    p.add_argument("--method", default=None, metavar="NAME", help="deck estimator (default: the config's)")
+    p.add_argument(
+        "--method",
+        default=None,
+        metavar="NAME",
+        help="landing method (mpc-ne, standard, shrinking-horizon, oracle; default: the recorded one), "
+        "or a deck estimator's name (as --waves-method)",
+    )
+    p.add_argument(
+        "--waves-method",
+        default=None,
+        metavar="NAME",
+        help="deck estimator (lsq-kf, paper-fft-kf, ar, hold; default: the config's)",
+    )
     p.add_argument(
         "--out",
         type=Path,
@@ -73,6 +91,7 @@ def _main(args: argparse.Namespace) -> int:
         out_dir=out,
         config_path=args.config,
         method=args.method,
+        waves_method=args.waves_method,
         topic=args.topic,
         frame=args.frame,
         tilt_noise_rad=args.tilt_noise_rad,
@@ -107,5 +126,24 @@ def _main(args: argparse.Namespace) -> int:
             f"recorded predictions: {rec['n_compared']}/{rec['n_recorded']} compared, "
             f"max |diff| {rec['max_abs_diff']}, {verdict}"
         )
+    _print_decisions(s["decisions"])
     print(f"wrote {', '.join(str(f) for f in outcome.files)}")
     return 0
+
+
+def _print_decisions(d: dict[str, Any]) -> None:
+    if not d.get("replayed"):
+        return
+    sp, tr, land = d["setpoints"], d["transitions"], d["landing"]
+    loop = "open loop" if d["open_loop"] else "closed"
+    print(f"decisions: {d['method']} (recorded {d['recorded_method']}), {d['n_ticks']} ticks, {loop}")
+    verdict = "reproduced" if sp["reproduced"] else "NOT reproduced"
+    print(
+        f"setpoints: {sp['n_compared']}/{sp['n_recorded']} compared, max |diff| {sp['max_abs_diff']}, "
+        f"{sp['n_presence_mismatch']} streamed/not mismatches, {verdict}"
+    )
+    same = "same" if tr["same"] else f"differ from #{tr['first_difference']['index']}"
+    print(f"mission transitions: {len(tr['recorded'])} recorded, {len(tr['replayed'])} replayed, {same}")
+    for name in ("recorded", "replayed"):
+        x = land[name]
+        print(f"  {name:8}: landing gate {x['gate_t_s']}  touchdown {x['touchdown_t_s']}")

@@ -11,11 +11,13 @@ import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from companion.core.mission.records import MissionState, Transition
 from companion.core.records import UavState, VelocitySetpoint
 from companion.io.flight_log import MissionTransition, MpcSolution
 from companion.replay.analysis import GATE_STATES, TOUCHDOWN_STATES, HorizonScores, ObservedSeries, tilt_rad
+from companion.replay.decisions import ReplayedTick
 
-__all__ = ["plot_altitude_tilt", "plot_error_by_horizon", "plot_predictions"]
+__all__ = ["plot_altitude_tilt", "plot_decisions", "plot_error_by_horizon", "plot_predictions"]
 
 _COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple")
 
@@ -199,5 +201,82 @@ def plot_error_by_horizon(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _setpoint_series(
+    ticks: Sequence[ReplayedTick], recorded: bool, t0_s: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """(t, velocity (n, 3) NED) of the recorded or replayed setpoints; NaN where none was streamed."""
+    t = np.array([tk.t_s for tk in ticks], dtype=np.float64) - t0_s
+    vel = np.full((len(ticks), 3), np.nan)
+    for i, tk in enumerate(ticks):
+        sp = tk.recorded.setpoint if recorded else tk.setpoint
+        if sp is not None:
+            vel[i] = sp.vel_ned_m_s
+    return t, vel
+
+
+def _state_steps(
+    pairs: Sequence[tuple[float, str]], t_start_s: float, t_end_s: float, t0_s: float
+) -> tuple[list[float], list[int]]:
+    """Step series (t, state index) of a mission that starts in PREFLIGHT at ``t_start_s`` and
+    moves at ``pairs`` (time, new state)."""
+    order = [s.value for s in MissionState]
+    t, y = [t_start_s - t0_s], [0]
+    for when, to in pairs:
+        t.append(when - t0_s)
+        y.append(order.index(to) if to in order else len(order))
+    t.append(t_end_s - t0_s)
+    y.append(y[-1])
+    return t, y
+
+
+def plot_decisions(
+    path: Path,
+    ticks: Sequence[ReplayedTick],
+    recorded_transitions: Sequence[MissionTransition],
+    replayed_transitions: Sequence[Transition],
+    *,
+    t0_s: float,
+    title: str,
+) -> Path:
+    """Recorded (solid) against replayed (dashed) decisions over time since ``t0_s``: horizontal
+    velocity setpoints north/east (m/s), the commanded climb rate (m/s, up positive), and the
+    mission state, with the landing gate and touchdown of each marked."""
+    fig, (ax_h, ax_v, ax_s) = _figure(3, 9.0)
+    t_rec, v_rec = _setpoint_series(ticks, True, t0_s)
+    t_rep, v_rep = _setpoint_series(ticks, False, t0_s)
+    for k, (name, colour) in enumerate((("north", "tab:blue"), ("east", "tab:green"))):
+        ax_h.plot(t_rec, v_rec[:, k], color=colour, lw=1.0, label=f"recorded v_{name}")
+        ax_h.plot(t_rep, v_rep[:, k], color=colour, lw=1.2, ls="--", alpha=0.8, label=f"replayed v_{name}")
+    ax_v.plot(t_rec, -v_rec[:, 2], color="black", lw=1.0, label="recorded climb rate")
+    ax_v.plot(t_rep, -v_rep[:, 2], color="tab:red", lw=1.2, ls="--", alpha=0.8, label="replayed climb rate")
+    t_start, t_end = (ticks[0].t_s, ticks[-1].t_s) if ticks else (t0_s, t0_s)
+    rec_pairs = [(tr.t_s, tr.to_state.lower()) for tr in recorded_transitions]
+    rep_pairs = [(tr.t_s, tr.to_state.value) for tr in replayed_transitions]
+    lines: list[tuple[list[tuple[float, str]], dict[str, Any], str]] = [
+        (rec_pairs, {"color": "black", "lw": 1.0}, "recorded"),
+        (rep_pairs, {"color": "tab:red", "lw": 1.2, "ls": "--"}, "replayed"),
+    ]
+    for pairs, style, name in lines:
+        st, sy = _state_steps(pairs, t_start, t_end, t0_s)
+        ax_s.step(st, sy, where="post", label=f"{name} mission state", **style)
+        for when, to in pairs:
+            if to in GATE_STATES or to in TOUCHDOWN_STATES:
+                colour = "tab:orange" if to in GATE_STATES else "tab:red"
+                for ax in (ax_h, ax_v, ax_s):
+                    ax.axvline(when - t0_s, color=colour, lw=0.8, ls=style.get("ls", "-"))
+    states = [s.value for s in MissionState]
+    ax_s.set_yticks(range(len(states)), states, fontsize=7)
+    ax_h.set_ylabel("velocity (m/s)")
+    ax_v.set_ylabel("climb (m/s)")
+    ax_s.set_ylabel("mission state")
+    for ax in (ax_h, ax_v, ax_s):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    ax_s.set_xlabel("time since the first observation (s)")
+    ax_h.set_title(title)
     fig.savefig(path, dpi=110)
     return path

@@ -1,4 +1,5 @@
-"""One replay, end to end: read, choose config and method, re-run, score, draw, write summary.json."""
+"""One replay, end to end: read, choose config and methods, re-run the estimator and (when the log
+has what they need) the mission's and the controller's decisions, score, draw, write summary.json."""
 
 from __future__ import annotations
 
@@ -14,7 +15,10 @@ import numpy as np
 
 from companion import __version__
 from companion.config import Config, ConfigError, load_config, loads_config
-from companion.core.waves import WavesError, make_estimator
+from companion.core.control.errors import ControlError
+from companion.core.control.methods import METHOD_NAMES
+from companion.core.pipeline import make_core
+from companion.core.waves import ESTIMATOR_METHODS, WavesError, make_estimator
 from companion.io.flight_log import IdentificationStarted
 from companion.replay.analysis import (
     FIG_HORIZONS_S,
@@ -24,10 +28,11 @@ from companion.replay.analysis import (
     observed_series,
     tilt_rad,
 )
+from companion.replay.decisions import DecisionReplay, replay_decisions, setpoint_difference
 from companion.replay.engine import ReplayResult, max_recorded_difference, run_estimator
 from companion.replay.errors import ReplayError
-from companion.replay.plots import plot_altitude_tilt, plot_error_by_horizon, plot_predictions
-from companion.replay.source import ReplayInput, load_input
+from companion.replay.plots import plot_altitude_tilt, plot_decisions, plot_error_by_horizon, plot_predictions
+from companion.replay.source import DECISION_TOPICS, ReplayInput, load_input
 
 __all__ = ["ReplayOptions", "ReplayOutcome", "replay"]
 
@@ -44,7 +49,8 @@ class ReplayOptions:
     log: Path
     out_dir: Path
     config_path: Path | None = None
-    method: str | None = None
+    method: str | None = None  # a landing method or (for the estimator alone) a deck estimator
+    waves_method: str | None = None
     topic: str | None = None
     frame: str = "enu"
     tilt_noise_rad: float = 0.01
@@ -76,6 +82,40 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
     return Config(), "defaults"
 
 
+def _recorded_config(inp: ReplayInput, cfg: Config, config_source: str) -> Config | None:
+    """The config the log was recorded with (None when it does not say or does not load)."""
+    if config_source == "recorded":
+        return cfg
+    if inp.run_info is None or not inp.run_info.config_toml.strip():
+        return None
+    try:
+        return loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
+    except ConfigError:
+        return None
+
+
+def _methods(inp: ReplayInput, opts: ReplayOptions) -> tuple[str | None, str | None]:
+    """(landing method, deck estimator) asked for; ``--method`` may name either (the names differ)."""
+    landing, waves = None, opts.waves_method
+    name = opts.method
+    if name is None or name in METHOD_NAMES:
+        landing = name
+    elif name in ESTIMATOR_METHODS:
+        if waves is not None and waves != name:
+            raise ReplayError(f"{inp.path}: --method {name!r} and --waves-method {waves!r} disagree")
+        waves = name
+    else:
+        raise ReplayError(
+            f"{inp.path}: unknown method {name!r}; landing methods: {', '.join(METHOD_NAMES)}; "
+            f"deck estimators: {', '.join(ESTIMATOR_METHODS)}"
+        )
+    if waves is not None and waves not in ESTIMATOR_METHODS:
+        raise ReplayError(
+            f"{inp.path}: unknown waves method {waves!r}; deck estimators: {', '.join(ESTIMATOR_METHODS)}"
+        )
+    return landing, waves
+
+
 def _finite_or_none(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -105,8 +145,9 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     )
     problems = list(inp.problems)
     cfg, config_source = _choose_config(inp, opts, problems)
+    landing, waves_method = _methods(inp, opts)
     try:
-        est = make_estimator(cfg.waves, opts.method)
+        est = make_estimator(cfg.waves, waves_method)
     except WavesError as err:
         raise ReplayError(f"{inp.path}: {err}") from err
 
@@ -115,7 +156,8 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     has_schedule = any(isinstance(e, IdentificationStarted) for e in inp.events)
     schedule = "recorded" if has_schedule and config_source == "recorded" and same_method else "synchronous"
 
-    total = len(inp.events)
+    n_est = len(inp.events)
+    total = n_est + (0 if inp.missing_decision_topics else len(inp.core_events))
     result = run_estimator(
         inp.events,
         est,
@@ -124,7 +166,22 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     )
     problems += result.notes
     observed = observed_series(inp.observations)
+    recorded_cfg = _recorded_config(inp, cfg, config_source)
+    decisions, doc = _decisions(
+        inp,
+        cfg,
+        recorded_cfg,
+        landing,
+        est.method,
+        None if progress is None else lambda i: progress(n_est + i, total),
+    )
+    if decisions is not None:
+        problems += decisions.notes
+        doc.update(_decisions_figures(inp, decisions, observed))
+    elif inp.kind == "zerotilt":
+        problems.append(str(doc["why_not"]))
     summary = _summary(inp, opts, result, config_source, problems)
+    summary["decisions"] = doc
     files: list[Path] = []
     try:
         opts.out_dir.mkdir(parents=True, exist_ok=True)
@@ -132,11 +189,171 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
         raise ReplayError(f"{opts.out_dir}: cannot create output directory: {err.strerror or err}") from err
     if opts.plots and observed.t_s.size >= 2:
         files += _plots(inp, opts, result, observed, summary)
+    if opts.plots and decisions is not None and decisions.ticks:
+        t0_s = float(observed.t_s[0]) if observed.t_s.size else decisions.ticks[0].t_s
+        files.append(
+            plot_decisions(
+                opts.out_dir / "decisions.png",
+                decisions.ticks,
+                inp.transitions,
+                decisions.transitions,
+                t0_s=t0_s,
+                title=f"{inp.path.name}: recorded vs replayed {decisions.method}"
+                + (" (open loop)" if doc["open_loop"] else ""),
+            )
+        )
     summary["plots"] = [f.name for f in files]
     out = opts.out_dir / "summary.json"
     out.write_text(json.dumps(_clean(summary), indent=2, sort_keys=False) + "\n", encoding="utf-8")
     files.append(out)
     return ReplayOutcome(summary=summary, files=tuple(files))
+
+
+_OPEN_LOOP_NOTE = (
+    "open loop: the replayed core saw the recorded vehicle statuses; the vehicle did not respond to "
+    "the replayed commands, so after the first difference they show what {method} would have "
+    "commanded on the recorded flight, not what would have happened"
+)
+
+
+def _decisions(
+    inp: ReplayInput,
+    cfg: Config,
+    recorded_cfg: Config | None,
+    landing: str | None,
+    waves_method: str,
+    progress: Callable[[int], None] | None,
+) -> tuple[DecisionReplay | None, dict[str, Any]]:
+    """Re-run the mission and the controller, or say (naming the topics) why it cannot be done."""
+    if inp.kind != "zerotilt":
+        return None, {"replayed": False, "why_not": "a foreign bag carries no control ticks"}
+    start = inp.core_start
+    if inp.missing_decision_topics or start is None:
+        named = "; ".join(f"{t} ({DECISION_TOPICS[t]})" for t in inp.missing_decision_topics)
+        why = (
+            f"{inp.path}: mission and controller decisions cannot be replayed: the log has no {named} "
+            "(written before the app logged its ticks, or cut short before them); the estimator was replayed"
+        )
+        return None, {"replayed": False, "why_not": why, "missing_topics": list(inp.missing_decision_topics)}
+    method = landing or start.method
+    try:
+        setup = make_core(cfg, method=method, waves_method=waves_method)
+    except (ControlError, WavesError) as err:
+        raise ReplayError(f"{inp.path}: {err}") from err
+    same_estimator = (
+        waves_method == start.waves_method and recorded_cfg is not None and cfg.waves == recorded_cfg.waves
+    )
+    schedule = "recorded" if same_estimator else "at-tick"
+    result = replay_decisions(inp.core_events, setup, start, schedule=schedule, progress=progress)
+    open_loop = method != start.method or recorded_cfg is None or cfg != recorded_cfg or not same_estimator
+    return result, {
+        "replayed": True,
+        "method": method,
+        "recorded_method": start.method,
+        "waves_method": waves_method,
+        "recorded_waves_method": start.waves_method,
+        "seed": start.seed,
+        "identification_schedule": schedule,
+        "open_loop": open_loop,
+        "note": _OPEN_LOOP_NOTE.format(method=method)
+        if open_loop
+        else "closed: the recorded method and config on the recorded inputs: every decision reproducible",
+    }
+
+
+def _first_entry(pairs: list[tuple[float, str]], state: str) -> float | None:
+    return next((t for t, to in pairs if to == state), None)
+
+
+def _landing(pairs: list[tuple[float, str]], observed: Any) -> dict[str, Any]:
+    """Landing gate (the first entry into LAND) and touchdown (the first entry into TOUCHDOWN)."""
+    gate, touch = _first_entry(pairs, "land"), _first_entry(pairs, "touchdown")
+    tilt = None
+    if touch is not None and observed.t_s.size:
+        series = tilt_rad(observed.roll_rad, observed.pitch_rad)
+        tilt = float(np.degrees(np.interp(touch, observed.t_s, series)))
+    return {
+        "gate_t_s": gate,
+        "touchdown_t_s": touch,
+        "gate_to_touchdown_s": None if gate is None or touch is None else touch - gate,
+        "tilt_at_touchdown_deg": tilt,
+    }
+
+
+def _decisions_figures(inp: ReplayInput, res: DecisionReplay, observed: Any) -> dict[str, Any]:
+    """Recorded against replayed: setpoints, commands, transitions, landing gate and touchdown."""
+    ticks = [t for t in res.ticks if not t.recorded.error]
+    diffs = [setpoint_difference(t.recorded.setpoint, t.setpoint) for t in ticks]
+    both = [
+        d
+        for t, d in zip(ticks, diffs, strict=True)
+        if t.recorded.setpoint is not None and t.setpoint is not None
+    ]
+    finite = [d for d in both if math.isfinite(d)]
+    first = next((t.t_s for t, d in zip(ticks, diffs, strict=True) if d > REPRODUCE_TOL), None)
+    cmd_diff = [t for t in ticks if t.command != t.recorded.command]
+    rec = [(tr.t_s, tr.from_state, tr.to_state, tr.reason) for tr in inp.transitions]
+    rep = [(tr.t_s, tr.from_state.value, tr.to_state.value, tr.reason) for tr in res.transitions]
+
+    def same(a: tuple[float, str, str, str], b: tuple[float, str, str, str]) -> bool:
+        return abs(a[0] - b[0]) <= REPRODUCE_TOL and a[1:] == b[1:]
+
+    k = next((i for i, (a, b) in enumerate(zip(rec, rep, strict=False)) if not same(a, b)), None)
+    if k is None and len(rec) != len(rep):
+        k = min(len(rec), len(rep))
+
+    def row(x: tuple[float, str, str, str]) -> dict[str, Any]:
+        return {"t_s": x[0], "from": x[1], "to": x[2], "reason": x[3]}
+
+    n_sp = sum(t.recorded.setpoint is not None for t in ticks)
+    presence = sum((t.recorded.setpoint is None) != (t.setpoint is None) for t in ticks)
+    f = res.final
+    replayed_landing = _landing([(x[0], x[2]) for x in rep], observed)
+    replayed_landing.update(
+        {
+            "final_state": f.state.value,
+            "outcome": f.outcome.value,
+            "attempts": f.attempts,
+            "aborts": f.reacquires + f.confidence_drops + f.mpc_faults,
+        }
+    )
+    return {
+        "n_ticks": len(res.ticks),
+        "n_recorded_tick_failures": len(res.ticks) - len(ticks),
+        "n_replayed_tick_failures": sum(bool(t.error) for t in res.ticks),
+        "n_ticks_placed_inexactly": res.n_ticks_placed_inexactly,
+        "n_identifications": res.n_identifications,
+        "setpoints": {
+            "n_recorded": n_sp,
+            "n_replayed": sum(t.setpoint is not None for t in ticks),
+            "n_compared": len(both),
+            "n_presence_mismatch": presence,
+            "n_hold_mismatch": len(both) - len(finite),
+            "max_abs_diff": max(finite) if finite else None,
+            "first_difference_t_s": first,
+            "reproduced": bool(n_sp and len(finite) == len(both) == n_sp and not presence and first is None),
+        },
+        "commands": {
+            "n_mismatch": len(cmd_diff),
+            "first_difference_t_s": cmd_diff[0].t_s if cmd_diff else None,
+        },
+        "transitions": {
+            "recorded": [row(x) for x in rec],
+            "replayed": [row(x) for x in rep],
+            "same": k is None,
+            "first_difference": None
+            if k is None
+            else {
+                "index": k,
+                "recorded": row(rec[k]) if k < len(rec) else None,
+                "replayed": row(rep[k]) if k < len(rep) else None,
+            },
+        },
+        "landing": {
+            "recorded": _landing([(x[0], x[2]) for x in rec], observed),
+            "replayed": replayed_landing,
+        },
+    }
 
 
 def _horizon_grid(result: ReplayResult, step_s: float) -> list[float]:

@@ -7,7 +7,10 @@ from pathlib import Path
 
 from companion.core.records import DeckObservation, UavState, VelocitySetpoint
 from companion.io.flight_log import (
+    ControlTick,
+    CoreStart,
     ForeignBagError,
+    FrameEvent,
     Identification,
     IdentificationStarted,
     LogReadError,
@@ -16,14 +19,23 @@ from companion.io.flight_log import (
     NotAZerotiltLogError,
     PredictionRecord,
     RunInfo,
+    Topic,
     read_flight_log,
     read_foreign_deck,
 )
+from companion.replay.decisions import CoreEvent
 from companion.replay.errors import ReplayError
 
-__all__ = ["EstimatorEvent", "ReplayInput", "load_input"]
+__all__ = ["DECISION_TOPICS", "EstimatorEvent", "ReplayInput", "load_input"]
 
 EstimatorEvent = DeckObservation | IdentificationStarted | Identification | PredictionRecord
+
+# What replaying the mission's and the controller's decisions needs, beyond the estimator's topics.
+DECISION_TOPICS: dict[str, str] = {
+    Topic.CORE_START: "the core's method, seed and start time",
+    Topic.CONTROL_TICK: "each control tick's vehicle status, snapshot counts, results and compute time",
+    Topic.FRAME_EVENT: "the frame arrivals (frame age)",
+}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -41,6 +53,9 @@ class ReplayInput:
     setpoints: tuple[VelocitySetpoint, ...]
     source_topic: str
     problems: tuple[str, ...]
+    core_events: tuple[CoreEvent, ...] = ()
+    core_start: CoreStart | None = None
+    missing_decision_topics: tuple[str, ...] = tuple(DECISION_TOPICS)
 
     @property
     def recorded_predictions(self) -> list[PredictionRecord]:
@@ -105,6 +120,21 @@ def _own(path: Path) -> ReplayInput:
     observations = tuple(e for e in events if isinstance(e, DeckObservation))
     if not observations:
         problems.append(f"{log.path}: no deck observations: nothing to replay the estimator on")
+    core_events = tuple(
+        r
+        for r in log.records
+        if isinstance(r, FrameEvent | DeckObservation | IdentificationStarted | Identification | ControlTick)
+    )
+    starts = log.of_type(CoreStart)
+    ticks = log.of_type(ControlTick)
+    frames = any(isinstance(r, FrameEvent) for r in core_events)
+    present = {
+        Topic.CORE_START: bool(starts),
+        Topic.CONTROL_TICK: bool(ticks),
+        # a flight in which no frame ever arrived has none to log
+        Topic.FRAME_EVENT: frames or not any(t.n_frames for t in ticks),
+    }
+    missing = [t for t in DECISION_TOPICS if not present[t]]
     return ReplayInput(
         path=log.path,
         kind="zerotilt",
@@ -117,4 +147,7 @@ def _own(path: Path) -> ReplayInput:
         setpoints=tuple(log.of_type(VelocitySetpoint)),
         source_topic="/zerotilt/deck/observation",
         problems=tuple(problems),
+        core_events=core_events,
+        core_start=starts[0] if starts else None,
+        missing_decision_topics=tuple(missing),
     )

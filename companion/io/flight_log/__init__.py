@@ -17,6 +17,17 @@ thread, with ``logger.log(record)``):
   n_identifications=snap.waves.n_ident)`` for each prediction the estimator made, ``snap`` being
   the state the tick ran on (a fallback prediction gets another ``method`` name).
 
+What it logs so that replay re-runs the mission and the controller (:func:`companion.core.pipeline.tick`):
+
+* ``CoreStart(t_s, method, waves_method, seed, prediction_n)`` once, at the log's start (the
+  core's ``make_core``/``init_core`` arguments);
+* ``FrameEvent(t_s, t_capture_s, "arrived")`` at each ``on_frame`` call (and ``"no_pad"`` with a
+  reason when vision or fusion found no pad in a frame);
+* ``ControlTick(vehicle=..., n_frames=..., n_observations=..., n_ident_started=...,
+  n_ident_applied=..., setpoint=..., command=..., compute_s=...)`` after each tick: the exact
+  ``VehicleStatus`` given to ``tick``, the counts of those core events the tick's state snapshot had
+  seen, what the tick returned, and the time given to ``report_compute``.
+
 UavState, VelocitySetpoint, PadPoseInCamera, MpcSolution, MissionTransition, HealthReport
 (``wave_health_record(est.health(...))`` at ~1 Hz) and camera frames (``log_image``) are for the
 plots and for viewers (Foxglove, PlotJuggler).
@@ -34,8 +45,12 @@ from companion.io.flight_log.foreign import ForeignDeck, read_foreign_deck
 from companion.io.flight_log.messages import Topic, build_typestore
 from companion.io.flight_log.reader import FlightLog, find_mcap, read_flight_log
 from companion.io.flight_log.records import (
+    FRAME_EVENTS,
     HEALTH_LEVELS,
     CameraFrame,
+    ControlTick,
+    CoreStart,
+    FrameEvent,
     HealthReport,
     Identification,
     IdentificationStarted,
@@ -55,14 +70,18 @@ from companion.io.flight_log.writer import (
 )
 
 __all__ = [
+    "FRAME_EVENTS",
     "HEALTH_LEVELS",
     "CameraFrame",
+    "ControlTick",
+    "CoreStart",
     "FlightLog",
     "FlightLogError",
     "FlightLogWriter",
     "FlightLogger",
     "ForeignBagError",
     "ForeignDeck",
+    "FrameEvent",
     "HealthReport",
     "Identification",
     "IdentificationStarted",

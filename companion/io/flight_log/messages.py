@@ -21,12 +21,19 @@ topic                                   type                                    
 /zerotilt/pad_pose                      zerotilt_msgs/msg/PadPoseInCamera           OpenCV camera
 /zerotilt/mpc/solution                  zerotilt_msgs/msg/MpcSolution               NED
 /zerotilt/mission/transition            zerotilt_msgs/msg/MissionTransition         -
+/zerotilt/core/start                    zerotilt_msgs/msg/CoreStart (once)          -
+/zerotilt/core/frame                    zerotilt_msgs/msg/FrameEvent                -
+/zerotilt/control/tick                  zerotilt_msgs/msg/ControlTick               NED / FRD
 /deck/pose                              geometry_msgs/msg/PoseStamped               ENU ("map") / FLU
 /uav/pose                               geometry_msgs/msg/PoseStamped               ENU ("map") / FLU
 /setpoint/velocity                      geometry_msgs/msg/TwistStamped              ENU ("map")
 /camera/image/compressed                sensor_msgs/msg/CompressedImage (JPEG)      camera_optical
 /diagnostics                            diagnostic_msgs/msg/DiagnosticArray         -
 ======================================  ==========================================  ==================
+
+The last three carry what :func:`companion.core.pipeline.tick` needs (the vehicle status, the
+frame arrivals, the snapshot's event counts, the reported compute time), so replay re-runs the
+mission and the controller on exactly the recorded inputs.
 """
 
 from __future__ import annotations
@@ -41,6 +48,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from companion.core.frames import Vec3, enu_from_ned, rotation_ned_from_body
+from companion.core.mission.records import Landed, MissionCommand, ModeRequest, Reference
+from companion.core.pipeline import VehicleStatus
 from companion.core.records import (
     DeckObservation,
     DeckPrediction,
@@ -51,6 +60,9 @@ from companion.core.records import (
 from companion.io.flight_log.records import (
     HEALTH_LEVELS,
     CameraFrame,
+    ControlTick,
+    CoreStart,
+    FrameEvent,
     HealthReport,
     Identification,
     IdentificationStarted,
@@ -86,6 +98,9 @@ class Topic:
     PAD_POSE = "/zerotilt/pad_pose"
     MPC_SOLUTION = "/zerotilt/mpc/solution"
     MISSION_TRANSITION = "/zerotilt/mission/transition"
+    CORE_START = "/zerotilt/core/start"
+    FRAME_EVENT = "/zerotilt/core/frame"
+    CONTROL_TICK = "/zerotilt/control/tick"
     DECK_POSE = "/deck/pose"
     UAV_POSE = "/uav/pose"
     SETPOINT_VELOCITY = "/setpoint/velocity"
@@ -190,6 +205,66 @@ string from_state
 string to_state
 string reason
 """,
+    "CoreStart": """
+std_msgs/Header header
+float64 t_s
+string method
+string waves_method
+int64 seed
+int64 prediction_n
+""",
+    "FrameEvent": """
+std_msgs/Header header
+float64 t_s
+float64 t_capture_s
+string event
+string reason
+""",
+    # vehicle status (ages may be +inf: never), snapshot counts, command and setpoint, compute time
+    "ControlTick": """
+std_msgs/Header header
+float64 t_s
+bool has_uav
+float64 uav_t_s
+float64[3] uav_pos_ned_m
+float64[3] uav_vel_ned_m_s
+float64[3] uav_acc_ned_m_s2
+float64 uav_roll_rad
+float64 uav_pitch_rad
+float64 uav_yaw_rad
+float64 uav_yaw_rate_rad_s
+float64 heartbeat_age_s
+float64 telemetry_age_s
+bool armed
+bool offboard
+string landed
+bool has_battery
+float64 battery_frac
+int64 n_frames
+int64 n_observations
+int64 n_ident_started
+int64 n_ident_applied
+bool has_command
+string reference
+bool stream
+string want_mode
+int8 want_armed
+bool j2_enabled
+float64 height_above_pad_m
+float64 climb_rate_m_s
+float64 descent_rate_m_s
+bool has_setpoint
+float64 setpoint_t_s
+float64[3] setpoint_vel_ned_m_s
+float64 setpoint_yaw_rate_rad_s
+bool setpoint_hold
+string prediction_source
+string hold_reason
+float64 compute_s
+float64 wall_s
+float64 cpu_s
+string error
+""",
 }
 
 TOPIC_TYPES: dict[str, str] = {
@@ -203,6 +278,9 @@ TOPIC_TYPES: dict[str, str] = {
     Topic.PAD_POSE: _PKG + "PadPoseInCamera",
     Topic.MPC_SOLUTION: _PKG + "MpcSolution",
     Topic.MISSION_TRANSITION: _PKG + "MissionTransition",
+    Topic.CORE_START: _PKG + "CoreStart",
+    Topic.FRAME_EVENT: _PKG + "FrameEvent",
+    Topic.CONTROL_TICK: _PKG + "ControlTick",
     Topic.DECK_POSE: "geometry_msgs/msg/PoseStamped",
     Topic.UAV_POSE: "geometry_msgs/msg/PoseStamped",
     Topic.SETPOINT_VELOCITY: "geometry_msgs/msg/TwistStamped",
@@ -500,6 +578,91 @@ def _enc_transition(c: _Codec, r: Any) -> Encoded:
     return [(Topic.MISSION_TRANSITION, own)]
 
 
+def _enc_core_start(c: _Codec, r: Any) -> Encoded:
+    m: CoreStart = r
+    own = c.msg(
+        _PKG + "CoreStart",
+        header=c.header(m.t_s),
+        t_s=m.t_s,
+        method=m.method,
+        waves_method=m.waves_method,
+        seed=m.seed,
+        prediction_n=m.prediction_n,
+    )
+    return [(Topic.CORE_START, own)]
+
+
+def _enc_frame_event(c: _Codec, r: Any) -> Encoded:
+    m: FrameEvent = r
+    own = c.msg(
+        _PKG + "FrameEvent",
+        header=c.header(m.t_s),
+        t_s=m.t_s,
+        t_capture_s=m.t_capture_s,
+        event=m.event,
+        reason=m.reason,
+    )
+    return [(Topic.FRAME_EVENT, own)]
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+_WANT_ARMED_WIRE: dict[bool | None, int] = {None: -1, False: 0, True: 1}
+
+
+def _enc_tick(c: _Codec, r: Any) -> Encoded:
+    m: ControlTick = r
+    v = m.vehicle
+    uav = v.uav
+    cmd = m.command
+    sp = m.setpoint
+    own = c.msg(
+        _PKG + "ControlTick",
+        header=c.header(v.t_s, "ned"),
+        t_s=v.t_s,
+        has_uav=uav is not None,
+        uav_t_s=0.0 if uav is None else uav.t_s,
+        uav_pos_ned_m=_arr(_ZERO3 if uav is None else uav.pos_ned_m),
+        uav_vel_ned_m_s=_arr(_ZERO3 if uav is None else uav.vel_ned_m_s),
+        uav_acc_ned_m_s2=_arr(_ZERO3 if uav is None else uav.acc_ned_m_s2),
+        uav_roll_rad=0.0 if uav is None else uav.roll_rad,
+        uav_pitch_rad=0.0 if uav is None else uav.pitch_rad,
+        uav_yaw_rad=0.0 if uav is None else uav.yaw_rad,
+        uav_yaw_rate_rad_s=0.0 if uav is None else uav.yaw_rate_rad_s,
+        heartbeat_age_s=v.heartbeat_age_s,
+        telemetry_age_s=v.telemetry_age_s,
+        armed=v.armed,
+        offboard=v.offboard,
+        landed=v.landed.value,
+        has_battery=v.battery_frac is not None,
+        battery_frac=0.0 if v.battery_frac is None else v.battery_frac,
+        n_frames=m.n_frames,
+        n_observations=m.n_observations,
+        n_ident_started=m.n_ident_started,
+        n_ident_applied=m.n_ident_applied,
+        has_command=cmd is not None,
+        reference="" if cmd is None else cmd.reference.value,
+        stream=cmd is not None and cmd.stream,
+        want_mode="" if cmd is None else cmd.want_mode.value,
+        want_armed=_WANT_ARMED_WIRE[None if cmd is None else cmd.want_armed],
+        j2_enabled=cmd is not None and cmd.j2_enabled,
+        height_above_pad_m=0.0 if cmd is None else cmd.height_above_pad_m,
+        climb_rate_m_s=0.0 if cmd is None else cmd.climb_rate_m_s,
+        descent_rate_m_s=0.0 if cmd is None else cmd.descent_rate_m_s,
+        has_setpoint=sp is not None,
+        setpoint_t_s=0.0 if sp is None else sp.t_s,
+        setpoint_vel_ned_m_s=_arr(_ZERO3 if sp is None else sp.vel_ned_m_s),
+        setpoint_yaw_rate_rad_s=0.0 if sp is None else sp.yaw_rate_rad_s,
+        setpoint_hold=sp is not None and sp.hold,
+        prediction_source=m.prediction_source,
+        hold_reason=m.hold_reason,
+        compute_s=m.compute_s,
+        wall_s=m.wall_s,
+        cpu_s=m.cpu_s,
+        error=m.error,
+    )
+    return [(Topic.CONTROL_TICK, own)]
+
+
 def _enc_health(c: _Codec, r: Any) -> Encoded:
     h: HealthReport = r
     t = c.store.types
@@ -551,6 +714,9 @@ _ENCODERS: dict[type, Callable[[_Codec, Any], Encoded]] = {
     HealthReport: _enc_health,
     CameraFrame: _enc_image,
     RunInfo: _enc_run_info,
+    CoreStart: _enc_core_start,
+    FrameEvent: _enc_frame_event,
+    ControlTick: _enc_tick,
 }
 
 
@@ -687,6 +853,94 @@ def _dec_transition(m: Any, _: int) -> list[LogRecord]:
     ]
 
 
+def _dec_core_start(m: Any, _: int) -> list[LogRecord]:
+    return [
+        CoreStart(
+            t_s=float(m.t_s),
+            method=str(m.method),
+            waves_method=str(m.waves_method),
+            seed=int(m.seed),
+            prediction_n=int(m.prediction_n),
+        )
+    ]
+
+
+def _dec_frame_event(m: Any, _: int) -> list[LogRecord]:
+    return [
+        FrameEvent(
+            t_s=float(m.t_s), t_capture_s=float(m.t_capture_s), event=str(m.event), reason=str(m.reason)
+        )
+    ]
+
+
+_WANT_ARMED_VALUE: dict[int, bool | None] = {v: k for k, v in _WANT_ARMED_WIRE.items()}
+
+
+def _dec_tick(m: Any, _: int) -> list[LogRecord]:
+    uav = None
+    if bool(m.has_uav):
+        uav = UavState(
+            t_s=float(m.uav_t_s),
+            pos_ned_m=_vec3(m.uav_pos_ned_m),
+            vel_ned_m_s=_vec3(m.uav_vel_ned_m_s),
+            acc_ned_m_s2=_vec3(m.uav_acc_ned_m_s2),
+            roll_rad=float(m.uav_roll_rad),
+            pitch_rad=float(m.uav_pitch_rad),
+            yaw_rad=float(m.uav_yaw_rad),
+            yaw_rate_rad_s=float(m.uav_yaw_rate_rad_s),
+        )
+    vehicle = VehicleStatus(
+        t_s=float(m.t_s),
+        uav=uav,
+        heartbeat_age_s=float(m.heartbeat_age_s),
+        telemetry_age_s=float(m.telemetry_age_s),
+        armed=bool(m.armed),
+        offboard=bool(m.offboard),
+        landed=Landed(str(m.landed)),
+        battery_frac=float(m.battery_frac) if bool(m.has_battery) else None,
+    )
+    command = None
+    if bool(m.has_command):
+        want = int(m.want_armed)
+        if want not in _WANT_ARMED_VALUE:
+            raise ValueError(f"ControlTick.want_armed must be -1, 0 or 1, got {want}")
+        command = MissionCommand(
+            reference=Reference(str(m.reference)),
+            stream=bool(m.stream),
+            want_mode=ModeRequest(str(m.want_mode)),
+            want_armed=_WANT_ARMED_VALUE[want],
+            j2_enabled=bool(m.j2_enabled),
+            height_above_pad_m=float(m.height_above_pad_m),
+            climb_rate_m_s=float(m.climb_rate_m_s),
+            descent_rate_m_s=float(m.descent_rate_m_s),
+        )
+    setpoint = None
+    if bool(m.has_setpoint):
+        setpoint = VelocitySetpoint(
+            t_s=float(m.setpoint_t_s),
+            vel_ned_m_s=_vec3(m.setpoint_vel_ned_m_s),
+            yaw_rate_rad_s=float(m.setpoint_yaw_rate_rad_s),
+            hold=bool(m.setpoint_hold),
+        )
+    return [
+        ControlTick(
+            vehicle=vehicle,
+            n_frames=int(m.n_frames),
+            n_observations=int(m.n_observations),
+            n_ident_started=int(m.n_ident_started),
+            n_ident_applied=int(m.n_ident_applied),
+            setpoint=setpoint,
+            command=command,
+            prediction_source=str(m.prediction_source),
+            hold_reason=str(m.hold_reason),
+            compute_s=float(m.compute_s),
+            wall_s=float(m.wall_s),
+            cpu_s=float(m.cpu_s),
+            error=str(m.error),
+        )
+    ]
+
+
 def _dec_health(m: Any, epoch_offset_ns: int) -> list[LogRecord]:
     t_s = _stamp_t(m.header, epoch_offset_ns)
     out: list[LogRecord] = []
@@ -733,4 +987,7 @@ _DECODERS: dict[str, Callable[[Any, int], list[LogRecord]]] = {
     Topic.MISSION_TRANSITION: _dec_transition,
     Topic.DIAGNOSTICS: _dec_health,
     Topic.CAMERA_IMAGE: _dec_image,
+    Topic.CORE_START: _dec_core_start,
+    Topic.FRAME_EVENT: _dec_frame_event,
+    Topic.CONTROL_TICK: _dec_tick,
 }

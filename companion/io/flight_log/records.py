@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from companion.core.mission.records import MissionCommand
+from companion.core.pipeline import VehicleStatus
 from companion.core.records import (
     DeckObservation,
     DeckPrediction,
@@ -19,8 +21,12 @@ from companion.core.records import (
 )
 
 __all__ = [
+    "FRAME_EVENTS",
     "HEALTH_LEVELS",
     "CameraFrame",
+    "ControlTick",
+    "CoreStart",
+    "FrameEvent",
     "HealthReport",
     "Identification",
     "IdentificationStarted",
@@ -31,6 +37,9 @@ __all__ = [
     "PredictionRecord",
     "RunInfo",
 ]
+
+# What a FrameEvent says happened to a frame at the core.
+FRAME_EVENTS: tuple[str, ...] = ("arrived", "no_pad")
 
 # DiagnosticStatus levels, in order: OK=0, WARN=1, ERROR=2, STALE=3.
 HEALTH_LEVELS: tuple[str, ...] = ("ok", "warn", "error", "stale")
@@ -205,6 +214,87 @@ class RunInfo:
     epoch_offset_ns: int = 0
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class CoreStart:
+    """The core the app built: ``make_core(cfg, method=method)`` with deck estimator
+    ``waves_method``, then ``init_core(setup, t_s, seed=seed)`` (``t_s`` on the companion clock);
+    ``prediction_n`` samples per prediction. Logged once, right after the run information."""
+
+    t_s: float
+    method: str
+    waves_method: str
+    seed: int
+    prediction_n: int
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FrameEvent:
+    """A camera frame at the core. ``arrived``: ``on_frame(state, t_s)`` was called (``t_s`` the
+    arrival on the companion clock; ``t_capture_s`` its capture time there). ``no_pad``: vision or
+    fusion found no pad in it (``reason``; ``t_s`` when that was known). A frame with the pad
+    becomes a logged :class:`~companion.core.records.DeckObservation` instead; a frame vision
+    skipped while busy has only its ``arrived``."""
+
+    t_s: float
+    t_capture_s: float
+    event: str
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s", "t_capture_s")
+        if self.event not in FRAME_EVENTS:
+            raise RecordError(f"FrameEvent.event must be one of {FRAME_EVENTS}, got {self.event!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlTick:
+    """One control tick of the app: what :func:`companion.core.pipeline.tick` was given and what
+    came of it, so replay can run the same tick on the same inputs.
+
+    ``vehicle`` is the exact :class:`~companion.core.pipeline.VehicleStatus` passed to ``tick``
+    (``t_s`` is its time). The core state the tick ran on (a snapshot handed to an executor) is
+    placed by the counts of core events it had seen: ``n_frames`` frames arrived (``on_frame``),
+    ``n_observations`` deck observations (``on_deck_observation``), ``n_ident_started``
+    identifications begun (``identification_window``) and ``n_ident_applied`` applied. Results:
+    ``setpoint`` (None: stop commanding), ``command``, where the prediction came from, the
+    controller's hold reason (``HoldReason`` value, "none" when it did not hold, "" when it did
+    not run), and ``compute_s``, the time
+    given to ``report_compute`` (``wall_s``/``cpu_s`` the tick's wall and CPU time). A tick that
+    raised has ``error`` set, ``command`` None and no setpoint.
+    """
+
+    vehicle: VehicleStatus
+    n_frames: int
+    n_observations: int
+    n_ident_started: int
+    n_ident_applied: int
+    setpoint: VelocitySetpoint | None
+    command: MissionCommand | None
+    prediction_source: str = ""
+    hold_reason: str = ""
+    compute_s: float = 0.0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    error: str = ""
+
+    def __post_init__(self) -> None:
+        _finite(self, "compute_s", "wall_s", "cpu_s")
+        if min(self.n_frames, self.n_observations, self.n_ident_started, self.n_ident_applied) < 0:
+            raise RecordError(f"ControlTick counts must be >= 0, got {self.counts}")
+
+    @property
+    def t_s(self) -> float:
+        return self.vehicle.t_s
+
+    @property
+    def counts(self) -> tuple[int, int, int, int]:
+        """(frames, observations, identifications begun, identifications applied) seen by the tick."""
+        return (self.n_frames, self.n_observations, self.n_ident_started, self.n_ident_applied)
+
+
 LogRecord = (
     DeckObservation
     | UavState
@@ -218,4 +308,7 @@ LogRecord = (
     | HealthReport
     | CameraFrame
     | RunInfo
+    | CoreStart
+    | FrameEvent
+    | ControlTick
 )

@@ -16,6 +16,8 @@ from rosbags.rosbag2 import Reader as Rosbag2Reader
 from companion import __version__
 from companion.config import Config, dump_toml, loads_config
 from companion.config.sections.logs import LogsConfig
+from companion.core.mission.records import Landed, MissionCommand, ModeRequest, Reference
+from companion.core.pipeline import VehicleStatus
 from companion.core.records import (
     DeckObservation,
     DeckPrediction,
@@ -25,8 +27,11 @@ from companion.core.records import (
 )
 from companion.io.flight_log import (
     CameraFrame,
+    ControlTick,
+    CoreStart,
     FlightLogger,
     FlightLogWriter,
+    FrameEvent,
     HealthReport,
     Identification,
     IdentificationStarted,
@@ -42,6 +47,10 @@ from companion.io.flight_log import (
     read_flight_log,
 )
 from companion.io.flight_log.messages import (
+    TOPIC_TYPES,
+    _Codec,
+    decode,
+    encode,
     euler_ned_frd_from_quat_enu_flu,
     quat_enu_flu_from_euler_ned_frd,
 )
@@ -123,7 +132,79 @@ def every_kind(t_s: float) -> list[object]:
         ),
         MissionTransition(t_s=t_s, from_state="gather", to_state="land", reason="confidence 0.93 >= 0.9"),
         HealthReport(t_s=t_s, name="vision", level="warn", message="slow", values=(("fps", "12.5"),)),
+        CoreStart(t_s=t_s, method="mpc-ne", waves_method="lsq-kf", seed=3, prediction_n=101),
+        FrameEvent(t_s=t_s, t_capture_s=t_s - 0.04, event="arrived"),
+        FrameEvent(t_s=t_s, t_capture_s=t_s - 0.04, event="no_pad", reason="no_tags"),
+        control_tick(t_s),
+        ControlTick(
+            vehicle=VehicleStatus(
+                t_s=t_s,
+                uav=None,
+                heartbeat_age_s=math.inf,
+                telemetry_age_s=math.inf,
+                armed=False,
+                offboard=False,
+                landed=Landed.UNKNOWN,
+            ),
+            n_frames=0,
+            n_observations=0,
+            n_ident_started=0,
+            n_ident_applied=0,
+            setpoint=None,
+            command=None,
+            error="RuntimeError: solver exploded",
+        ),
     ]
+
+
+def control_tick(
+    t_s: float,
+    *,
+    heartbeat_age_s: float = 0.12,
+    battery_frac: float | None = 0.83,
+    want_armed: bool | None = True,
+    counts: tuple[int, int, int, int] = (41, 37, 2, 1),
+) -> ControlTick:
+    uav = UavState(
+        t_s=t_s - 0.007,
+        pos_ned_m=(0.1, 0.2, -5.0),
+        vel_ned_m_s=(1.0, -0.5, 0.2),
+        roll_rad=0.05,
+        pitch_rad=-0.04,
+        yaw_rad=1.2,
+        yaw_rate_rad_s=0.1,
+        acc_ned_m_s2=(0.0, 0.1, -0.2),
+    )
+    return ControlTick(
+        vehicle=VehicleStatus(
+            t_s=t_s,
+            uav=uav,
+            heartbeat_age_s=heartbeat_age_s,
+            telemetry_age_s=0.007,
+            armed=True,
+            offboard=True,
+            landed=Landed.IN_AIR,
+            battery_frac=battery_frac,
+        ),
+        n_frames=counts[0],
+        n_observations=counts[1],
+        n_ident_started=counts[2],
+        n_ident_applied=counts[3],
+        setpoint=VelocitySetpoint(t_s=t_s, vel_ned_m_s=(0.3, -0.1, 0.25), yaw_rate_rad_s=0.01),
+        command=MissionCommand(
+            reference=Reference.LAND_ON_PAD,
+            stream=True,
+            want_mode=ModeRequest.OFFBOARD,
+            want_armed=want_armed,
+            j2_enabled=True,
+            height_above_pad_m=0.6,
+        ),
+        prediction_source="estimator",
+        hold_reason="none",
+        compute_s=0.0043,
+        wall_s=0.0051,
+        cpu_s=0.0043,
+    )
 
 
 def same(a: object, b: object) -> bool:
@@ -430,3 +511,41 @@ def test_wave_health_and_identification_records_from_the_estimator(tmp_path: Pat
     back = read_flight_log(tmp_path / "log").records
     assert back[1] == rec
     assert same(h, back[0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    t_s=st.floats(-1e6, 1e6),
+    heartbeat_age_s=st.one_of(st.floats(0.0, 1e6), st.just(math.inf)),
+    battery_frac=st.one_of(st.none(), st.floats(0.0, 1.0)),
+    want_armed=st.sampled_from([None, False, True]),
+    counts=st.tuples(*[st.integers(0, 2**40)] * 4),
+)
+def test_control_tick_round_trips_bit_exactly(
+    t_s: float,
+    heartbeat_age_s: float,
+    battery_frac: float | None,
+    want_armed: bool | None,
+    counts: tuple[int, int, int, int],
+) -> None:
+    """Replay re-runs ticks on the logged VehicleStatus: every field must come back as it went in,
+    including infinite ages ("never") and the absent battery, arming wish and vehicle state."""
+    store = build_typestore()
+    codec = _Codec(store, EPOCH_NS)
+    rec = control_tick(
+        t_s, heartbeat_age_s=heartbeat_age_s, battery_frac=battery_frac, want_armed=want_armed, counts=counts
+    )
+    ((topic, msg),) = encode(codec, rec)
+    assert topic == Topic.CONTROL_TICK
+    raw = store.serialize_cdr(msg, TOPIC_TYPES[topic])
+    assert decode(topic, store.deserialize_cdr(raw, TOPIC_TYPES[topic]), EPOCH_NS) == [rec]
+
+
+def test_an_unknown_landed_state_in_a_tick_is_a_decode_error_naming_it() -> None:
+    """(The reader turns decode errors into a problem naming the topic; it never crashes.)"""
+    store = build_typestore()
+    codec = _Codec(store, EPOCH_NS)
+    ((topic, msg),) = encode(codec, control_tick(1.0))
+    msg.landed = "levitating"
+    with pytest.raises(ValueError, match="levitating"):
+        decode(topic, msg, EPOCH_NS)

@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -151,3 +152,50 @@ def recorded_flight(tmp_path_factory: pytest.TempPathFactory) -> RecordedFlight:
 def fly_flight() -> Callable[..., RecordedFlight]:
     """:func:`fly`, for tests that record their own flight."""
     return fly
+
+
+@dataclass(frozen=True)
+class AppFlight:
+    """A real short run of the app against the real-time SITL (calm sea, 1 m/s wind), logged."""
+
+    log: Path
+    report: Any
+
+
+async def _fly_app(log_dir: Path, max_wall_s: float) -> AppFlight:
+    import asyncio
+
+    from companion.app import CompanionApp
+    from companion.launch.simulate import SimOptions, sim_configs
+    from sitl_sim.realtime import RealtimeSitl
+
+    cfg, _ = sim_configs(Config(), SimOptions(scenario="calm", wind_m_s=1.0, seed=3, camera="pose"))
+    cfg = replace(cfg, logs=replace(cfg.logs, enabled=True, directory=str(log_dir)))
+    sitl = RealtimeSitl(cfg)
+    await sitl.start()
+    sitl_stop = asyncio.Event()
+    sitl_task = asyncio.create_task(sitl.run(sitl_stop))
+    app = CompanionApp(cfg, exit_on_terminal_s=0.3, command="sim")
+    stop = asyncio.Event()
+    try:
+        async with asyncio.timeout(max_wall_s + 15.0):
+            task = asyncio.create_task(app.run(stop))
+            done, _ = await asyncio.wait({task}, timeout=max_wall_s)
+            if not done:
+                stop.set()  # not landed in time: the log so far is still a real flight
+            report = await task
+    finally:
+        sitl_stop.set()
+        await sitl_task
+        await sitl.close()
+    if report.log is None:
+        raise RuntimeError(f"the app wrote no flight log: {report}")
+    return AppFlight(log=Path(report.log), report=report)
+
+
+@pytest.fixture(scope="session")
+def app_flight(tmp_path_factory: pytest.TempPathFactory) -> AppFlight:
+    """One landing flown by the real app (a ~20 s real-time run), shared by the replay tests."""
+    import asyncio
+
+    return asyncio.run(_fly_app(tmp_path_factory.mktemp("app-flight"), max_wall_s=40.0))

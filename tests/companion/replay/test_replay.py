@@ -124,8 +124,12 @@ def test_bad_input_gives_a_clear_message(tmp_path: Path, capsys: pytest.CaptureF
 
 
 def test_unknown_method_names_the_choices(recorded_flight: Any, tmp_path: Path) -> None:
-    with pytest.raises(ReplayError, match=r"sim-log.*unknown waves method 'magic'.*paper-fft-kf"):
+    with pytest.raises(
+        ReplayError, match=r"sim-log.*unknown method 'magic'.*shrinking-horizon.*paper-fft-kf"
+    ):
         replay(ReplayOptions(log=recorded_flight.path, out_dir=tmp_path / "out", method="magic"))
+    with pytest.raises(ReplayError, match=r"sim-log.*unknown waves method 'magic'.*paper-fft-kf"):
+        replay(ReplayOptions(log=recorded_flight.path, out_dir=tmp_path / "out", waves_method="magic"))
 
 
 def test_progress_line_on_long_replays_only() -> None:

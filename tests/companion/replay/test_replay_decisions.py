@@ -1,0 +1,170 @@
+"""`zerotilt replay` re-runs the mission and the controller: on a real app log (the app against the
+real-time SITL, one calm-sea landing) the recorded setpoints and transitions come back exactly;
+another landing method commands differently on the same inputs; an old log still replays its
+estimator and says, naming the topics, why its decisions cannot be."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.cli import main
+from companion.core.mission.records import Landed
+from companion.core.pipeline import VehicleStatus
+from companion.core.records import DeckObservation
+from companion.io.flight_log import (
+    ControlTick,
+    CoreStart,
+    FlightLogWriter,
+    FrameEvent,
+    IdentificationStarted,
+    Topic,
+    read_flight_log,
+)
+from companion.replay.decisions import place_ticks
+from companion.replay.run import ReplayOptions, replay
+
+
+def _decisions(summary: dict[str, Any]) -> dict[str, Any]:
+    d: dict[str, Any] = summary["decisions"]
+    return d
+
+
+def test_replay_of_a_real_app_log_reproduces_setpoints_and_transitions(
+    app_flight: Any, tmp_path: Path
+) -> None:
+    assert app_flight.report.outcome == "landed", app_flight.report
+    s = replay(ReplayOptions(log=app_flight.log, out_dir=tmp_path / "out", plots=False)).summary
+    d = _decisions(s)
+    assert d["replayed"]
+    assert not d["open_loop"]
+    assert d["method"] == d["recorded_method"] == "mpc-ne"
+    assert d["identification_schedule"] == "recorded"
+    assert d["n_ticks_placed_inexactly"] == 0
+    sp = d["setpoints"]
+    # ~20 s at 20 Hz, most of them streamed, the J2 descent among them
+    assert d["n_ticks"] > 200
+    assert sp["n_compared"] == sp["n_recorded"] > 150
+    assert sp["n_presence_mismatch"] == 0
+    assert sp["max_abs_diff"] <= 1e-9, sp
+    assert sp["reproduced"]
+    assert d["commands"]["n_mismatch"] == 0
+    tr = d["transitions"]
+    assert tr["same"], tr["first_difference"]
+    assert [t["to"] for t in tr["replayed"]] == [t["to"] for t in tr["recorded"]]
+    assert [t["to"] for t in tr["recorded"]][-4:] == ["land", "touchdown", "disarm", "done"]
+    rec, rep = d["landing"]["recorded"], d["landing"]["replayed"]
+    assert rep["gate_t_s"] == rec["gate_t_s"] == pytest.approx(app_flight.report.land_gate_s, abs=1e-9)
+    assert rep["touchdown_t_s"] == rec["touchdown_t_s"] is not None
+    assert rep["outcome"] == "landed"
+    assert s["recorded_predictions"]["reproduced"]  # and the estimator part, as before
+
+
+def test_another_landing_method_commands_differently_on_the_same_inputs(
+    app_flight: Any, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    assert (
+        main(["replay", str(app_flight.log), "--method", "shrinking-horizon", "--out", str(out), "--quiet"])
+        == 0
+    )
+    s = json.loads((out / "summary.json").read_text())
+    d = _decisions(s)
+    assert d["method"] == "shrinking-horizon"
+    assert d["recorded_method"] == "mpc-ne"
+    assert d["open_loop"]
+    assert d["note"].startswith("open loop")
+    assert "did not respond" in d["note"]
+    sp = d["setpoints"]
+    assert not sp["reproduced"]
+    assert sp["max_abs_diff"] > 0.05
+    # the methods track the pad alike (J1); they part where the landing gate opens
+    assert sp["first_difference_t_s"] >= d["landing"]["recorded"]["gate_t_s"] - 1e-9
+    assert "decisions.png" in s["plots"]
+    assert (out / "decisions.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _strip(src: Path, dst: Path, drop: set[str]) -> None:
+    """Copy a log without the records of the ``drop`` topics (a log from before they existed)."""
+    log = read_flight_log(src)
+    kinds = {Topic.CONTROL_TICK: ControlTick, Topic.FRAME_EVENT: FrameEvent, Topic.CORE_START: CoreStart}
+    skip = tuple(kinds[t] for t in drop)
+    if log.run_info is None:
+        raise AssertionError(f"{src}: no run info")
+    with FlightLogWriter(dst, run_info=log.run_info) as w:
+        for rec in log.records:
+            if not isinstance(rec, skip):
+                w.write(rec)
+
+
+def test_a_log_without_the_tick_topics_replays_its_estimator_and_names_what_is_missing(
+    app_flight: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    old = tmp_path / "old-log"
+    _strip(app_flight.log, old, {Topic.CONTROL_TICK, Topic.CORE_START})
+    out = tmp_path / "out"
+    assert main(["replay", str(old), "--out", str(out), "--quiet", "--no-plots"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    d = _decisions(s)
+    assert not d["replayed"]
+    assert d["missing_topics"] == [Topic.CORE_START, Topic.CONTROL_TICK]
+    assert "old-log" in d["why_not"]
+    assert "/zerotilt/control/tick" in d["why_not"]
+    assert "cannot be replayed" in capsys.readouterr().err
+    assert s["recorded_predictions"]["reproduced"]  # the estimator part still runs
+    assert s["mission"]["touchdown_t_s"] is not None  # and the recorded timeline is still drawn from
+
+
+def test_ticks_run_on_the_snapshot_they_recorded_not_where_they_were_logged() -> None:
+    def obs(t: float) -> DeckObservation:
+        return DeckObservation(
+            t_s=t,
+            pos_ned_m=(0.0, 0.0, 0.0),
+            roll_rad=0.0,
+            pitch_rad=0.0,
+            yaw_rad=0.0,
+            tilt_noise_rad=0.01,
+            pos_noise_m=0.01,
+        )
+
+    def tick_rec(t: float, counts: tuple[int, int, int, int]) -> ControlTick:
+        vehicle = VehicleStatus(
+            t_s=t,
+            uav=None,
+            heartbeat_age_s=0.0,
+            telemetry_age_s=math.inf,
+            armed=False,
+            offboard=False,
+            landed=Landed.UNKNOWN,
+        )
+        return ControlTick(
+            vehicle=vehicle,
+            n_frames=counts[0],
+            n_observations=counts[1],
+            n_ident_started=counts[2],
+            n_ident_applied=counts[3],
+            setpoint=None,
+            command=None,
+        )
+
+    frame = FrameEvent(t_s=0.9, t_capture_s=0.85, event="arrived")
+    early = tick_rec(1.0, (1, 0, 0, 0))  # snapshot after the frame, logged after an observation
+    late = tick_rec(1.05, (1, 1, 1, 0))
+    lost = tick_rec(1.1, (2, 1, 1, 0))  # a frame it saw is not in the log
+    events = [
+        frame,
+        FrameEvent(t_s=0.95, t_capture_s=0.9, event="no_pad", reason="no tags"),  # not a core event
+        obs(0.9),
+        early,
+        IdentificationStarted(t_s=1.0, method="lsq-kf", n_observations=1),
+        late,
+        lost,
+    ]
+    chain, slots, inexact = place_ticks(events)
+    assert chain == [frame, events[2], events[4]]
+    assert slots == [[], [early], [], [late, lost]]
+    assert inexact == 1
