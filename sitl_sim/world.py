@@ -79,6 +79,11 @@ class SitlWorld:
         self._current_a = 0.0
         self._rng = np.random.default_rng([c.seed, 0x11DA])
         self.steps = 0
+        # constants of the per-step checks (the config is frozen)
+        self._weight_n = c.mass_kg * GRAVITY_M_S2
+        self._high_above_d_m = min(0.0, c.boat_pos_ned_m[2]) - _NEAR_DECK_M
+        self._near_deck_d_m = c.boat_pos_ned_m[2] - _NEAR_DECK_M
+        self._deck_reach_m = 0.75 * c.deck_size_m
 
     # ------------------------------------------------------------------ stepping
     def advance(self, dt_s: float) -> None:
@@ -107,7 +112,7 @@ class SitlWorld:
         cmd = self.autopilot.update(t_new, h, s, self.attached is not None)
         self.t_s = t_new
         self.steps += 1
-        weight = c.mass_kg * GRAVITY_M_S2
+        weight = self._weight_n
         self._current_a = c.battery_hover_current_a * (cmd.thrust_n / weight) ** 1.5
         self.consumed_mah += self._current_a * h / 3.6
         if self.attached is not None:
@@ -159,36 +164,45 @@ class SitlWorld:
 
     def _surface_below(self) -> tuple[Surface, PadPose | None]:
         """The surface under the drone and, for the deck, the pad pose now."""
+        surface, pad, _ = self._surface_below_in_pad_frame()
+        return surface, pad
+
+    def _surface_below_in_pad_frame(
+        self,
+    ) -> tuple[Surface, PadPose | None, tuple[float, float, float]]:
+        """:meth:`_surface_below` plus, over the deck, the drone's centre of gravity in the pad frame
+        (zeros otherwise)."""
         c = self.cfg.sim
         s = self.drone
-        if s.d_m > c.boat_pos_ned_m[2] - _NEAR_DECK_M:
+        if s.d_m > self._near_deck_d_m:
             dn, de = s.n_m - c.boat_pos_ned_m[0], s.e_m - c.boat_pos_ned_m[1]
-            if math.hypot(dn, de) < 0.75 * c.deck_size_m:
+            if math.hypot(dn, de) < self._deck_reach_m:
                 pad = self.boat.pose(self.t_s)
-                x, y, _ = gear_in_pad_frame((s.n_m, s.e_m, s.d_m), pad)
+                xyz = gear_in_pad_frame((s.n_m, s.e_m, s.d_m), pad)
+                x, y = xyz[0], xyz[1]
                 half_deck = 0.5 * c.deck_size_m
                 if abs(x) <= half_deck and abs(y) <= half_deck:
                     half_pad = 0.5 * self.cfg.vision.pad_size_m
-                    return (Surface.PAD if abs(x) <= half_pad and abs(y) <= half_pad else Surface.DECK), pad
+                    on_pad = abs(x) <= half_pad and abs(y) <= half_pad
+                    return (Surface.PAD if on_pad else Surface.DECK), pad, xyz
         if math.hypot(s.n_m, s.e_m) <= c.home_platform_radius_m:
-            return Surface.HOME, None
-        return Surface.SEA, None
+            return Surface.HOME, None, (0.0, 0.0, 0.0)
+        return Surface.SEA, None, (0.0, 0.0, 0.0)
 
     def _check_touchdown(self) -> None:
         c = self.cfg.sim
         s = self.drone
-        if s.d_m < min(0.0, c.boat_pos_ned_m[2]) - _NEAR_DECK_M:
+        if s.d_m < self._high_above_d_m:
             return  # high above everything: nothing to touch
         gear_d = s.d_m + c.gear_height_m
         dist = math.hypot(s.n_m - c.boat_pos_ned_m[0], s.e_m - c.boat_pos_ned_m[1])
-        if dist < 0.75 * c.deck_size_m:  # cheap bound first: most steps near the deck touch nothing
+        if dist < self._deck_reach_m:  # cheap bound first: most steps near the deck touch nothing
             top = self.boat.deck_top_bound_ned_m(self.t_s, dist + 3.0 * c.boat_drift_std_m + 0.5)
             home = 0.0 if math.hypot(s.n_m, s.e_m) <= c.home_platform_radius_m else math.inf
             if gear_d < min(top, home, c.sea_z_ned_m) - 0.02:
                 return
-        surface, pad = self._surface_below()
+        surface, pad, (x, y, z) = self._surface_below_in_pad_frame()
         if pad is not None:
-            x, y, z = gear_in_pad_frame((s.n_m, s.e_m, s.d_m), pad)
             if z + c.gear_height_m < 0.0:
                 return
         else:
@@ -218,8 +232,11 @@ class SitlWorld:
         t_cap = cam.next_capture_s
         t0 = before[0]
         f = 1.0 if self.t_s <= t0 else (t_cap - t0) / (self.t_s - t0)
-        after = (s.n_m, s.e_m, s.d_m, s.roll_rad, s.pitch_rad)
-        n, e, d, roll, pitch = (b + f * (a - b) for a, b in zip(after, before[1:6], strict=True))
+        n = before[1] + f * (s.n_m - before[1])
+        e = before[2] + f * (s.e_m - before[2])
+        d = before[3] + f * (s.d_m - before[3])
+        roll = before[4] + f * (s.roll_rad - before[4])
+        pitch = before[5] + f * (s.pitch_rad - before[5])
         dyaw = (s.yaw_rad - before[6] + math.pi) % (2.0 * math.pi) - math.pi
         yaw = before[6] + f * dyaw
         pad = self.boat.pose(t_cap)
