@@ -18,7 +18,9 @@ How the app's concurrency is reproduced
 Identification schedules
     ``recorded``: begun where the log's ``IdentificationStarted`` is (``identification_window`` at
     its time), identified at once on that window (the app ran the same pure ``identify`` in an
-    executor), applied where the log's ``Identification`` is. With the recorded estimator and its
+    executor), applied where the log's ``Identification`` is. The app runs one identification at
+    a time, so one begun without an ``Identification`` before the next began failed in the app
+    too (its ``identify`` raised) and is dropped. With the recorded estimator and its
     config this is the app's estimator exactly. ``at-tick``: another estimator or estimator config
     identifies on its own schedule, checked after every tick and applied at once.
 
@@ -29,7 +31,6 @@ recorded ones; the vehicle never responded to the replayed commands.
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -157,7 +158,7 @@ class _Run:
     setup: CoreSetup
     state: CoreState
     schedule: str
-    pending: deque[tuple[float, IdentifiedModes | None]]
+    pending: tuple[float, IdentifiedModes | None] | None
     ticks: list[ReplayedTick]
     transitions: list[Transition]
     notes: list[str]
@@ -190,7 +191,7 @@ class _Run:
         elif isinstance(ev, IdentificationStarted):
             due, modes = self.identify(ev.t_s)
             if due:
-                self.pending.append((ev.t_s, modes))
+                self.pending = (ev.t_s, modes)  # an unapplied earlier one failed in the app
             else:
                 self.notes.append(
                     f"identification begun at {ev.t_s:.3f} s in the log is not due in the replay"
@@ -199,10 +200,10 @@ class _Run:
             self.on_applied(ev)
 
     def on_applied(self, ev: Identification) -> None:
-        if not self.pending:
+        if self.pending is None:
             self.notes.append(f"identification applied at {ev.t_s:.3f} s has no begun one to apply; skipped")
             return
-        t_started, modes = self.pending.popleft()
+        (t_started, modes), self.pending = self.pending, None
         if ev.t_started_s is not None and ev.t_started_s != t_started:
             self.notes.append(
                 f"identification applied at {ev.t_s:.3f} s was begun at {ev.t_started_s:.3f} s in the "
@@ -262,7 +263,7 @@ def replay_decisions(
         setup=setup,
         state=init_core(setup, start.t_s, seed=start.seed),
         schedule=schedule,
-        pending=deque(),
+        pending=None,
         ticks=[],
         transitions=[],
         notes=[],
@@ -281,8 +282,6 @@ def replay_decisions(
             run.on_tick(rec)
     if progress is not None:
         progress(len(chain))
-    if run.pending and schedule == "recorded":
-        run.notes.append(f"{len(run.pending)} identifications begun in the log were never applied there")
     return DecisionReplay(
         method=setup.controller.name,
         waves_method=setup.estimator.method,

@@ -154,7 +154,9 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     recorded_methods = {e.method for e in inp.events if isinstance(e, IdentificationStarted)}
     same_method = recorded_methods <= {est.method}
     has_schedule = any(isinstance(e, IdentificationStarted) for e in inp.events)
-    schedule = "recorded" if has_schedule and config_source == "recorded" and same_method else "synchronous"
+    recorded_cfg = _recorded_config(inp, cfg, config_source)
+    same_waves = recorded_cfg is not None and cfg.waves == recorded_cfg.waves
+    schedule = "recorded" if has_schedule and same_waves and same_method else "synchronous"
 
     n_est = len(inp.events)
     total = n_est + (0 if inp.missing_decision_topics else len(inp.core_events))
@@ -166,7 +168,6 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     )
     problems += result.notes
     observed = observed_series(inp.observations)
-    recorded_cfg = _recorded_config(inp, cfg, config_source)
     decisions, doc = _decisions(
         inp,
         cfg,
@@ -240,12 +241,11 @@ def _decisions(
         setup = make_core(cfg, method=method, waves_method=waves_method)
     except (ControlError, WavesError) as err:
         raise ReplayError(f"{inp.path}: {err}") from err
-    same_estimator = (
-        waves_method == start.waves_method and recorded_cfg is not None and cfg.waves == recorded_cfg.waves
-    )
+    changed = _changed_core_sections(cfg, recorded_cfg)
+    same_estimator = waves_method == start.waves_method and "waves" not in changed
     schedule = "recorded" if same_estimator else "at-tick"
     result = replay_decisions(inp.core_events, setup, start, schedule=schedule, progress=progress)
-    open_loop = method != start.method or recorded_cfg is None or cfg != recorded_cfg or not same_estimator
+    open_loop = method != start.method or bool(changed) or not same_estimator
     return result, {
         "replayed": True,
         "method": method,
@@ -254,11 +254,23 @@ def _decisions(
         "recorded_waves_method": start.waves_method,
         "seed": start.seed,
         "identification_schedule": schedule,
+        "config_sections_changed": changed,
         "open_loop": open_loop,
         "note": _OPEN_LOOP_NOTE.format(method=method)
         if open_loop
         else "closed: the recorded method and config on the recorded inputs: every decision reproducible",
     }
+
+
+_CORE_SECTIONS = ("waves", "control", "mission")  # what make_core and the core's steps read
+
+
+def _changed_core_sections(cfg: Config, recorded: Config | None) -> list[str]:
+    """The config sections the core reads that differ from the recorded config's (all of them when
+    the recorded config is unknown)."""
+    if recorded is None:
+        return list(_CORE_SECTIONS)
+    return [name for name in _CORE_SECTIONS if getattr(cfg, name) != getattr(recorded, name)]
 
 
 def _first_entry(pairs: list[tuple[float, str]], state: str) -> float | None:

@@ -168,3 +168,45 @@ def test_ticks_run_on_the_snapshot_they_recorded_not_where_they_were_logged() ->
     assert chain == [frame, events[2], events[4]]
     assert slots == [[], [early], [], [late, lost]]
     assert inexact == 1
+
+
+def test_another_tuning_from_a_config_file_is_replayed_open_loop(app_flight: Any, tmp_path: Path) -> None:
+    from dataclasses import replace as dc_replace
+
+    from companion.config import dump_toml, loads_config
+
+    info = read_flight_log(app_flight.log).run_info
+    assert info is not None
+    cfg = loads_config(info.config_toml)
+    tuned = dc_replace(cfg, control=dc_replace(cfg.control, setpoint_lead_s=0.05))
+    path = tmp_path / "tuned.toml"
+    path.write_text(dump_toml(tuned), encoding="utf-8")
+    s = replay(
+        ReplayOptions(log=app_flight.log, out_dir=tmp_path / "out", config_path=path, plots=False)
+    ).summary
+    d = _decisions(s)
+    assert d["config_sections_changed"] == ["control"]
+    assert d["open_loop"]
+    assert d["identification_schedule"] == "recorded"  # the estimator and its config are the recorded ones
+    assert s["recorded_predictions"]["reproduced"]
+    sp = d["setpoints"]
+    assert sp["max_abs_diff"] > 0.01
+    assert not sp["reproduced"]
+
+
+def test_a_log_cut_short_replays_its_decisions_up_to_the_cut(app_flight: Any, tmp_path: Path) -> None:
+    import shutil
+
+    cut = tmp_path / "cut"
+    shutil.copytree(app_flight.log, cut)  # the log directory
+    (cut / "metadata.yaml").unlink()
+    mcap = cut / f"{app_flight.log.name}.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])
+    s = replay(ReplayOptions(log=cut, out_dir=tmp_path / "out", plots=False)).summary
+    d = _decisions(s)
+    assert d["replayed"]
+    assert 0 < d["n_ticks"] < 400
+    assert d["n_ticks_placed_inexactly"] == 0
+    assert d["setpoints"]["reproduced"]
+    assert any("cut short" in p for p in s["problems"]), s["problems"]
