@@ -172,6 +172,14 @@ class ControlConfig:
     z_ftol_rel: float = param(
         1e-6, unit="-", min=0.0, max=1.0, description="Relative cost tolerance of the z solve"
     )
+    z_vector_storage: int = param(
+        5,
+        unit="-",
+        min=0,
+        max=1000,
+        description="L-BFGS memory (gradient pairs kept) of the z solve; 0 = NLopt's default (10 or more). "
+        "In the whitened coordinates 5 loses nothing measurable and halves NLopt's own time per evaluation",
+    )
     z_wait_start_always: bool = param(
         False,
         unit="-",

@@ -21,7 +21,14 @@ import numpy as np
 import numpy.typing as npt
 from scipy.special import expit
 
-__all__ = ["BARRIER_CENTER_M", "BARRIER_WIDTH_M", "UPPER_WIDTH_M", "landing_f", "switch_height_m"]
+__all__ = [
+    "BARRIER_CENTER_M",
+    "BARRIER_WIDTH_M",
+    "UPPER_WIDTH_M",
+    "branch_coefficients",
+    "landing_f",
+    "switch_height_m",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -35,6 +42,17 @@ def switch_height_m(h_d_m: float) -> float:
     return (BARRIER_WIDTH_M * h_d_m + UPPER_WIDTH_M * BARRIER_CENTER_M) / (UPPER_WIDTH_M + BARRIER_WIDTH_M)
 
 
+def branch_coefficients(h_d_m: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The two sigmoid arguments of eq. 18 as affine maps of z̃: ((slope, intercept) upper, lower).
+
+    s_upper = (h_d - z̃)/0.15 and s_lower = (z̃ - 0.1)/0.01, slopes in 1/m; f = sig(min(s_upper, s_lower)).
+    :func:`landing_f` and the z solve's fused objective both use these, so they cannot drift apart.
+    """
+    upper = (-1.0 / UPPER_WIDTH_M, h_d_m / UPPER_WIDTH_M)
+    lower = (1.0 / BARRIER_WIDTH_M, -BARRIER_CENTER_M / BARRIER_WIDTH_M)
+    return upper, lower
+
+
 def landing_f(z_tilde_m: FloatArray, h_d_m: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """f(z̃) of eq. 18 (continuous reading) and its first and second derivatives in z̃.
 
@@ -43,10 +61,11 @@ def landing_f(z_tilde_m: FloatArray, h_d_m: float) -> tuple[FloatArray, FloatArr
     -0.013 and +0.19 1/m for h_d = 1.1 m); the returned slope there is the upper branch's.
     """
     z = np.asarray(z_tilde_m, dtype=np.float64)
-    upper = (h_d_m - z) * (1.0 / UPPER_WIDTH_M)
-    lower = (z - BARRIER_CENTER_M) * (1.0 / BARRIER_WIDTH_M)
+    (slope_u, icpt_u), (slope_l, icpt_l) = branch_coefficients(h_d_m)
+    upper = z * slope_u + icpt_u
+    lower = z * slope_l + icpt_l
     use_upper = upper <= lower
-    ds = np.where(use_upper, -1.0 / UPPER_WIDTH_M, 1.0 / BARRIER_WIDTH_M)
+    ds = np.where(use_upper, slope_u, slope_l)
     f = np.asarray(expit(np.minimum(upper, lower)), dtype=np.float64)
     df_ds = f * (1.0 - f)
     d2f_ds2 = df_ds * (1.0 - 2.0 * f)

@@ -21,7 +21,12 @@ import scipy.linalg
 
 from companion.config.sections.control import ControlConfig
 from companion.core.control.model import LiftedAxis, lift_axis
-from companion.core.control.objective import AxisProblem, AxisWeights, LandingTerm, axis_problem
+from companion.core.control.objective import (
+    AxisProblem,
+    AxisWeights,
+    LandingTerm,
+    axis_problem,
+)
 from companion.core.control.records import (
     ControllerState,
     ControlOutput,
@@ -30,6 +35,7 @@ from companion.core.control.records import (
     HoldReason,
     PredictedTrajectory,
 )
+from companion.core.control.whitened import WhitenedObjective, whitened_objective
 from companion.core.frames import wrap_angle_rad
 from companion.core.records import DeckPrediction, UavState, VelocitySetpoint
 
@@ -148,7 +154,11 @@ def horizon_data(setup: MpcSetup, prediction: DeckPrediction, t_s: float) -> Hor
     dt = setup.cfg.dt_pred_s
     times = t_s + dt * np.arange(1, setup.horizon_steps + 1, dtype=np.float64)
     roll, pitch, deck_z = prediction.sample(times)
-    deck_vz = np.gradient(deck_z, dt) if deck_z.size > 1 else np.zeros_like(deck_z)
+    deck_vz = np.zeros_like(deck_z)
+    if deck_z.size > 1:  # np.gradient's formulas: central inside, one-sided at the ends
+        deck_vz[1:-1] = (deck_z[2:] - deck_z[:-2]) / (2.0 * dt)
+        deck_vz[0] = (deck_z[1] - deck_z[0]) / dt
+        deck_vz[-1] = (deck_z[-1] - deck_z[-2]) / dt
     return HorizonData(
         t_s=times, deck_z_ned_m=deck_z, deck_vz_ned_m_s=deck_vz, tilt_sq_rad2=roll * roll + pitch * pitch
     )
@@ -252,45 +262,38 @@ class ZSolveResult:
 
 
 def _nlopt_minimise(
-    setup: MpcSetup, u_start: FloatArray, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm
+    setup: MpcSetup, objective: WhitenedObjective, w_start: FloatArray, max_evals: int
 ) -> tuple[FloatArray, float, int]:
-    """Run NLopt on J1_z + J2 from ``u_start``; returns (U, J, evaluations).
+    """Run NLopt on J1_z + J2 from ``w_start`` in whitened coordinates; returns (w, J, evaluations).
 
     The solve runs in whitened coordinates ``w = R U`` (R the Cholesky factor of J1's Hessian), in
     which the quadratic part is isotropic: L-BFGS then needs a few tens of evaluations instead of
-    hundreds (J1's Hessian in U has a condition number ~2e4). The bounds are a penalty inside the
-    solve (a box on U is not a box on w) and the answer is clipped to them.
+    hundreds (J1's Hessian in U has a condition number ~1e3). The bounds are a penalty inside the
+    solve (a box on U is not a box on w); the caller clips the answer to them. Returns the best point
+    evaluated (NLopt may stop on round-off with a usable point).
     """
-    problem = setup.z
-    r_inv = problem.r_inv
-    best_u = [np.clip(u_start, -problem.weights.u_max, problem.weights.u_max)]
+    evaluate = objective.fun
+    best_w = [w_start]
     best_cost = [math.inf]
-    evals = [0]
-
-    evaluate = problem.evaluator(s0, ref, u0, landing)
 
     def fun(w: FloatArray, grad: FloatArray) -> float:
-        evals[0] += 1
-        u = r_inv @ w
-        cost, g = evaluate(u)
+        cost, g = evaluate(w)
         if grad.size > 0:
-            grad[:] = r_inv.T @ g
+            grad[:] = g
         if cost < best_cost[0]:
-            best_u[0] = u
+            best_w[0] = w.copy()
             best_cost[0] = cost
         return cost
 
-    opt = nlopt.opt(setup.nlopt_algorithm, problem.n_inputs)
+    opt = nlopt.opt(setup.nlopt_algorithm, w_start.size)
     opt.set_min_objective(fun)
     opt.set_ftol_rel(setup.cfg.z_ftol_rel)
-    opt.set_maxeval(setup.cfg.z_max_evals)
-    w_start = scipy.linalg.solve_triangular(r_inv, u_start, lower=False)
-    # NLopt may stop on round-off with a usable point; the best point seen is kept either way
+    opt.set_maxeval(max_evals)
+    if setup.cfg.z_vector_storage > 0:
+        opt.set_vector_storage(setup.cfg.z_vector_storage)
     with contextlib.suppress(nlopt.RoundoffLimited, nlopt.ForcedStop, RuntimeError, ValueError):
         opt.optimize(w_start)
-    u_best = np.clip(best_u[0], -problem.weights.u_max, problem.weights.u_max)
-    cost = problem.cost_grad(u_best, s0, ref, u0, landing)[0]
-    return np.asarray(u_best, dtype=np.float64), cost, evals[0]
+    return best_w[0], best_cost[0], int(opt.get_numevals())
 
 
 def newton_minimise(
@@ -355,22 +358,33 @@ def solve_z(
     (the closed-form minimiser of J1 alone, towards the deck); on a cold start also a "wait"
     candidate (J1 alone towards h_d + 0.3 m above the deck).
     """
+    problem, cfg = setup.z, setup.cfg
+    u_max = problem.weights.u_max
+    objective = whitened_objective(problem, s0, ref, u0, landing)
     starts: list[tuple[str, FloatArray]] = []
     if warm is not None:
-        starts.append(("warm", warm))
-    starts.append(("descend", setup.z.solve_unconstrained(s0, ref, u0)))
+        starts.append(("warm", objective.w_from_u(warm)))
+    starts.append(("descend", -objective.beta))
     if warm is None or setup.cfg.z_wait_start_always:
         n_p = setup.horizon_steps
         wait_ref = ref.copy()
         wait_ref[:n_p] = landing.deck_z_ned_m - (landing.h_d_m + _WAIT_MARGIN_M)
-        starts.append(("wait", setup.z.solve_unconstrained(s0, wait_ref, u0)))
-    best = ZSolveResult(u=starts[0][1], cost=math.inf, n_evals=0, start=starts[0][0])
+        starts.append(("wait", objective.w_from_u(problem.solve_unconstrained(s0, wait_ref, u0))))
+    best = ZSolveResult(
+        u=np.clip(objective.u_from_w(starts[0][1]), -u_max, u_max),
+        cost=math.inf,
+        n_evals=0,
+        start=starts[0][0],
+    )
     total = 0
-    for name, u_start in starts:
+    for name, w_start in starts:
         if setup.nlopt_algorithm < 0:
-            u, cost, n = newton_minimise(setup, u_start, s0, ref, u0, landing)
+            u, cost, n = newton_minimise(setup, objective.u_from_w(w_start), s0, ref, u0, landing)
         else:
-            u, cost, n = _nlopt_minimise(setup, u_start, s0, ref, u0, landing)
+            w, cost, n = _nlopt_minimise(setup, objective, w_start, cfg.z_max_evals)
+            u = np.clip(objective.u_from_w(w), -u_max, u_max)
+            if not math.isfinite(cost) or np.abs(u).max() >= u_max:  # clipped (or never evaluated)
+                cost = objective.fun(objective.w_from_u(u))[0]
         total += n
         if cost < best.cost:
             best = ZSolveResult(u=u, cost=cost, n_evals=0, start=name)
@@ -395,7 +409,7 @@ def output_from_plan(
     lifted = setup.lifted
     n_p = setup.horizon_steps
     lead = setup.lead_steps
-    ys = np.stack([lifted.rollout(s0[i], plan[i]) for i in range(4)])  # (4, 3 M_p)
+    ys = s0 @ lifted.psi.T + plan @ lifted.g.T  # (4, 3 M_p): each axis' rollout
     if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan))):
         return hold_output(state, t_s, HoldReason.SOLVER_FAILURE)
     v = ys[:, n_p + lead - 1]
@@ -429,14 +443,28 @@ def convex_plan(
     axes: tuple[int, ...] = (X, Y, Z, HEADING),
 ) -> tuple[FloatArray, float]:
     """Solve the convex (J1-only) problem of each axis in ``axes``; returns the plan (4, M_c), with
-    zeros for the other axes, and the summed J1."""
+    zeros for the other axes, and the summed J1.
+
+    Axes sharing a problem (x and y) are solved together in closed form
+    (:meth:`AxisProblem.closed_form_many`); only an axis whose closed form meets a soft limit or an
+    input bound goes on to the active-set iteration of :meth:`AxisProblem.solve_convex`.
+    """
     plan = np.zeros((4, setup.control_steps))
     cost = 0.0
     problems = setup.problems()
+    groups: dict[int, list[int]] = {}
     for axis in axes:
-        problem = problems[axis]
-        plan[axis] = problem.solve_convex(s0[axis], refs[axis], float(u_now[axis]))
-        cost += problem.cost_grad(plan[axis], s0[axis], refs[axis], float(u_now[axis]))[0]
+        groups.setdefault(id(problems[axis]), []).append(axis)
+    for group in groups.values():
+        problem = problems[group[0]]
+        u, costs, final = problem.closed_form_many(s0[group], refs[group], u_now[group])
+        for j, axis in enumerate(group):
+            if final[j]:
+                plan[axis] = u[j]
+                cost += float(costs[j])
+            else:
+                plan[axis] = problem.solve_convex(s0[axis], refs[axis], float(u_now[axis]))
+                cost += problem.cost_grad(plan[axis], s0[axis], refs[axis], float(u_now[axis]))[0]
     return plan, cost
 
 

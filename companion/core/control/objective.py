@@ -25,10 +25,12 @@ import scipy.linalg
 
 from companion.core.control.landing_cost import landing_f
 from companion.core.control.model import LiftedAxis
+from companion.core.control.whitened import WhitenedRows, whitened_objective, whitened_rows
 
 __all__ = ["AxisProblem", "AxisWeights", "LandingTerm", "axis_problem"]
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 _MAX_ACTIVE_SET_ITERATIONS = 12
 
@@ -84,7 +86,10 @@ class AxisProblem:
     """One axis' lifted model and weights, with the quadratic part factored once per configuration.
 
     ``w_diag``: (3 M_p,) the diagonal of S over the horizon; ``hess0``: (M_c, M_c) the Hessian of the
-    quadratic part, 2(Gᵀ W G + t LᵀL); ``chol``: its Cholesky factor; ``gtw``: (M_c, 3 M_p) = 2 Gᵀ W.
+    quadratic part, 2(Gᵀ W G + t LᵀL) (plus ``ridge``·I only if that is singular, i.e. every weight is
+    zero); ``chol``: its Cholesky factor; ``gtw``: (M_c, 3 M_p) = 2 Gᵀ W; ``r_upper``/``r_inv``: the
+    upper factor R (hess0 = RᵀR) and its inverse; ``hess_inv``: hess0⁻¹ = R⁻¹R⁻ᵀ; ``white``: the
+    trajectory's response to the whitened inputs w = R U (:mod:`companion.core.control.whitened`).
     """
 
     lifted: LiftedAxis
@@ -96,6 +101,10 @@ class AxisProblem:
     gtw_psi: FloatArray
     dlin_u0: FloatArray  # d(linear term)/d u0, (M_c,)
     r_inv: FloatArray  # (M_c, M_c) inverse of the upper Cholesky factor R of hess0 (hess0 = RᵀR)
+    r_upper: FloatArray  # (M_c, M_c) R
+    ridge: float  # 0 unless hess0 needed one to be factored
+    hess_inv: FloatArray  # (M_c, M_c)
+    white: WhitenedRows
 
     @property
     def n_inputs(self) -> int:
@@ -109,7 +118,7 @@ class AxisProblem:
     def solve_unconstrained(self, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
         """The closed-form minimiser of the quadratic part alone (no soft limits, no bounds), (M_c,)."""
         b = self.linear_term(s0, ref, u0)
-        return np.asarray(-scipy.linalg.cho_solve(self.chol, b), dtype=np.float64)
+        return np.asarray(-(self.hess_inv @ b), dtype=np.float64)
 
     def cost_grad(
         self, u: FloatArray, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm | None = None
@@ -165,59 +174,14 @@ class AxisProblem:
         self, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm | None = None
     ) -> Callable[[FloatArray], tuple[float, FloatArray]]:
         """A fast ``U -> (J, dJ/dU)`` for fixed (s0, ref, u0, landing): the same function as
-        :meth:`cost_grad`, with everything that does not depend on U computed once (the hot loop of
-        the z solve)."""
-        lifted, wt = self.lifted, self.weights
-        n_p = lifted.horizon_steps
-        g = lifted.g
-        g_t = np.ascontiguousarray(g.T)
-        offset = lifted.psi @ s0 - ref  # err = offset + G U
-        w_diag = self.w_diag
-        t_w = wt.w_dinput
-        lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
-        w_soft, u_max = wt.w_soft, wt.u_max
-        w_env = 0.0
-        if landing is not None:
-            deck_minus_ref = landing.deck_z_ned_m - ref[:n_p]  # z̃ = deck - y = deck_minus_ref - err_p
-            weight = landing.alpha_l * landing.tilt_sq_rad2
-            h_d = landing.h_d_m
-            w_env, k_env = landing.w_envelope, landing.envelope_gain_1_s
-            # excess = v - v_td - k z̃ = err_v + k err_p + (ref_v - v_td - k deck_minus_ref)
-            env_offset = ref[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k_env * deck_minus_ref
-        ref_va = ref[n_p:]
+        :meth:`cost_grad` through the fused whitened objective of the z solve
+        (:func:`companion.core.control.whitened.whitened_objective`; dJ/dU = Rᵀ dJ/dw)."""
+        objective = whitened_objective(self, s0, ref, u0, landing)
+        r_upper = self.r_upper
 
         def fun(u: FloatArray) -> tuple[float, FloatArray]:
-            err = offset + g @ u
-            werr = w_diag * err
-            h = np.empty_like(u)
-            h[0] = u[0] - u0
-            h[1:] = u[1:] - u[:-1]
-            cost = float(err @ werr) + t_w * float(h @ h)
-            gy = 2.0 * werr
-            excess = np.abs(err[n_p:] + ref_va) - lim
-            if w_soft > 0.0 and excess.max() > 0.0:
-                ex = np.maximum(excess, 0.0)
-                cost += w_soft * float(ex @ ex)
-                gy[n_p:] += 2.0 * w_soft * ex * np.sign(err[n_p:] + ref_va)
-            if landing is not None:
-                f, df, _ = landing_f(deck_minus_ref - err[:n_p], h_d)
-                cost += float(f @ weight)
-                gy[:n_p] -= df * weight
-                if w_env > 0.0:
-                    ex_env = np.maximum(err[n_p : 2 * n_p] + k_env * err[:n_p] + env_offset, 0.0)
-                    cost += w_env * float(ex_env @ ex_env)
-                    gy[n_p : 2 * n_p] += 2.0 * w_env * ex_env
-                    gy[:n_p] += 2.0 * w_env * k_env * ex_env
-            grad = g_t @ gy
-            lh = h.copy()
-            lh[:-1] -= h[1:]
-            grad += 2.0 * t_w * lh
-            out = np.abs(u) - u_max
-            if out.max() > 0.0:
-                ex_u = np.maximum(out, 0.0)
-                cost += w_soft * float(ex_u @ ex_u)
-                grad += 2.0 * w_soft * ex_u * np.sign(u)
-            return cost, grad
+            cost, grad_w = objective.fun(r_upper @ u)
+            return cost, np.asarray(r_upper.T @ grad_w, dtype=np.float64)
 
         return fun
 
@@ -257,6 +221,37 @@ class AxisProblem:
         return hess
 
     # ---------------------------------------------------------------------------------------------
+    def closed_form_many(
+        self, s0s: FloatArray, refs: FloatArray, u0s: FloatArray
+    ) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """The closed-form minimiser of the quadratic part for k problems at once, with its J1.
+
+        ``s0s``: (k, 3) initial states, ``refs``: (k, 3 M_p), ``u0s``: (k,). Returns U (k, M_c), J1 (k,)
+        and ``final`` (k,): True where no soft limit or input bound is active at U, so U is
+        :meth:`solve_convex`'s answer and J1 its exact cost (0.5·bᵀU + J1(0) at the minimiser; the
+        soft terms are zero). Where ``final`` is False both must come from :meth:`solve_convex`.
+        """
+        lifted, wt = self.lifted, self.weights
+        n_p = lifted.horizon_steps
+        b = s0s @ self.gtw_psi.T - refs @ self.gtw.T + u0s[:, None] * self.dlin_u0  # (k, M_c)
+        u = -(b @ self.hess_inv)  # hess_inv is symmetric
+        va = s0s @ lifted.psi[n_p:].T + u @ lifted.g[n_p:].T  # (k, 2 M_p)
+        over = np.abs(u) > wt.u_max * (1.0 + 1e-9)
+        if wt.w_soft > 0.0:
+            lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
+            over_va = np.abs(va) > lim
+            final = ~(over.any(axis=1) | over_va.any(axis=1))
+        else:
+            final = ~over.any(axis=1)
+        err0 = s0s @ lifted.psi.T - refs  # (k, 3 M_p) the errors at U = 0
+        j1_at_zero = (err0 * err0) @ self.w_diag + wt.w_dinput * u0s * u0s
+        cost = j1_at_zero + 0.5 * np.einsum("ij,ij->i", b, u) - 0.5 * self.ridge * np.einsum("ij,ij->i", u, u)
+        return (
+            np.asarray(u, dtype=np.float64),
+            np.asarray(cost, dtype=np.float64),
+            np.asarray(final, dtype=bool),
+        )
+
     def solve_convex(self, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
         """Minimise J1 of this axis within the input bounds; returns U (M_c,).
 
@@ -268,7 +263,7 @@ class AxisProblem:
         """
         lifted, wt = self.lifted, self.weights
         b = self.linear_term(s0, ref, u0)
-        u = np.asarray(-scipy.linalg.cho_solve(self.chol, b), dtype=np.float64)
+        u = np.asarray(-(self.hess_inv @ b), dtype=np.float64)
         n_p = lifted.horizon_steps
         free_resp = lifted.psi[n_p:] @ s0  # velocities/accelerations with U = 0
         lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
@@ -315,14 +310,15 @@ def axis_problem(lifted: LiftedAxis, weights: AxisWeights) -> AxisProblem:
     )
     gtw = 2.0 * lifted.g.T * w_diag
     hess0 = gtw @ lifted.g + 2.0 * weights.w_dinput * (lifted.diff.T @ lifted.diff)
-    # a tiny ridge keeps the factor defined when every weight is zero
-    hess0 = (
-        hess0
-        + 1e-12 * np.trace(hess0) / hess0.shape[0] * np.eye(hess0.shape[0])
-        + 1e-15 * np.eye(hess0.shape[0])
-    )
-    chol = scipy.linalg.cho_factor(hess0)
-    r_upper = scipy.linalg.cholesky(hess0, lower=False)
+    try:
+        r_upper = scipy.linalg.cholesky(hess0, lower=False)
+        ridge = 0.0
+    except np.linalg.LinAlgError:
+        # singular only when every weight is zero: a tiny ridge keeps the factor defined
+        ridge = 1e-12 * float(np.trace(hess0)) / hess0.shape[0] + 1e-15
+        hess0 = hess0 + ridge * np.eye(hess0.shape[0])
+        r_upper = scipy.linalg.cholesky(hess0, lower=False)
+    chol = (np.asarray(r_upper, dtype=np.float64), False)
     r_inv = scipy.linalg.solve_triangular(r_upper, np.eye(hess0.shape[0]), lower=False)
     e1 = np.zeros(lifted.control_steps)
     e1[0] = 1.0
@@ -337,4 +333,8 @@ def axis_problem(lifted: LiftedAxis, weights: AxisWeights) -> AxisProblem:
         gtw_psi=gtw @ lifted.psi,
         dlin_u0=dlin_u0,
         r_inv=np.asarray(r_inv, dtype=np.float64),
+        r_upper=np.asarray(r_upper, dtype=np.float64),
+        ridge=ridge,
+        hess_inv=np.asarray(r_inv @ r_inv.T, dtype=np.float64),
+        white=whitened_rows(lifted, weights, np.asarray(r_inv, dtype=np.float64)),
     )

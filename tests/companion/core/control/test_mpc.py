@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import build_setup, mpc_ne_step, shifted_plan
+from companion.core.control.mpc import build_setup, horizon_data, mpc_ne_step, shifted_plan
 from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
 from companion.core.records import DeckPrediction, UavState
 
@@ -160,3 +160,26 @@ def test_setpoint_is_finite_for_any_finite_state(
     assert math.isfinite(out.setpoint.yaw_rate_rad_s)
     assert out.trajectory is not None
     assert out.trajectory.pos_ned_m.shape == (CFG.horizon_steps, 3)
+
+
+def test_horizon_data_samples_the_prediction_and_its_heave_rate() -> None:
+    """Deck samples at t + m·Δt (m = 1..M_p) and the heave rate by np.gradient's formulas."""
+    t0 = 3.0
+    times = t0 + 0.01 * np.arange(130)
+    prediction = DeckPrediction(
+        t0_s=t0,
+        dt_s=0.01,
+        roll_rad=0.1 * np.sin(times),
+        pitch_rad=0.05 * np.cos(2 * times),
+        z_ned_m=0.4 * np.sin(1.3 * times),
+    )
+    t_s = t0 + 0.013
+    hz = horizon_data(SETUP, prediction, t_s)
+    expected_t = t_s + 0.01 * np.arange(1, CFG.horizon_steps + 1)
+    np.testing.assert_allclose(hz.t_s, expected_t, rtol=0, atol=1e-12)
+    roll, pitch, z = prediction.sample(expected_t)
+    np.testing.assert_allclose(hz.deck_z_ned_m, z, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hz.tilt_sq_rad2, roll**2 + pitch**2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hz.deck_vz_ned_m_s, np.gradient(z, 0.01), rtol=0, atol=1e-9)
+    # and it is the heave rate: 0.52 cos(1.3 t) to the interpolation's accuracy
+    np.testing.assert_allclose(hz.deck_vz_ned_m_s, 0.52 * np.cos(1.3 * expected_t), atol=5e-3)

@@ -8,7 +8,7 @@ import nlopt
 import numpy as np
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import build_setup
+from companion.core.control.mpc import build_setup, convex_plan
 from companion.core.control.objective import LandingTerm
 
 CFG = ControlConfig()
@@ -157,3 +157,32 @@ def test_envelope_slows_the_arrival_at_the_deck() -> None:
     enveloped = arrival_speed(replace(flat, w_envelope=CFG.w_touchdown_envelope))
     assert enveloped < free
     assert enveloped < CFG.touchdown_speed_m_s + 0.25, f"arrives at {enveloped:.2f} m/s"
+
+
+def test_convex_plan_batch_equals_the_per_axis_solves() -> None:
+    """convex_plan's batched closed form gives solve_convex's plan and cost_grad's J1 per axis, both
+    when no limit is active (closed form final) and when one is (active-set fallback)."""
+    rng = np.random.default_rng(5)
+    hit_limit = hit_free = False
+    for trial in range(12):
+        scale = 6.0 if trial % 2 else 0.3
+        s0 = np.column_stack(
+            [rng.normal(scale=scale, size=4), rng.normal(scale=scale / 3, size=4), rng.normal(size=4) * 0.2]
+        )
+        refs = np.zeros((4, 3 * N_P))
+        refs[:, :N_P] = rng.normal(scale=0.2, size=(4, 1))
+        u_now = rng.normal(size=4)
+        plan, cost = convex_plan(SETUP, s0, refs, u_now)
+        expected_cost = 0.0
+        for axis, problem in enumerate(SETUP.problems()):
+            u = problem.solve_convex(s0[axis], refs[axis], float(u_now[axis]))
+            np.testing.assert_allclose(plan[axis], u, rtol=1e-8, atol=1e-8 * max(1.0, np.abs(u).max()))
+            expected_cost += problem.cost_grad(u, s0[axis], refs[axis], float(u_now[axis]))[0]
+            _, _, final = problem.closed_form_many(
+                s0[axis : axis + 1], refs[axis : axis + 1], u_now[axis : axis + 1]
+            )
+            hit_limit |= not bool(final[0])
+            hit_free |= bool(final[0])
+        assert abs(cost - expected_cost) <= 1e-9 * max(1.0, expected_cost)
+    assert hit_limit, "no trial exercised the active-set fallback"
+    assert hit_free, "no trial exercised the final closed form"
