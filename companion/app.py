@@ -644,7 +644,7 @@ class CompanionApp:
             epoch_offset_ns=epoch_offset_ns_now(self.clock.now_s()),
         )
         self._logger = FlightLogger(new_log_path(logs.directory, self._command), run_info=info, cfg=logs)
-        from companion.io.flight_log import CoreStart
+        from companion.io.flight_log import CoreStart, core_code_digest
 
         self._logger.log(
             CoreStart(
@@ -653,6 +653,7 @@ class CompanionApp:
                 waves_method=self.setup.estimator.method,
                 seed=self.cfg.sim.seed,
                 prediction_n=self.setup.prediction_n,
+                code_digest=core_code_digest(),
             )
         )
 

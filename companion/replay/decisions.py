@@ -55,6 +55,7 @@ __all__ = [
     "CoreEvent",
     "DecisionReplay",
     "ReplayedTick",
+    "is_chain_event",
     "place_ticks",
     "replay_decisions",
     "setpoint_difference",
@@ -104,7 +105,8 @@ class DecisionReplay:
     notes: tuple[str, ...]
 
 
-def _is_chain(ev: CoreEvent) -> bool:
+def is_chain_event(ev: CoreEvent) -> bool:
+    """Whether ``ev`` changes the estimator / pad-track / frame-age half of the core state."""
     if isinstance(ev, FrameEvent):
         return ev.event == "arrived"
     return not isinstance(ev, ControlTick)
@@ -135,7 +137,7 @@ def place_ticks(events: Sequence[CoreEvent]) -> tuple[list[ChainEvent], list[lis
     for ev in events:
         if isinstance(ev, ControlTick):
             ticks.append(ev)
-        elif _is_chain(ev):
+        elif is_chain_event(ev):
             chain.append(ev)
             c = list(counts[-1])
             c[_count_of(ev)] += 1

@@ -3,6 +3,7 @@ has what they need) the mission's and the controller's decisions, score, draw, w
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -19,7 +20,7 @@ from companion.core.control.errors import ControlError
 from companion.core.control.methods import METHOD_NAMES
 from companion.core.pipeline import make_core
 from companion.core.waves import ESTIMATOR_METHODS, WavesError, make_estimator
-from companion.io.flight_log import IdentificationStarted
+from companion.io.flight_log import IdentificationStarted, core_code_digest
 from companion.replay.analysis import (
     FIG_HORIZONS_S,
     gate_times,
@@ -28,7 +29,12 @@ from companion.replay.analysis import (
     observed_series,
     tilt_rad,
 )
-from companion.replay.decisions import DecisionReplay, replay_decisions, setpoint_difference
+from companion.replay.decisions import (
+    DecisionReplay,
+    is_chain_event,
+    replay_decisions,
+    setpoint_difference,
+)
 from companion.replay.engine import ReplayResult, max_recorded_difference, run_estimator
 from companion.replay.errors import ReplayError
 from companion.replay.plots import plot_altitude_tilt, plot_decisions, plot_error_by_horizon, plot_predictions
@@ -159,7 +165,8 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     schedule = "recorded" if has_schedule and same_waves and same_method else "synchronous"
 
     n_est = len(inp.events)
-    total = n_est + (0 if inp.missing_decision_topics else len(inp.core_events))
+    n_chain = sum(map(is_chain_event, inp.core_events))
+    total = n_est + (0 if inp.missing_decision_topics else n_chain)
     result = run_estimator(
         inp.events,
         est,
@@ -245,6 +252,13 @@ def _decisions(
     same_estimator = waves_method == start.waves_method and "waves" not in changed
     schedule = "recorded" if same_estimator else "at-tick"
     result = replay_decisions(inp.core_events, setup, start, schedule=schedule, progress=progress)
+    digest = core_code_digest()
+    if start.code_digest and start.code_digest != digest:
+        note = (
+            f"{inp.path}: the core's code differs from the recording's (digest {start.code_digest[:12]} "
+            f"recorded, {digest[:12]} here): differences may come from the code, not the inputs"
+        )
+        result = dataclasses.replace(result, notes=(*result.notes, note))
     open_loop = method != start.method or bool(changed) or not same_estimator
     return result, {
         "replayed": True,
@@ -255,6 +269,11 @@ def _decisions(
         "seed": start.seed,
         "identification_schedule": schedule,
         "config_sections_changed": changed,
+        "core_code": {
+            "recorded": start.code_digest or None,
+            "replayed": digest,
+            "same": start.code_digest == digest if start.code_digest else None,
+        },
         "open_loop": open_loop,
         "note": _OPEN_LOOP_NOTE.format(method=method)
         if open_loop

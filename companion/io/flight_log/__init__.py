@@ -19,8 +19,8 @@ thread, with ``logger.log(record)``):
 
 What it logs so that replay re-runs the mission and the controller (:func:`companion.core.pipeline.tick`):
 
-* ``CoreStart(t_s, method, waves_method, seed, prediction_n)`` once, at the log's start (the
-  core's ``make_core``/``init_core`` arguments);
+* ``CoreStart(t_s, method, waves_method, seed, prediction_n, code_digest=core_code_digest())``
+  once, at the log's start (the core's ``make_core``/``init_core`` arguments, its code);
 * ``FrameEvent(t_s, t_capture_s, "arrived")`` at each ``on_frame`` call (and ``"no_pad"`` with a
   reason when vision or fusion found no pad in a frame);
 * ``ControlTick(vehicle=..., n_frames=..., n_observations=..., n_ident_started=...,
@@ -60,6 +60,7 @@ from companion.io.flight_log.records import (
     MpcSolution,
     PredictionRecord,
     RunInfo,
+    core_code_digest,
 )
 from companion.io.flight_log.writer import (
     FlightLogger,
@@ -97,6 +98,7 @@ __all__ = [
     "RunInfo",
     "Topic",
     "build_typestore",
+    "core_code_digest",
     "epoch_offset_ns_now",
     "find_mcap",
     "identification_record",

@@ -212,6 +212,7 @@ string method
 string waves_method
 int64 seed
 int64 prediction_n
+string code_digest
 """,
     "FrameEvent": """
 std_msgs/Header header
@@ -588,6 +589,7 @@ def _enc_core_start(c: _Codec, r: Any) -> Encoded:
         waves_method=m.waves_method,
         seed=m.seed,
         prediction_n=m.prediction_n,
+        code_digest=m.code_digest,
     )
     return [(Topic.CORE_START, own)]
 
@@ -861,6 +863,7 @@ def _dec_core_start(m: Any, _: int) -> list[LogRecord]:
             waves_method=str(m.waves_method),
             seed=int(m.seed),
             prediction_n=int(m.prediction_n),
+            code_digest=str(m.code_digest),
         )
     ]
 

@@ -36,7 +36,27 @@ __all__ = [
     "MpcSolution",
     "PredictionRecord",
     "RunInfo",
+    "core_code_digest",
 ]
+
+
+def core_code_digest() -> str:
+    """SHA-256 (hex) of the functional core's Python sources (``companion/core``: relative paths
+    and contents, in sorted order): the same digest, the same decisions on the same inputs."""
+    import hashlib
+    from pathlib import Path
+
+    import companion.core
+
+    root = Path(companion.core.__file__).parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
 
 # What a FrameEvent says happened to a frame at the core.
 FRAME_EVENTS: tuple[str, ...] = ("arrived", "no_pad")
@@ -218,13 +238,16 @@ class RunInfo:
 class CoreStart:
     """The core the app built: ``make_core(cfg, method=method)`` with deck estimator
     ``waves_method``, then ``init_core(setup, t_s, seed=seed)`` (``t_s`` on the companion clock);
-    ``prediction_n`` samples per prediction. Logged once, right after the run information."""
+    ``prediction_n`` samples per prediction; ``code_digest`` identifies the core's source code
+    (:func:`core_code_digest`), so a replay can tell a difference in the code from one in the
+    inputs. Logged once, right after the run information."""
 
     t_s: float
     method: str
     waves_method: str
     seed: int
     prediction_n: int
+    code_digest: str = ""
 
     def __post_init__(self) -> None:
         _finite(self, "t_s")

@@ -132,7 +132,9 @@ def every_kind(t_s: float) -> list[object]:
         ),
         MissionTransition(t_s=t_s, from_state="gather", to_state="land", reason="confidence 0.93 >= 0.9"),
         HealthReport(t_s=t_s, name="vision", level="warn", message="slow", values=(("fps", "12.5"),)),
-        CoreStart(t_s=t_s, method="mpc-ne", waves_method="lsq-kf", seed=3, prediction_n=101),
+        CoreStart(
+            t_s=t_s, method="mpc-ne", waves_method="lsq-kf", seed=3, prediction_n=101, code_digest="ab12"
+        ),
         FrameEvent(t_s=t_s, t_capture_s=t_s - 0.04, event="arrived"),
         FrameEvent(t_s=t_s, t_capture_s=t_s - 0.04, event="no_pad", reason="no_tags"),
         control_tick(t_s),

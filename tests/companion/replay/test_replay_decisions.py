@@ -45,6 +45,7 @@ def test_replay_of_a_real_app_log_reproduces_setpoints_and_transitions(
     assert d["method"] == d["recorded_method"] == "mpc-ne"
     assert d["identification_schedule"] == "recorded"
     assert d["n_ticks_placed_inexactly"] == 0
+    assert d["core_code"]["same"]  # recorded and replayed by the same code
     sp = d["setpoints"]
     # ~20 s at 20 Hz, most of them streamed, the J2 descent among them
     assert d["n_ticks"] > 200
