@@ -30,6 +30,9 @@ from sitl_sim.wind import WindField
 __all__ = ["BatteryState", "SitlWorld", "make_deck"]
 
 _NEAR_DECK_M = 6.0  # the deck is sampled every step only when the drone is this close above it
+# The boat's horizontal drift (sitl_sim.boat) is three sinusoids per axis of amplitude sqrt(2/3) std
+# each: at most 3 sqrt(2/3) std per axis, 2 sqrt(3) std horizontally.
+_DRIFT_BOUND_STD = 2.0 * math.sqrt(3.0)
 _LIFTOFF_RATIO = 1.05
 
 
@@ -196,10 +199,14 @@ class SitlWorld:
             return  # high above everything: nothing to touch
         gear_d = s.d_m + c.gear_height_m
         dist = math.hypot(s.n_m - c.boat_pos_ned_m[0], s.e_m - c.boat_pos_ned_m[1])
-        if dist < self._deck_reach_m:  # cheap bound first: most steps near the deck touch nothing
-            top = self.boat.deck_top_bound_ned_m(self.t_s, dist + 3.0 * c.boat_drift_std_m + 0.5)
+        if dist < self._deck_reach_m:  # cheap bounds first: most steps near the deck touch nothing
+            radius = dist + max(3.0, _DRIFT_BOUND_STD) * c.boat_drift_std_m + 0.5
+            top = self.boat.deck_top_bound_ned_m(self.t_s, radius)
             home = 0.0 if math.hypot(s.n_m, s.e_m) <= c.home_platform_radius_m else math.inf
+            lowest = min(home, c.sea_z_ned_m) - 0.02
             if gear_d < min(top, home, c.sea_z_ned_m) - 0.02:
+                return
+            if gear_d < lowest and self._clear_of_deck_plane(s.d_m, radius):
                 return
         surface, pad, (x, y, z) = self._surface_below_in_pad_frame()
         if pad is not None:
@@ -224,6 +231,24 @@ class SitlWorld:
         self.attached = surface
         self._attach_xy = (x, y)
         self._pin(surface)
+
+    def _clear_of_deck_plane(self, d_m: float, radius_m: float) -> bool:
+        """True when a centre of gravity at down coordinate ``d_m`` is more than the gear height
+        (along the normal) above the deck's plane everywhere within ``radius_m`` of the pad centre
+        now, so :func:`gear_in_pad_frame` would put it above the deck: z_pad_frame + gear < 0.
+
+        The deck's tilt at this instant, not its block-wide maximum: with n the deck normal,
+        z_pad_frame = n_h . d_h + n_z dD <= |n_h| radius + n_z dD; it is below -gear when
+        dD + gear / n_z < -radius tan(tilt) (n_z = cos(tilt)). 0.02 m spare for round-off.
+        """
+        c = self.cfg.sim
+        roll, pitch, z, _ = self.boat.deck_at(self.t_s)
+        n_z = math.cos(roll) * math.cos(pitch)
+        if n_z < 0.1:
+            return False  # a deck on its side: let the exact check decide
+        tan_tilt = math.sqrt(max(0.0, 1.0 - n_z * n_z)) / n_z
+        pad_d_m = c.boat_pos_ned_m[2] + z
+        return d_m + c.gear_height_m / n_z < pad_d_m - radius_m * tan_tilt - 0.02
 
     def _capture(self, cam: SimCamera, before: tuple[float, ...]) -> None:
         """Take the frame due at ``cam.next_capture_s`` inside the step just made, the drone's pose
