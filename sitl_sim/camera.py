@@ -215,13 +215,15 @@ class SimCamera:
     def _visible_tags(self, r: list[list[float]], t: list[float]) -> int:
         cam = self._cfg.camera
         fx, fy, cx, cy, w, h = cam.fx_px, cam.fy_px, cam.cx_px, cam.cy_px, cam.width_px, cam.height_px
+        (r00, r01, _), (r10, r11, _), (r20, r21, _) = r
+        t0, t1, t2 = t
         n = 0
         for x, y in self._tag_xy:
-            pz = r[2][0] * x + r[2][1] * y + t[2]
+            pz = r20 * x + r21 * y + t2
             if pz <= 0.05:
                 continue
-            u = fx * (r[0][0] * x + r[0][1] * y + t[0]) / pz + cx
-            v = fy * (r[1][0] * x + r[1][1] * y + t[1]) / pz + cy
+            u = fx * (r00 * x + r01 * y + t0) / pz + cx
+            v = fy * (r10 * x + r11 * y + t1) / pz + cy
             if 0.0 <= u < w and 0.0 <= v < h:
                 n += 1
         return n
