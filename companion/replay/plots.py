@@ -15,7 +15,7 @@ from companion.core.mission.records import MissionState, Transition
 from companion.core.records import UavState, VelocitySetpoint
 from companion.io.flight_log import MissionTransition, MpcSolution
 from companion.replay.analysis import GATE_STATES, TOUCHDOWN_STATES, HorizonScores, ObservedSeries, tilt_rad
-from companion.replay.decisions import ReplayedTick
+from companion.replay.decisions import ReplayedTick, setpoint_difference
 
 __all__ = ["plot_altitude_tilt", "plot_decisions", "plot_error_by_horizon", "plot_predictions"]
 
@@ -243,9 +243,10 @@ def plot_decisions(
     title: str,
 ) -> Path:
     """Recorded (solid) against replayed (dashed) decisions over time since ``t0_s``: horizontal
-    velocity setpoints north/east (m/s), the commanded climb rate (m/s, up positive), and the
-    mission state, with the landing gate and touchdown of each marked."""
-    fig, (ax_h, ax_v, ax_s) = _figure(3, 9.0)
+    velocity setpoints north/east (m/s), the commanded climb rate (m/s, up positive), their
+    largest absolute difference per tick (log scale; exact agreement drawn at the floor), and the
+    mission state, with the first landing gate (orange) and touchdown (red) of each marked."""
+    fig, (ax_h, ax_v, ax_d, ax_s) = _figure(4, 11.0)
     t_rec, v_rec = _setpoint_series(ticks, True, t0_s)
     t_rep, v_rep = _setpoint_series(ticks, False, t0_s)
     for k, (name, colour) in enumerate((("north", "tab:blue"), ("east", "tab:green"))):
@@ -253,6 +254,13 @@ def plot_decisions(
         ax_h.plot(t_rep, v_rep[:, k], color=colour, lw=1.2, ls="--", alpha=0.8, label=f"replayed v_{name}")
     ax_v.plot(t_rec, -v_rec[:, 2], color="black", lw=1.0, label="recorded climb rate")
     ax_v.plot(t_rep, -v_rep[:, 2], color="tab:red", lw=1.2, ls="--", alpha=0.8, label="replayed climb rate")
+    floor = 1e-13
+    diff = np.array(
+        [setpoint_difference(tk.recorded.setpoint, tk.setpoint) for tk in ticks], dtype=np.float64
+    )
+    shown = np.where(np.isfinite(diff), np.maximum(diff, floor), np.nan)
+    ax_d.semilogy(t_rec, shown, color="tab:purple", lw=0.9, label="|recorded - replayed| (floor: identical)")
+    ax_d.set_ylim(floor / 3.0, max(1.0, float(np.nanmax(shown)) * 3.0) if np.isfinite(shown).any() else 1.0)
     t_start, t_end = (ticks[0].t_s, ticks[-1].t_s) if ticks else (t0_s, t0_s)
     rec_pairs = [(tr.t_s, tr.to_state.lower()) for tr in recorded_transitions]
     rep_pairs = [(tr.t_s, tr.to_state.value) for tr in replayed_transitions]
@@ -263,17 +271,19 @@ def plot_decisions(
     for pairs, style, name in lines:
         st, sy = _state_steps(pairs, t_start, t_end, t0_s)
         ax_s.step(st, sy, where="post", label=f"{name} mission state", **style)
-        for when, to in pairs:
-            if to in GATE_STATES or to in TOUCHDOWN_STATES:
-                colour = "tab:orange" if to in GATE_STATES else "tab:red"
-                for ax in (ax_h, ax_v, ax_s):
+        gate = next((w for w, to in pairs if to in GATE_STATES), None)
+        touch = next((w for w, to in pairs if to in TOUCHDOWN_STATES), None)
+        for when, colour in ((gate, "tab:orange"), (touch, "tab:red")):
+            if when is not None:
+                for ax in (ax_h, ax_v, ax_d, ax_s):
                     ax.axvline(when - t0_s, color=colour, lw=0.8, ls=style.get("ls", "-"))
     states = [s.value for s in MissionState]
     ax_s.set_yticks(range(len(states)), states, fontsize=7)
     ax_h.set_ylabel("velocity (m/s)")
     ax_v.set_ylabel("climb (m/s)")
+    ax_d.set_ylabel("difference")
     ax_s.set_ylabel("mission state")
-    for ax in (ax_h, ax_v, ax_s):
+    for ax in (ax_h, ax_v, ax_d, ax_s):
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     ax_s.set_xlabel("time since the first observation (s)")
