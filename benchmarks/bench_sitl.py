@@ -1,9 +1,12 @@
-"""`zerotilt bench sitl`: lockstep real-time factor per camera mode, and real-time telemetry rates.
+"""`zerotilt bench sitl`: lockstep real-time factor per camera mode, real-time telemetry rates, and
+where the CPU of a fast-fidelity lockstep landing goes.
 
 Lockstep: the same scripted flight (hover 3 m over the moving pad, tracking it with 20 Hz velocity set
 points from the truth, reading the camera output every set point) with the camera off (the baseline),
 in pose-noise mode and with the rendered 2 MP camera at 30 Hz. Real-time: the SITL in wall-clock time
 sending to a UDP receiver in the same process; each stream's received rate against its configured rate.
+Landing: one :func:`sitl_sim.episode.run_landing` at ``fast`` fidelity run twice, plain (the baseline
+CPU per simulated second) and with a CPU timer around each component, side by side.
 """
 
 from __future__ import annotations
@@ -15,8 +18,11 @@ import math
 import os
 import socket
 import time
+from collections.abc import Callable
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
@@ -26,6 +32,7 @@ __all__ = ["register"]
 TARGET_POSE_RTF = 200.0
 TARGET_IMAGE_RTF = 2.0
 TARGET_RATE_ERR = 0.05
+PARTS: tuple[str, ...] = ("lockstep", "realtime", "landing")
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -35,6 +42,16 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--image-sim-s", type=float, default=10.0, help="simulated seconds of the rendered run")
     p.add_argument("--realtime-s", type=float, default=10.0, help="wall seconds of the real-time run")
     p.add_argument("--scenario", default="paper-gazebo")
+    p.add_argument(
+        "--parts",
+        nargs="+",
+        choices=PARTS,
+        default=list(PARTS),
+        help="what to run (default: all): lockstep RTFs, real-time rates, the landing's CPU by component",
+    )
+    p.add_argument("--landing-seed", type=int, default=1, help="seed of the component-timed landing")
+    p.add_argument("--landing-scenario", default="harsh", help="sea of the component-timed landing")
+    p.add_argument("--landing-max-sim-s", type=float, default=240.0, help="give-up time of that landing")
     p.set_defaults(func=_run)
 
 
@@ -149,36 +166,159 @@ async def _realtime_rates(cfg_base: Config, wall_s: float) -> dict[str, dict[str
     return out
 
 
+def _component_targets() -> list[tuple[str, str, object, str]]:
+    """(label, owner of the code, object, attribute) of each timed component; a label starting with
+    spaces is part of the row above it (times are inclusive)."""
+    from companion.core.control import methods, mpc
+    from companion.core.waves.estimator import WaveEstimator
+    from sitl_sim import episode
+    from sitl_sim.lockstep import LockstepSim
+    from sitl_sim.world import SitlWorld
+
+    return [
+        ("physics step (world.advance)", "sitl", LockstepSim, "step"),
+        ("  touchdown check", "sitl", SitlWorld, "_check_touchdown"),
+        ("  camera capture", "sitl", SitlWorld, "_capture"),
+        ("telemetry sample (uav_state)", "sitl", LockstepSim, "uav_state"),
+        ("capture-time interpolation", "vision", episode, "interpolate_uav_state"),
+        ("deck pose in NED", "vision", episode, "deck_observation"),
+        ("waves observe", "waves", WaveEstimator, "observe"),
+        ("waves identify", "waves", WaveEstimator, "identify"),
+        ("waves predict", "waves", WaveEstimator, "predict"),
+        ("waves health", "waves", WaveEstimator, "health"),
+        ("controller step (MPC)", "control", methods.LandingMethod, "step"),
+        ("  z solve (solve_z)", "control", mpc, "solve_z"),
+    ]
+
+
+def _timed(fn: Callable[..., Any], slot: list[int]) -> Callable[..., Any]:
+    clock = time.thread_time_ns
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = clock()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            slot[0] += 1
+            slot[1] += clock() - t0
+
+    return wrapper
+
+
+def landing_components(scenario: str, seed: int, max_sim_s: float) -> dict[str, Any]:
+    """CPU per simulated second of one fast-fidelity landing (harsh-sea default, 7 m/s wind, mpc-ne):
+    the plain run, then the same landing with each component's CPU measured (inclusive)."""
+    from sitl_sim.episode import LandingSpec, run_landing
+
+    spec = LandingSpec(scenario=scenario, wind_m_s=7.0, method="mpc-ne", fidelity="fast", seed=seed)
+    cfg = Config()
+    c0 = time.thread_time()
+    plain = run_landing(spec, cfg, max_sim_s=max_sim_s)
+    plain_cpu = time.thread_time() - c0
+    targets = _component_targets()
+    slots = {label: [0, 0] for label, *_ in targets}
+    with ExitStack() as stack:
+        for label, _, owner, name in targets:
+            stack.enter_context(mock.patch.object(owner, name, _timed(getattr(owner, name), slots[label])))
+        c0 = time.thread_time()
+        timed = run_landing(spec, cfg, max_sim_s=max_sim_s)
+        timed_cpu = time.thread_time() - c0
+    sim_s = plain.sim_time_s
+    rows: list[dict[str, Any]] = [
+        {
+            "component": label.strip(),
+            "part_of_above": label.startswith(" "),
+            "owner": owner,
+            "calls": slots[label][0],
+            "cpu_ms_per_sim_s": slots[label][1] / 1e6 / sim_s,
+            "us_per_call": slots[label][1] / 1e3 / max(slots[label][0], 1),
+        }
+        for label, owner, _, _ in targets
+    ]
+    top_ms = sum(r["cpu_ms_per_sim_s"] for r in rows if not r["part_of_above"])
+    return {
+        "spec": spec.key(),
+        "outcome": plain.outcome,
+        "same_landing_timed": plain.outcome == timed.outcome and plain.sim_time_s == timed.sim_time_s,
+        "sim_s": sim_s,
+        "cpu_s": plain_cpu,
+        "cpu_ms_per_sim_s": 1e3 * plain_cpu / sim_s,
+        "timed_cpu_ms_per_sim_s": 1e3 * timed_cpu / sim_s,
+        "rest_ms_per_sim_s": 1e3 * timed_cpu / sim_s - top_ms,
+        "landings_per_min_per_core": 60.0 / plain_cpu if plain_cpu > 0.0 else math.inf,
+        "components": rows,
+    }
+
+
+def _print_landing(r: dict[str, Any]) -> None:
+    print(
+        f"fast-fidelity lockstep landing {r['spec']}: {r['outcome']} after {r['sim_s']:.1f} s simulated"
+        + ("" if r["same_landing_timed"] else "  (the timed run flew differently!)")
+    )
+    print(
+        f"baseline, no timers: {r['cpu_ms_per_sim_s']:.1f} ms CPU per simulated s "
+        f"({r['cpu_s']:.2f} s CPU for the landing = {r['landings_per_min_per_core']:.1f} landings/min "
+        f"per core); with the component timers: {r['timed_cpu_ms_per_sim_s']:.1f} ms"
+    )
+    total = r["timed_cpu_ms_per_sim_s"]
+    print(
+        f"{'component (inclusive CPU)':<34}{'code':<9}{'calls':>7}{'ms/sim-s':>10}{'us/call':>9}{'share':>8}"
+    )
+    for c in r["components"]:
+        name = ("  " if c["part_of_above"] else "") + c["component"]
+        print(
+            f"{name:<34}{c['owner']:<9}{c['calls']:>7}{c['cpu_ms_per_sim_s']:>10.2f}"
+            f"{c['us_per_call']:>9.1f}{100.0 * c['cpu_ms_per_sim_s'] / total:>7.1f}%"
+        )
+    print(
+        f"{'rest (mission, pipeline, loop)':<34}{'':<9}{'':>7}{r['rest_ms_per_sim_s']:>10.2f}{'':>9}"
+        f"{100.0 * r['rest_ms_per_sim_s'] / total:>7.1f}%"
+    )
+    ctl = next(c for c in r["components"] if c["component"] == "controller step (MPC)")
+    print(
+        f"{'total outside the controller':<34}{'':<9}{'':>7}{total - ctl['cpu_ms_per_sim_s']:>10.2f}{'':>9}"
+        f"{100.0 * (total - ctl['cpu_ms_per_sim_s']) / total:>7.1f}%"
+    )
+
+
 async def _drain(reader: asyncio.StreamReader) -> None:
     while await reader.read(1 << 20):
         pass
 
 
 def _run(args: argparse.Namespace) -> int:
+    parts = set(args.parts)
     base = _cfg(scenario=args.scenario, wind_mean_m_s=7.0)
     results: dict[str, Any] = {"load_avg_1m": os.getloadavg()[0], "cpu_count": os.cpu_count()}
+    print(
+        f"zerotilt bench sitl  (load avg {results['load_avg_1m']:.2f} on {results['cpu_count']} cores; "
+        "timings are noisy on a shared machine)"
+    )
+    targets: dict[str, bool] = {}
+    if "lockstep" in parts:
+        targets.update(_lockstep_part(base, args, results))
+    if "realtime" in parts:
+        targets.update(_realtime_part(args, results))
+    if "landing" in parts:
+        print()
+        landing = landing_components(args.landing_scenario, args.landing_seed, args.landing_max_sim_s)
+        results["landing_components"] = landing
+        _print_landing(landing)
+    results["targets"] = targets
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2, default=float))
+    return 0 if all(targets.values()) else 1
+
+
+def _lockstep_part(base: Config, args: argparse.Namespace, results: dict[str, Any]) -> dict[str, bool]:
     results["lockstep_off"] = lockstep_rtf(base, "off", args.sim_s)
     results["lockstep_pose"] = lockstep_rtf(base, "pose", args.sim_s)
     try:
         results["lockstep_image"] = lockstep_rtf(base, "image", args.image_sim_s)
     except ImportError as err:
         results["lockstep_image"] = {"error": str(err)}
-    hover = {"start_alt_m": 3.0, "boat_pos_ned_m": [0.0, 0.0, 0.0]}  # over the pad: the camera sees it
-    results["realtime"] = asyncio.run(_realtime_rates(_cfg(scenario=args.scenario, **hover), args.realtime_s))
-    try:  # the same with the 2 MP renderer in the loop (hovering over the pad, so tags are drawn)
-        image_cfg = _cfg(
-            scenario=args.scenario, camera_mode="image", start_alt_m=3.0, boat_pos_ned_m=[0.0, 0.0, 0.0]
-        )
-        results["realtime_image"] = asyncio.run(_realtime_rates(image_cfg, args.realtime_s))
-    except ImportError as err:
-        results["realtime_image"] = {"error": str(err)}
-
     off, pose, img = results["lockstep_off"], results["lockstep_pose"], results["lockstep_image"]
     cam = base.camera
-    print(
-        f"zerotilt bench sitl  (load avg {results['load_avg_1m']:.2f} on {results['cpu_count']} cores; "
-        "timings are noisy on a shared machine)"
-    )
     print()
     print("RTF = simulated s / CPU s of this process (one core); wall-clock RTF beside it")
     print(
@@ -197,6 +337,22 @@ def _run(args: argparse.Namespace) -> int:
         )
     if "rtf" in pose:
         print(f"{'pose-camera RTF / baseline RTF':<34}{'':>15}{pose['rtf'] / off['rtf']:>7.2f}x")
+    return {
+        "pose_rtf_ok": pose["rtf"] >= TARGET_POSE_RTF,
+        "image_rtf_ok": bool(img.get("rtf", 0.0) >= TARGET_IMAGE_RTF),
+    }
+
+
+def _realtime_part(args: argparse.Namespace, results: dict[str, Any]) -> dict[str, bool]:
+    hover = {"start_alt_m": 3.0, "boat_pos_ned_m": [0.0, 0.0, 0.0]}  # over the pad: the camera sees it
+    results["realtime"] = asyncio.run(_realtime_rates(_cfg(scenario=args.scenario, **hover), args.realtime_s))
+    try:  # the same with the 2 MP renderer in the loop (hovering over the pad, so tags are drawn)
+        image_cfg = _cfg(
+            scenario=args.scenario, camera_mode="image", start_alt_m=3.0, boat_pos_ned_m=[0.0, 0.0, 0.0]
+        )
+        results["realtime_image"] = asyncio.run(_realtime_rates(image_cfg, args.realtime_s))
+    except ImportError as err:
+        results["realtime_image"] = {"error": str(err)}
     print()
     worst = 0.0
     for key, title in (("realtime", "pose-noise camera"), ("realtime_image", "rendered 2 MP camera")):
@@ -220,11 +376,4 @@ def _run(args: argparse.Namespace) -> int:
             f"{rt['_run']['late_steps']:.0f} physics steps ran late and caught up)"
         )
     results["worst_rate_error"] = worst
-    results["targets"] = {
-        "pose_rtf_ok": pose["rtf"] >= TARGET_POSE_RTF,
-        "image_rtf_ok": bool(img.get("rtf", 0.0) >= TARGET_IMAGE_RTF),
-        "rates_ok": worst <= TARGET_RATE_ERR,
-    }
-    if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2, default=float))
-    return 0 if all(results["targets"].values()) and not math.isnan(worst) else 1
+    return {"rates_ok": worst <= TARGET_RATE_ERR and not math.isnan(worst)}
