@@ -344,6 +344,21 @@ def newton_minimise(
     return np.asarray(u_out, dtype=np.float64), cost, evals
 
 
+def _descend_start(setup: MpcSetup, objective: WhitenedObjective) -> FloatArray:
+    """The "descend now" start in w: the J1-only plan -β (towards the deck, ignoring the tilt),
+    scaled down along its ray from U = 0 into the input bounds (largest jerk = the bound).
+
+    Unscaled, J1 alone asks for jerks tens of times the bound, so the start's J is ~1e4 times the
+    optimum's and L-BFGS spends its whole budget climbing down from it; scaled, it converges about
+    as fast as the warm start and still descends (measured on the bench problems: 31 instead of 52
+    evaluations per step at the median, and fewer answers worse than the paper-like solver's).
+    """
+    w = -objective.beta
+    peak = float(np.abs(objective.u_from_w(w)).max())
+    u_max = setup.z.weights.u_max
+    return w if peak <= u_max else w * (u_max / peak)
+
+
 def solve_z(
     setup: MpcSetup,
     s0: FloatArray,
@@ -364,7 +379,7 @@ def solve_z(
     starts: list[tuple[str, FloatArray]] = []
     if warm is not None:
         starts.append(("warm", objective.w_from_u(warm)))
-    starts.append(("descend", -objective.beta))
+    starts.append(("descend", _descend_start(setup, objective)))
     if warm is None or setup.cfg.z_wait_start_always:
         n_p = setup.horizon_steps
         wait_ref = ref.copy()

@@ -188,6 +188,7 @@ def _fused(
     lim = rows.soft_lim
     r_inv_t = rows.r_inv_t
     n_c = beta.shape[0]
+    peak = np.maximum.reduce
 
     def fun(w: FloatArray) -> tuple[float, FloatArray]:
         z = a_mat @ w
@@ -206,14 +207,14 @@ def _fused(
             grad += j2_t @ g_z
         if has_env:
             e = z[n_j2:n_conv0]
-            if e.max() > 0.0:
+            if peak(e) > 0.0:
                 ex_env = np.maximum(e, 0.0)
                 cost += w_env * float(ex_env @ ex_env)
                 grad += env_t2 @ ex_env
         if w_soft > 0.0:
             va_u = z[n_conv0:]
             excess = np.abs(va_u) - lim
-            if excess.max() > 0.0:
+            if peak(excess) > 0.0:
                 ex = np.maximum(excess, 0.0)
                 cost += w_soft * float(ex @ ex)
                 grad += soft_t2 @ (ex * np.sign(va_u))
