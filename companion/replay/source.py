@@ -132,7 +132,7 @@ def _own(path: Path) -> ReplayInput:
         Topic.CORE_START: bool(starts),
         Topic.CONTROL_TICK: bool(ticks),
         # a flight in which no frame ever arrived has none to log
-        Topic.FRAME_EVENT: frames or not any(t.n_frames for t in ticks),
+        Topic.FRAME_EVENT: frames or (bool(ticks) and not any(t.n_frames for t in ticks)),
     }
     missing = [t for t in DECISION_TOPICS if not present[t]]
     return ReplayInput(

@@ -6,6 +6,7 @@ solutions, camera frames, run information). Built with keyword arguments, frozen
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -40,9 +41,14 @@ __all__ = [
 ]
 
 
+@functools.cache
 def core_code_digest() -> str:
     """SHA-256 (hex) of the functional core's Python sources (``companion/core``: relative paths
-    and contents, in sorted order): the same digest, the same decisions on the same inputs."""
+    and contents, in sorted order): the same digest, the same decisions on the same inputs.
+
+    Read once per process, at the first call (the app's log opening, a replay's start: just after
+    the core was imported), so it names the code this process runs even if the files change
+    afterwards (a development tree)."""
     import hashlib
     from pathlib import Path
 

@@ -80,6 +80,14 @@ def test_replay_writes_plots_and_summary(recorded_flight: Any, tmp_path: Path) -
     assert s["mission"]["gate_to_touchdown_s"] == 5.0
     assert s["mission"]["tilt_at_touchdown_deg"] is not None
     assert s["error_by_horizon"][0]["horizon_s"] == 0.0
+    # a log of the estimator alone: the decisions are not replayed, and the summary says what is missing
+    assert not s["decisions"]["replayed"]
+    assert s["decisions"]["missing_topics"] == [
+        "/zerotilt/core/start",
+        "/zerotilt/control/tick",
+        "/zerotilt/core/frame",
+    ]
+    assert "decisions.png" not in names
 
 
 def test_replay_with_another_method_runs_its_own_schedule(recorded_flight: Any, tmp_path: Path) -> None:

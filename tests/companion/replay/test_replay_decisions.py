@@ -112,7 +112,7 @@ def test_a_log_without_the_tick_topics_replays_its_estimator_and_names_what_is_m
     s = json.loads((out / "summary.json").read_text())
     d = _decisions(s)
     assert not d["replayed"]
-    assert d["missing_topics"] == [Topic.CORE_START, Topic.CONTROL_TICK]
+    assert d["missing_topics"] == [Topic.CORE_START, Topic.CONTROL_TICK]  # frame events were kept
     assert "old-log" in d["why_not"]
     assert "/zerotilt/control/tick" in d["why_not"]
     assert "cannot be replayed" in capsys.readouterr().err
