@@ -30,6 +30,7 @@ time); the RMS over the last ``skill_window_s`` is reported by :meth:`WaveEstima
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -112,6 +113,10 @@ class WavesState:
     next_skill_t_s: float = -math.inf
     pending: tuple[_Pending, ...] = ()
     checks: tuple[_Check, ...] = ()
+    # The checks' times and pooled squared errors per horizon, in time order (what health() sums):
+    # every check of ``checks`` and possibly older ones (trimmed only when appending).
+    skill_t_s: tuple[tuple[float, ...], ...] = ((), ())
+    skill_sq: tuple[tuple[float, ...], ...] = ((), ())
     choice: tuple[int, int, int] = (0, 0, 0)  # lsq-kf: 0 = modes (+ residual AR), 1 = AR fallback
     ar_gains: tuple[FloatArray | None, FloatArray | None] = (None, None)  # of ar_coeffs, raw_ar_coeffs
     next_choice_t_s: float = -math.inf
@@ -212,7 +217,7 @@ class WaveEstimator:
             return replace(state, rejected=replace(rej, out_of_range=rej.out_of_range + 1))
 
         vals = np.array([roll, pitch, z], dtype=np.float64)
-        pending, checks = self._check_skill(state, t, vals)
+        pending, checks, skill_t, skill_sq = self._check_skill(state, t, vals)
         new_checks = bool(checks) and (not state.checks or checks[-1] is not state.checks[-1])
         noise = (float(obs.tilt_noise_rad), float(obs.tilt_noise_rad), float(obs.pos_noise_m))
         filt = state.filt
@@ -230,6 +235,8 @@ class WaveEstimator:
             noise=noise,
             pending=pending,
             checks=checks,
+            skill_t_s=skill_t,
+            skill_sq=skill_sq,
         )
         if self.method == "lsq-kf" and new_checks and t >= state.next_choice_t_s:
             state = replace(state, choice=self._choose(state), next_choice_t_s=t + _CHOICE_INTERVAL_S)
@@ -343,7 +350,7 @@ class WaveEstimator:
 
         ``lsq-kf`` has two: the Kalman modes plus the residual AR, and the AR of the observations
         (the fallback for a sea no few sinusoids describe); the other methods have one."""
-        return np.stack([self._candidate(state, t_s, k) for k in range(self._n_candidates(state))])
+        return np.array([self._candidate(state, t_s, k) for k in range(self._n_candidates(state))])
 
     def _values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
         """The forecast (3, n) predict() gives: per axis the candidate ``state.choice`` selects
@@ -351,7 +358,7 @@ class WaveEstimator:
         n_cands = self._n_candidates(state)
         pick = [min(c, n_cands - 1) for c in state.choice]
         cands = {k: self._candidate(state, t_s, k) for k in sorted(set(pick))}
-        return np.stack([cands[pick[j]][j] for j in range(3)])
+        return np.array([cands[pick[j]][j] for j in range(3)])
 
     def _ar_values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
         modes = state.modes
@@ -376,7 +383,7 @@ class WaveEstimator:
         t_last = state.log.last_t_s
         t_hist, v_hist = state.log.window(t_last - (p + 1) * dt)
         grid = np.asarray(t_last - dt * np.arange(p)[::-1], dtype=np.float64)  # oldest .. newest
-        hist = np.stack([np.interp(grid, t_hist, v_hist[j]) for j in range(3)]) - mean[:, None]
+        hist = np.array([np.interp(grid, t_hist, v_hist[j]) for j in range(3)]) - mean[:, None]
         hist = np.asarray(hist, dtype=np.float64)
         if filt is not None:
             hist = hist - kalman.values_at(filt, grid)
@@ -387,7 +394,7 @@ class WaveEstimator:
         else:
             series = ar_extend(coeffs, hist, n_steps)
         t_grid = t_last + dt * (np.arange(p + n_steps) - (p - 1))
-        out = np.stack([np.interp(t_s, t_grid, series[j]) for j in range(3)]) + mean[:, None]
+        out = np.array([np.interp(t_s, t_grid, series[j]) for j in range(3)]) + mean[:, None]
         return np.asarray(out, dtype=np.float64)
 
     def predict(self, state: WavesState, t0_s: float, dt_s: float, n: int) -> DeckPrediction | NotReady:
@@ -425,7 +432,11 @@ class WaveEstimator:
 
     def _check_skill(
         self, state: WavesState, t_s: float, vals: FloatArray
-    ) -> tuple[tuple[_Pending, ...], tuple[_Check, ...]]:
+    ) -> tuple[
+        tuple[_Pending, ...], tuple[_Check, ...], tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]
+    ]:
+        """Check the pending predictions whose target is near ``t_s`` against ``vals`` (3,); returns
+        the pending left, and the checks of the last ``skill_window_s`` (also per horizon)."""
         keep: list[_Pending] = []
         new_checks: list[_Check] = []
         match = self.cfg.skill_match_s
@@ -446,13 +457,21 @@ class WaveEstimator:
                 )
             # else: no observation near the target (a gap) - dropped unchecked.
         checks = state.checks
+        skill_t, skill_sq = state.skill_t_s, state.skill_sq
         t_from = t_s - self.cfg.skill_window_s
         if new_checks or (checks and checks[0].t_s < t_from):
             cut = 0
             while cut < len(checks) and checks[cut].t_s < t_from:
                 cut += 1
             checks = checks[cut:] + tuple(new_checks)
-        return tuple(keep), checks
+        if new_checks:
+            new_t, new_sq = list(skill_t), list(skill_sq)
+            for k in {c.horizon for c in new_checks}:
+                i = bisect.bisect_left(skill_t[k], t_from)  # in time order: drops exactly t < t_from
+                new_t[k] = skill_t[k][i:] + tuple(c.t_s for c in new_checks if c.horizon == k)
+                new_sq[k] = skill_sq[k][i:] + tuple(c.sq_pooled for c in new_checks if c.horizon == k)
+            skill_t, skill_sq = tuple(new_t), tuple(new_sq)
+        return tuple(keep), checks, skill_t, skill_sq
 
     def _choose(self, state: WavesState) -> tuple[int, int, int]:
         """lsq-kf: per axis, switch to the candidate whose last checks (up to 200, at least
@@ -472,34 +491,42 @@ class WaveEstimator:
         """The estimator's own view of its quality at ``t_s`` (see :class:`WaveHealth`)."""
         c = self.cfg
         t_from = t_s - c.skill_window_s
-        per_horizon: list[list[float]] = [[] for _ in SKILL_HORIZONS_S]
-        for chk in state.checks:  # one pass; each horizon's errors in time order
-            if chk.t_s >= t_from:
-                per_horizon[chk.horizon].append(chk.sq_pooled)
+        if state.n_obs:  # the checks kept are those of the last skill_window_s before the last observation
+            t_from = max(t_from, state.log.last_t_s - c.skill_window_s)
+        per_horizon = [
+            sq[bisect.bisect_left(ts, t_from) :]
+            for ts, sq in zip(state.skill_t_s, state.skill_sq, strict=True)
+        ]
         counts = [len(sq) for sq in per_horizon]
         skills = [math.sqrt(sum(sq) / len(sq)) if sq else math.inf for sq in per_horizon]
         age = t_s - state.log.last_t_s if state.n_obs else math.inf
         fft_acc = state.modes.fft_accuracy_hz if state.modes is not None else math.inf
         ready = self._ready(state)
-        reasons = [
-            (not ready, "not ready: no identification yet" if state.n_obs else "no observations"),
-            (age > c.stale_after_s, f"stale: last observation {age:.2f} s old"),
-            (min(counts) < c.min_skill_samples, f"too few skill checks ({min(counts)})"),
-            (skills[0] > c.confident_skill_0p5_rad, f"0.5 s skill {skills[0]:.4f} rad above threshold"),
-            (skills[1] > c.confident_skill_1p0_rad, f"1.0 s skill {skills[1]:.4f} rad above threshold"),
+        reasons: list[tuple[bool, Callable[[], str]]] = [  # in order; only the first failing is told
+            (not ready, lambda: "not ready: no identification yet" if state.n_obs else "no observations"),
+            (age > c.stale_after_s, lambda: f"stale: last observation {age:.2f} s old"),
+            (min(counts) < c.min_skill_samples, lambda: f"too few skill checks ({min(counts)})"),
+            (
+                skills[0] > c.confident_skill_0p5_rad,
+                lambda: f"0.5 s skill {skills[0]:.4f} rad above threshold",
+            ),
+            (
+                skills[1] > c.confident_skill_1p0_rad,
+                lambda: f"1.0 s skill {skills[1]:.4f} rad above threshold",
+            ),
             (
                 self._spec.gates_on_fft_accuracy and fft_acc > c.fft_accuracy_threshold_hz,
-                f"FFT accuracy {fft_acc:.4f} Hz above threshold",
+                lambda: f"FFT accuracy {fft_acc:.4f} Hz above threshold",
             ),
         ]
-        failing = [r for bad, r in reasons if bad]
+        failing = next((say for bad, say in reasons if bad), None)
         n_modes = state.filt.modes_per_axis() if state.filt is not None else (0, 0, 0)
         return WaveHealth(
             t_s=t_s,
             method=self.method,
             ready=ready,
-            confident=not failing,
-            reason=failing[0] if failing else "confident",
+            confident=failing is None,
+            reason="confident" if failing is None else failing(),
             skill_0p5_rad=skills[0],
             skill_1p0_rad=skills[1],
             n_skill_0p5=counts[0],
