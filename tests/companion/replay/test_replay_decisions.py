@@ -21,6 +21,7 @@ from companion.io.flight_log import (
     CoreStart,
     FlightLogWriter,
     FrameEvent,
+    Identification,
     IdentificationStarted,
     Topic,
     read_flight_log,
@@ -211,3 +212,36 @@ def test_a_log_cut_short_replays_its_decisions_up_to_the_cut(app_flight: Any, tm
     assert d["n_ticks_placed_inexactly"] == 0
     assert d["setpoints"]["reproduced"]
     assert any("cut short" in p for p in s["problems"]), s["problems"]
+
+
+def test_the_app_logs_every_tick_with_the_snapshot_it_ran_on(app_flight: Any) -> None:
+    """What the app writes, independently of replay: one tick record per control tick, in time
+    order at the control rate; its counts never run ahead of the core events logged before it; as
+    many frame arrivals as the app counted; every begun identification logged before its counts."""
+    log = read_flight_log(app_flight.log)
+    assert log.problems == ()
+    seen = [0, 0, 0, 0]  # frames arrived, observations, identifications begun, applied
+    ticks: list[ControlTick] = []
+    for rec in log.records:
+        if isinstance(rec, ControlTick):
+            assert all(c <= s for c, s in zip(rec.counts, seen, strict=True)), (rec.counts, seen)
+            ticks.append(rec)
+        elif isinstance(rec, FrameEvent):
+            seen[0] += rec.event == "arrived"
+        elif isinstance(rec, DeckObservation):
+            seen[1] += 1
+        elif isinstance(rec, IdentificationStarted):
+            seen[2] += 1
+        elif isinstance(rec, Identification):
+            seen[3] += 1
+    assert seen[0] == app_flight.report.frames
+    assert seen[1] == app_flight.report.observations
+    assert seen[2] >= seen[3] >= 1
+    t = [tk.t_s for tk in ticks]
+    assert t == sorted(t)
+    period_s = (t[-1] - t[0]) / (len(t) - 1)
+    assert period_s == pytest.approx(0.05, rel=0.1)  # control.rate_hz = 20
+    (start,) = log.of_type(CoreStart)
+    assert start.method == "mpc-ne"
+    assert start.t_s <= t[0]
+    assert all(not tk.error for tk in ticks)
