@@ -244,6 +244,9 @@ def _decisions(
         )
         return None, {"replayed": False, "why_not": why, "missing_topics": list(inp.missing_decision_topics)}
     method = landing or start.method
+    extra = ""
+    if method == "oracle":
+        extra = "; the oracle planner is given the estimator's prediction (a flight log has no true future)"
     try:
         setup = make_core(cfg, method=method, waves_method=waves_method)
     except (ControlError, WavesError) as err:
@@ -275,9 +278,12 @@ def _decisions(
             "same": start.code_digest == digest if start.code_digest else None,
         },
         "open_loop": open_loop,
-        "note": _OPEN_LOOP_NOTE.format(method=method)
-        if open_loop
-        else "closed: the recorded method and config on the recorded inputs: every decision reproducible",
+        "note": (
+            _OPEN_LOOP_NOTE.format(method=method)
+            if open_loop
+            else "closed: the recorded method and config on the recorded inputs: every decision reproducible"
+        )
+        + extra,
     }
 
 

@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.cli import main
 from companion.core.mission.records import Landed
@@ -245,3 +247,69 @@ def test_the_app_logs_every_tick_with_the_snapshot_it_ran_on(app_flight: Any) ->
     assert start.method == "mpc-ne"
     assert start.t_s <= t[0]
     assert all(not tk.error for tk in ticks)
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_placement_finds_each_ticks_snapshot_however_late_it_was_logged(data: st.DataObject) -> None:
+    """Ticks snapshot the core at points p_1 <= p_2 <= ... of the event stream and are logged at
+    q_i >= p_i (their executor finished later), in order: placement recovers every p_i exactly."""
+    kinds = data.draw(st.lists(st.integers(0, 3), max_size=40))
+    n = len(kinds)
+    snaps = sorted(data.draw(st.lists(st.integers(0, n), max_size=12)))
+    logged: list[int] = []
+    for p in snaps:
+        logged.append(data.draw(st.integers(max(p, logged[-1] if logged else 0), n)))
+
+    def chain_event(i: int, kind: int) -> Any:
+        t = float(i)
+        if kind == 0:
+            return FrameEvent(t_s=t, t_capture_s=t, event="arrived")
+        if kind == 1:
+            return DeckObservation(
+                t_s=t,
+                pos_ned_m=(0.0, 0.0, 0.0),
+                roll_rad=0.0,
+                pitch_rad=0.0,
+                yaw_rad=0.0,
+                tilt_noise_rad=0.01,
+                pos_noise_m=0.01,
+            )
+        if kind == 2:
+            return IdentificationStarted(t_s=t, method="lsq-kf")
+        return Identification(t_s=t, method="lsq-kf", modes=())
+
+    def counts_at(p: int) -> tuple[int, int, int, int]:
+        c = [0, 0, 0, 0]
+        for k in kinds[:p]:
+            c[k] += 1
+        return (c[0], c[1], c[2], c[3])
+
+    ticks = [
+        ControlTick(
+            vehicle=VehicleStatus(
+                t_s=float(p),
+                uav=None,
+                heartbeat_age_s=0.0,
+                telemetry_age_s=0.0,
+                armed=False,
+                offboard=False,
+                landed=Landed.UNKNOWN,
+            ),
+            n_frames=counts_at(p)[0],
+            n_observations=counts_at(p)[1],
+            n_ident_started=counts_at(p)[2],
+            n_ident_applied=counts_at(p)[3],
+            setpoint=None,
+            command=None,
+        )
+        for p in snaps
+    ]
+    events: list[Any] = []
+    for i in range(n + 1):
+        events += [tk for tk, q in zip(ticks, logged, strict=True) if q == i]
+        if i < n:
+            events.append(chain_event(i, kinds[i]))
+    _, slots, inexact = place_ticks(events)
+    assert inexact == 0
+    assert [(i, tk.t_s) for i, slot in enumerate(slots) for tk in slot] == [(p, float(p)) for p in snaps]
