@@ -167,7 +167,19 @@ class ControlConfig:
         "with the analytic Hessian)",
     )
     z_max_evals: int = param(
-        40, unit="-", min=5, max=100000, description="Objective evaluations per z solve and start"
+        40,
+        unit="-",
+        min=5,
+        max=100000,
+        description="Objective evaluations of the z solve's first start (the warm start when there is one)",
+    )
+    z_extra_start_max_evals: int = param(
+        20,
+        unit="-",
+        min=1,
+        max=100000,
+        description="Objective evaluations of each further z start ('descend', 'wait'): they only probe "
+        "the other basin; one that wins becomes the next step's warm start and is refined there",
     )
     z_ftol_rel: float = param(
         1e-6, unit="-", min=0.0, max=1.0, description="Relative cost tolerance of the z solve"

@@ -1,11 +1,15 @@
 """MPC-NE: one controller step (paper sec. III-B..D), exploiting the separable cost.
 
-x, y and heading are convex (closed form, :meth:`AxisProblem.solve_convex`); the z axis meets J2 and
-is solved with NLopt from several starts — the shifted previous plan, a "descend now" candidate
-(the J1-only solution) and, on a cold start, a "wait" candidate (J1 towards the waiting height) —
-keeping the best, because "wait" and "descend" are separate basins of the non-convex J2.
+x, y and heading are convex (closed form, :meth:`AxisProblem.solve_convex`; x and y share one
+factorisation and are solved together); the z axis meets J2 and is solved with NLopt (L-BFGS, the
+analytic gradient of the fused objective in whitened inputs, :mod:`companion.core.control.whitened`)
+from several starts — the shifted previous plan, a "descend now" candidate (the J1-only solution)
+and, on a cold start, a "wait" candidate (J1 towards the waiting height), the candidates scaled into
+the jerk bound — keeping the best, because "wait" and "descend" are separate basins of the
+non-convex J2.
 
-The step is pure: the caller passes the time and measures the compute time.
+The step is pure: the caller passes the time and measures the compute time. Cost on this 2-core
+machine (``zerotilt bench mpc``): ~1 ms CPU per step at the median, ~2 ms at p99.
 """
 
 from __future__ import annotations
@@ -344,19 +348,25 @@ def newton_minimise(
     return np.asarray(u_out, dtype=np.float64), cost, evals
 
 
-def _descend_start(setup: MpcSetup, objective: WhitenedObjective) -> FloatArray:
-    """The "descend now" start in w: the J1-only plan -β (towards the deck, ignoring the tilt),
-    scaled down along its ray from U = 0 into the input bounds (largest jerk = the bound).
+def _into_bounds(setup: MpcSetup, objective: WhitenedObjective, w: FloatArray) -> FloatArray:
+    """A J1-only plan w scaled down along its ray from U = 0 into the jerk bound (largest jerk = the
+    bound); unchanged if it is within already.
 
-    Unscaled, J1 alone asks for jerks tens of times the bound, so the start's J is ~1e4 times the
-    optimum's and L-BFGS spends its whole budget climbing down from it; scaled, it converges about
-    as fast as the warm start and still descends (measured on the bench problems: 31 instead of 52
-    evaluations per step at the median, and fewer answers worse than the paper-like solver's).
+    J1 alone asks for jerks tens of times the bound, so such a start's J is ~1e4 times the optimum's
+    and L-BFGS spends its whole budget climbing down from it; scaled, it converges about as fast as
+    the warm start and keeps its direction (descend, or climb to the waiting height). Measured on the
+    bench problems: 31 instead of 52 evaluations per step at the median, and fewer answers worse than
+    the paper-like solver's.
     """
-    w = -objective.beta
     peak = float(np.abs(objective.u_from_w(w)).max())
     u_max = setup.z.weights.u_max
     return w if peak <= u_max else w * (u_max / peak)
+
+
+def _descend_start(setup: MpcSetup, objective: WhitenedObjective) -> FloatArray:
+    """The "descend now" start in w: the J1-only plan -β (towards the deck, ignoring the tilt),
+    scaled into the jerk bound (:func:`_into_bounds`)."""
+    return _into_bounds(setup, objective, -objective.beta)
 
 
 def solve_z(
@@ -371,7 +381,12 @@ def solve_z(
 
     Starts: the warm start (shifted previous plan) when there is one; the "descend now" candidate
     (the closed-form minimiser of J1 alone, towards the deck); on a cold start also a "wait"
-    candidate (J1 alone towards h_d + 0.3 m above the deck).
+    candidate (J1 alone towards h_d + 0.3 m above the deck); both candidates scaled into the jerk
+    bound (:func:`_into_bounds`). The first start gets ``z_max_evals`` evaluations, each further one
+    ``z_extra_start_max_evals``: the warm start carries the previous steps' optimisation on, the
+    others only probe the other basin (one that wins is refined as the next step's warm start).
+    NLopt runs in whitened coordinates on the fused objective
+    (:mod:`companion.core.control.whitened`); the answer is clipped to the input bounds.
     """
     problem, cfg = setup.z, setup.cfg
     u_max = problem.weights.u_max
@@ -384,7 +399,8 @@ def solve_z(
         n_p = setup.horizon_steps
         wait_ref = ref.copy()
         wait_ref[:n_p] = landing.deck_z_ned_m - (landing.h_d_m + _WAIT_MARGIN_M)
-        starts.append(("wait", objective.w_from_u(problem.solve_unconstrained(s0, wait_ref, u0))))
+        w_wait = objective.w_from_u(problem.solve_unconstrained(s0, wait_ref, u0))
+        starts.append(("wait", _into_bounds(setup, objective, w_wait)))
     best = ZSolveResult(
         u=np.clip(objective.u_from_w(starts[0][1]), -u_max, u_max),
         cost=math.inf,
@@ -392,11 +408,12 @@ def solve_z(
         start=starts[0][0],
     )
     total = 0
-    for name, w_start in starts:
+    for k, (name, w_start) in enumerate(starts):
         if setup.nlopt_algorithm < 0:
             u, cost, n = newton_minimise(setup, objective.u_from_w(w_start), s0, ref, u0, landing)
         else:
-            w, cost, n = _nlopt_minimise(setup, objective, w_start, cfg.z_max_evals)
+            max_evals = cfg.z_max_evals if k == 0 else cfg.z_extra_start_max_evals
+            w, cost, n = _nlopt_minimise(setup, objective, w_start, max_evals)
             u = np.clip(objective.u_from_w(w), -u_max, u_max)
             if not math.isfinite(cost) or np.abs(u).max() >= u_max:  # clipped (or never evaluated)
                 cost = objective.fun(objective.w_from_u(u))[0]

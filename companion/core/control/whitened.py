@@ -182,7 +182,11 @@ def _fused(
     n_p = n_j2 // 2
     has_env = w_env > 0.0
     n_conv0 = n_j2 + (n_p if has_env else 0)  # first soft-limit row
-    j2_t = rows.j2_t
+    pos_t = rows.pos_t
+    # dJ2/dw = Gw_pᵀ (dJ2/ds · ds/dp): ds/dp = -slope of the active branch (z̃ = deck - p), times alpha_L tilt²
+    (slope_u, _), (slope_l, _) = branch_coefficients(0.0)
+    dsdp_w_upper = -slope_u * tilt_weight
+    dsdp_w_lower = -slope_l * tilt_weight
     env_t2 = 2.0 * w_env * a_t[:, n_j2:n_conv0]
     soft_t2 = rows.soft_t_2w
     lim = rows.soft_lim
@@ -200,11 +204,7 @@ def _fused(
             s_l = z[n_p:n_j2]
             f = expit(np.minimum(s_u, s_l))
             cost += float(f @ tilt_weight)
-            g_s = (f - f * f) * tilt_weight  # dJ2/ds on the active branch
-            g_z = np.empty(n_j2)
-            np.multiply(g_s, s_u <= s_l, out=g_z[:n_p])
-            np.subtract(g_s, g_z[:n_p], out=g_z[n_p:])
-            grad += j2_t @ g_z
+            grad += pos_t @ ((f - f * f) * np.where(s_u <= s_l, dsdp_w_upper, dsdp_w_lower))
         if has_env:
             e = z[n_j2:n_conv0]
             if peak(e) > 0.0:

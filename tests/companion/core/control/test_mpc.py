@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -208,3 +209,18 @@ def test_descend_start_is_the_j1_plan_scaled_into_the_jerk_bound() -> None:
     np.testing.assert_allclose(
         objective.u_from_w(_descend_start(SETUP, objective)), u_near, rtol=1e-9, atol=1e-9
     )
+
+
+def test_z_solve_budget_first_start_and_the_others() -> None:
+    """The first z start gets z_max_evals evaluations, each further one z_extra_start_max_evals (a
+    cold start 3 m above a rolling deck has two starts, descend and wait, and uses both budgets)."""
+    t = 0.0
+    pred = _prediction(t, lambda times: 0.2 * np.sin(1.5 * times))
+    counts = []
+    for first, extra in ((12, 6), (12, 30)):
+        setup = build_setup(replace(CFG, z_max_evals=first, z_extra_start_max_evals=extra))
+        out = mpc_ne_step(setup, ControllerState(), _uav(t, z_m=-3.0), REF, pred, True, t)
+        assert out.status is ControlStatus.OK
+        counts.append(out.n_evals)
+        assert first + extra <= out.n_evals <= first + extra + 4, f"{out.n_evals} evaluations"
+    assert counts[1] > counts[0]
