@@ -116,8 +116,9 @@ def _compare_z_algorithms(cfg: ControlConfig, problems: list[Problem]) -> list[d
     best = np.min(np.array([costs[n] for n in names]), axis=0)
     rows: list[dict[str, float | str]] = []
     print()
+    budget = f"{cfg.z_max_evals}/{cfg.z_extra_start_max_evals} evaluations per first/other start"
     print(
-        f"{'z solver, same problems, ' + str(cfg.z_max_evals) + ' evaluations per start':46s} "
+        f"{'z solver, same problems, ' + budget:62s} "
         f"{'cpu p50':>9s} {'cpu p99':>9s} {'J gap p50':>10s} {'J gap p90':>10s}"
     )
     for name in names:
@@ -125,7 +126,7 @@ def _compare_z_algorithms(cfg: ControlConfig, problems: list[Problem]) -> list[d
         c50, c99 = _percentiles(cpu[name])
         marker = " (configured)" if name == cfg.z_algorithm else ""
         print(
-            f"  {name + marker:44s} {c50:7.2f}ms {c99:7.2f}ms {100 * np.median(gap):9.3f}% "
+            f"  {name + marker:60s} {c50:7.2f}ms {c99:7.2f}ms {100 * np.median(gap):9.3f}% "
             f"{100 * np.percentile(gap, 90):9.3f}%"
         )
         rows.append(
@@ -143,10 +144,12 @@ def _compare_z_algorithms(cfg: ControlConfig, problems: list[Problem]) -> list[d
 def _main(args: argparse.Namespace) -> int:
     cfg = ControlConfig()
     setup = build_setup(cfg)
+    load_start = os.getloadavg()[0]
     print(
         f"mpc: {args.problems} problems from harsh-sea MPC-NE landings (seed {args.seed}); production x"
         f"{args.repeats} repeats, paper-like x1; machine {platform.machine()} x{os.cpu_count()}, shared and "
-        "loaded: compare the two columns of one run, not runs",
+        f"loaded (1-min load average {load_start:.2f} at the start): compare the two columns of one run, "
+        "not runs",
         flush=True,
     )
     problems = harvest_problems(setup, args.problems, args.seed)
@@ -155,6 +158,7 @@ def _main(args: argparse.Namespace) -> int:
     paper_wall: list[float] = []
     paper_cpu: list[float] = []
     prod_cost: list[float] = []
+    prod_evals: list[int] = []
     paper_cost: list[float] = []
     for i, p in enumerate(problems):
         for _ in range(args.repeats):
@@ -163,6 +167,7 @@ def _main(args: argparse.Namespace) -> int:
             prod_cpu.append(time.thread_time() - c0)
             prod_wall.append(time.perf_counter() - w0)
         prod_cost.append(out.cost)
+        prod_evals.append(out.n_evals)
         # the paper-like formulation on the same problem, with the same warm start
         w0, c0 = time.perf_counter(), time.thread_time()
         hz = horizon_data(setup, p.prediction, p.t_s)
@@ -198,6 +203,12 @@ def _main(args: argparse.Namespace) -> int:
         f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
         f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems"
     )
+    evals_p50, evals_p99 = (float(np.percentile(prod_evals, q)) for q in (50, 99))
+    load_end = os.getloadavg()[0]
+    print(
+        f"production z solve: {evals_p50:.0f} objective evaluations per step at the median, "
+        f"{evals_p99:.0f} at p99; 1-min load average {load_end:.2f} at the end of the timed part"
+    )
     algos = _compare_z_algorithms(cfg, problems)
     if args.json:
         Path(args.json).write_text(
@@ -208,6 +219,12 @@ def _main(args: argparse.Namespace) -> int:
                         for name, (w50, w99), (c50, c99), _ in rows
                     ],
                     "speedup_vs_paper_like": speedup,
+                    "j_gap_vs_paper_like": {
+                        "median": float(np.median(rel_gap)),
+                        "share_worse_1pct": float(np.mean(rel_gap > 0.01)),
+                    },
+                    "production_evals": {"p50": evals_p50, "p99": evals_p99},
+                    "load_avg_1m": {"start": load_start, "end": load_end},
                     "z_algorithms": algos,
                 },
                 indent=2,
