@@ -24,6 +24,10 @@ Identification schedules
     config this is the app's estimator exactly. ``at-tick``: another estimator or estimator config
     identifies on its own schedule, checked after every tick and applied at once.
 
+A tick that raised in the app (``ControlTick.error``) is an input when replaying the recorded
+controller: the replay fails it too (the mission sees the failed MPC as it did in flight), even if
+the replayed tick does not raise; the exception came from something the log does not hold.
+
 With another landing method or config the replay is open loop: the vehicle statuses are the
 recorded ones; the vehicle never responded to the replayed commands.
 """
@@ -164,6 +168,7 @@ class _Run:
     ticks: list[ReplayedTick]
     transitions: list[Transition]
     notes: list[str]
+    follow_failures: bool = False
     n_ident: int = 0
     n_failed: int = 0
 
@@ -214,22 +219,26 @@ class _Run:
         if modes is not None:
             self.apply(modes)
 
+    def failed(self, rec: ControlTick, error: str) -> None:
+        """The tick raised: as in the app, no result is merged and the mission sees a failed MPC."""
+        self.state = replace(self.state, mpc_health=MpcHealth.FAILED)
+        self.ticks.append(
+            ReplayedTick(
+                recorded=rec, setpoint=None, command=None, state=self.state.mission.state, error=error
+            )
+        )
+
     def on_tick(self, rec: ControlTick) -> None:
         vehicle = rec.vehicle
         try:
             new, out = tick(self.setup, self.state, vehicle)
         except _TICK_ERRORS as err:
-            self.state = replace(self.state, mpc_health=MpcHealth.FAILED)
-            self.ticks.append(
-                ReplayedTick(
-                    recorded=rec,
-                    setpoint=None,
-                    command=None,
-                    state=self.state.mission.state,
-                    error=f"{type(err).__name__}: {err}",
-                )
-            )
+            self.failed(rec, f"{type(err).__name__}: {err}")
         else:
+            if rec.error and self.follow_failures:
+                self.failed(rec, f"{rec.error} (recorded; the replayed tick did not raise)")
+                self.identify_at_tick(vehicle.t_s)
+                return
             self.state = replace(self.state, mission=new.mission, control=new.control, plan=new.plan)
             self.state = report_compute(self.setup, self.state, out, rec.compute_s)
             self.transitions.extend(out.transitions)
@@ -242,8 +251,11 @@ class _Run:
                     prediction_source=out.prediction_source,
                 )
             )
+        self.identify_at_tick(vehicle.t_s)
+
+    def identify_at_tick(self, t_s: float) -> None:
         if self.schedule != "recorded":
-            _, modes = self.identify(vehicle.t_s)
+            _, modes = self.identify(t_s)
             if modes is not None:
                 self.apply(modes)
 
@@ -254,10 +266,16 @@ def replay_decisions(
     start: CoreStart,
     *,
     schedule: str,
+    follow_recorded_failures: bool = False,
     progress: Callable[[int], None] | None = None,
 ) -> DecisionReplay:
     """Run ``setup``'s core over ``events`` (the log's core events, in write order) from the
-    recorded start (``init_core`` at ``start.t_s`` with ``start.seed``); see the module doc."""
+    recorded start (``init_core`` at ``start.t_s`` with ``start.seed``); see the module doc.
+
+    ``follow_recorded_failures``: a tick that raised in the app fails in the replay too, whether
+    or not the replayed tick raises (replaying the recorded controller: the exception came from
+    something the log does not hold); otherwise the replayed tick's own outcome counts (another
+    controller)."""
     if schedule not in ID_SCHEDULES:
         raise ValueError(f"identification schedule must be one of {ID_SCHEDULES}, got {schedule!r}")
     chain, slots, inexact = place_ticks(events)
@@ -269,6 +287,7 @@ def replay_decisions(
         ticks=[],
         transitions=[],
         notes=[],
+        follow_failures=follow_recorded_failures,
     )
     if inexact:
         run.notes.append(

@@ -254,7 +254,14 @@ def _decisions(
     changed = _changed_core_sections(cfg, recorded_cfg)
     same_estimator = waves_method == start.waves_method and "waves" not in changed
     schedule = "recorded" if same_estimator else "at-tick"
-    result = replay_decisions(inp.core_events, setup, start, schedule=schedule, progress=progress)
+    result = replay_decisions(
+        inp.core_events,
+        setup,
+        start,
+        schedule=schedule,
+        follow_recorded_failures=method == start.method,
+        progress=progress,
+    )
     digest = core_code_digest()
     if start.code_digest and start.code_digest != digest:
         note = (

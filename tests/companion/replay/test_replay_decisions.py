@@ -313,3 +313,42 @@ def test_placement_finds_each_ticks_snapshot_however_late_it_was_logged(data: st
     _, slots, inexact = place_ticks(events)
     assert inexact == 0
     assert [(i, tk.t_s) for i, slot in enumerate(slots) for tk in slot] == [(p, float(p)) for p in snaps]
+
+
+def test_a_recorded_controller_failure_is_followed_when_replaying_the_recorded_controller(
+    app_flight: Any,
+) -> None:
+    """A tick that raised in flight (here: one made to, in the log) is an input of the recorded
+    controller's replay: the mission holds as it would have; another controller runs its own."""
+    import dataclasses
+
+    from companion.config import loads_config
+    from companion.core.pipeline import make_core
+    from companion.replay.decisions import replay_decisions
+
+    log = read_flight_log(app_flight.log)
+    assert log.run_info is not None
+    cfg = loads_config(log.run_info.config_toml)
+    (start,) = log.of_type(CoreStart)
+    events = [
+        r
+        for r in log.records
+        if isinstance(r, FrameEvent | DeckObservation | IdentificationStarted | Identification | ControlTick)
+    ]
+    k = next(
+        i for i, r in enumerate(events) if isinstance(r, ControlTick) and r.prediction_source == "estimator"
+    )
+    tick = events[k]
+    assert isinstance(tick, ControlTick)
+    events[k] = dataclasses.replace(tick, setpoint=None, command=None, error="RuntimeError: solver exploded")
+    setup = make_core(cfg, method=start.method)
+    followed = replay_decisions(events, setup, start, schedule="recorded", follow_recorded_failures=True)
+    own = replay_decisions(events, setup, start, schedule="recorded", follow_recorded_failures=False)
+    failed = [t for t in followed.ticks if t.error]
+    assert len(failed) == 1
+    assert "recorded; the replayed tick did not raise" in failed[0].error
+    hold = [tr for tr in followed.transitions if tr.to_state.value == "hold"]
+    assert hold, followed.transitions
+    assert "MPC failed" in hold[0].reason
+    assert not any(t.error for t in own.ticks)
+    assert not any(tr.to_state.value == "hold" for tr in own.transitions)
