@@ -352,3 +352,26 @@ def test_a_recorded_controller_failure_is_followed_when_replaying_the_recorded_c
     assert "MPC failed" in hold[0].reason
     assert not any(t.error for t in own.ticks)
     assert not any(tr.to_state.value == "hold" for tr in own.transitions)
+
+
+def test_another_estimator_tuning_identifies_on_its_own_schedule(app_flight: Any, tmp_path: Path) -> None:
+    from dataclasses import replace as dc_replace
+
+    from companion.config import dump_toml, loads_config
+
+    info = read_flight_log(app_flight.log).run_info
+    assert info is not None
+    cfg = loads_config(info.config_toml)
+    tuned = dc_replace(cfg, waves=dc_replace(cfg.waves, fft_interval_s=2.5))
+    path = tmp_path / "waves.toml"
+    path.write_text(dump_toml(tuned), encoding="utf-8")
+    opts = ReplayOptions(log=app_flight.log, out_dir=tmp_path / "out", config_path=path, plots=False)
+    s = replay(opts).summary
+    d = _decisions(s)
+    assert d["config_sections_changed"] == ["waves"]
+    assert d["identification_schedule"] == "at-tick"
+    assert s["schedule"] == "synchronous"
+    assert d["open_loop"]
+    # identifying every 2.5 s instead of 5 s: more identifications over the same flight
+    recorded = sum(isinstance(r, Identification) for r in read_flight_log(app_flight.log).records)
+    assert d["n_identifications"] > recorded
