@@ -259,10 +259,14 @@ def references(
 # -------------------------------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True, eq=False)
 class ZSolveResult:
+    """The z plan U (M_c,), its J (J1 + J2 + envelope), the evaluations spent, the winning start and
+    the part of J that J2 and the envelope contribute."""
+
     u: FloatArray
     cost: float
     n_evals: int
     start: str
+    landing_cost: float = 0.0
 
 
 def _nlopt_minimise(
@@ -420,7 +424,7 @@ def solve_z(
         total += n
         if cost < best.cost:
             best = ZSolveResult(u=u, cost=cost, n_evals=0, start=name)
-    return replace(best, n_evals=total)
+    return replace(best, n_evals=total, landing_cost=objective.landing_cost(objective.w_from_u(best.u)))
 
 
 # -------------------------------------------------------------------------------------------------
@@ -541,8 +545,7 @@ def mpc_ne_step(
             setup, s0[Z], refs[Z], float(u_now[Z]), landing, warm[Z] if state.plan is not None else None
         )
         plan[Z] = result.u
-        j1_z = setup.z.cost_grad(result.u, s0[Z], refs[Z], float(u_now[Z]))[0]
-        j2_cost = result.cost - j1_z
+        j2_cost = result.landing_cost
         cost += result.cost
         n_evals = result.n_evals
     return output_from_plan(setup, state, s0, plan, hz, t_s, cost, j2_cost, n_evals)

@@ -238,14 +238,15 @@ class AxisProblem:
         va = s0s @ lifted.psi[n_p:].T + u @ lifted.g[n_p:].T  # (k, 2 M_p)
         over = np.abs(u) > wt.u_max * (1.0 + 1e-9)
         if wt.w_soft > 0.0:
-            lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
-            over_va = np.abs(va) > lim
+            over_va = np.abs(va) > self.white.soft_lim[: 2 * n_p]  # [v_max; a_max]
             final = ~(over.any(axis=1) | over_va.any(axis=1))
         else:
             final = ~over.any(axis=1)
         err0 = s0s @ lifted.psi.T - refs  # (k, 3 M_p) the errors at U = 0
         j1_at_zero = (err0 * err0) @ self.w_diag + wt.w_dinput * u0s * u0s
-        cost = j1_at_zero + 0.5 * np.einsum("ij,ij->i", b, u) - 0.5 * self.ridge * np.einsum("ij,ij->i", u, u)
+        cost = j1_at_zero + 0.5 * (b * u).sum(axis=1)
+        if self.ridge > 0.0:
+            cost -= 0.5 * self.ridge * (u * u).sum(axis=1)
         return (
             np.asarray(u, dtype=np.float64),
             np.asarray(cost, dtype=np.float64),

@@ -88,11 +88,13 @@ def whitened_rows(lifted: LiftedAxis, weights: AxisWeights, r_inv: FloatArray) -
 class WhitenedObjective:
     """One axis' J for fixed (s0, ref, u0, landing) in whitened inputs w = R U (module docstring).
 
-    ``fun``: w (M_c,) -> (J, dJ/dw (M_c,)). ``beta``: (M_c,), the J1-only minimiser is w = -β;
-    ``j1_min``: the minimum of J1's quadratic part, a lower bound of J (all other terms are >= 0).
+    ``fun``: w (M_c,) -> (J, dJ/dw (M_c,)); ``landing_cost``: w -> the part of J that J2 and the
+    touchdown envelope contribute (0 without ``landing``). ``beta``: (M_c,), the J1-only minimiser is
+    w = -β; ``j1_min``: the minimum of J1's quadratic part, a lower bound of J (all other terms are >= 0).
     """
 
     fun: Callable[[FloatArray], tuple[float, FloatArray]]
+    landing_cost: Callable[[FloatArray], float]
     beta: FloatArray
     j1_min: float
     r_inv: FloatArray
@@ -155,8 +157,19 @@ def whitened_objective(
         rows=rows,
         ridge=problem.ridge,
     )
+    n_land = n_j2 + (n_p if w_env > 0.0 else 0)
+
+    def landing_cost(w: FloatArray) -> float:
+        if not n_j2:
+            return 0.0
+        z = a_mat[:n_land] @ w + z0[:n_land]
+        cost = float(expit(np.minimum(z[:n_p], z[n_p:n_j2])) @ tilt_weight)
+        ex_env = np.maximum(z[n_j2:n_land], 0.0)
+        return cost + w_env * float(ex_env @ ex_env)
+
     return WhitenedObjective(
         fun=fun,
+        landing_cost=landing_cost,
         beta=beta,
         j1_min=j1_min,
         r_inv=rows.r_inv,

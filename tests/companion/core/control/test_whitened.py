@@ -63,6 +63,9 @@ def _assert_same(
         problem.r_upper.T @ grad_w, grad_u, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(grad_u).max())
     )
     assert objective.j1_min <= fused_cost + 1e-9 * abs(fused_cost), "J1_min must bound J from below"
+    # the landing part: J2 + envelope = J - J1
+    j1 = problem.cost_grad(u, s0, ref, u0)[0]
+    assert abs(objective.landing_cost(w) - (cost - j1)) <= 1e-9 * max(1.0, abs(cost))
 
 
 @settings(max_examples=60, deadline=None)
