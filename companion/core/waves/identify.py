@@ -117,7 +117,7 @@ def _solve_normal(A: FloatArray, b: FloatArray) -> FloatArray:
     scale = np.where(scale > 0.0, scale, 1.0)
     As = A / scale
     G = As.T @ As
-    G[np.diag_indices_from(G)] += 1e-10
+    G.flat[:: G.shape[0] + 1] += 1e-10  # the diagonal
     try:
         x = np.linalg.solve(G, As.T @ b)
     except np.linalg.LinAlgError:

@@ -77,14 +77,16 @@ class ModeFilter:
 def transition(omega: FloatArray, dt_s: float) -> FloatArray:
     """Psi = exp(B dt) (eq. 8), shape (2M+3, 2M+3), block diagonal; offsets are constant."""
     m = omega.size
-    Psi = np.eye(2 * m + 3)
+    n = 2 * m + 3
+    Psi = np.eye(n)
     wdt = omega * dt_s
     c, s = np.cos(wdt), np.sin(wdt)
-    i = 2 * np.arange(m)
-    Psi[i, i] = c
-    Psi[i, i + 1] = s / omega
-    Psi[i + 1, i] = -omega * s
-    Psi[i + 1, i + 1] = c
+    flat = Psi.reshape(-1)  # a view: element (2i, 2i) is at 2i (n + 1)
+    k = (2 * (n + 1)) * np.arange(m)
+    flat[k] = c
+    flat[k + 1] = s / omega
+    flat[k + n] = -omega * s
+    flat[k + n + 1] = c
     return Psi
 
 
