@@ -25,12 +25,7 @@ import scipy.linalg
 
 from companion.config.sections.control import ControlConfig
 from companion.core.control.model import LiftedAxis, lift_axis
-from companion.core.control.objective import (
-    AxisProblem,
-    AxisWeights,
-    LandingTerm,
-    axis_problem,
-)
+from companion.core.control.objective import AxisProblem, AxisWeights, LandingTerm, axis_problem
 from companion.core.control.records import (
     ControllerState,
     ControlOutput,
@@ -418,8 +413,9 @@ def solve_z(
         else:
             max_evals = cfg.z_max_evals if k == 0 else cfg.z_extra_start_max_evals
             w, cost, n = _nlopt_minimise(setup, objective, w_start, max_evals)
-            u = np.clip(objective.u_from_w(w), -u_max, u_max)
-            if not math.isfinite(cost) or np.abs(u).max() >= u_max:  # clipped (or never evaluated)
+            u_raw = objective.u_from_w(w)
+            u = np.clip(u_raw, -u_max, u_max)
+            if not math.isfinite(cost) or not np.array_equal(u, u_raw):  # clipped, or never evaluated
                 cost = objective.fun(objective.w_from_u(u))[0]
         total += n
         if cost < best.cost:
