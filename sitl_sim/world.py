@@ -200,13 +200,11 @@ class SitlWorld:
         gear_d = s.d_m + c.gear_height_m
         dist = math.hypot(s.n_m - c.boat_pos_ned_m[0], s.e_m - c.boat_pos_ned_m[1])
         if dist < self._deck_reach_m:  # cheap bounds first: most steps near the deck touch nothing
-            radius = dist + max(3.0, _DRIFT_BOUND_STD) * c.boat_drift_std_m + 0.5
+            radius = dist + _DRIFT_BOUND_STD * c.boat_drift_std_m + 0.5
             top = self.boat.deck_top_bound_ned_m(self.t_s, radius)
             home = 0.0 if math.hypot(s.n_m, s.e_m) <= c.home_platform_radius_m else math.inf
-            lowest = min(home, c.sea_z_ned_m) - 0.02
-            if gear_d < min(top, home, c.sea_z_ned_m) - 0.02:
-                return
-            if gear_d < lowest and self._clear_of_deck_plane(s.d_m, radius):
+            below_home_and_sea = gear_d < min(home, c.sea_z_ned_m) - 0.02
+            if below_home_and_sea and (gear_d < top - 0.02 or self._clear_of_deck_plane(s.d_m, radius)):
                 return
         surface, pad, (x, y, z) = self._surface_below_in_pad_frame()
         if pad is not None:

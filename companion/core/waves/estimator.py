@@ -183,9 +183,6 @@ class WaveEstimator:
             p0_from_fit=True,
         )
 
-    def _r_var(self, state: WavesState) -> FloatArray:
-        return self._r_var_of(state.noise)
-
     def _r_var_of(self, noise: tuple[float, float, float]) -> FloatArray:
         """Measurement variances (k,) of the filtered axes for the sensor's 1-sigma ``noise``."""
         spec = self._spec
