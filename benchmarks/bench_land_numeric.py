@@ -9,8 +9,9 @@ the companion flies the controller. Every method flies the same seeds. Lockstep 
 plant is integrated in closed form between controller steps; the controller's compute time is measured
 but does not advance the simulation.
 
-Touchdown: the first instant the drone's height above the true deck reaches zero (found on a 10 ms grid
-and interpolated). Deck tilt at touchdown = the angle of the deck normal from vertical,
+Touchdown: the first instant the landing gear (``control.gear_height_m`` below the position the
+controller steers, as in the SITL's contact model) meets the true deck (found on a 10 ms grid and
+interpolated). Deck tilt at touchdown = the angle of the deck normal from vertical,
 arccos(cos roll · cos pitch), in degrees. Relative vertical speed = drone minus deck heave rate.
 A landing that has not touched down after ``--timeout`` seconds counts as above every threshold.
 """
@@ -113,11 +114,15 @@ def fly_landing(
         pos_sub = pos[:, None] + v_cmd[:, None] * sub_t + dv[:, None] * PLANT_TAU_S * (1.0 - decay)
         vel_sub = v_cmd[:, None] + dv[:, None] * decay
         _, _, deck_z = deck.sample(t + sub_t)
-        height = deck_z - pos_sub[2]
+        height = deck_z - pos_sub[2] - cfg.gear_height_m  # the landing gear's height above the deck
         below = np.nonzero(height <= 0.0)[0]
         if below.size:
             k = int(below[0])
-            h_prev = float(deck.sample(np.array([t]))[2][0] - pos[2]) if k == 0 else float(height[k - 1])
+            h_prev = (
+                float(deck.sample(np.array([t]))[2][0] - pos[2]) - cfg.gear_height_m
+                if k == 0
+                else float(height[k - 1])
+            )
             t_prev = t if k == 0 else t + float(sub_t[k - 1])
             frac = h_prev / max(h_prev - float(height[k]), 1e-12)
             t_td = t_prev + frac * SUBSTEP_S

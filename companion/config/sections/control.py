@@ -30,7 +30,13 @@ class ControlConfig:
         0.05, unit="s", min=0.001, max=1.0, description="Hard compute budget of one MPC iteration"
     )
     dt_pred_s: float = param(
-        0.01, unit="s", min=0.001, max=0.1, description="Prediction step of the UAV model (eq. 14-15)"
+        0.02,
+        unit="s",
+        min=0.001,
+        max=0.1,
+        description="Prediction step of the UAV model (eq. 14-15; the paper: 0.01 s). With M_p = 100 "
+        "steps the horizon is 2 s: a descent from the waiting height and the level window it aims at fit "
+        "in it (harsh seas: windows last ~0.5 s, the descent ~1 s)",
     )
     horizon_steps: int = param(100, unit="-", min=10, max=1000, description="Prediction horizon M_p (eq. 16)")
     control_steps: int = param(
@@ -133,14 +139,26 @@ class ControlConfig:
         "descent faster than touchdown_speed_m_s + gain * height above the deck is penalised while landing",
     )
     touchdown_speed_m_s: float = param(
-        0.3, unit="m/s", min=0.0, max=3.0, description="Descent rate the envelope allows at the deck"
+        0.45,
+        unit="m/s",
+        min=0.0,
+        max=3.0,
+        description="Descent rate relative to the deck the envelope allows at gear contact",
     )
     touchdown_envelope_gain_1_s: float = param(
         1.5,
         unit="1/s",
         min=0.0,
         max=20.0,
-        description="Envelope slope: extra descent rate per metre of height",
+        description="Envelope slope: extra descent rate per metre of gear height above the deck",
+    )
+    gear_height_m: float = param(
+        0.2,
+        unit="m",
+        min=0.0,
+        max=2.0,
+        description="Landing-gear contact below the vehicle's position reference (the autopilot's "
+        "local position): the touchdown envelope and the planners' touchdowns are at this height",
     )
     setpoint_lead_s: float = param(
         0.2,

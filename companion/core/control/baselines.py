@@ -10,7 +10,9 @@
 - **oracle**: the same planner over ``oracle_horizon_s`` of the true future: the best reachable
   touchdown, the physical limit to report against (the caller must pass the true future).
 
-A touchdown time t* is reachable from height h when h / (t* - t) <= ``planner_descent_speed_m_s``.
+A touchdown time t* is reachable from height h when h / (t* - t) <= ``planner_descent_speed_m_s``, with
+h the landing gear's height above the deck (the position's height minus ``gear_height_m``): contact
+happens when the gear, not the position reference, meets the deck.
 """
 
 from __future__ import annotations
@@ -90,10 +92,10 @@ def _descent_reference(
 ) -> None:
     """Overwrite the z reference (in place) with the planned descent onto the deck at ``t_touch_s``.
 
-    The plan holds ``start_height_m`` until ``t_touch_s - T`` (T = start height / nominal descent
-    speed), then follows a cubic Hermite from (height, rest) to (deck, touchdown speed) over T and
-    keeps sinking at that speed afterwards, down to ``landing_sink_m`` below the deck; velocities are
-    relative to the deck's heave.
+    Heights here are the landing gear's above the deck. The plan holds ``start_height_m`` until
+    ``t_touch_s - T`` (T = start height / nominal descent speed), then follows a cubic Hermite from
+    (height, rest) to (contact, touchdown speed) over T and keeps sinking at that speed afterwards,
+    down to ``landing_sink_m`` below contact; velocities are relative to the deck's heave.
     """
     n_p = setup.horizon_steps
     cfg = setup.cfg
@@ -107,7 +109,7 @@ def _descent_reference(
     after = t > t_touch_s
     h = np.where(after, np.maximum(-v_td * (t - t_touch_s), -cfg.landing_sink_m), h)
     dh = np.where(after, np.where(h > -cfg.landing_sink_m, -v_td, 0.0), dh)
-    refs[Z, :n_p] = hz.deck_z_ned_m - h
+    refs[Z, :n_p] = hz.deck_z_ned_m - cfg.gear_height_m - h
     refs[Z, n_p : 2 * n_p] = hz.deck_vz_ned_m_s - dh
 
 
@@ -129,10 +131,11 @@ def planner_step(
     hz = horizon_data(setup, prediction, t_s)
     s0 = initial_states(uav, ref)
     _, u_now = shifted_plan(setup, state, t_s)
-    height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2])
+    gear_m = setup.cfg.gear_height_m
+    height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2]) - gear_m
     touch = state.touchdown_at_s
     speed = setup.cfg.planner_descent_speed_m_s
-    start_height = ref.height_above_deck_m
+    start_height = ref.height_above_deck_m - gear_m
     if landing_enabled and (touch is None or (t_s > touch + _MISSED_S and height_m > 0.05)):
         # commit (or, after a missed touchdown, commit again) to the best reachable time
         touch = best_touchdown_time(prediction, t_s, max(height_m, start_height), horizon_s, speed)

@@ -533,7 +533,9 @@ def mpc_ne_step(
             alpha_l=setup.cfg.alpha_l,
             h_d_m=setup.cfg.h_d_m,
             w_envelope=setup.cfg.w_touchdown_envelope,
-            touchdown_speed_m_s=setup.cfg.touchdown_speed_m_s,
+            # the envelope is on the gear's height above the deck, z̃ - gear: v_td + k(z̃ - gear)
+            touchdown_speed_m_s=setup.cfg.touchdown_speed_m_s
+            - setup.cfg.touchdown_envelope_gain_1_s * setup.cfg.gear_height_m,
             envelope_gain_1_s=setup.cfg.touchdown_envelope_gain_1_s,
             deck_vz_ned_m_s=hz.deck_vz_ned_m_s,
         )

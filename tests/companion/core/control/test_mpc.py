@@ -101,7 +101,7 @@ def test_j2_descends_into_a_predicted_level_window() -> None:
 def test_warm_start_is_the_previous_plan_shifted_by_the_elapsed_steps() -> None:
     plan = np.tile(np.arange(40, dtype=float), (4, 1))
     state = ControllerState(plan=plan, plan_t_s=10.0)
-    shifted, u_now = shifted_plan(SETUP, state, 10.05)  # 5 model steps later
+    shifted, u_now = shifted_plan(SETUP, state, 10.0 + 5 * CFG.dt_pred_s)  # 5 model steps later
     np.testing.assert_array_equal(shifted[:, :35], plan[:, 5:])
     np.testing.assert_array_equal(shifted[:, 35:], np.full((4, 5), 39.0))
     np.testing.assert_array_equal(u_now, np.full(4, 4.0))
@@ -167,7 +167,7 @@ def test_setpoint_is_finite_for_any_finite_state(
 def test_horizon_data_samples_the_prediction_and_its_heave_rate() -> None:
     """Deck samples at t + m·Δt (m = 1..M_p) and the heave rate by np.gradient's formulas."""
     t0 = 3.0
-    times = t0 + 0.01 * np.arange(130)
+    times = t0 + 0.01 * np.arange(round(1.3 * CFG.horizon_steps * CFG.dt_pred_s / 0.01))
     prediction = DeckPrediction(
         t0_s=t0,
         dt_s=0.01,
@@ -177,12 +177,12 @@ def test_horizon_data_samples_the_prediction_and_its_heave_rate() -> None:
     )
     t_s = t0 + 0.013
     hz = horizon_data(SETUP, prediction, t_s)
-    expected_t = t_s + 0.01 * np.arange(1, CFG.horizon_steps + 1)
+    expected_t = t_s + CFG.dt_pred_s * np.arange(1, CFG.horizon_steps + 1)
     np.testing.assert_allclose(hz.t_s, expected_t, rtol=0, atol=1e-12)
     roll, pitch, z = prediction.sample(expected_t)
     np.testing.assert_allclose(hz.deck_z_ned_m, z, rtol=0, atol=1e-12)
     np.testing.assert_allclose(hz.tilt_sq_rad2, roll**2 + pitch**2, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(hz.deck_vz_ned_m_s, np.gradient(z, 0.01), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(hz.deck_vz_ned_m_s, np.gradient(z, CFG.dt_pred_s), rtol=0, atol=1e-9)
     # and it is the heave rate: 0.52 cos(1.3 t) to the interpolation's accuracy
     np.testing.assert_allclose(hz.deck_vz_ned_m_s, 0.52 * np.cos(1.3 * expected_t), atol=5e-3)
 
