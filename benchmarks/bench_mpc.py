@@ -141,9 +141,48 @@ def _compare_z_algorithms(cfg: ControlConfig, problems: list[Problem]) -> list[d
     return rows
 
 
+Row = tuple[str, tuple[float, float], tuple[float, float], float]
+
+
+def _print_table(rows: list[Row]) -> None:
+    """The timing table (wall and CPU p50/p99 per solver, median J) and the p50 speedups."""
+    print()
+    head = (
+        f"{'solver':12s} {'wall p50':>9s} {'wall p99':>9s} {'cpu p50':>9s} {'cpu p99':>9s} {'median J':>10s}"
+    )
+    print(head)
+    print("-" * len(head))
+    for name, (w50, w99), (c50, c99), med_cost in rows:
+        print(f"{name:12s} {w50:7.2f}ms {w99:7.2f}ms {c50:7.2f}ms {c99:7.2f}ms {med_cost:10.2f}")
+    speedup = rows[1][1][0] / rows[0][1][0]
+    speedup_cpu = rows[1][2][0] / rows[0][2][0]
+    print(f"speedup (p50 wall) {speedup:.1f}x, (p50 cpu) {speedup_cpu:.1f}x")
+
+
+def _gap_summary(rel_gap: np.ndarray) -> dict[str, float]:
+    return {"median": float(np.median(rel_gap)), "share_worse_1pct": float(np.mean(rel_gap > 0.01))}
+
+
+def _print_gaps(rel_gap: np.ndarray, rel_gap_same: np.ndarray) -> None:
+    """Production J / paper-like J - 1 per problem: as configured, and on the paper-like's objective."""
+    print(
+        f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
+        f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems "
+        "(production's J includes its touchdown envelope, the paper-like J has none)"
+    )
+    print(
+        "  same objective (J1 + J2, production's envelope off too): median "
+        f"{100 * np.median(rel_gap_same):+.2f} %, worse than paper-like by >1 % on "
+        f"{100 * np.mean(rel_gap_same > 0.01):.0f} % of problems"
+    )
+
+
 def _main(args: argparse.Namespace) -> int:
     cfg = ControlConfig()
     setup = build_setup(cfg)
+    # the paper-like formulation has no touchdown envelope: its J is J1 + J2 only, so the like-for-like
+    # quality check also solves each problem with production's envelope off (untimed)
+    setup_paper_objective = build_setup(replace(cfg, w_touchdown_envelope=0.0))
     load_start = os.getloadavg()[0]
     print(
         f"mpc: {args.problems} problems from harsh-sea MPC-NE landings (seed {args.seed}); production x"
@@ -159,6 +198,7 @@ def _main(args: argparse.Namespace) -> int:
     paper_cpu: list[float] = []
     prod_cost: list[float] = []
     prod_evals: list[int] = []
+    prod_cost_same: list[float] = []
     paper_cost: list[float] = []
     for i, p in enumerate(problems):
         for _ in range(args.repeats):
@@ -168,6 +208,8 @@ def _main(args: argparse.Namespace) -> int:
             prod_wall.append(time.perf_counter() - w0)
         prod_cost.append(out.cost)
         prod_evals.append(out.n_evals)
+        same = mpc_ne_step(setup_paper_objective, p.state, p.uav, p.ref, p.prediction, True, p.t_s)
+        prod_cost_same.append(same.cost)
         # the paper-like formulation on the same problem, with the same warm start
         w0, c0 = time.perf_counter(), time.thread_time()
         hz = horizon_data(setup, p.prediction, p.t_s)
@@ -183,26 +225,15 @@ def _main(args: argparse.Namespace) -> int:
         paper_cost.append(res.cost)
         if (i + 1) % 10 == 0:
             print(f"  {i + 1}/{len(problems)} problems", flush=True)
-    rows = [
+    rows: list[Row] = [
         ("production", _percentiles(prod_wall), _percentiles(prod_cpu), float(np.median(prod_cost))),
         ("paper-like", _percentiles(paper_wall), _percentiles(paper_cpu), float(np.median(paper_cost))),
     ]
     speedup = rows[1][1][0] / rows[0][1][0]
-    speedup_cpu = rows[1][2][0] / rows[0][2][0]
     rel_gap = np.array(prod_cost) / np.maximum(np.array(paper_cost), 1e-12) - 1.0
-    print()
-    head = (
-        f"{'solver':12s} {'wall p50':>9s} {'wall p99':>9s} {'cpu p50':>9s} {'cpu p99':>9s} {'median J':>10s}"
-    )
-    print(head)
-    print("-" * len(head))
-    for name, (w50, w99), (c50, c99), med_cost in rows:
-        print(f"{name:12s} {w50:7.2f}ms {w99:7.2f}ms {c50:7.2f}ms {c99:7.2f}ms {med_cost:10.2f}")
-    print(f"speedup (p50 wall) {speedup:.1f}x, (p50 cpu) {speedup_cpu:.1f}x")
-    print(
-        f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
-        f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems"
-    )
+    rel_gap_same = np.array(prod_cost_same) / np.maximum(np.array(paper_cost), 1e-12) - 1.0
+    _print_table(rows)
+    _print_gaps(rel_gap, rel_gap_same)
     evals_p50, evals_p99 = (float(np.percentile(prod_evals, q)) for q in (50, 99))
     load_end = os.getloadavg()[0]
     print(
@@ -219,10 +250,8 @@ def _main(args: argparse.Namespace) -> int:
                         for name, (w50, w99), (c50, c99), _ in rows
                     ],
                     "speedup_vs_paper_like": speedup,
-                    "j_gap_vs_paper_like": {
-                        "median": float(np.median(rel_gap)),
-                        "share_worse_1pct": float(np.mean(rel_gap > 0.01)),
-                    },
+                    "j_gap_vs_paper_like": _gap_summary(rel_gap),
+                    "j_gap_same_objective": _gap_summary(rel_gap_same),
                     "production_evals": {"p50": evals_p50, "p99": evals_p99},
                     "load_avg_1m": {"start": load_start, "end": load_end},
                     "z_algorithms": algos,

@@ -211,10 +211,12 @@ class ControlConfig:
         "In the whitened coordinates 5 loses nothing measurable and halves NLopt's own time per evaluation",
     )
     z_wait_start_always: bool = param(
-        False,
+        True,
         unit="-",
         description="Also start the z solve from the 'wait' candidate when a warm start exists "
-        "(otherwise only on a cold start)",
+        "(otherwise only on a cold start). With the 2 s horizon waiting and descending both fit in it "
+        "and the warm start is sometimes in the worse basin (bench mpc problems: J > 1 % above the "
+        "paper-like solver's on 7.5 % instead of 15 %)",
     )
     # --- baselines -----------------------------------------------------------------------------------
     standard_delay_max_s: float = param(

@@ -4,9 +4,9 @@ x, y and heading are convex (closed form, :meth:`AxisProblem.solve_convex`; x an
 factorisation and are solved together); the z axis meets J2 and is solved with NLopt (L-BFGS, the
 analytic gradient of the fused objective in whitened inputs, :mod:`companion.core.control.whitened`)
 from several starts — the shifted previous plan, a "descend now" candidate (the J1-only solution)
-and, on a cold start, a "wait" candidate (J1 towards the waiting height), the candidates scaled into
-the jerk bound — keeping the best, because "wait" and "descend" are separate basins of the
-non-convex J2.
+and a "wait" candidate (J1 towards the waiting height; by default on every step, else only on a cold
+start), the candidates scaled into the jerk bound — keeping the best, because "wait" and "descend"
+are separate basins of the non-convex J2.
 
 The step is pure: the caller passes the time and measures the compute time. Cost on this 2-core
 machine (``zerotilt bench mpc``): ~1 ms CPU per step at the median, ~2 ms at p99.
@@ -379,8 +379,9 @@ def solve_z(
     """Minimise J1_z + J2 (eq. 16-18) from several starts and keep the best.
 
     Starts: the warm start (shifted previous plan) when there is one; the "descend now" candidate
-    (the closed-form minimiser of J1 alone, towards the deck); on a cold start also a "wait"
-    candidate (J1 alone towards h_d + 0.3 m above the deck); both candidates scaled into the jerk
+    (the closed-form minimiser of J1 alone, towards the deck); the "wait" candidate (J1 alone towards
+    h_d + 0.3 m above the deck) on a cold start, and on every step when ``z_wait_start_always``
+    (the default); both candidates scaled into the jerk
     bound (:func:`_into_bounds`). The first start gets ``z_max_evals`` evaluations, each further one
     ``z_extra_start_max_evals``: the warm start carries the previous steps' optimisation on, the
     others only probe the other basin (one that wins is refined as the next step's warm start).
