@@ -9,7 +9,8 @@ start), the candidates scaled into the jerk bound — keeping the best, because 
 are separate basins of the non-convex J2.
 
 The step is pure: the caller passes the time and measures the compute time. Cost on this 2-core
-machine (``zerotilt bench mpc``): ~1 ms CPU per step at the median, ~2 ms at p99.
+machine (``zerotilt bench mpc``, idle): ~1.7 ms per step at the median, ~2.5-3.5 ms at p99
+(three z starts, ~50 and ~85 objective evaluations of ~18 µs plus ~4 µs of NLopt's own).
 """
 
 from __future__ import annotations

@@ -113,8 +113,8 @@ def whitened_objective(
     """The fused J1 (+ J2 and the envelope when ``landing`` is given) of ``problem`` in w = R U.
 
     ``s0``: (3,) initial state; ``ref``: (3 M_p,) stacked reference; ``u0``: the input in force
-    (eq. 16's u_0). The same function as :meth:`AxisProblem.cost_grad`. Assembling A costs ~20 µs;
-    an evaluation ~15 µs (M_p = 100, M_c = 40).
+    (eq. 16's u_0). The same function as :meth:`AxisProblem.cost_grad`. Assembling A costs ~30 µs;
+    an evaluation 15-18 µs (M_p = 100, M_c = 40; ~45 µs for the U-space evaluator it replaces).
     """
     lifted, rows, wt = problem.lifted, problem.white, problem.weights
     n_p, n_c = lifted.horizon_steps, lifted.control_steps
