@@ -46,13 +46,14 @@ class ControlConfig:
         1200.0, unit="1/rad^2", min=0.0, max=1e6, description="Weight of the landing cost J2 (eq. 16)"
     )
     h_d_m: float = param(
-        0.6,
+        0.35,
         unit="m",
         min=0.2,
         max=10.0,
-        description="Waiting height of the landing barrier (eq. 18). The paper's 1.1 m, with the touchdown "
-        "envelope, waits too high to reach a harsh sea's short level windows: 0.6 m measured best "
-        "(lockstep harsh seas, numeric and fast fidelity)",
+        description="Waiting height of the landing barrier (eq. 18), of the position reference above the "
+        "deck. The paper's 1.1 m, with the touchdown envelope, waits too high to reach a harsh sea's short "
+        "level windows: 0.35 m measured best with the 2 s horizon and gear contact at 0.2 m (harsh seas, "
+        "numeric benchmark with the lag plant and the SITL at fast fidelity)",
     )
     # --- S of eq. 16: state-error weights, per step -------------------------------------------------
     w_pos_xy: float = param(
