@@ -42,6 +42,7 @@ from companion.core.mission.records import (
     Landed,
     MissionCommand,
     MissionInput,
+    MissionState,
     MissionStatus,
     MpcHealth,
     Reference,
@@ -233,7 +234,7 @@ def tick(
     """
     t_s = vehicle.t_s
     health = setup.estimator.health(state.waves, t_s)
-    inp = _mission_input(state, vehicle, health, truth_known=truth_prediction is not None)
+    inp = _mission_input(state, vehicle, health, setup.cfg, truth_known=truth_prediction is not None)
     step = mission.step(state.mission, inp, setup.cfg.mission)
     command = step.command
     state = replace(state, mission=step.status)
@@ -264,7 +265,7 @@ def tick(
         else:
             prediction, source = _prediction(setup, state, t_s)
         landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
-        if landing and truth_prediction is None and not health.confident:
+        if landing and not inp.predictor_confident:
             landing = False  # never descend on a prediction the estimator does not trust
         reference = ControlReference(
             pad_pos_ned_m=state.pad.pos_ned_m,
@@ -321,8 +322,27 @@ def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPre
     return held, "held"
 
 
+_LANDING_STATES = frozenset({MissionState.LAND, MissionState.TOUCHDOWN})
+
+
+def _trusted(health: WaveHealth, current: MissionState, cfg: Config) -> bool:
+    """Whether the prediction may steer a landing: the estimator's own ``confident``, or — already
+    landing — a skill within ``mission.confidence_keep_factor`` of the confidence thresholds
+    (hysteresis), as long as the estimator is ready and its observations are fresh."""
+    if health.confident:
+        return True
+    if current not in _LANDING_STATES or not health.ready:
+        return False
+    keep = cfg.mission.confidence_keep_factor
+    return (
+        health.last_obs_age_s <= cfg.waves.stale_after_s
+        and health.skill_0p5_rad <= keep * cfg.waves.confident_skill_0p5_rad
+        and health.skill_1p0_rad <= keep * cfg.waves.confident_skill_1p0_rad
+    )
+
+
 def _mission_input(
-    state: CoreState, vehicle: VehicleStatus, health: WaveHealth, *, truth_known: bool
+    state: CoreState, vehicle: VehicleStatus, health: WaveHealth, cfg: Config, *, truth_known: bool
 ) -> MissionInput:
     t_s = vehicle.t_s
     uav = vehicle.uav
@@ -350,7 +370,7 @@ def _mission_input(
         height_above_pad_m=height,
         pad_offset_horiz_m=offset,
         pad_rel_speed_horiz_m_s=rel_speed,
-        predictor_confident=health.confident or truth_known,
+        predictor_confident=truth_known or _trusted(health, state.mission.state, cfg),
         predictor_skill_rad=health.skill_1p0_rad,
         mpc=state.mpc_health,
         mpc_consecutive_overruns=state.mpc_overruns,

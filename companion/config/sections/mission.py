@@ -93,6 +93,15 @@ class MissionConfig:
     confidence_lost_s: float = param(
         0.5, unit="s", min=0.0, max=60.0, description="Confidence lost this long during descent: wait again"
     )
+    confidence_keep_factor: float = param(
+        1.5,
+        unit="-",
+        min=1.0,
+        max=10.0,
+        description="Hysteresis: once landing, the predictor stays trusted until its online skill is worse "
+        "than waves.confident_skill_* times this factor (or it is stale or not ready); without it a skill "
+        "that hovers at the threshold sends the drone back to waiting again and again",
+    )
     touchdown_confirm_s: float = param(
         0.3, unit="s", min=0.0, max=10.0, description="Landed state must hold this long to confirm touchdown"
     )

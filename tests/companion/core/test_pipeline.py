@@ -8,6 +8,7 @@ from companion.config import Config
 from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
 from companion.core.pipeline import (
     VehicleStatus,
+    _trusted,
     init_core,
     make_core,
     on_deck_observation,
@@ -16,6 +17,7 @@ from companion.core.pipeline import (
     tick,
 )
 from companion.core.records import DeckObservation, UavState
+from companion.core.waves.records import RejectCounts, WaveHealth
 
 CFG = Config()
 
@@ -111,3 +113,38 @@ def test_overruns_count_up_and_reset() -> None:
     state = report_compute(setup, state, out, 0.1 * budget)
     assert state.mpc_health is MpcHealth.OK
     assert state.mpc_overruns == 0
+
+
+def _health(skill_1p0_rad: float, *, confident: bool, age_s: float = 0.0, ready: bool = True) -> WaveHealth:
+    return WaveHealth(
+        t_s=10.0,
+        method="lsq-kf",
+        ready=ready,
+        confident=confident,
+        reason="test",
+        skill_0p5_rad=0.5 * skill_1p0_rad,
+        skill_1p0_rad=skill_1p0_rad,
+        n_skill_0p5=100,
+        n_skill_1p0=100,
+        fft_accuracy_hz=0.01,
+        n_modes=(3, 3, 3),
+        last_obs_age_s=age_s,
+        n_observations=1000,
+        n_identifications=5,
+        rejected=RejectCounts(),
+    )
+
+
+def test_a_landing_keeps_trusting_a_skill_just_above_the_threshold() -> None:
+    """Hysteresis: the gate opens at the estimator's threshold; once landing, a skill within
+    confidence_keep_factor of it keeps J2 on, a worse or stale one does not."""
+    threshold = CFG.waves.confident_skill_1p0_rad
+    keep = CFG.mission.confidence_keep_factor
+    slightly_worse = _health(1.1 * threshold, confident=False)
+    assert not _trusted(slightly_worse, MissionState.GATHER, CFG)
+    assert _trusted(slightly_worse, MissionState.LAND, CFG)
+    assert not _trusted(_health(1.01 * keep * threshold, confident=False), MissionState.LAND, CFG)
+    stale = _health(1.1 * threshold, confident=False, age_s=CFG.waves.stale_after_s + 0.1)
+    assert not _trusted(stale, MissionState.LAND, CFG)
+    assert not _trusted(_health(0.5 * threshold, confident=False, ready=False), MissionState.LAND, CFG)
+    assert _trusted(_health(0.5 * threshold, confident=True), MissionState.GATHER, CFG)
