@@ -5,8 +5,7 @@ factorisation and are solved together); the z axis meets J2 and is solved with N
 analytic gradient of the fused objective in whitened inputs, :mod:`companion.core.control.whitened`)
 from several starts — the shifted previous plan, a "descend now" candidate (the J1-only solution)
 and a "wait" candidate (J1 towards the waiting height; by default on every step, else only on a cold
-start), the candidates scaled into the jerk bound — keeping the best, because "wait" and "descend"
-are separate basins of the non-convex J2.
+start) — keeping the best, because "wait" and "descend" are separate basins of the non-convex J2.
 
 The step is pure: the caller passes the time and measures the compute time. Cost on this 2-core
 machine (``zerotilt bench mpc``, idle): ~1.7 ms per step at the median, ~2.5-3.5 ms at p99
@@ -348,27 +347,6 @@ def newton_minimise(
     return np.asarray(u_out, dtype=np.float64), cost, evals
 
 
-def _into_bounds(setup: MpcSetup, objective: WhitenedObjective, w: FloatArray) -> FloatArray:
-    """A J1-only plan w scaled down along its ray from U = 0 into the jerk bound (largest jerk = the
-    bound); unchanged if it is within already.
-
-    J1 alone asks for jerks tens of times the bound, so such a start's J is ~1e4 times the optimum's
-    and L-BFGS spends its whole budget climbing down from it; scaled, it converges about as fast as
-    the warm start and keeps its direction (descend, or climb to the waiting height). Measured on the
-    bench problems: 31 instead of 52 evaluations per step at the median, and fewer answers worse than
-    the paper-like solver's.
-    """
-    peak = float(np.abs(objective.u_from_w(w)).max())
-    u_max = setup.z.weights.u_max
-    return w if peak <= u_max else w * (u_max / peak)
-
-
-def _descend_start(setup: MpcSetup, objective: WhitenedObjective) -> FloatArray:
-    """The "descend now" start in w: the J1-only plan -β (towards the deck, ignoring the tilt),
-    scaled into the jerk bound (:func:`_into_bounds`)."""
-    return _into_bounds(setup, objective, -objective.beta)
-
-
 def solve_z(
     setup: MpcSetup,
     s0: FloatArray,
@@ -382,8 +360,11 @@ def solve_z(
     Starts: the warm start (shifted previous plan) when there is one; the "descend now" candidate
     (the closed-form minimiser of J1 alone, towards the deck); the "wait" candidate (J1 alone towards
     h_d + 0.3 m above the deck) on a cold start, and on every step when ``z_wait_start_always``
-    (the default); both candidates scaled into the jerk
-    bound (:func:`_into_bounds`). The first start gets ``z_max_evals`` evaluations, each further one
+    (the default). The candidates ask for jerks far beyond the bound, so their J starts ~1e4 times
+    the optimum's; scaled into the bound they converge faster (fewer evaluations, lower J on single
+    problems), but in closed loop the unscaled "descend now" start finds the descent more often
+    (numerical harsh landings, h_d 0.6 m: 97.5 % within 10 deg against 90 %), so they are kept as they
+    are. The first start gets ``z_max_evals`` evaluations, each further one
     ``z_extra_start_max_evals``: the warm start carries the previous steps' optimisation on, the
     others only probe the other basin (one that wins is refined as the next step's warm start).
     NLopt runs in whitened coordinates on the fused objective
@@ -395,13 +376,12 @@ def solve_z(
     starts: list[tuple[str, FloatArray]] = []
     if warm is not None:
         starts.append(("warm", objective.w_from_u(warm)))
-    starts.append(("descend", _descend_start(setup, objective)))
+    starts.append(("descend", -objective.beta))
     if warm is None or setup.cfg.z_wait_start_always:
         n_p = setup.horizon_steps
         wait_ref = ref.copy()
         wait_ref[:n_p] = landing.deck_z_ned_m - (landing.h_d_m + _WAIT_MARGIN_M)
-        w_wait = objective.w_from_u(problem.solve_unconstrained(s0, wait_ref, u0))
-        starts.append(("wait", _into_bounds(setup, objective, w_wait)))
+        starts.append(("wait", objective.w_from_u(problem.solve_unconstrained(s0, wait_ref, u0))))
     best = ZSolveResult(
         u=np.clip(objective.u_from_w(starts[0][1]), -u_max, u_max),
         cost=math.inf,

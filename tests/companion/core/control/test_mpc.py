@@ -12,9 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import _descend_start, build_setup, horizon_data, mpc_ne_step, shifted_plan
+from companion.core.control.mpc import build_setup, horizon_data, mpc_ne_step, shifted_plan
 from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
-from companion.core.control.whitened import whitened_objective
 from companion.core.records import DeckPrediction, UavState
 
 CFG = ControlConfig()
@@ -185,30 +184,6 @@ def test_horizon_data_samples_the_prediction_and_its_heave_rate() -> None:
     np.testing.assert_allclose(hz.deck_vz_ned_m_s, np.gradient(z, CFG.dt_pred_s), rtol=0, atol=1e-9)
     # and it is the heave rate: 0.52 cos(1.3 t) to the interpolation's accuracy
     np.testing.assert_allclose(hz.deck_vz_ned_m_s, 0.52 * np.cos(1.3 * expected_t), atol=5e-3)
-
-
-def test_descend_start_is_the_j1_plan_scaled_into_the_jerk_bound() -> None:
-    """3 m above the deck J1 alone wants jerks far beyond the bound; the z solve's descend start is
-    that plan scaled down (same direction) until its largest jerk equals the bound."""
-    n_p = CFG.horizon_steps
-    s0 = np.array([-3.0, 0.0, 0.0])
-    ref = np.zeros(3 * n_p)
-    ref[:n_p] = CFG.landing_sink_m
-    objective = whitened_objective(SETUP.z, s0, ref, 0.0)
-    u_j1 = SETUP.z.solve_unconstrained(s0, ref, 0.0)
-    assert np.abs(u_j1).max() > 5 * CFG.jerk_max_z_m_s3, "the case must need the scaling"
-    u_start = objective.u_from_w(_descend_start(SETUP, objective))
-    assert abs(np.abs(u_start).max() - CFG.jerk_max_z_m_s3) < 1e-9
-    scale = np.abs(u_start).max() / np.abs(u_j1).max()
-    np.testing.assert_allclose(u_start, scale * u_j1, rtol=1e-9, atol=1e-9)
-    # a plan already within the bound is left as it is
-    near = np.array([CFG.landing_sink_m - 0.001, 0.0, 0.0])
-    objective = whitened_objective(SETUP.z, near, ref, 0.0)
-    u_near = SETUP.z.solve_unconstrained(near, ref, 0.0)
-    assert np.abs(u_near).max() < CFG.jerk_max_z_m_s3
-    np.testing.assert_allclose(
-        objective.u_from_w(_descend_start(SETUP, objective)), u_near, rtol=1e-9, atol=1e-9
-    )
 
 
 def test_z_solve_budget_first_start_and_the_others() -> None:
