@@ -208,16 +208,17 @@ class ControlConfig:
         unit="-",
         min=0,
         max=1000,
-        description="L-BFGS memory (gradient pairs kept) of the z solve; 0 = NLopt's default (10 or more). "
-        "In the whitened coordinates 5 loses nothing measurable and halves NLopt's own time per evaluation",
+        description="L-BFGS memory (gradient pairs kept) of the z solve; 0 = NLopt's default (10). In the "
+        "whitened coordinates 5 loses nothing measurable (bench mpc J gaps, numerical landings) and "
+        "halves NLopt's own time per evaluation",
     )
     z_wait_start_always: bool = param(
         True,
         unit="-",
         description="Also start the z solve from the 'wait' candidate when a warm start exists "
         "(otherwise only on a cold start). With the 2 s horizon waiting and descending both fit in it "
-        "and the warm start is sometimes in the worse basin (bench mpc problems: J > 1 % above the "
-        "paper-like solver's on 7.5 % instead of 15 %)",
+        "and the warm start is sometimes in the worse basin (numerical harsh landings, 40 seeds: 100 % "
+        "within 10 deg and median tilt 4.45 deg with it, 97.5 % and 4.71 deg without)",
     )
     # --- baselines -----------------------------------------------------------------------------------
     standard_delay_max_s: float = param(
