@@ -49,10 +49,10 @@ from companion.core.mission.records import (
     Landed,
     MissionCommand,
     MissionState,
-    ModeRequest,
     MpcHealth,
     Transition,
 )
+from companion.core.mission.requests import AutopilotView, Request, pending_requests
 from companion.core.pipeline import (
     CoreSetup,
     CoreState,
@@ -558,21 +558,27 @@ class CompanionApp:
     def _next_action(
         self, cmd: MissionCommand, hb: Heartbeat, now_s: float
     ) -> tuple[str, Callable[[], Coroutine[Any, Any, object]]] | None:
+        since = self._stream_active_since_s
+        autopilot = AutopilotView(
+            armed=hb.armed,
+            offboard=hb.offboard,
+            holding=(hb.px4_main_mode, hb.px4_sub_mode) == (Px4MainMode.AUTO, Px4AutoSubMode.LOITER),
+            landing=(hb.px4_main_mode, hb.px4_sub_mode) == (Px4MainMode.AUTO, Px4AutoSubMode.LAND),
+            setpoints_flowing=since is not None and now_s - since >= _OFFBOARD_PRESTREAM_S,
+        )
+        pending = pending_requests(cmd, autopilot)
+        if not pending:
+            return None
+        request = pending[0]  # one request in flight at a time
         link = self.link
-        main, sub = hb.px4_main_mode, hb.px4_sub_mode
-        if cmd.want_mode is ModeRequest.OFFBOARD and not hb.offboard:
-            since = self._stream_active_since_s
-            if since is not None and now_s - since >= _OFFBOARD_PRESTREAM_S:
-                return "offboard", link.set_offboard
-        elif cmd.want_mode is ModeRequest.HOLD and (main, sub) != (Px4MainMode.AUTO, Px4AutoSubMode.LOITER):
-            return "hold", link.hold
-        elif cmd.want_mode is ModeRequest.LAND and (main, sub) != (Px4MainMode.AUTO, Px4AutoSubMode.LAND):
-            return "land", link.land
-        if cmd.want_armed is True and not hb.armed:
-            return "arm", link.arm
-        if cmd.want_armed is False and hb.armed:
-            return "disarm", link.disarm
-        return None
+        calls = {
+            Request.OFFBOARD: link.set_offboard,
+            Request.HOLD: link.hold,
+            Request.LAND: link.land,
+            Request.ARM: link.arm,
+            Request.DISARM: link.disarm,
+        }
+        return request.value, calls[request]
 
     async def _request(self, name: str, make: Callable[[], Coroutine[Any, Any, object]]) -> None:
         try:

@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from companion.config.model import Config
-from companion.core.mission.records import Landed, MissionState, ModeRequest, Transition
+from companion.core.mission.records import Landed, MissionState, Transition
+from companion.core.mission.requests import AutopilotView, Request, pending_requests
 from companion.core.pipeline import (
     CoreSetup,
     CoreState,
@@ -205,21 +206,27 @@ class _Episode:
         sim = self.sim
         if out.setpoint is not None:
             sim.offer_setpoint(out.setpoint)
-        cmd = out.command
-        if cmd.want_armed is True and not sim.armed:
-            sim.arm()
-        elif cmd.want_armed is False and sim.armed:
-            sim.disarm()
-        if (
-            cmd.want_mode is ModeRequest.OFFBOARD
-            and sim.mode is not Px4Mode.OFFBOARD
-            and out.setpoint is not None
-        ):
-            sim.set_mode(Px4Mode.OFFBOARD)
-        elif cmd.want_mode is ModeRequest.HOLD and sim.mode is not Px4Mode.HOLD:
-            sim.set_mode(Px4Mode.HOLD)
-        elif cmd.want_mode is ModeRequest.LAND and sim.mode is not Px4Mode.LAND:
-            sim.land()
+        for request in pending_requests(out.command, self._autopilot(out)):  # carried out at once
+            if request is Request.ARM:
+                sim.arm()
+            elif request is Request.DISARM:
+                sim.disarm()
+            elif request is Request.OFFBOARD:
+                sim.set_mode(Px4Mode.OFFBOARD)
+            elif request is Request.HOLD:
+                sim.set_mode(Px4Mode.HOLD)
+            else:
+                sim.land()
+
+    def _autopilot(self, out: TickOutput) -> AutopilotView:
+        sim = self.sim
+        return AutopilotView(
+            armed=sim.armed,
+            offboard=sim.mode is Px4Mode.OFFBOARD,
+            holding=sim.mode is Px4Mode.HOLD,
+            landing=sim.mode is Px4Mode.LAND,
+            setpoints_flowing=out.setpoint is not None,  # lockstep: the setpoint just offered is in
+        )
 
     def _vehicle(self) -> VehicleStatus:
         sim = self.sim
