@@ -127,6 +127,7 @@ class CoreState:
     mpc_health: MpcHealth = MpcHealth.IDLE
     mpc_overruns: int = 0
     plan: PredictedTrajectory | None = None
+    station_ned_m: tuple[float, float] | None = None
 
 
 def init_core(setup: CoreSetup, t_s: float, *, seed: int = 0) -> CoreState:
@@ -245,14 +246,16 @@ def tick(
     ref = command.reference
     if ref not in (Reference.TRACK_PAD, Reference.LAND_ON_PAD):
         state = replace(state, plan=None)  # the next MPC engagement starts from the measured state
+    if ref not in (Reference.STOP, Reference.CLIMB):
+        state = replace(state, station_ned_m=None)
+    elif state.station_ned_m is None and vehicle.uav is not None:
+        state = replace(state, station_ned_m=(vehicle.uav.pos_ned_m[0], vehicle.uav.pos_ned_m[1]))
     if not command.stream or ref is Reference.NONE:
         setpoint = None
-    elif ref is Reference.STOP:
-        setpoint = VelocitySetpoint.hold_at(t_s)
-    elif ref is Reference.CLIMB:
-        setpoint = VelocitySetpoint(
-            t_s=t_s, vel_ned_m_s=(0.0, 0.0, -command.climb_rate_m_s), yaw_rate_rad_s=0.0
-        )
+    elif ref in (Reference.STOP, Reference.CLIMB):
+        vn, ve = _station_keeping(setup, state, vehicle.uav)
+        vd = -command.climb_rate_m_s if ref is Reference.CLIMB else 0.0
+        setpoint = VelocitySetpoint(t_s=t_s, vel_ned_m_s=(vn, ve, vd), yaw_rate_rad_s=0.0)
     elif ref is Reference.PRESS_DOWN:
         setpoint = VelocitySetpoint(
             t_s=t_s, vel_ned_m_s=(0.0, 0.0, command.descent_rate_m_s), yaw_rate_rad_s=0.0
@@ -320,6 +323,20 @@ def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPre
         z_ned_m=np.full(n, state.pad.pos_ned_m[2]),
     )
     return held, "held"
+
+
+def _station_keeping(setup: CoreSetup, state: CoreState, uav: UavState | None) -> tuple[float, float]:
+    """Horizontal velocity (north, east; m/s) back towards ``state.station_ned_m`` — where the current
+    climb or stop began — proportional to the drift and capped; zero without a position."""
+    m = setup.cfg.mission
+    if uav is None or state.station_ned_m is None:
+        return 0.0, 0.0
+    vn = -m.station_keeping_gain_1_s * (uav.pos_ned_m[0] - state.station_ned_m[0])
+    ve = -m.station_keeping_gain_1_s * (uav.pos_ned_m[1] - state.station_ned_m[1])
+    speed = math.hypot(vn, ve)
+    cap = m.station_keeping_speed_max_m_s
+    scale = cap / speed if speed > cap else 1.0
+    return vn * scale, ve * scale
 
 
 _LANDING_STATES = frozenset({MissionState.LAND, MissionState.TOUCHDOWN})

@@ -33,6 +33,18 @@ class MissionConfig:
     takeoff_timeout_s: float = param(
         30.0, unit="s", min=1.0, max=600.0, description="Give up when take-off does not reach takeoff_alt_m"
     )
+    station_keeping_gain_1_s: float = param(
+        1.0,
+        unit="1/s",
+        min=0.0,
+        max=5.0,
+        description="While climbing or stopped without the MPC (take-off, search, reacquire, hold), the "
+        "horizontal velocity asked for is this gain times the drift from where that phase began "
+        "(0 = plain zero velocity; the wind then carries the drone off while PX4's integrator winds up)",
+    )
+    station_keeping_speed_max_m_s: float = param(
+        1.5, unit="m/s", min=0.0, max=10.0, description="Cap on the station-keeping horizontal speed"
+    )
     search_timeout_s: float = param(
         120.0, unit="s", min=1.0, max=3600.0, description="Give up the search (abort to hold) after this"
     )

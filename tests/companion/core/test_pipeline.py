@@ -148,3 +148,23 @@ def test_a_landing_keeps_trusting_a_skill_just_above_the_threshold() -> None:
     assert not _trusted(stale, MissionState.LAND, CFG)
     assert not _trusted(_health(0.5 * threshold, confident=False, ready=False), MissionState.LAND, CFG)
     assert _trusted(_health(0.5 * threshold, confident=True), MissionState.GATHER, CFG)
+
+
+def test_search_climbs_and_keeps_station_against_drift() -> None:
+    """No pad in view: the search climbs, and a drift from where it began is flown back, capped."""
+    setup = make_core(CFG)
+    state = init_core(setup, 0.0)
+    state, _ = tick(setup, on_frame(state, 0.05), _vehicle(0.05, _uav(0.05)))
+    state, out = tick(setup, on_frame(state, 0.1), _vehicle(0.1, _uav(0.1)))
+    assert state.mission.state is MissionState.SEARCH
+    m = CFG.mission
+    assert out.setpoint is not None
+    assert out.setpoint.vel_ned_m_s == (0.0, 0.0, -m.climb_rate_m_s)
+    drift_m = 0.5 * m.station_keeping_speed_max_m_s / m.station_keeping_gain_1_s
+    state, out = tick(setup, on_frame(state, 0.15), _vehicle(0.15, _uav(0.15, (drift_m, 0.0, -3.5))))
+    assert out.setpoint is not None
+    assert math.isclose(out.setpoint.vel_ned_m_s[0], -m.station_keeping_gain_1_s * drift_m)
+    state, out = tick(setup, on_frame(state, 0.2), _vehicle(0.2, _uav(0.2, (0.0, -10.0 * drift_m, -3.6))))
+    assert out.setpoint is not None
+    assert math.isclose(out.setpoint.vel_ned_m_s[1], m.station_keeping_speed_max_m_s)
+    assert out.setpoint.vel_ned_m_s[2] == -m.climb_rate_m_s
