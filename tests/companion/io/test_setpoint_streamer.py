@@ -143,10 +143,11 @@ async def test_rate_holds_at_50hz_while_the_controller_is_slow_and_an_executor_b
         await task
     stats = streamer.interval_stats()
     expected = elapsed * 50.0
-    # this machine is shared: the bounds leave room for the OS descheduling us, not for a stream
-    # that waits on the controller (which would send ~3 setpoints in this second, not ~50)
+    # this machine is shared: the bounds leave room for the OS descheduling us (a loaded 2-core
+    # machine measured p50 32 ms), not for a stream that waits on the controller (which would send
+    # ~3 setpoints in this second, not ~50, at ~300 ms intervals)
     assert streamer.sent >= 0.6 * expected, f"sent {streamer.sent} in {elapsed:.3f} s, want ~{expected:.0f}"
-    assert stats.p50_ms == pytest.approx(20.0, abs=4.0), stats
+    assert 15.0 <= stats.p50_ms <= 50.0, stats
     assert stats.max_ms < 250.0, stats
     assert streamer.holds_sent > 0  # the stale gaps were covered by hold, not silence
     assert streamer.sent > streamer.holds_sent  # and fresh outputs went out in between
