@@ -58,6 +58,7 @@ from companion.core.pipeline import (
     CoreState,
     TickOutput,
     VehicleStatus,
+    adopt_tick,
     apply_identification,
     identification_window,
     init_core,
@@ -481,9 +482,8 @@ class CompanionApp:
             else:
                 wall_s = time.perf_counter() - t0
                 self._counters.tick_failures = 0
-                # the tick owns mission and controller state; frames and identifications may have
-                # updated the rest of the core state meanwhile
-                self.state = replace(self.state, mission=new.mission, control=new.control, plan=new.plan)
+                # frames and identifications may have updated the rest of the core state meanwhile
+                self.state = adopt_tick(self.state, new)
                 self._log_prediction(out, snapshot)
                 compute_s = _budget_time(wall_s, cpu_s, self.cfg)
                 self.state = report_compute(self.setup, self.state, out, compute_s)

@@ -65,6 +65,7 @@ __all__ = [
     "PadTrack",
     "TickOutput",
     "VehicleStatus",
+    "adopt_tick",
     "apply_identification",
     "identification_window",
     "init_core",
@@ -246,7 +247,7 @@ def tick(
     ref = command.reference
     if ref not in (Reference.TRACK_PAD, Reference.LAND_ON_PAD):
         state = replace(state, plan=None)  # the next MPC engagement starts from the measured state
-    if ref not in (Reference.STOP, Reference.CLIMB):
+    if not command.keep_station:
         state = replace(state, station_ned_m=None)
     elif state.station_ned_m is None and vehicle.uav is not None:
         state = replace(state, station_ned_m=(vehicle.uav.pos_ned_m[0], vehicle.uav.pos_ned_m[1]))
@@ -288,6 +289,21 @@ def tick(
         prediction=prediction,
         control=control,
         prediction_source=source,
+    )
+
+
+def adopt_tick(current: CoreState, ticked: CoreState) -> CoreState:
+    """``current`` with the fields :func:`tick` owns taken from ``ticked`` (the state a tick returned).
+
+    The app runs a tick on a snapshot while frames, observations and identifications go on updating
+    the rest of the state (waves, pad track, frame time); this merges the two halves. The tick owns
+    the mission, the controller state, the last plan and the station-keeping point."""
+    return replace(
+        current,
+        mission=ticked.mission,
+        control=ticked.control,
+        plan=ticked.plan,
+        station_ned_m=ticked.station_ned_m,
     )
 
 

@@ -42,6 +42,7 @@ from companion.core.mission.records import MissionCommand, MissionState, Mission
 from companion.core.pipeline import (
     CoreSetup,
     CoreState,
+    adopt_tick,
     apply_identification,
     identification_window,
     init_core,
@@ -239,7 +240,7 @@ class _Run:
                 self.failed(rec, f"{rec.error} (recorded; the replayed tick did not raise)")
                 self.identify_at_tick(vehicle.t_s)
                 return
-            self.state = replace(self.state, mission=new.mission, control=new.control, plan=new.plan)
+            self.state = adopt_tick(self.state, new)
             self.state = report_compute(self.setup, self.state, out, rec.compute_s)
             self.transitions.extend(out.transitions)
             self.ticks.append(

@@ -38,7 +38,7 @@ class MissionConfig:
         unit="1/s",
         min=0.0,
         max=5.0,
-        description="While climbing or stopped without the MPC (take-off, search, reacquire, hold), the "
+        description="While climbing or stopped without the MPC in take-off, search and reacquire, the "
         "horizontal velocity asked for is this gain times the drift from where that phase began "
         "(0 = plain zero velocity; the wind then carries the drone off while PX4's integrator winds up)",
     )

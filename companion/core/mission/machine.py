@@ -419,6 +419,7 @@ def _offboard(
     height_above_pad_m: float = 0.0,
     climb_rate_m_s: float = 0.0,
     descent_rate_m_s: float = 0.0,
+    keep_station: bool = False,
 ) -> MissionCommand:
     return MissionCommand(
         reference=reference,
@@ -429,6 +430,7 @@ def _offboard(
         height_above_pad_m=height_above_pad_m,
         climb_rate_m_s=climb_rate_m_s,
         descent_rate_m_s=descent_rate_m_s,
+        keep_station=keep_station,
     )
 
 
@@ -442,11 +444,13 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
     state = status.state
     alt = inp.alt_m
     if state is S.TAKEOFF:
-        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, want_armed=True)
-    if state is S.SEARCH:
+        return _offboard(
+            Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, want_armed=True, keep_station=True
+        )
+    if state is S.SEARCH:  # hold the spot the search began at: the pad was last seen near it
         if alt is not None and alt >= cfg.search_alt_max_m:
-            return _offboard(Reference.STOP)
-        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s)
+            return _offboard(Reference.STOP, keep_station=True)
+        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, keep_station=True)
     if state in (S.ALIGN, S.GATHER):
         return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
     if state is S.LAND:
@@ -458,8 +462,8 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
     if state is S.REACQUIRE:
         target = _reacquire_target_alt(status, cfg)
         if target is not None and alt is not None and alt >= target:
-            return _offboard(Reference.STOP)
-        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s)
+            return _offboard(Reference.STOP, keep_station=True)
+        return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, keep_station=True)
     if state is S.TOUCHDOWN:
         return _offboard(Reference.PRESS_DOWN, descent_rate_m_s=cfg.touchdown_descent_m_s)
     if state is S.DISARM:

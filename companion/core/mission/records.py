@@ -177,6 +177,8 @@ class MissionCommand:
 
     ``stream``: keep the setpoint stream running (False: stop commanding altogether).
     ``want_armed``: True/False to have the app arm/disarm, None to leave arming alone.
+    ``keep_station``: with ``STOP``/``CLIMB``, fly back towards where this phase began instead of
+    plain zero horizontal velocity (``mission.station_keeping_*``).
     """
 
     reference: Reference
@@ -187,6 +189,7 @@ class MissionCommand:
     height_above_pad_m: float = 0.0
     climb_rate_m_s: float = 0.0
     descent_rate_m_s: float = 0.0
+    keep_station: bool = False
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

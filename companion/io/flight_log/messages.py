@@ -254,6 +254,7 @@ bool j2_enabled
 float64 height_above_pad_m
 float64 climb_rate_m_s
 float64 descent_rate_m_s
+bool keep_station
 bool has_setpoint
 float64 setpoint_t_s
 float64[3] setpoint_vel_ned_m_s
@@ -650,6 +651,7 @@ def _enc_tick(c: _Codec, r: Any) -> Encoded:
         height_above_pad_m=0.0 if cmd is None else cmd.height_above_pad_m,
         climb_rate_m_s=0.0 if cmd is None else cmd.climb_rate_m_s,
         descent_rate_m_s=0.0 if cmd is None else cmd.descent_rate_m_s,
+        keep_station=cmd is not None and cmd.keep_station,
         has_setpoint=sp is not None,
         setpoint_t_s=0.0 if sp is None else sp.t_s,
         setpoint_vel_ned_m_s=_arr(_ZERO3 if sp is None else sp.vel_ned_m_s),
@@ -916,6 +918,7 @@ def _dec_tick(m: Any, _: int) -> list[LogRecord]:
             height_above_pad_m=float(m.height_above_pad_m),
             climb_rate_m_s=float(m.climb_rate_m_s),
             descent_rate_m_s=float(m.descent_rate_m_s),
+            keep_station=bool(m.keep_station),
         )
     setpoint = None
     if bool(m.has_setpoint):

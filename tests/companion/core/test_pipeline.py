@@ -9,6 +9,7 @@ from companion.core.mission.records import Landed, MissionState, MpcHealth, Refe
 from companion.core.pipeline import (
     VehicleStatus,
     _trusted,
+    adopt_tick,
     init_core,
     make_core,
     on_deck_observation,
@@ -168,3 +169,20 @@ def test_search_climbs_and_keeps_station_against_drift() -> None:
     assert out.setpoint is not None
     assert math.isclose(out.setpoint.vel_ned_m_s[1], m.station_keeping_speed_max_m_s)
     assert out.setpoint.vel_ned_m_s[2] == -m.climb_rate_m_s
+
+
+def test_adopting_a_tick_keeps_what_arrived_meanwhile_and_takes_what_the_tick_owns() -> None:
+    """The app ticks on a snapshot; frames keep coming. The merge keeps the newer frame time and
+    takes the tick's mission, plan and station-keeping point (losing the point would re-anchor the
+    search every tick: no station keeping in flight)."""
+    setup = make_core(CFG)
+    snapshot = on_frame(init_core(setup, 0.0), 0.05)
+    ticked, _ = tick(setup, snapshot, _vehicle(0.05, _uav(0.05)))
+    assert ticked.station_ned_m is not None
+    current = on_frame(snapshot, 0.08)  # a frame arrived while the tick ran
+    merged = adopt_tick(current, ticked)
+    assert merged.last_frame_t_s == 0.08
+    assert merged.mission == ticked.mission
+    assert merged.station_ned_m == ticked.station_ned_m
+    assert merged.plan is ticked.plan
+    assert merged.control is ticked.control
