@@ -82,6 +82,38 @@ class MissionConfig:
     pad_lost_descent_s: float = param(
         1.0, unit="s", min=0.05, max=60.0, description="Pad unseen this long while landing: climb back"
     )
+    reacquire_resume: bool = param(
+        True,
+        unit="-",
+        description="Pad lost during descent (REACQUIRE): resume the descent straight from the climb once "
+        "the pad is steadily back in view, centred and the predictor trusted, instead of climbing to "
+        "hover_height_m and aligning and gathering again (false: always the full climb and ALIGN)",
+    )
+    reacquire_resume_s: float = param(
+        0.5,
+        unit="s",
+        min=0.0,
+        max=10.0,
+        description="The pad must be seen (every observation within reacquire_seen_age_s of the last), "
+        "within reacquire_resume_offset_m and land_speed_max_m_s, with the predictor trusted, this long "
+        "without a break before a reacquire resumes the descent",
+    )
+    reacquire_seen_age_s: float = param(
+        0.2,
+        unit="s",
+        min=0.01,
+        max=5.0,
+        description="While reacquiring, a pad observation no older than this counts as the pad being in view "
+        "(a few frames at 30 Hz: single missed detections do not restart reacquire_resume_s)",
+    )
+    reacquire_resume_offset_m: float = param(
+        0.3,
+        unit="m",
+        min=0.01,
+        max=10.0,
+        description="Horizontal offset to the pad within which a reacquire may resume the descent; keep it "
+        "below land_offset_max_m so a drift abort does not resume at once",
+    )
     blind_height_m: float = param(
         0.4,
         unit="m",

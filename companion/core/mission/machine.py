@@ -29,6 +29,18 @@ to hover height, then ALIGN, or SEARCH when the pad is still not seen; at most `
 confidence lost during descent for ``confidence_lost_s`` -> GATHER (back to waiting; at most
 ``max_confidence_drops``). Exhausted retries and timeouts -> ABORTED (airborne: AUTO.LOITER; on
 the ground: disarm).
+
+Resuming a descent (``reacquire_resume``): the pad is mostly lost low over it, where the camera's
+view is small (the default camera's narrow axis, +-21 deg, is the drone's fore-aft axis, the one a
+head wind tilts it about); the climb widens the view and the pad is usually back within a second.
+While REACQUIRE climbs, the pad seen without a break (observations within
+``reacquire_seen_age_s``), within ``reacquire_resume_offset_m`` and ``land_speed_max_m_s``, with
+the predictor trusted, for ``reacquire_resume_s`` -> LAND again directly, skipping the climb to
+hover height, ALIGN's settle and GATHER. These are the landing gate's conditions with a tighter
+offset, so the safety rules hold: a descent needs a trusted predictor and a centred, slow drone
+over a pad in view; every loss still spends one of ``max_reacquire`` (a resumed descent is the
+same attempt: it neither counts as a new attempt nor moves ``land_gate_s``), so a pad that keeps
+escaping still ends in ABORTED.
 """
 
 from __future__ import annotations
@@ -140,7 +152,7 @@ def _enter(
             to, reason = S.ABORTED, f"{reason}; {counter} retries exhausted ({used} of {limit})"
         else:
             changes[counter] = used + 1
-    elif to is S.LAND and status.state is not S.TOUCHDOWN:
+    elif to is S.LAND and status.state not in (S.TOUCHDOWN, S.REACQUIRE):  # those resume an attempt
         changes["attempts"] = status.attempts + 1
         changes["land_gate_s"] = t
     elif to is S.TOUCHDOWN and status.touchdown_s is None:
@@ -335,6 +347,19 @@ def _reacquire_target_alt(st: MissionStatus, cfg: MissionConfig) -> float | None
 
 
 def _reacquire(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    steady = (
+        cfg.reacquire_resume
+        and _pad_seen(inp, cfg.reacquire_seen_age_s)
+        and inp.predictor_confident
+        and _centred(inp, cfg.reacquire_resume_offset_m, cfg.land_speed_max_m_s)
+    )
+    st = _with_timer(st, steady, inp.t_s)
+    if steady and _held_for(st, inp.t_s) >= cfg.reacquire_resume_s:
+        reason = (
+            f"pad back in view for {cfg.reacquire_resume_s:g} s, {inp.pad_offset_horiz_m:.2f} m off it, "
+            f"predictor confident (skill {inp.predictor_skill_rad:.3f} rad): resuming the descent"
+        )
+        return st, (S.LAND, reason)
     target = _reacquire_target_alt(st, cfg)
     alt = inp.alt_m
     high_enough = target is None or (alt is not None and alt >= target)

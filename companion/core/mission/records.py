@@ -36,7 +36,7 @@ class MissionState(enum.Enum):
     ALIGN = "align"  # tracking the pad at hover_height_m until centred and slow
     GATHER = "gather"  # hovering over the pad until the deck predictor is confident
     LAND = "land"  # MPC-NE descent with J2 on
-    REACQUIRE = "reacquire"  # pad lost during descent: climbing back to hover height
+    REACQUIRE = "reacquire"  # pad lost during descent: climbing back (resumes LAND once it is steady)
     TOUCHDOWN = "touchdown"  # contact reported: pressing down until it is confirmed
     DISARM = "disarm"  # touchdown confirmed: asking to disarm
     HOLD = "hold"  # MPC overrun/exception: zero velocity until it is healthy again
@@ -217,7 +217,7 @@ class MissionStatus:
     confidence_drops: int = 0
     mpc_faults: int = 0
     outcome: Outcome = Outcome.NONE
-    land_gate_s: float | None = None  # when the landing gate last opened (for the report)
+    land_gate_s: float | None = None  # when the landing gate last opened (not on a resumed descent)
     touchdown_s: float | None = None
 
 

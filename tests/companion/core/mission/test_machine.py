@@ -217,6 +217,87 @@ def test_pad_lost_during_descent_climbs_back_and_reacquires() -> None:
     assert out.transitions[0].reason == "pad reacquired at hover height"
 
 
+def _lost_low_over_the_pad(cfg: MissionConfig = CFG) -> Flight:
+    """Descending, then the pad out of view 0.9 m over it: REACQUIRE, climbing."""
+    f = Flight(cfg, landed=Landed.IN_AIR, armed=True, offboard=True)
+    f.over_pad(cfg.hover_height_m)
+    f.set(predictor_confident=True)
+    f.run_until(S.LAND)
+    f.over_pad(0.9)
+    f.tick()
+    f.lose_pad(cfg.pad_lost_descent_s + 0.1)
+    f.run_until(S.REACQUIRE, max_s=0.2)
+    return f
+
+
+def test_a_pad_steadily_back_in_view_resumes_the_descent_from_the_climb() -> None:
+    f = _lost_low_over_the_pad()
+    gate_s, attempts = f.status.land_gate_s, f.status.attempts
+    f.over_pad(1.4, offset_m=0.2)  # back in view 0.5 m higher, well below hover height
+    first_seen_s = f.t_s + DT
+    f.tick(int(CFG.reacquire_resume_s / DT) - 1)
+    assert f.status.state is S.REACQUIRE  # not yet steady for reacquire_resume_s
+    assert f.log[-1].command.reference is Reference.CLIMB
+    out = f.run_until(S.LAND, max_s=3 * DT)
+    assert out.transitions[0].from_state is S.REACQUIRE
+    assert "resuming the descent" in out.transitions[0].reason
+    assert out.status.entered_s - first_seen_s >= CFG.reacquire_resume_s - 1e-9
+    assert (out.command.reference, out.command.j2_enabled) == (Reference.LAND_ON_PAD, True)
+    assert S.ALIGN not in f.states() [f.states().index(S.REACQUIRE):]  # fmt: skip
+    assert out.status.reacquires == 1  # the loss was still spent
+    assert (out.status.land_gate_s, out.status.attempts) == (gate_s, attempts)  # same attempt
+
+
+def test_a_reacquired_pad_off_centre_or_an_untrusted_predictor_climbs_to_hover_height() -> None:
+    between = 0.5 * (CFG.reacquire_resume_offset_m + CFG.land_offset_max_m)
+    for world in ({"pad_offset_horiz_m": between}, {"predictor_confident": False},
+                  {"pad_rel_speed_horiz_m_s": CFG.land_speed_max_m_s + 0.1}):  # fmt: skip
+        f = _lost_low_over_the_pad()
+        f.over_pad(1.4)
+        f.set(**world)
+        f.tick(int(3 * CFG.reacquire_resume_s / DT))
+        assert f.status.state is S.REACQUIRE, world
+        f.over_pad(CFG.hover_height_m)
+        f.set(**world)
+        assert f.tick().status.state is S.ALIGN, world
+
+
+def test_a_flickering_pad_does_not_resume_the_descent() -> None:
+    f = _lost_low_over_the_pad()
+    for _ in range(int(4 * CFG.reacquire_resume_s / DT) // 4):  # seen for 3 ticks, gone for 1
+        f.over_pad(1.4)
+        f.tick(3)
+        f.lose_pad(CFG.reacquire_seen_age_s + 0.05)
+        f.tick()
+    assert f.status.state is S.REACQUIRE
+
+
+def test_resumed_descents_still_spend_the_reacquire_budget() -> None:
+    f = _lost_low_over_the_pad()
+    for _ in range(CFG.max_reacquire):
+        f.over_pad(1.4)
+        f.run_until(S.LAND, max_s=CFG.reacquire_resume_s + 0.2)
+        f.over_pad(0.9)
+        f.tick()
+        f.lose_pad(CFG.pad_lost_descent_s + 0.1)
+        out = f.tick()
+    assert out.status.state is S.ABORTED
+    assert (
+        f"reacquires retries exhausted ({CFG.max_reacquire} of {CFG.max_reacquire})"
+        in out.transitions[0].reason
+    )
+
+
+def test_without_reacquire_resume_the_climb_goes_to_hover_height_and_aligns() -> None:
+    cfg = dataclasses.replace(CFG, reacquire_resume=False)
+    f = _lost_low_over_the_pad(cfg)
+    f.over_pad(1.4)
+    f.tick(int(3 * cfg.reacquire_resume_s / DT))
+    assert (f.status.state, f.log[-1].command.reference) == (S.REACQUIRE, Reference.CLIMB)
+    f.over_pad(cfg.hover_height_m)
+    assert f.tick().status.state is S.ALIGN
+
+
 def test_reacquire_retries_are_bounded() -> None:
     cfg = dataclasses.replace(CFG, max_reacquire=1)
     f = Flight(cfg, landed=Landed.IN_AIR, armed=True, offboard=True)
