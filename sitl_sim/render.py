@@ -93,6 +93,21 @@ class PadRenderer:
         self._tag_tex: dict[tuple[int, int], ImageU8] = {}
         self._sea: dict[int, ImageU8] = {}
         self._maps: tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | None = None
+        # Every tag's quad with its one-cell quiet zone, (T, 4, 3) in the pad frame: projected for
+        # all tags at once per frame (per-tag numpy calls cost more than the tags' warps).
+        quads = []
+        for tag in vision.pad_tags:
+            half_q = 0.5 * tag.size_m * 10.0 / 8.0
+            xc, yc = tag.x_m, tag.y_m
+            quads.append(
+                [
+                    [xc + half_q, yc - half_q, 0.0],
+                    [xc + half_q, yc + half_q, 0.0],
+                    [xc - half_q, yc + half_q, 0.0],
+                    [xc - half_q, yc - half_q, 0.0],
+                ]
+            )
+        self._tag_quads = np.array(quads, dtype=np.float64).reshape(-1, 4, 3)
 
     # -- cached resources ------------------------------------------------------------------
     def _tag_texture(self, tag_id: int, cell_px: int) -> ImageU8:
@@ -129,8 +144,7 @@ class PadRenderer:
         h_img_pad = self._k @ np.column_stack([r[:, 0], r[:, 1], t])
         img = self._background(h_img_pad, sea_seed)
         self._draw_pad_square(img, r, t)
-        for tag in self.vision.pad_tags:
-            self._draw_tag(img, tag, r, t, h_img_pad)
+        self._draw_tags(img, r, t, h_img_pad)
         if np.any(self._dist != 0.0):
             mx, my = self._distortion_maps()
             distorted = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
@@ -168,32 +182,40 @@ class PadRenderer:
         pts = np.round(uv * (1 << shift)).astype(np.int32).reshape(-1, 1, 2)
         cv2.fillConvexPoly(img, pts, WHITE_LEVEL, lineType=cv2.LINE_AA, shift=shift)
 
-    def _draw_tag(
-        self, img: ImageU8, tag: PadTag, r: FloatArray, t: FloatArray, h_img_pad: FloatArray
-    ) -> None:
+    def _draw_tags(self, img: ImageU8, r: FloatArray, t: FloatArray, h_img_pad: FloatArray) -> None:
+        """Warp every tag fully in front of the camera into its bounding box (clipped to the image)."""
         w, h = self.cam.width_px, self.cam.height_px
+        cam_pts = self._tag_quads @ r.T + t  # (T, 4, 3)
+        in_front = np.all(cam_pts[:, :, 2] >= _NEAR_M, axis=1)  # else it cannot be fully in view
+        uv = cam_pts @ self._k.T
+        uv = uv[:, :, :2] / uv[:, :, 2:3]
+        lo = np.floor(uv.min(axis=1))  # (T, 2)
+        hi = np.ceil(uv.max(axis=1))
+        edge_px = np.max(np.linalg.norm(uv - np.roll(uv, 1, axis=1), axis=2), axis=1)  # (T,)
+        for i, tag in enumerate(self.vision.pad_tags):
+            if not in_front[i]:
+                continue
+            x0 = max(0, int(lo[i, 0]) - 2)
+            y0 = max(0, int(lo[i, 1]) - 2)
+            x1 = min(w, int(hi[i, 0]) + 3)
+            y1 = min(h, int(hi[i, 1]) + 3)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            self._warp_tag(img, tag, float(edge_px[i]), (x0, y0, x1, y1), h_img_pad)
+
+    def _warp_tag(
+        self,
+        img: ImageU8,
+        tag: PadTag,
+        edge_px: float,
+        box: tuple[int, int, int, int],
+        h_img_pad: FloatArray,
+    ) -> None:
+        """The tag's texture, at a resolution matched to its longest image edge ``edge_px``, warped by
+        the plane homography into ``img[y0:y1, x0:x1]`` in place (pixels outside the tag kept)."""
+        x0, y0, x1, y1 = box
         half_q = 0.5 * tag.size_m * 10.0 / 8.0  # with the one-cell quiet zone
         xc, yc = tag.x_m, tag.y_m
-        quad = np.array(
-            [
-                [xc + half_q, yc - half_q, 0.0],
-                [xc + half_q, yc + half_q, 0.0],
-                [xc - half_q, yc + half_q, 0.0],
-                [xc - half_q, yc - half_q, 0.0],
-            ]
-        )
-        cam_pts = quad @ r.T + t
-        if np.any(cam_pts[:, 2] < _NEAR_M):
-            return  # (part of) the tag is behind the camera: it cannot be fully in view
-        uv = cam_pts @ self._k.T
-        uv = uv[:, :2] / uv[:, 2:3]
-        x0 = max(0, math.floor(float(uv[:, 0].min())) - 2)
-        y0 = max(0, math.floor(float(uv[:, 1].min())) - 2)
-        x1 = min(w, math.ceil(float(uv[:, 0].max())) + 3)
-        y1 = min(h, math.ceil(float(uv[:, 1].max())) + 3)
-        if x1 <= x0 or y1 <= y0:
-            return
-        edge_px = float(np.max(np.linalg.norm(uv - np.roll(uv, 1, axis=0), axis=1)))
         cell_px = 1 << max(0, math.ceil(math.log2(max(edge_px / 10.0, 1.0))))
         cell_px = min(cell_px, _MAX_CELL_PX)
         tex = self._tag_texture(tag.tag_id, cell_px)
@@ -205,16 +227,15 @@ class PadRenderer:
         )
         shift = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]])
         hom = shift @ h_img_pad @ a_pad_tex
-        roi = img[y0:y1, x0:x1]
-        warped = cv2.warpPerspective(
+        # The ROI is a strided view of the frame: OpenCV writes into it directly (no copy back).
+        cv2.warpPerspective(
             tex,
             hom,
             (x1 - x0, y1 - y0),
-            dst=roi.copy(),
+            dst=img[y0:y1, x0:x1],
             flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_TRANSPARENT,
         )
-        roi[...] = warped
 
 
 @functools.lru_cache(maxsize=8)
