@@ -71,8 +71,10 @@ def _finite(name: str, value: object) -> float:
 class LandingRecord:
     """A finished landing (or a worker error) as stored in ``results.jsonl``.
 
-    ``workers`` is the number of landings the pool ran at once when this one ran; the summary uses
-    it to turn per-landing wall time into campaign throughput (landings per minute).
+    ``workers`` is the number of landings the pool ran at once when this one ran. ``run`` names the
+    campaign invocation that flew it (its start, UTC) and ``run_wall_s`` is the wall time from that
+    run's start until this record reached the parent: the summary's throughput is landings finished
+    over the runs' wall time from these (records written before they existed have None).
     """
 
     key: LandingKey
@@ -88,13 +90,15 @@ class LandingRecord:
     mpc_p99_ms: float | None = None
     detail: str = ""
     error: str | None = None
+    run: str | None = None
+    run_wall_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.outcome not in (*LANDING_OUTCOMES, ERROR):
             raise ValueError(f"unknown outcome {self.outcome!r}; expected one of {LANDING_OUTCOMES}")
         if (self.outcome == ERROR) != (self.error is not None):
             raise ValueError(f"outcome {self.outcome!r} with error {self.error!r}: an error needs both")
-        for name in ("tilt_deg", "rel_vz_m_s", "offset_m", "gate_to_touchdown_s", "mpc_p99_ms"):
+        for name in ("tilt_deg", "rel_vz_m_s", "offset_m", "gate_to_touchdown_s", "mpc_p99_ms", "run_wall_s"):
             _finite_or_none(name, getattr(self, name))
         _finite("sim_time_s", self.sim_time_s)
         _finite("wall_time_s", self.wall_time_s)
@@ -161,6 +165,8 @@ class LandingRecord:
             "mpc_p99_ms": self.mpc_p99_ms,
             "detail": self.detail,
             "error": self.error,
+            "run": self.run,
+            "run_wall_s": self.run_wall_s,
         }
 
     @classmethod
@@ -172,7 +178,7 @@ class LandingRecord:
             spec = d["spec"]
             if not isinstance(spec, dict):
                 raise ResultsFileError(f"'spec' must be an object, got {spec!r}")
-            error, detail = d.get("error"), d.get("detail", "")
+            error, detail, run = d.get("error"), d.get("detail", ""), d.get("run")
             return cls(
                 key=LandingKey.from_json(spec),
                 outcome=d["outcome"],
@@ -187,6 +193,8 @@ class LandingRecord:
                 mpc_p99_ms=d.get("mpc_p99_ms"),
                 detail=detail if isinstance(detail, str) else "",
                 error=error if isinstance(error, str) else None,
+                run=run if isinstance(run, str) else None,
+                run_wall_s=d.get("run_wall_s"),
             )
         except KeyError as err:
             raise ResultsFileError(f"result lacks field {err.args[0]!r}: {d!r}") from err

@@ -8,6 +8,7 @@ same file gives the same summary whoever runs :func:`write_outputs`.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import json
 import logging
@@ -20,7 +21,7 @@ from typing import TextIO
 from companion.config.model import Config
 from sitl_sim.campaign.backends import Backend
 from sitl_sim.campaign.errors import ResultsFileError
-from sitl_sim.campaign.grid import CampaignGrid
+from sitl_sim.campaign.grid import CampaignGrid, LandingKey
 from sitl_sim.campaign.plots import plot_tilt_histograms, plot_time_to_land
 from sitl_sim.campaign.progress import Progress
 from sitl_sim.campaign.results import (
@@ -38,6 +39,29 @@ from sitl_sim.campaign.tasks import LandingFn, real_landing
 __all__ = ["CampaignRun", "run_campaign", "write_outputs"]
 
 _log = logging.getLogger(__name__)
+
+# Expected wall time per landing, longest first (measured, harsh 7 m/s fast: standard 2.6 s with its
+# random 0-100 s descent delay, mpc-ne 2.0 s, oracle 1.7 s, shrinking-horizon 1.5 s; render ~10x fast).
+_FIDELITY_COST_RANK = {"render": 0, "fast": 1, "numeric": 2}
+_METHOD_COST_RANK = {"standard": 0, "mpc-ne": 1, "oracle": 2, "shrinking-horizon": 3}
+
+
+def longest_first(keys: list[LandingKey], grid_keys: tuple[LandingKey, ...]) -> list[LandingKey]:
+    """``keys`` in the grid's landing-index order (so a partial campaign still covers every cell
+    evenly), and within one landing index the expected longest landings first: the pool's last
+    tasks are then short ones and no worker idles long at the end while another flies a slow one."""
+    index: dict[int, int] = {}  # first position of each landing's seed in the grid
+    for i, key in enumerate(grid_keys):
+        index.setdefault(key.seed, i)
+
+    def order(key: LandingKey) -> tuple[int, int, int]:
+        return (
+            index.get(key.seed, len(grid_keys)),
+            _FIDELITY_COST_RANK.get(key.fidelity, len(_FIDELITY_COST_RANK)),
+            _METHOD_COST_RANK.get(key.method, len(_METHOD_COST_RANK)),
+        )
+
+    return sorted(keys, key=order)  # stable: the grid's order otherwise
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,9 +102,13 @@ def run_campaign(
     results_path = out_dir / RESULTS_NAME
     finished = latest_by_key(read_results(results_path))
     keys = grid.landing_keys()
-    todo = [k for k in keys if k not in finished or (retry_errors and finished[k].is_error)]
+    todo = longest_first(
+        [k for k in keys if k not in finished or (retry_errors and finished[k].is_error)], keys
+    )
     skipped = len(keys) - len(todo)
-    started_utc = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    started = datetime.datetime.now(datetime.UTC)
+    started_utc = started.isoformat(timespec="seconds")
+    run_id = started.isoformat(timespec="microseconds")  # names this run's records (throughput)
     note_run(out_dir, command=command, backend=backend.name, started_utc=started_utc, to_fly=len(todo))
     _log.info(
         "campaign start",
@@ -99,7 +127,8 @@ def run_campaign(
         progress.start()
     try:
         with ResultsWriter(results_path) as writer:
-            for record in backend.run(landing, todo, cfg, wall_limit_s=wall_limit_s):
+            for flown_record in backend.run(landing, todo, cfg, wall_limit_s=wall_limit_s):
+                record = dataclasses.replace(flown_record, run=run_id, run_wall_s=clock() - t0_s)
                 writer.append(record)
                 flown += 1
                 errors += int(record.is_error)

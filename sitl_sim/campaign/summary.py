@@ -15,7 +15,12 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
   touched the pad within T s of the gate;
 * ``mpc_p99_ms``: median and worst over landings of each landing's p99 controller step time (wall
   clock of a loaded machine: indicative only; the budget is 50 ms);
-* ``landings_per_minute[fidelity]``: campaign throughput, 60 x landings / sum(wall_time / workers).
+* ``landings_per_minute[fidelity]``: campaign throughput, 60 x landings finished / wall time of the
+  runs that flew them. A run's wall time is from its start (pool start-up included) until its last
+  record came in (``run_wall_s``); a run that flew several fidelities is shared between them in
+  proportion to the worker time each took. Errors count in the time, not in the landings. Records
+  written before runs were timed (no ``run``) count their wall_time / workers instead (an estimate
+  that leaves out start-up and idle workers).
 Percentiles are numpy's linear interpolation; a statistic over no values is null.
 """
 
@@ -97,17 +102,29 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
 
 
 def landings_per_minute(records: Iterable[LandingRecord]) -> dict[str, float]:
-    """Throughput per fidelity: 60 x landings / sum(wall_time_s / workers), errors excluded."""
-    busy_s: dict[str, float] = defaultdict(float)
+    """Throughput per fidelity: 60 x landings finished / the wall time spent on them (see the module
+    docstring: runs' wall time shared by worker time; untimed records by wall_time / workers)."""
+    spent_s: dict[str, float] = defaultdict(float)
     count: Counter[str] = Counter()
+    runs: dict[str, list[LandingRecord]] = defaultdict(list)
     for r in records:
-        if not r.is_error:
-            busy_s[r.key.fidelity] += r.wall_time_s / r.workers
-            count[r.key.fidelity] += 1
+        count[r.key.fidelity] += 0 if r.is_error else 1
+        if r.run is not None and r.run_wall_s is not None:
+            runs[r.run].append(r)
+        else:
+            spent_s[r.key.fidelity] += r.wall_time_s / r.workers
+    for run in runs.values():
+        span_s = max(r.run_wall_s or 0.0 for r in run)
+        worker_s: dict[str, float] = defaultdict(float)
+        for r in run:
+            worker_s[r.key.fidelity] += r.wall_time_s
+        total_s = sum(worker_s.values())
+        for fidelity, busy_s in worker_s.items():
+            spent_s[fidelity] += span_s * (busy_s / total_s if total_s > 0 else 1.0 / len(worker_s))
     return {
-        fidelity: 60.0 * count[fidelity] / busy_s[fidelity]
+        fidelity: 60.0 * count[fidelity] / spent_s[fidelity]
         for fidelity in FIDELITIES
-        if count[fidelity] and busy_s[fidelity] > 0
+        if count[fidelity] and spent_s[fidelity] > 0
     }
 
 

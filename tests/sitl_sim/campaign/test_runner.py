@@ -13,7 +13,7 @@ from companion.config.model import Config
 from sitl_sim.campaign.backends import Backend, InlineBackend, LocalPoolBackend
 from sitl_sim.campaign.grid import CampaignGrid, LandingKey, landing_seed
 from sitl_sim.campaign.results import read_results
-from sitl_sim.campaign.runner import CampaignRun, run_campaign
+from sitl_sim.campaign.runner import CampaignRun, longest_first, run_campaign
 from sitl_sim.campaign.tasks import LandingFn
 
 GRID = CampaignGrid(
@@ -107,7 +107,7 @@ def _comparable(out_dir: Path) -> list[dict[str, object]]:
     """results.jsonl without what depends on the machine (wall time, pool size), in key order."""
     rows = [r.to_json() for r in sorted(read_results(out_dir / "results.jsonl"), key=lambda r: r.key)]
     for row in rows:
-        del row["wall_time_s"], row["workers"], row["mpc_p99_ms"]
+        del row["wall_time_s"], row["workers"], row["mpc_p99_ms"], row["run"], row["run_wall_s"]
     return rows
 
 
@@ -238,3 +238,45 @@ def test_an_unreachable_scheduler_is_a_clear_error() -> None:
 
     with pytest.raises(ClusterError, match=r"cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
         DaskBackend.connect("tcp://127.0.0.1:9", timeout_s=0.5)
+
+
+def test_slow_methods_start_first_within_each_landing_and_records_carry_their_run_time(
+    tmp_path: Path,
+) -> None:
+    grid = CampaignGrid(
+        scenarios=("harsh",),
+        winds_m_s=(7.0,),
+        methods=("shrinking-horizon", "mpc-ne", "standard"),
+        fidelities=("fast",),
+        landings=2,
+        seed=3,
+    )
+    order = [
+        (grid.landing_keys().index(k) // 3, k.method)
+        for k in longest_first(list(grid.landing_keys()), grid.landing_keys())
+    ]
+    assert order == [
+        (0, "standard"),
+        (0, "mpc-ne"),
+        (0, "shrinking-horizon"),
+        (1, "standard"),
+        (1, "mpc-ne"),
+        (1, "shrinking-horizon"),
+    ]
+    ticks = iter(float(t) for t in range(100))
+    run = run_campaign(
+        grid,
+        Config(),
+        out_dir=tmp_path,
+        backend=InlineBackend(),
+        landing=fake_landing,
+        clock=lambda: next(ticks),
+    )
+    records = read_results(tmp_path / "results.jsonl")
+    assert [r.key.method for r in records[:3]] == ["standard", "mpc-ne", "shrinking-horizon"]
+    assert len({r.run for r in records}) == 1
+    run_times = [r.run_wall_s for r in records]
+    assert run_times == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]  # one clock tick per landing after the start
+    assert run.elapsed_s == 7.0
+    summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
+    assert summary["landings_per_minute"] == {"fast": pytest.approx(60.0 * 6 / 6.0)}

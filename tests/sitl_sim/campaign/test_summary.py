@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -141,3 +142,27 @@ def test_shares_are_probabilities_that_grow_with_the_tilt_bound(rows: list[tuple
     assert all(0.0 <= s <= 1.0 for s in shares)
     assert shares == sorted(shares)
     assert shares[-1] + cell["failure_share"] <= 1.0 + 1e-12
+
+
+def test_throughput_of_timed_runs_is_landings_over_the_runs_wall_time() -> None:
+    def timed(seed: int, fidelity: str, wall_s: float, run_wall_s: float, run: str) -> LandingRecord:
+        return replace(
+            _rec(seed, tilt=1.0, wall_s=wall_s, workers=2, fidelity=fidelity), run=run, run_wall_s=run_wall_s
+        )
+
+    # Run A: 4 fast landings of 1 s worker time each, the last in after 3 s (start-up, an idle
+    # worker at the end): 80/min, not the 120/min that wall_time / workers would claim.
+    run_a = [timed(i, "fast", 1.0, 1.0 + 0.5 * i + (i == 3) * 0.5, "A") for i in range(4)]
+    assert summarize(run_a)["landings_per_minute"] == {"fast": pytest.approx(80.0)}
+    # Run B (a resume) mixes fidelities: its 10 s go 2:8 by worker time; an error spends time too.
+    run_b = [
+        timed(10, "fast", 2.0, 4.0, "B"),
+        timed(11, "render", 6.0, 9.0, "B"),
+        replace(
+            LandingRecord.from_error(_rec(12).key, "Boom: x", wall_time_s=2.0, workers=2),
+            run="B",
+            run_wall_s=10.0,
+        ),
+    ]
+    rates = summarize(run_a + run_b)["landings_per_minute"]
+    assert rates == {"fast": pytest.approx(60.0 * 5 / (3.0 + 2.0)), "render": pytest.approx(60.0 * 1 / 8.0)}
