@@ -89,6 +89,13 @@ class MissionConfig:
         "the pad is steadily back in view, centred and the predictor trusted, instead of climbing to "
         "hover_height_m and aligning and gathering again (false: always the full climb and ALIGN)",
     )
+    reacquire_track_pad: bool = param(
+        True,
+        unit="-",
+        description="REACQUIRE climbs back with the MPC tracking the pad's last known position at "
+        "hover_height_m (J1 only) instead of straight up holding the spot where it began, which the wind "
+        "carried 0.3-0.4 m further off the pad before it was back in view (false: the straight climb)",
+    )
     reacquire_resume_s: float = param(
         0.5,
         unit="s",

@@ -19,16 +19,16 @@ Aborts, checked before the state's own logic, in this order:
 3. low battery -> LAND_NOW (AUTO.LAND where we are); already descending on the pad (LAND,
    TOUCHDOWN) the descent goes on with J2 off, so it touches down now.
 4. MPC failed, or overran ``mpc_overrun_limit`` iterations in a row, while it steers (ALIGN, GATHER,
-   LAND) -> HOLD (zero velocity) until healthy for ``mpc_recover_s`` -> ALIGN; at most
-   ``max_mpc_faults`` times. The MPC does not run in HOLD: no new fault (IDLE or OK) for
-   ``mpc_recover_s`` counts as healthy.
+   LAND; REACQUIRE with ``reacquire_track_pad``) -> HOLD (zero velocity) until healthy for
+   ``mpc_recover_s`` -> ALIGN; at most ``max_mpc_faults`` times. The MPC does not run in HOLD: no
+   new fault (IDLE or OK) for ``mpc_recover_s`` counts as healthy.
 
 State-specific retries: pad lost during descent (above ``blind_height_m``) for
 ``pad_lost_descent_s``, or drifted more than ``land_offset_max_m`` off it -> REACQUIRE (climb back
-to hover height, then ALIGN, or SEARCH when the pad is still not seen; at most ``max_reacquire``);
-confidence lost during descent for ``confidence_lost_s`` -> GATHER (back to waiting; at most
-``max_confidence_drops``). Exhausted retries and timeouts -> ABORTED (airborne: AUTO.LOITER; on
-the ground: disarm).
+to hover height, then ALIGN, or LAND again on the way when the pad is steady in view (below), or
+SEARCH when the pad is still not seen; at most ``max_reacquire``); confidence lost during descent
+for ``confidence_lost_s`` -> GATHER (back to waiting; at most ``max_confidence_drops``).
+Exhausted retries and timeouts -> ABORTED (airborne: AUTO.LOITER; on the ground: disarm).
 
 Resuming a descent (``reacquire_resume``): the pad is mostly lost low over it, where the camera's
 view is small (the default camera's narrow axis, +-21 deg, is the drone's fore-aft axis, the one a
@@ -40,7 +40,9 @@ hover height, ALIGN's settle and GATHER. These are the landing gate's conditions
 offset, so the safety rules hold: a descent needs a trusted predictor and a centred, slow drone
 over a pad in view; every loss still spends one of ``max_reacquire`` (a resumed descent is the
 same attempt: it neither counts as a new attempt nor moves ``land_gate_s``), so a pad that keeps
-escaping still ends in ABORTED.
+escaping still ends in ABORTED. With ``reacquire_track_pad`` the climb itself is the MPC tracking
+the pad's last known (filtered) position at hover height, J2 off, so the drone climbs back over the
+pad instead of being carried off it by the wind; the MPC checks (rule 4) then apply in REACQUIRE too.
 """
 
 from __future__ import annotations
@@ -201,7 +203,8 @@ def _battery_check(status: MissionStatus, inp: MissionInput, cfg: MissionConfig)
 
 
 def _mpc_check(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> _Decision:
-    if status.state not in _MPC_STEERS:
+    steers = status.state in _MPC_STEERS or (status.state is S.REACQUIRE and cfg.reacquire_track_pad)
+    if not steers:
         return None
     if inp.mpc is MpcHealth.FAILED:
         return S.HOLD, "MPC failed: holding position"
@@ -485,6 +488,8 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
         # does so on any tick the predictor is not confident): wait there rather than dive
         return _offboard(Reference.LAND_ON_PAD, j2_enabled=True, height_above_pad_m=cfg.land_wait_height_m)
     if state is S.REACQUIRE:
+        if cfg.reacquire_track_pad:  # back over the pad's last known position, up to hover height
+            return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
         target = _reacquire_target_alt(status, cfg)
         if target is not None and alt is not None and alt >= target:
             return _offboard(Reference.STOP, keep_station=True)

@@ -208,7 +208,10 @@ def test_pad_lost_during_descent_climbs_back_and_reacquires() -> None:
     f.lose_pad(CFG.pad_lost_descent_s + 0.1)
     out = f.tick()
     assert out.status.state is S.REACQUIRE
-    assert out.command.reference is Reference.CLIMB
+    # back up to hover height over the pad's last known position, with the MPC and J2 off
+    assert (out.command.reference, out.command.height_above_pad_m, out.command.j2_enabled) == (
+        Reference.TRACK_PAD, CFG.hover_height_m, False,
+    )  # fmt: skip
     assert out.status.reacquires == 1
     f.set(alt_m=CFG.hover_height_m)  # climbed back; pad still unseen for a moment
     f.over_pad(CFG.hover_height_m)
@@ -237,7 +240,7 @@ def test_a_pad_steadily_back_in_view_resumes_the_descent_from_the_climb() -> Non
     first_seen_s = f.t_s + DT
     f.tick(int(CFG.reacquire_resume_s / DT) - 1)
     assert f.status.state is S.REACQUIRE  # not yet steady for reacquire_resume_s
-    assert f.log[-1].command.reference is Reference.CLIMB
+    assert f.log[-1].command.reference is Reference.TRACK_PAD
     out = f.run_until(S.LAND, max_s=3 * DT)
     assert out.transitions[0].from_state is S.REACQUIRE
     assert "resuming the descent" in out.transitions[0].reason
@@ -288,14 +291,25 @@ def test_resumed_descents_still_spend_the_reacquire_budget() -> None:
     )
 
 
-def test_without_reacquire_resume_the_climb_goes_to_hover_height_and_aligns() -> None:
-    cfg = dataclasses.replace(CFG, reacquire_resume=False)
+def test_without_resume_and_tracking_reacquire_climbs_straight_to_hover_height_and_aligns() -> None:
+    cfg = dataclasses.replace(CFG, reacquire_resume=False, reacquire_track_pad=False)
     f = _lost_low_over_the_pad(cfg)
     f.over_pad(1.4)
     f.tick(int(3 * cfg.reacquire_resume_s / DT))
-    assert (f.status.state, f.log[-1].command.reference) == (S.REACQUIRE, Reference.CLIMB)
+    cmd = f.log[-1].command
+    assert (f.status.state, cmd.reference, cmd.keep_station) == (S.REACQUIRE, Reference.CLIMB, True)
+    f.set(mpc=MpcHealth.FAILED)  # the MPC does not steer the straight climb: no HOLD
     f.over_pad(cfg.hover_height_m)
     assert f.tick().status.state is S.ALIGN
+    assert f.tick().status.state is S.HOLD  # ... but it does steer ALIGN
+
+
+def test_an_mpc_failure_while_tracking_back_up_holds() -> None:
+    f = _lost_low_over_the_pad()
+    f.set(mpc=MpcHealth.FAILED)
+    out = f.tick()
+    assert (out.status.state, out.command.reference) == (S.HOLD, Reference.STOP)
+    assert out.status.reacquires == 1
 
 
 def test_reacquire_retries_are_bounded() -> None:
