@@ -5,8 +5,9 @@ Lockstep: the same scripted flight (hover 3 m over the moving pad, tracking it w
 points from the truth, reading the camera output every set point) with the camera off (the baseline),
 in pose-noise mode and with the rendered 2 MP camera at 30 Hz. Real-time: the SITL in wall-clock time
 sending to a UDP receiver in the same process; each stream's received rate against its configured rate.
-Landing: one :func:`sitl_sim.episode.run_landing` at ``fast`` fidelity run twice, plain (the baseline
-CPU per simulated second) and with a CPU timer around each component, side by side.
+Landing: one :func:`sitl_sim.episode.run_landing` at ``fast`` fidelity (``--landing-fidelity render``:
+rendered frames through the detector) run twice, plain (the baseline CPU per simulated second) and
+with a CPU timer around each component, side by side.
 """
 
 from __future__ import annotations
@@ -52,6 +53,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--landing-seed", type=int, default=1, help="seed of the component-timed landing")
     p.add_argument("--landing-scenario", default="harsh", help="sea of the component-timed landing")
     p.add_argument("--landing-max-sim-s", type=float, default=240.0, help="give-up time of that landing")
+    p.add_argument(
+        "--landing-fidelity",
+        choices=("fast", "render"),
+        default="fast",
+        help="fidelity of that landing (render: also the frame rendering and the detector)",
+    )
     p.set_defaults(func=_run)
 
 
@@ -166,20 +173,28 @@ async def _realtime_rates(cfg_base: Config, wall_s: float) -> dict[str, dict[str
     return out
 
 
-def _component_targets() -> list[tuple[str, str, object, str]]:
+def _component_targets(fidelity: str) -> list[tuple[str, str, object, str]]:
     """(label, owner of the code, object, attribute) of each timed component; a label starting with
     spaces is part of the row above it (times are inclusive)."""
     from companion.core.control import methods, mpc
     from companion.core.waves.estimator import WaveEstimator
     from sitl_sim import episode
+    from sitl_sim.camera import SimCamera
     from sitl_sim.lockstep import LockstepSim
+    from sitl_sim.render import PadRenderer
     from sitl_sim.world import SitlWorld
 
+    render: list[tuple[str, str, object, str]] = [
+        ("frame render (camera.render)", "sitl", SimCamera, "render"),
+        ("  pad image (PadRenderer)", "sitl", PadRenderer, "render"),
+        ("detection + PnP (process_frame)", "vision", episode, "process_frame"),
+    ]
     return [
         ("physics step (world.advance)", "sitl", LockstepSim, "step"),
         ("  touchdown check", "sitl", SitlWorld, "_check_touchdown"),
         ("  camera capture", "sitl", SitlWorld, "_capture"),
         ("telemetry sample (uav_state)", "sitl", LockstepSim, "uav_state"),
+        *(render if fidelity == "render" else []),
         ("capture-time interpolation", "vision", episode, "interpolate_uav_state"),
         ("deck pose in NED", "vision", episode, "deck_observation"),
         ("waves observe", "waves", WaveEstimator, "observe"),
@@ -205,17 +220,18 @@ def _timed(fn: Callable[..., Any], slot: list[int]) -> Callable[..., Any]:
     return wrapper
 
 
-def landing_components(scenario: str, seed: int, max_sim_s: float) -> dict[str, Any]:
-    """CPU per simulated second of one fast-fidelity landing (harsh-sea default, 7 m/s wind, mpc-ne):
-    the plain run, then the same landing with each component's CPU measured (inclusive)."""
+def landing_components(scenario: str, seed: int, max_sim_s: float, fidelity: str = "fast") -> dict[str, Any]:
+    """CPU per simulated second of one lockstep landing (fast fidelity and harsh sea by default,
+    7 m/s wind, mpc-ne): the plain run, then the same landing with each component's CPU measured
+    (inclusive). Thread CPU of the calling thread: OpenCV's own worker threads are not in it."""
     from sitl_sim.episode import LandingSpec, run_landing
 
-    spec = LandingSpec(scenario=scenario, wind_m_s=7.0, method="mpc-ne", fidelity="fast", seed=seed)
+    spec = LandingSpec(scenario=scenario, wind_m_s=7.0, method="mpc-ne", fidelity=fidelity, seed=seed)
     cfg = Config()
     c0 = time.thread_time()
     plain = run_landing(spec, cfg, max_sim_s=max_sim_s)
     plain_cpu = time.thread_time() - c0
-    targets = _component_targets()
+    targets = _component_targets(fidelity)
     slots = {label: [0, 0] for label, *_ in targets}
     with ExitStack() as stack:
         for label, _, owner, name in targets:
@@ -238,6 +254,7 @@ def landing_components(scenario: str, seed: int, max_sim_s: float) -> dict[str, 
     top_ms = sum(r["cpu_ms_per_sim_s"] for r in rows if not r["part_of_above"])
     return {
         "spec": spec.key(),
+        "fidelity": fidelity,
         "outcome": plain.outcome,
         "same_landing_timed": plain.outcome == timed.outcome and plain.sim_time_s == timed.sim_time_s,
         "sim_s": sim_s,
@@ -252,7 +269,8 @@ def landing_components(scenario: str, seed: int, max_sim_s: float) -> dict[str, 
 
 def _print_landing(r: dict[str, Any]) -> None:
     print(
-        f"fast-fidelity lockstep landing {r['spec']}: {r['outcome']} after {r['sim_s']:.1f} s simulated"
+        f"{r['fidelity']}-fidelity lockstep landing {r['spec']}: {r['outcome']} after "
+        f"{r['sim_s']:.1f} s simulated"
         + ("" if r["same_landing_timed"] else "  (the timed run flew differently!)")
     )
     print(
@@ -301,7 +319,9 @@ def _run(args: argparse.Namespace) -> int:
         targets.update(_realtime_part(args, results))
     if "landing" in parts:
         print()
-        landing = landing_components(args.landing_scenario, args.landing_seed, args.landing_max_sim_s)
+        landing = landing_components(
+            args.landing_scenario, args.landing_seed, args.landing_max_sim_s, args.landing_fidelity
+        )
         results["landing_components"] = landing
         _print_landing(landing)
     results["targets"] = targets
