@@ -87,7 +87,8 @@ class MissionConfig:
         unit="-",
         description="Pad lost during descent (REACQUIRE): resume the descent straight from the climb once "
         "the pad is steadily back in view, centred and the predictor trusted, instead of climbing to "
-        "hover_height_m and aligning and gathering again (false: always the full climb and ALIGN)",
+        "hover_height_m and aligning and gathering again; back at hover height with the predictor "
+        "trusted, straight to GATHER's landing gate without ALIGN's settle (false: the climb and ALIGN)",
     )
     reacquire_track_pad: bool = param(
         True,
@@ -114,7 +115,7 @@ class MissionConfig:
         "(a few frames at 30 Hz: single missed detections do not restart reacquire_resume_s)",
     )
     reacquire_resume_offset_m: float = param(
-        0.3,
+        0.4,
         unit="m",
         min=0.01,
         max=10.0,

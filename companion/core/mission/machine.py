@@ -36,13 +36,15 @@ head wind tilts it about); the climb widens the view and the pad is usually back
 While REACQUIRE climbs, the pad seen without a break (observations within
 ``reacquire_seen_age_s``), within ``reacquire_resume_offset_m`` and ``land_speed_max_m_s``, with
 the predictor trusted, for ``reacquire_resume_s`` -> LAND again directly, skipping the climb to
-hover height, ALIGN's settle and GATHER. These are the landing gate's conditions with a tighter
-offset, so the safety rules hold: a descent needs a trusted predictor and a centred, slow drone
-over a pad in view; every loss still spends one of ``max_reacquire`` (a resumed descent is the
-same attempt: it neither counts as a new attempt nor moves ``land_gate_s``), so a pad that keeps
-escaping still ends in ABORTED. With ``reacquire_track_pad`` the climb itself is the MPC tracking
-the pad's last known (filtered) position at hover height, J2 off, so the drone climbs back over the
-pad instead of being carried off it by the wind; the MPC checks (rule 4) then apply in REACQUIRE too.
+hover height, ALIGN's settle and GATHER; back at hover height first with the predictor still
+trusted -> GATHER (its landing gate decides; no ALIGN settle, ~2-8 s in wind). These are the
+landing gate's conditions (the resume's offset tighter), so the safety rules hold: a descent needs
+a trusted predictor and a centred, slow drone over a pad in view; every loss still spends one of
+``max_reacquire`` (a resumed descent is the same attempt: it neither counts as a new attempt nor
+moves ``land_gate_s``), so a pad that keeps escaping still ends in ABORTED. With
+``reacquire_track_pad`` the climb itself is the MPC tracking the pad's last known (filtered)
+position at hover height, J2 off, so the drone climbs back over the pad instead of being carried
+off it by the wind; the MPC checks (rule 4) then apply in REACQUIRE too.
 """
 
 from __future__ import annotations
@@ -367,6 +369,8 @@ def _reacquire(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tupl
     alt = inp.alt_m
     high_enough = target is None or (alt is not None and alt >= target)
     if high_enough and _pad_seen(inp, cfg.pad_lost_descent_s):
+        if cfg.reacquire_resume and inp.predictor_confident:  # GATHER's landing gate decides
+            return st, (S.GATHER, "pad reacquired at hover height, predictor still confident: to the gate")
         return st, (S.ALIGN, "pad reacquired at hover height")
     if high_enough:
         return st, (S.SEARCH, "back at hover height without the pad: searching")

@@ -215,9 +215,22 @@ def test_pad_lost_during_descent_climbs_back_and_reacquires() -> None:
     assert out.status.reacquires == 1
     f.set(alt_m=CFG.hover_height_m)  # climbed back; pad still unseen for a moment
     f.over_pad(CFG.hover_height_m)
+    f.set(predictor_confident=False)
     out = f.tick()
     assert out.status.state is S.ALIGN
     assert out.transitions[0].reason == "pad reacquired at hover height"
+
+
+def test_back_at_hover_height_with_a_trusted_predictor_the_gate_decides_without_aligning() -> None:
+    f = _descending()
+    f.lose_pad(CFG.pad_lost_descent_s + 0.1)
+    f.run_until(S.REACQUIRE, max_s=0.2)
+    f.over_pad(CFG.hover_height_m, offset_m=CFG.land_offset_max_m - 0.05)  # off-centre for a resume
+    out = f.tick()
+    assert (out.status.state, out.command.reference) == (S.GATHER, Reference.TRACK_PAD)
+    out = f.tick()
+    assert out.status.state is S.LAND  # GATHER's own gate: confident and within land_offset_max_m
+    assert out.status.attempts == 2
 
 
 def _lost_low_over_the_pad(cfg: MissionConfig = CFG) -> Flight:
@@ -262,7 +275,7 @@ def test_a_reacquired_pad_off_centre_or_an_untrusted_predictor_climbs_to_hover_h
         assert f.status.state is S.REACQUIRE, world
         f.over_pad(CFG.hover_height_m)
         f.set(**world)
-        assert f.tick().status.state is S.ALIGN, world
+        assert f.tick().status.state is (S.ALIGN if world == {"predictor_confident": False} else S.GATHER)
 
 
 def test_a_flickering_pad_does_not_resume_the_descent() -> None:
