@@ -93,9 +93,10 @@ class MissionConfig:
     reacquire_track_pad: bool = param(
         True,
         unit="-",
-        description="REACQUIRE climbs back with the MPC tracking the pad's last known position at "
-        "hover_height_m (J1 only) instead of straight up holding the spot where it began, which the wind "
-        "carried 0.3-0.4 m further off the pad before it was back in view (false: the straight climb)",
+        description="REACQUIRE climbs back, once land_wait_height_m above the pad (straight up below it), "
+        "with the MPC tracking the pad's last known position at hover_height_m (J1 only) instead of "
+        "straight up holding the spot where it began, which the wind carried 0.3-0.4 m further off the "
+        "pad before it was back in view (false: the straight climb all the way)",
     )
     reacquire_resume_s: float = param(
         0.5,

@@ -42,9 +42,11 @@ landing gate's conditions (the resume's offset tighter), so the safety rules hol
 a trusted predictor and a centred, slow drone over a pad in view; every loss still spends one of
 ``max_reacquire`` (a resumed descent is the same attempt: it neither counts as a new attempt nor
 moves ``land_gate_s``), so a pad that keeps escaping still ends in ABORTED. With
-``reacquire_track_pad`` the climb itself is the MPC tracking the pad's last known (filtered)
-position at hover height, J2 off, so the drone climbs back over the pad instead of being carried
-off it by the wind; the MPC checks (rule 4) then apply in REACQUIRE too.
+``reacquire_track_pad`` the climb, once ``land_wait_height_m`` above the pad (straight up below
+it: a heaving deck caught the jerk-limited MPC climb once, 0.14 s after the abort), is the MPC
+tracking the pad's last known (filtered) position at hover height, J2 off, so the drone climbs
+back over the pad instead of being carried off it by the wind; the MPC checks (rule 4) then apply
+in REACQUIRE too.
 """
 
 from __future__ import annotations
@@ -492,7 +494,10 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
         # does so on any tick the predictor is not confident): wait there rather than dive
         return _offboard(Reference.LAND_ON_PAD, j2_enabled=True, height_above_pad_m=cfg.land_wait_height_m)
     if state is S.REACQUIRE:
-        if cfg.reacquire_track_pad:  # back over the pad's last known position, up to hover height
+        h = _height_estimate(status, inp)
+        # near the deck straight up first (a heaving deck must not catch the jerk-limited MPC climb),
+        # then back over the pad's last known position, up to hover height
+        if cfg.reacquire_track_pad and h is not None and h >= cfg.land_wait_height_m:
             return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
         target = _reacquire_target_alt(status, cfg)
         if target is not None and alt is not None and alt >= target:

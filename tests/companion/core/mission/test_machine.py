@@ -208,11 +208,12 @@ def test_pad_lost_during_descent_climbs_back_and_reacquires() -> None:
     f.lose_pad(CFG.pad_lost_descent_s + 0.1)
     out = f.tick()
     assert out.status.state is S.REACQUIRE
-    # back up to hover height over the pad's last known position, with the MPC and J2 off
+    assert out.status.reacquires == 1
+    # the pad was last seen 2 m below: above land_wait_height_m, back up to hover height over the
+    # pad's last known position, with the MPC and J2 off
     assert (out.command.reference, out.command.height_above_pad_m, out.command.j2_enabled) == (
         Reference.TRACK_PAD, CFG.hover_height_m, False,
     )  # fmt: skip
-    assert out.status.reacquires == 1
     f.set(alt_m=CFG.hover_height_m)  # climbed back; pad still unseen for a moment
     f.over_pad(CFG.hover_height_m)
     f.set(predictor_confident=False)
@@ -244,6 +245,18 @@ def _lost_low_over_the_pad(cfg: MissionConfig = CFG) -> Flight:
     f.lose_pad(cfg.pad_lost_descent_s + 0.1)
     f.run_until(S.REACQUIRE, max_s=0.2)
     return f
+
+
+def test_lost_near_the_deck_reacquire_climbs_straight_up_before_tracking_the_pad() -> None:
+    f = _lost_low_over_the_pad()  # last seen 0.9 m over the pad, below land_wait_height_m
+    cmd = f.log[-1].command
+    assert (cmd.reference, cmd.climb_rate_m_s, cmd.keep_station) == (
+        Reference.CLIMB,
+        CFG.climb_rate_m_s,
+        True,
+    )
+    f.set(alt_m=CFG.land_wait_height_m + 0.1)  # still unseen, but clear of the deck
+    assert f.tick().command.reference is Reference.TRACK_PAD
 
 
 def test_a_pad_steadily_back_in_view_resumes_the_descent_from_the_climb() -> None:
