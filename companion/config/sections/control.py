@@ -139,6 +139,22 @@ class ControlConfig:
         description="Weight of the touchdown-speed envelope (not in the paper; 0 = the paper's J2 alone): "
         "descent faster than touchdown_speed_m_s + gain * height above the deck is penalised while landing",
     )
+    alpha_contact: float = param(
+        0.0,
+        unit="1/rad^2",
+        min=0.0,
+        max=1e7,
+        description="Weight of the contact-tilt term (not in the paper; 0 = off): alpha_contact times the "
+        "predicted deck tilt^2 at the moment the landing gear reaches the deck, smoothed over "
+        "contact_width_m of height and independent of the descent rate",
+    )
+    contact_width_m: float = param(
+        0.02,
+        unit="m",
+        min=0.001,
+        max=0.5,
+        description="Height scale of the contact-tilt term's sigmoid around gear contact",
+    )
     touchdown_speed_m_s: float = param(
         0.45,
         unit="m/s",

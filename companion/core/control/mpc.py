@@ -520,6 +520,9 @@ def mpc_ne_step(
             - setup.cfg.touchdown_envelope_gain_1_s * setup.cfg.gear_height_m,
             envelope_gain_1_s=setup.cfg.touchdown_envelope_gain_1_s,
             deck_vz_ned_m_s=hz.deck_vz_ned_m_s,
+            alpha_contact=setup.cfg.alpha_contact,
+            contact_height_m=setup.cfg.gear_height_m,
+            contact_width_m=setup.cfg.contact_width_m,
         )
         result = solve_z(
             setup, s0[Z], refs[Z], float(u_now[Z]), landing, warm[Z] if state.plan is not None else None

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
-from companion.core.control.landing_cost import landing_f
+from companion.core.control.landing_cost import contact_cost, landing_f
 from companion.core.control.model import LiftedAxis
 from companion.core.control.whitened import WhitenedRows, whitened_objective, whitened_rows
 
@@ -63,6 +63,12 @@ class LandingTerm:
     It is linear in the states, so the term is convex; it makes the plan arrive at the deck at about
     v_td instead of diving through the barrier at the speed limit (which the SITL's contact model
     classifies as a hard landing).
+
+    The contact-tilt term (also ours; off when ``alpha_contact`` is 0) is alpha_contact times the
+    predicted tilt² where the plan's landing gear first reaches the deck (``contact_height_m`` of z̃,
+    smoothed over ``contact_width_m``; :func:`companion.core.control.landing_cost.contact_cost`).
+    Eq. 18's plateau charges tilt² for every step spent between h_d and the barrier, so a slow final
+    descent costs more than a fast one; this term weights the moment of contact alone.
     """
 
     deck_z_ned_m: FloatArray
@@ -73,6 +79,22 @@ class LandingTerm:
     touchdown_speed_m_s: float = 0.3
     envelope_gain_1_s: float = 1.5
     deck_vz_ned_m_s: FloatArray | None = None
+    alpha_contact: float = 0.0
+    contact_height_m: float = 0.2
+    contact_width_m: float = 0.02
+
+    def contact_differences(self) -> FloatArray:
+        """d (M_p,) of the contact-tilt term: d_m = tau_(m+1) - tau_m, d_(M_p - 1) = -tau_(M_p - 1).
+
+        With P_m = Π_(j<=m) sig(s_j) the probability that the gear has not met the deck by step m,
+        J_contact = alpha_contact · Σ_m tau_m (P_(m-1) - P_m) = alpha_contact · (tau_0 + Σ_m d_m P_m)
+        (summed by parts): the tilt² where the plan first reaches the deck, 0 without contact.
+        """
+        tau = self.tilt_sq_rad2
+        d = np.empty_like(tau)
+        d[:-1] = tau[1:] - tau[:-1]
+        d[-1] = -tau[-1]
+        return d
 
     def envelope_speed_m_s(self) -> FloatArray | float:
         """The allowed descent rate at zero height: v_td plus the deck's own heave rate, (M_p,) or scalar."""
@@ -165,6 +187,14 @@ class AxisProblem:
                 cost += landing.w_envelope * float(ex_env @ ex_env)
                 gy[n_p : 2 * n_p] += 2.0 * landing.w_envelope * ex_env
                 gy[:n_p] += 2.0 * landing.w_envelope * k * ex_env
+            if landing.alpha_contact > 0.0:
+                j_c, dj_ds = contact_cost(
+                    (z_tilde - landing.contact_height_m) / landing.contact_width_m,
+                    landing.alpha_contact * landing.contact_differences(),
+                    landing.alpha_contact * float(landing.tilt_sq_rad2[0]),
+                )
+                cost += j_c
+                gy[:n_p] -= dj_ds / landing.contact_width_m
         grad = lifted.g.T @ gy + 2.0 * wt.w_dinput * (lifted.diff.T @ h)
         if bound_grad is not None:
             grad += bound_grad
@@ -190,7 +220,9 @@ class AxisProblem:
 
         Exact for J1 (with the soft limits and bound penalties active at U); J2 contributes
         Gpᵀ diag(alpha_L·tilt²·max(f'', 0)) Gp, i.e. its negative curvature is dropped, so the matrix
-        is positive definite and a Newton step is a descent direction.
+        is positive definite and a Newton step is a descent direction. The contact-tilt term's
+        curvature is left out altogether (the matrix stays positive definite; its gradient is in
+        :meth:`cost_grad`).
         """
         lifted, wt = self.lifted, self.weights
         n_p = lifted.horizon_steps

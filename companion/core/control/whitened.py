@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.special import expit
 
-from companion.core.control.landing_cost import branch_coefficients
+from companion.core.control.landing_cost import branch_coefficients, contact_cost
 
 if TYPE_CHECKING:
     from companion.core.control.model import LiftedAxis
@@ -126,6 +126,8 @@ def whitened_objective(
     blocks_t: list[FloatArray] = []
     offsets: list[FloatArray] = []
     tilt_weight = np.zeros(n_p)
+    contact_weight = np.zeros(0)
+    contact_tau0 = 0.0
     w_env = 0.0
     if landing is not None:
         (slope_u, icpt_u), (slope_l, icpt_l) = branch_coefficients(landing.h_d_m)
@@ -138,6 +140,12 @@ def whitened_objective(
             k = landing.envelope_gain_1_s
             blocks_t.append(rows.vel_t + k * rows.pos_t)
             offsets.append(y0[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k * zt0)
+        if landing.alpha_contact > 0.0:  # s_c = (z̃ - contact)/width = offset - Gw_p w / width
+            inv_w = 1.0 / landing.contact_width_m
+            blocks_t.append(-inv_w * rows.pos_t)
+            offsets.append((zt0 - landing.contact_height_m) * inv_w)
+            contact_weight = landing.alpha_contact * landing.contact_differences()
+            contact_tau0 = landing.alpha_contact * float(landing.tilt_sq_rad2[0])
     blocks_t.append(rows.soft_t)
     offsets += [y0[n_p:], np.zeros(n_c)]
     a_t = np.concatenate(blocks_t, axis=1)  # (M_c, n_rows)
@@ -153,11 +161,15 @@ def whitened_objective(
         n_j2=n_j2,
         tilt_weight=tilt_weight,
         w_env=w_env,
+        contact_weight=contact_weight,
+        contact_tau0=contact_tau0,
+        contact_inv_width=1.0 / landing.contact_width_m if landing is not None else 0.0,
         w_soft=wt.w_soft,
         rows=rows,
         ridge=problem.ridge,
     )
     n_land = n_j2 + (n_p if w_env > 0.0 else 0)
+    n_contact = contact_weight.shape[0]
 
     def landing_cost(w: FloatArray) -> float:
         if not n_j2:
@@ -165,7 +177,11 @@ def whitened_objective(
         z = a_mat[:n_land] @ w + z0[:n_land]
         cost = float(expit(np.minimum(z[:n_p], z[n_p:n_j2])) @ tilt_weight)
         ex_env = np.maximum(z[n_j2:n_land], 0.0)
-        return cost + w_env * float(ex_env @ ex_env)
+        cost += w_env * float(ex_env @ ex_env)
+        if n_contact:
+            s_c = a_mat[n_land : n_land + n_contact] @ w + z0[n_land : n_land + n_contact]
+            cost += contact_cost(s_c, contact_weight, contact_tau0)[0]
+        return cost
 
     return WhitenedObjective(
         fun=fun,
@@ -187,6 +203,9 @@ def _fused(
     n_j2: int,
     tilt_weight: FloatArray,
     w_env: float,
+    contact_weight: FloatArray,
+    contact_tau0: float,
+    contact_inv_width: float,
     w_soft: float,
     rows: WhitenedRows,
     ridge: float,
@@ -194,13 +213,16 @@ def _fused(
     """The evaluation closure of :func:`whitened_objective` (the hot loop: ~25 numpy calls)."""
     n_p = n_j2 // 2
     has_env = w_env > 0.0
-    n_conv0 = n_j2 + (n_p if has_env else 0)  # first soft-limit row
+    n_env1 = n_j2 + (n_p if has_env else 0)
+    n_contact = contact_weight.shape[0]
+    n_conv0 = n_env1 + n_contact  # first soft-limit row
+    neg_inv_w = -contact_inv_width
     pos_t = rows.pos_t
     # dJ2/dw = Gw_pᵀ (dJ2/ds · ds/dp): ds/dp = -slope of the active branch (z̃ = deck - p), times alpha_L tilt²
     (slope_u, _), (slope_l, _) = branch_coefficients(0.0)
     dsdp_w_upper = -slope_u * tilt_weight
     dsdp_w_lower = -slope_l * tilt_weight
-    env_t2 = 2.0 * w_env * a_t[:, n_j2:n_conv0]
+    env_t2 = 2.0 * w_env * a_t[:, n_j2:n_env1]
     soft_t2 = rows.soft_t_2w
     lim = rows.soft_lim
     r_inv_t = rows.r_inv_t
@@ -219,11 +241,15 @@ def _fused(
             cost += float(f @ tilt_weight)
             grad += pos_t @ ((f - f * f) * np.where(s_u <= s_l, dsdp_w_upper, dsdp_w_lower))
         if has_env:
-            e = z[n_j2:n_conv0]
+            e = z[n_j2:n_env1]
             if peak(e) > 0.0:
                 ex_env = np.maximum(e, 0.0)
                 cost += w_env * float(ex_env @ ex_env)
                 grad += env_t2 @ ex_env
+        if n_contact:  # s_c = (z̃ - contact)/width, z̃ = deck - p: ds_c/dp = -1/width
+            j_c, dj_ds = contact_cost(z[n_env1:n_conv0], contact_weight, contact_tau0)
+            cost += j_c
+            grad += pos_t @ (dj_ds * neg_inv_w)
         if w_soft > 0.0:
             va_u = z[n_conv0:]
             excess = np.abs(va_u) - lim

@@ -34,6 +34,8 @@ def _case(
             h_d_m=float(rng.uniform(0.3, 1.5)),
             w_envelope=CFG.w_touchdown_envelope if landing_kind == 2 else 0.0,
             deck_vz_ned_m_s=np.gradient(deck, CFG.dt_pred_s) if landing_kind == 2 else None,
+            alpha_contact=1e5 if landing_kind == 2 else 0.0,
+            contact_height_m=CFG.gear_height_m,
         )
     # from 3 m above to just below the deck, at up to 3 m/s either way
     s0 = np.array([-rng.uniform(-0.1, 3.0), rng.uniform(-3.0, 3.0), rng.uniform(-5.0, 5.0)])
@@ -75,15 +77,16 @@ def _assert_same(
     input_scale=st.sampled_from([0.5, 5.0, 40.0]),
 )
 def test_fused_objective_equals_cost_grad(seed: int, landing_kind: int, input_scale: float) -> None:
-    """Value and gradient to 1e-9 with J2 on or off, with or without the envelope, with soft limits
+    """Value and gradient to 1e-9 with J2 on or off, with or without the envelope and the contact-tilt
+    term, with soft limits
     and input bounds inactive (small inputs) or active (40 m/s³ jerks)."""
     _assert_same(SETUP.z, *_case(seed, landing_kind, input_scale))
 
 
 def test_the_cases_exercise_every_term() -> None:
-    """The random cases reach the soft limits, the input bounds, the envelope and both branches of
-    eq. 18 (else the equality test above could pass with a term missing)."""
-    seen = {"soft": False, "bound": False, "envelope": False, "lower branch": False}
+    """The random cases reach the soft limits, the input bounds, the envelope, a contact within the
+    horizon and both branches of eq. 18 (else the equality test above could pass with a term missing)."""
+    seen = {"soft": False, "bound": False, "envelope": False, "lower branch": False, "contact": False}
     for seed in range(40):
         s0, _ref, _, landing, u = _case(seed, 2, 40.0 if seed % 2 else 5.0)
         assert landing is not None
@@ -94,6 +97,9 @@ def test_the_cases_exercise_every_term() -> None:
         excess = y[N_P : 2 * N_P] - landing.envelope_speed_m_s() - CFG.touchdown_envelope_gain_1_s * z_tilde
         seen["envelope"] |= bool(np.any(excess > 0.0))
         seen["lower branch"] |= bool(np.any(z_tilde < 0.15))
+        # the contact term's value moves: the plan crosses the contact height within the horizon
+        gear = z_tilde - CFG.gear_height_m
+        seen["contact"] |= bool(gear[0] > 0.05 and np.any(gear < -0.05))
     assert all(seen.values()), seen
 
 
