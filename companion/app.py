@@ -250,7 +250,7 @@ class CompanionApp:
         self._frame_ready = asyncio.Event()
         self._track = TrackState()
         self._vision_ctx = make_context(cfg.camera, cfg.vision)
-        self._detector = TagDetector()
+        self._detector = TagDetector(self._vision_ctx.detector_settings)
         # the event loop (setpoint stream, telemetry) keeps the process's priority; the CPU-heavy
         # workers run nicer, so on a busy computer the stream gets the core first
         self._vision_pool = _worker_pool("vision", _VISION_NICE)

@@ -161,7 +161,7 @@ class _Episode:
         self.track: TrackState | None = None
         if spec.fidelity == "render":
             self.vision = make_context(self.cfg.camera, self.cfg.vision)
-            self.detector = TagDetector()
+            self.detector = TagDetector(self.vision.detector_settings)
             self.track = TrackState()
 
     # -- perception ------------------------------------------------------------------------

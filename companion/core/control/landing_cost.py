@@ -73,30 +73,31 @@ def landing_f(z_tilde_m: FloatArray, h_d_m: float) -> tuple[FloatArray, FloatArr
     return f, df_ds * ds, d2f_ds2 * ds * ds
 
 
-CONTACT_SOFTMIN_SHARPNESS = 4.0  # kappa of the running soft minimum below, per unit of s_c
-_CONTACT_CLIP = 40.0  # |s_c| beyond this is saturated (sig' < 1e-17): clipped to keep exp() finite
+_STEP_INDEX = np.arange(100_000)
+CONTACT_ACTIVE_S = 20.0  # a plan whose s_c stays above this never nears the deck: J_c = 0 (to ~1e-8 tau)
 
 
-def contact_cost(s_c: FloatArray, d: FloatArray, tau0: float) -> tuple[float, FloatArray]:
+def contact_cost(s_c: FloatArray, d: FloatArray, tau0: float) -> tuple[float, FloatArray | None]:
     """The contact-tilt term (our addition to the paper) and its derivative in ``s_c``.
 
-    ``s_c``: (M_p,) = (z̃_m - contact)/width, the gear's scaled height above the deck. The lowest
-    height reached so far, S_m = softmin_(j<=m) s_j = -log Σ_(j<=m) exp(-kappa s_j) / kappa, gives
-    P_m = sig(S_m), the smooth probability that the gear has not met the deck by step m: P_(m-1) - P_m
-    >= 0 weights the step where the plan first reaches the deck, whatever its descent rate, and a plan
-    that dips and climbs again gains nothing. (A product of per-step sigmoids would count a slow
-    descent's contact several steps early.) With tau the weighted tilt² per step,
-    J_c = Σ_m tau_m (P_(m-1) - P_m) = tau_0 + Σ_m d_m P_m (summed by parts; ``d`` and ``tau0`` from
-    :meth:`LandingTerm.contact_differences`), 0 for a plan that stays above the deck.
-    Returns (J_c, dJ_c/ds_c (M_p,)); dS_m/ds_j = exp(-kappa s_j) / Σ_(i<=m) exp(-kappa s_i) for j <= m.
+    ``s_c``: (M_p,) = (z̃_m - contact)/width, the gear's scaled height above the deck. With the lowest
+    height reached so far S_m = min_(j<=m) s_j, P_m = sig(S_m) is the smooth indicator that the gear
+    has not met the deck by step m: P_(m-1) - P_m >= 0 weights the step where the plan first reaches
+    the deck, whatever its descent rate, and a plan that dips and climbs again gains nothing. (A
+    product of per-step sigmoids would count a slow descent's contact several steps early; a smooth
+    running minimum costs twice the time per evaluation and landed the same in the numerical
+    benchmark.) With tau the weighted tilt² per step, J_c = Σ_m tau_m (P_(m-1) - P_m) = tau_0 +
+    Σ_m d_m P_m (summed by parts; ``d`` and ``tau0`` from :meth:`LandingTerm.contact_differences`),
+    0 for a plan that stays above the deck. Returns (J_c, dJ_c/ds_c (M_p,)): step m's d_m sig'(S_m)
+    goes to the step that set its running minimum (a kink where the minimum changes hands, as in a
+    max()). A plan whose gear stays above ``CONTACT_ACTIVE_S`` widths (0.4 m at 0.02 m) gives (0, None):
+    the terms telescope to zero (the waiting plans, most of the solver's evaluations).
     """
-    kappa = CONTACT_SOFTMIN_SHARPNESS
-    s = np.clip(s_c, -_CONTACT_CLIP, _CONTACT_CLIP)
-    e = -kappa * s
-    acc = np.logaddexp.accumulate(e)
-    p = expit(-acc / kappa)
+    if float(s_c.min()) > CONTACT_ACTIVE_S:
+        return 0.0, None
+    low = np.minimum.accumulate(s_c)
+    p = expit(low)
     dp = d * p
-    q = d * (p - p * p) * np.exp(-acc)  # dJ/dS_m · exp(-acc_m)
-    tail = np.cumsum(q[::-1])[::-1]
-    grad = np.where(np.abs(s_c) < _CONTACT_CLIP, np.exp(e) * tail, 0.0)
+    setter = np.maximum.accumulate(np.where(s_c <= low, _STEP_INDEX[: s_c.shape[0]], 0))
+    grad = np.bincount(setter, weights=dp - dp * p, minlength=s_c.shape[0])
     return tau0 + float(dp.sum()), np.asarray(grad, dtype=np.float64)

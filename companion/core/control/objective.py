@@ -193,8 +193,9 @@ class AxisProblem:
                     landing.alpha_contact * landing.contact_differences(),
                     landing.alpha_contact * float(landing.tilt_sq_rad2[0]),
                 )
-                cost += j_c
-                gy[:n_p] -= dj_ds / landing.contact_width_m
+                if dj_ds is not None:
+                    cost += j_c
+                    gy[:n_p] -= dj_ds / landing.contact_width_m
         grad = lifted.g.T @ gy + 2.0 * wt.w_dinput * (lifted.diff.T @ h)
         if bound_grad is not None:
             grad += bound_grad

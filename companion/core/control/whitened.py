@@ -248,8 +248,9 @@ def _fused(
                 grad += env_t2 @ ex_env
         if n_contact:  # s_c = (z̃ - contact)/width, z̃ = deck - p: ds_c/dp = -1/width
             j_c, dj_ds = contact_cost(z[n_env1:n_conv0], contact_weight, contact_tau0)
-            cost += j_c
-            grad += pos_t @ (dj_ds * neg_inv_w)
+            if dj_ds is not None:
+                cost += j_c
+                grad += pos_t @ (dj_ds * neg_inv_w)
         if w_soft > 0.0:
             va_u = z[n_conv0:]
             excess = np.abs(va_u) - lim

@@ -71,6 +71,7 @@ def test_contact_derivative_matches_finite_differences(seed: int) -> None:
     s_c = rng.normal(scale=3.0, size=30)
     d, tau0 = rng.normal(size=30), float(rng.uniform(0, 1))
     _, grad = contact_cost(s_c, d, tau0)
+    assert grad is not None
     eps = 1e-6
     fd = [
         (contact_cost(s_c + eps * e, d, tau0)[0] - contact_cost(s_c - eps * e, d, tau0)[0]) / (2 * eps)
