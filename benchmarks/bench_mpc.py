@@ -168,10 +168,10 @@ def _print_gaps(rel_gap: np.ndarray, rel_gap_same: np.ndarray) -> None:
     print(
         f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
         f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems "
-        "(production's J includes its touchdown envelope, the paper-like J has none)"
+        "(production's J includes its touchdown envelope and contact-tilt term, the paper-like J has neither)"
     )
     print(
-        "  same objective (J1 + J2, production's envelope off too): median "
+        "  same objective (J1 + J2, production's envelope and contact term off too): median "
         f"{100 * np.median(rel_gap_same):+.2f} %, worse than paper-like by >1 % on "
         f"{100 * np.mean(rel_gap_same > 0.01):.0f} % of problems"
     )
@@ -180,9 +180,9 @@ def _print_gaps(rel_gap: np.ndarray, rel_gap_same: np.ndarray) -> None:
 def _main(args: argparse.Namespace) -> int:
     cfg = ControlConfig()
     setup = build_setup(cfg)
-    # the paper-like formulation has no touchdown envelope: its J is J1 + J2 only, so the like-for-like
-    # quality check also solves each problem with production's envelope off (untimed)
-    setup_paper_objective = build_setup(replace(cfg, w_touchdown_envelope=0.0))
+    # the paper-like formulation has no touchdown envelope or contact term: its J is J1 + J2 only, so the
+    # like-for-like quality check also solves each problem with production's additions off (untimed)
+    setup_paper_objective = build_setup(replace(cfg, w_touchdown_envelope=0.0, alpha_contact=0.0))
     load_start = os.getloadavg()[0]
     print(
         f"mpc: {args.problems} problems from harsh-sea MPC-NE landings (seed {args.seed}); production x"

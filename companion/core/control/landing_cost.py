@@ -98,6 +98,10 @@ def contact_cost(s_c: FloatArray, d: FloatArray, tau0: float) -> tuple[float, Fl
     low = np.minimum.accumulate(s_c)
     p = expit(low)
     dp = d * p
-    setter = np.maximum.accumulate(np.where(s_c <= low, _STEP_INDEX[: s_c.shape[0]], 0))
-    grad = np.bincount(setter, weights=dp - dp * p, minlength=s_c.shape[0])
+    weights = dp - dp * p
+    sets_min = s_c <= low
+    if sets_min.all():  # a plan going only down: every step sets its own minimum
+        return tau0 + float(dp.sum()), weights
+    setter = np.maximum.accumulate(np.where(sets_min, _STEP_INDEX[: s_c.shape[0]], 0))
+    grad = np.bincount(setter, weights=weights, minlength=s_c.shape[0])
     return tau0 + float(dp.sum()), np.asarray(grad, dtype=np.float64)

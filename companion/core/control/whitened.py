@@ -163,7 +163,7 @@ def whitened_objective(
         w_env=w_env,
         contact_weight=contact_weight,
         contact_tau0=contact_tau0,
-        contact_inv_width=1.0 / landing.contact_width_m if landing is not None else 0.0,
+        contact_dsdp=-1.0 / landing.contact_width_m if landing is not None else 0.0,
         w_soft=wt.w_soft,
         rows=rows,
         ridge=problem.ridge,
@@ -205,7 +205,7 @@ def _fused(
     w_env: float,
     contact_weight: FloatArray,
     contact_tau0: float,
-    contact_inv_width: float,
+    contact_dsdp: float,
     w_soft: float,
     rows: WhitenedRows,
     ridge: float,
@@ -216,7 +216,6 @@ def _fused(
     n_env1 = n_j2 + (n_p if has_env else 0)
     n_contact = contact_weight.shape[0]
     n_conv0 = n_env1 + n_contact  # first soft-limit row
-    neg_inv_w = -contact_inv_width
     pos_t = rows.pos_t
     # dJ2/dw = Gw_pᵀ (dJ2/ds · ds/dp): ds/dp = -slope of the active branch (z̃ = deck - p), times alpha_L tilt²
     (slope_u, _), (slope_l, _) = branch_coefficients(0.0)
@@ -250,7 +249,7 @@ def _fused(
             j_c, dj_ds = contact_cost(z[n_env1:n_conv0], contact_weight, contact_tau0)
             if dj_ds is not None:
                 cost += j_c
-                grad += pos_t @ (dj_ds * neg_inv_w)
+                grad += pos_t @ (dj_ds * contact_dsdp)
         if w_soft > 0.0:
             va_u = z[n_conv0:]
             excess = np.abs(va_u) - lim

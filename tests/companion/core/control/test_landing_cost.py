@@ -65,10 +65,13 @@ def test_contact_term_is_the_tilt_where_the_gear_first_meets_the_deck() -> None:
     assert abs(_contact_j(dip_and_climb, tilt_sq) - tilt_sq[80]) < 0.03 * tilt_sq[80]
 
 
-@given(st.integers(min_value=0, max_value=2**32 - 1))
-def test_contact_derivative_matches_finite_differences(seed: int) -> None:
+@given(st.integers(min_value=0, max_value=2**32 - 1), st.booleans())
+def test_contact_derivative_matches_finite_differences(seed: int, descending: bool) -> None:
+    """Both paths: a plan going only down, and one that climbs in between."""
     rng = np.random.default_rng(seed)
     s_c = rng.normal(scale=3.0, size=30)
+    if descending:
+        s_c = np.sort(s_c)[::-1] + 0.01 * np.arange(30)[::-1]  # strictly decreasing
     d, tau0 = rng.normal(size=30), float(rng.uniform(0, 1))
     _, grad = contact_cost(s_c, d, tau0)
     assert grad is not None
