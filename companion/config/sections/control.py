@@ -43,13 +43,7 @@ class ControlConfig:
         40, unit="-", min=1, max=1000, description="Control horizon M_c: free inputs (eq. 16)"
     )
     alpha_l: float = param(
-        600.0,
-        unit="1/rad^2",
-        min=0.0,
-        max=1e6,
-        description="Weight of the landing cost J2 (eq. 16; the paper: 1200). Half the paper's with the "
-        "contact-tilt term beside it (alpha_contact): J2 then keeps the drone waiting and the contact "
-        "term times the touchdown",
+        1200.0, unit="1/rad^2", min=0.0, max=1e6, description="Weight of the landing cost J2 (eq. 16)"
     )
     h_d_m: float = param(
         0.35,
@@ -146,15 +140,18 @@ class ControlConfig:
         "descent faster than touchdown_speed_m_s + gain * height above the deck is penalised while landing",
     )
     alpha_contact: float = param(
-        50000.0,
+        0.0,
         unit="1/rad^2",
         min=0.0,
         max=1e7,
         description="Weight of the contact-tilt term (not in the paper; 0 = off): alpha_contact times the "
         "predicted deck tilt^2 at the moment the landing gear reaches the deck, smoothed over "
-        "contact_width_m of height and independent of the descent rate. Harsh numerical landings, 40 "
-        "seeds: median tilt 4.45 deg without it (alpha_l 1200), 3.52 deg with 5e4 (alpha_l 600), the "
-        "same median time to touchdown (9.8 s); 7e4 gave 2.86 deg but 15.6 s",
+        "contact_width_m of height and independent of the descent rate. With 5e4 and alpha_l 600 the "
+        "numerical benchmark lands better (harsh, 200 landings: median tilt 3.04 deg against 4.71, "
+        "100 % within 10 deg) and the fast SITL too, but at render fidelity the drone waits longer "
+        "low over the deck, where the pad leaves the camera's view: aborts per landing 0.45 -> 1.40 "
+        "and 80 % -> 55 % landed within 30 s of the gate (20 seeds). Off until the camera sees the "
+        "pad's centre below 1 m",
     )
     contact_width_m: float = param(
         0.02,
