@@ -168,7 +168,8 @@ def _print_gaps(rel_gap: np.ndarray, rel_gap_same: np.ndarray) -> None:
     print(
         f"production J vs paper-like J on the same problem: median {100 * np.median(rel_gap):+.2f} %, "
         f"worse than paper-like by >1 % on {100 * np.mean(rel_gap > 0.01):.0f} % of problems "
-        "(production's J includes its touchdown envelope and contact-tilt term, the paper-like J has neither)"
+        "(production's J includes its touchdown envelope and, when on, the contact-tilt term; the paper-like "
+        "J has neither)"
     )
     print(
         "  same objective (J1 + J2, production's envelope and contact term off too): median "
