@@ -7,7 +7,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from companion.config.loader import config_from_mapping, config_to_mapping
@@ -139,6 +139,7 @@ def test_landing_in_the_sea_misses() -> None:
     vd=st.floats(0.0, 3.0),
     vn=st.floats(-2.0, 2.0),
 )
+@example(x=0.0, y=-1.0, roll=-0.509388527006819, pitch=0.0, vd=0.0, vn=0.0)  # on the pad's edge
 def test_classification_follows_the_documented_order(
     x: float, y: float, roll: float, pitch: float, vd: float, vn: float
 ) -> None:
@@ -169,7 +170,10 @@ def test_classification_follows_the_documented_order(
         pad_size_m=2.0,
     )
     assert td.offset_pad_xy_m == pytest.approx((x, y), abs=1e-9)
-    if abs(x) > 1.0 or abs(y) > 1.0:
+    # the pad's edge is decided on the offset the classifier measured (x, y to 1e-9): a point generated
+    # exactly on the edge (|y| = 1.0) lands 2e-16 either side of it after the rotation
+    off_x, off_y = td.offset_pad_xy_m
+    if abs(off_x) > 1.0 or abs(off_y) > 1.0:
         assert td.outcome == ContactOutcome.MISSED
     elif td.deck_tilt_rad > cfg.contact_max_tilt_rad or td.rel_normal_speed_m_s > cfg.contact_max_impact_m_s:
         assert td.outcome == ContactOutcome.TIPPED
