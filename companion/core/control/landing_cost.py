@@ -73,7 +73,6 @@ def landing_f(z_tilde_m: FloatArray, h_d_m: float) -> tuple[FloatArray, FloatArr
     return f, df_ds * ds, d2f_ds2 * ds * ds
 
 
-_STEP_INDEX = np.arange(100_000)
 CONTACT_ACTIVE_S = 20.0  # a plan whose s_c stays above this never nears the deck: J_c = 0 (to ~1e-8 tau)
 
 
@@ -87,7 +86,7 @@ def contact_cost(s_c: FloatArray, d: FloatArray, tau0: float) -> tuple[float, Fl
     product of per-step sigmoids would count a slow descent's contact several steps early; a smooth
     running minimum costs twice the time per evaluation and landed the same in the numerical
     benchmark.) With tau the weighted tilt² per step, J_c = Σ_m tau_m (P_(m-1) - P_m) = tau_0 +
-    Σ_m d_m P_m (summed by parts; ``d`` and ``tau0`` from :meth:`LandingTerm.contact_differences`),
+    Σ_m d_m P_m (summed by parts; ``d`` and ``tau0`` from :meth:`LandingTerm.contact_weights`),
     0 for a plan that stays above the deck. Returns (J_c, dJ_c/ds_c (M_p,)): step m's d_m sig'(S_m)
     goes to the step that set its running minimum (a kink where the minimum changes hands, as in a
     max()). A plan whose gear stays above ``CONTACT_ACTIVE_S`` widths (0.4 m at 0.02 m) gives (0, None):
@@ -102,6 +101,6 @@ def contact_cost(s_c: FloatArray, d: FloatArray, tau0: float) -> tuple[float, Fl
     sets_min = s_c <= low
     if sets_min.all():  # a plan going only down: every step sets its own minimum
         return tau0 + float(dp.sum()), weights
-    setter = np.maximum.accumulate(np.where(sets_min, _STEP_INDEX[: s_c.shape[0]], 0))
+    setter = np.maximum.accumulate(np.where(sets_min, np.arange(s_c.shape[0]), 0))
     grad = np.bincount(setter, weights=weights, minlength=s_c.shape[0])
     return tau0 + float(dp.sum()), np.asarray(grad, dtype=np.float64)

@@ -83,18 +83,16 @@ class LandingTerm:
     contact_height_m: float = 0.2
     contact_width_m: float = 0.02
 
-    def contact_differences(self) -> FloatArray:
-        """d (M_p,) of the contact-tilt term: d_m = tau_(m+1) - tau_m, d_(M_p - 1) = -tau_(M_p - 1).
-
-        With P_m = Π_(j<=m) sig(s_j) the probability that the gear has not met the deck by step m,
-        J_contact = alpha_contact · Σ_m tau_m (P_(m-1) - P_m) = alpha_contact · (tau_0 + Σ_m d_m P_m)
-        (summed by parts): the tilt² where the plan first reaches the deck, 0 without contact.
+    def contact_weights(self) -> tuple[FloatArray, float]:
+        """(alpha_contact·d (M_p,), alpha_contact·tau_0) of the contact-tilt term, d_m = tau_(m+1) - tau_m
+        and d_(M_p - 1) = -tau_(M_p - 1) with tau the tilt² per step: the coefficients of
+        J_c = alpha_contact·(tau_0 + Σ_m d_m P_m) (:func:`companion.core.control.landing_cost.contact_cost`).
         """
         tau = self.tilt_sq_rad2
         d = np.empty_like(tau)
         d[:-1] = tau[1:] - tau[:-1]
         d[-1] = -tau[-1]
-        return d
+        return self.alpha_contact * d, self.alpha_contact * float(tau[0])
 
     def envelope_speed_m_s(self) -> FloatArray | float:
         """The allowed descent rate at zero height: v_td plus the deck's own heave rate, (M_p,) or scalar."""
@@ -189,9 +187,7 @@ class AxisProblem:
                 gy[:n_p] += 2.0 * landing.w_envelope * k * ex_env
             if landing.alpha_contact > 0.0:
                 j_c, dj_ds = contact_cost(
-                    (z_tilde - landing.contact_height_m) / landing.contact_width_m,
-                    landing.alpha_contact * landing.contact_differences(),
-                    landing.alpha_contact * float(landing.tilt_sq_rad2[0]),
+                    (z_tilde - landing.contact_height_m) / landing.contact_width_m, *landing.contact_weights()
                 )
                 if dj_ds is not None:
                     cost += j_c

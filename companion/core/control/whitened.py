@@ -144,8 +144,7 @@ def whitened_objective(
             inv_w = 1.0 / landing.contact_width_m
             blocks_t.append(-inv_w * rows.pos_t)
             offsets.append((zt0 - landing.contact_height_m) * inv_w)
-            contact_weight = landing.alpha_contact * landing.contact_differences()
-            contact_tau0 = landing.alpha_contact * float(landing.tilt_sq_rad2[0])
+            contact_weight, contact_tau0 = landing.contact_weights()
     blocks_t.append(rows.soft_t)
     offsets += [y0[n_p:], np.zeros(n_c)]
     a_t = np.concatenate(blocks_t, axis=1)  # (M_c, n_rows)

@@ -47,8 +47,10 @@ def test_derivatives_match_finite_differences(z: float, h_d: float) -> None:
 
 
 def _contact_j(heights_m: np.ndarray, tilt_sq: np.ndarray, width_m: float = 0.02) -> float:
-    term = LandingTerm(deck_z_ned_m=np.zeros_like(tilt_sq), tilt_sq_rad2=tilt_sq, alpha_l=0.0, h_d_m=0.35)
-    return contact_cost(heights_m / width_m, term.contact_differences(), float(tilt_sq[0]))[0]
+    term = LandingTerm(
+        deck_z_ned_m=np.zeros_like(tilt_sq), tilt_sq_rad2=tilt_sq, alpha_l=0.0, h_d_m=0.35, alpha_contact=1.0
+    )
+    return contact_cost(heights_m / width_m, *term.contact_weights())[0]
 
 
 def test_contact_term_is_the_tilt_where_the_gear_first_meets_the_deck() -> None:
