@@ -84,7 +84,9 @@ def test_rendered_tags_are_official_orientation_per_reference_detector() -> None
     for d in dets:
         expected = _projected(d.tag_id, r, t)[[3, 2, 1, 0]] + 0.5
         err = np.abs(np.asarray(d.corners) - expected).max()
-        assert err < 0.5, f"tag {d.tag_id}: corners differ by {err:.2f} px from the official orientation"
+        # a misread orientation puts corners a tag side (>= 40 px here) away; pupil's corner
+        # refinement sits up to ~0.8 px off ours at the default mount's 90 deg image rotation
+        assert err < 1.0, f"tag {d.tag_id}: corners differ by {err:.2f} px from the official orientation"
 
 
 def test_lens_distortion_moves_corners_as_the_camera_model_says() -> None:

@@ -5,10 +5,17 @@ renderer. Camera frame is OpenCV's: x right, y down (in the image), z along the 
 Nominal mounting looks straight down with the image top towards the drone's nose, i.e.
 x_cam = y_body (right), y_cam = -x_body (backwards), z_cam = z_body (down); the mount angles rotate
 the camera away from that nominal orientation (see companion.core.vision.geometry).
+
+The default mounting turns the camera 90 deg about the body's down axis, so the image's long side
+(1920 px, +-34 deg at f = 1400 px) runs fore-aft and its short side (+-21 deg) across. A drone holding
+station in a headwind flies pitched 8-18 deg nose-down, which swings the pad up to 28-47 deg ahead of
+the optical axis low over the deck (render campaign traces, 2026-12-15): the fore-aft axis is where the
+field of view runs out.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from companion.config.schema import param
@@ -41,14 +48,15 @@ class CameraConfig:
         description="Camera optical centre in the body frame (forward, right, down)",
     )
     mount_rpy_rad: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0),
+        (0.0, 0.0, math.pi / 2.0),
         unit="rad",
         min=-3.2,
         max=3.2,
         length=3,
         description=(
             "Z-Y-X rotation in body axes applied on top of the nominal straight-down mounting: "
-            "R_body_cam = Rzyx(roll, pitch, yaw) @ R_nominal"
+            "R_body_cam = Rzyx(roll, pitch, yaw) @ R_nominal. The default yaw of 90 deg puts the "
+            "image's long side fore-aft, the axis a drone pitches along in a headwind"
         ),
     )
     camera_info_yaml: str = param(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,14 +18,24 @@ angle = st.floats(-0.6, 0.6)
 heading = st.floats(-3.1, 3.1)
 
 
-def test_level_drone_sees_pad_forward_at_image_top() -> None:
+def test_nominal_mount_sees_pad_forward_at_image_top() -> None:
     # drone level, heading north, 5 m above the pad (camera 0.1 m below the body)
-    r, t = pad_pose_in_camera((0.0, 0.0, -5.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), CAM)
+    nominal = dataclasses.replace(CAM, mount_rpy_rad=(0.0, 0.0, 0.0))
+    r, t = pad_pose_in_camera((0.0, 0.0, -5.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), nominal)
     np.testing.assert_allclose(t, [0.0, 0.0, 5.0], atol=1e-12)
     forward_in_cam = r @ np.array([1.0, 0.0, 0.0])
     starboard_in_cam = r @ np.array([0.0, 1.0, 0.0])
     np.testing.assert_allclose(forward_in_cam, [0.0, -1.0, 0.0], atol=1e-12)  # up in the image
     np.testing.assert_allclose(starboard_in_cam, [1.0, 0.0, 0.0], atol=1e-12)  # right in the image
+
+
+def test_default_mount_puts_the_long_image_side_fore_aft() -> None:
+    # the default camera is turned 90 deg about body down: the nose is to the image's left, the
+    # 1920 px side, where a headwind's nose-down pitch swings the pad
+    r, _ = pad_pose_in_camera((0.0, 0.0, -5.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), CAM)
+    assert CAM.width_px > CAM.height_px
+    np.testing.assert_allclose(r @ np.array([1.0, 0.0, 0.0]), [-1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(r @ np.array([0.0, 1.0, 0.0]), [0.0, -1.0, 0.0], atol=1e-12)
 
 
 @settings(max_examples=60, deadline=None)

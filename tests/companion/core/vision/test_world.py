@@ -155,7 +155,9 @@ def test_noise_estimate_is_finite_and_includes_the_attitude_error() -> None:
     assert obs.tilt_noise_rad == pytest.approx(0.003, rel=1e-9)
     assert obs.pos_noise_m == pytest.approx(math.sqrt(1e-4 + (0.003 * 9.9) ** 2), rel=1e-3)
     noisy = deck_observation(_pose(r, t), _uav(0.0), CAM, cov_rvec_tvec=np.diag([1e-4] * 3 + [1e-4] * 3))
-    assert noisy.tilt_noise_rad > 0.008  # ~ sqrt(1e-4) rad of PnP tilt noise dominates
+    # 1e-2 rad of Rodrigues-vector noise dominates the 0.003 rad attitude error; at the default
+    # mount's 90 deg base rotation the vector's change maps to ~0.7x that rotation (its Jacobian)
+    assert noisy.tilt_noise_rad > 0.006
     fallback = deck_observation(_pose(r, t), _uav(0.0), CAM, cov_rvec_tvec=np.full((6, 6), np.nan))
     assert math.isfinite(fallback.tilt_noise_rad)
     assert fallback.tilt_noise_rad > 0.02
