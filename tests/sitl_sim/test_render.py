@@ -80,13 +80,17 @@ def test_rendered_tags_are_official_orientation_per_reference_detector() -> None
     r, t = _pose(2.0)
     img = render_pad_image(CAM, VISION, r, t)
     dets = apriltags.Detector(families="tag36h11").detect(img)
-    assert len(dets) >= 4
+    inside = []  # a tag cut by the image border is still decoded, its corners extrapolated
     for d in dets:
         expected = _projected(d.tag_id, r, t)[[3, 2, 1, 0]] + 0.5
+        if (expected.min(axis=0) > 2.0).all() and (
+            expected.max(axis=0) < [CAM.width_px - 2, CAM.height_px - 2]
+        ).all():
+            inside.append((d, expected))
+    assert len(inside) >= 4
+    for d, expected in inside:
         err = np.abs(np.asarray(d.corners) - expected).max()
-        # a misread orientation puts corners a tag side (>= 40 px here) away; pupil's corner
-        # refinement sits up to ~0.8 px off ours at the default mount's 90 deg image rotation
-        assert err < 1.0, f"tag {d.tag_id}: corners differ by {err:.2f} px from the official orientation"
+        assert err < 0.5, f"tag {d.tag_id}: corners differ by {err:.2f} px from the official orientation"
 
 
 def test_lens_distortion_moves_corners_as_the_camera_model_says() -> None:

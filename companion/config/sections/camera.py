@@ -6,8 +6,11 @@ Nominal mounting looks straight down with the image top towards the drone's nose
 x_cam = y_body (right), y_cam = -x_body (backwards), z_cam = z_body (down); the mount angles rotate
 the camera away from that nominal orientation (see companion.core.vision.geometry).
 
-The default mounting turns the camera 90 deg about the body's down axis, so the image's long side
-(1920 px, +-34 deg at f = 1400 px) runs fore-aft and its short side (+-21 deg) across. A drone holding
+The default mounting turns the camera -90 deg about the body's down axis, so the image's long side
+(1920 px, +-34 deg at f = 1400 px) runs fore-aft and its short side (+-21 deg) across, and the camera
+axes are the body axes (x forward = image right, y starboard = image down). The sign matters: with
++90 deg a level drone over a pad heading its way sees the pad rotated by 180 deg, where the Rodrigues
+vectors of PnP sit at |r| = pi and their conversion from a matrix loses precision. A drone holding
 station in a headwind flies pitched 8-18 deg nose-down, which swings the pad up to 28-47 deg ahead of
 the optical axis low over the deck (render campaign traces, 2026-12-15): the fore-aft axis is where the
 field of view runs out.
@@ -48,15 +51,16 @@ class CameraConfig:
         description="Camera optical centre in the body frame (forward, right, down)",
     )
     mount_rpy_rad: tuple[float, ...] = param(
-        (0.0, 0.0, math.pi / 2.0),
+        (0.0, 0.0, -math.pi / 2.0),
         unit="rad",
         min=-3.2,
         max=3.2,
         length=3,
         description=(
             "Z-Y-X rotation in body axes applied on top of the nominal straight-down mounting: "
-            "R_body_cam = Rzyx(roll, pitch, yaw) @ R_nominal. The default yaw of 90 deg puts the "
-            "image's long side fore-aft, the axis a drone pitches along in a headwind"
+            "R_body_cam = Rzyx(roll, pitch, yaw) @ R_nominal. The default yaw of -90 deg puts the "
+            "image's long side fore-aft (camera axes = body axes), the axis a drone pitches along "
+            "in a headwind"
         ),
     )
     camera_info_yaml: str = param(

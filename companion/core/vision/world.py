@@ -18,7 +18,7 @@ import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from companion.config.sections.camera import CameraConfig
-from companion.core.frames import Vec3
+from companion.core.frames import Vec3, rotation_ned_from_body
 from companion.core.records import DeckObservation, PadPoseInCamera, UavState
 from companion.core.vision.errors import RejectReason, VisionRejection
 from companion.core.vision.geometry import camera_pose_in_world, rpy_from_rotation
@@ -36,20 +36,26 @@ def _sample_time(sample: UavState) -> float:
     return sample.t_s
 
 
-def _slerp_zyx(a: UavState, b: UavState, w: float) -> FloatArray:
-    """Z-Y-X angles (yaw, pitch, roll) of ``R_a exp(w log(R_a^T R_b))``, 0 <= w <= 1.
-
-    The arithmetic of ``scipy.spatial.transform.Slerp([0, 1], [R_a, R_b])([w])`` (same operations,
-    bit for bit; a test checks it), done on the pair at once: building a ``Slerp`` per frame costs
-    several times more in scipy's per-call overhead than the rotations themselves.
+def _slerp_rpy(a: UavState, b: UavState, w: float) -> tuple[float, float, float]:
+    """Z-Y-X angles (roll, pitch, yaw) of ``R_a exp(w log(R_a^T R_b))``, 0 <= w <= 1: the attitude
+    slerp, the same rotation as scipy's ``Slerp([0, 1], [R_a, R_b])([w])`` to ~1e-15 rad (a test
+    checks it). scipy's ``Rotation`` costs ~0.4 ms a call in per-call overhead for this two-rotation
+    problem (12 % of a fast-fidelity landing), so the usual case, samples less than 90 deg apart, takes
+    the logarithm from the matrix directly (angle atan2(|s|, c) about s, with s the axial vector of
+    (R - R^T)/2 and c = (tr R - 1)/2; exact down to zero angle, where OpenCV's Rodrigues rounds a
+    rotation under 1e-5 rad to none) and the exponential from OpenCV; larger steps go to scipy.
     """
-    rots = Rotation.from_euler(
-        "ZYX", [[a.yaw_rad, a.pitch_rad, a.roll_rad], [b.yaw_rad, b.pitch_rad, b.roll_rad]]
-    )
-    rotvec = (rots.inv() * rots[::-1]).as_rotvec()  # row 0: log(R_a^T R_b)
-    step = np.zeros((2, 3))
-    step[0] = rotvec[0] * w
-    return np.asarray((rots * Rotation.from_rotvec(step)).as_euler("ZYX")[0], dtype=np.float64)
+    r_a = rotation_ned_from_body(a.roll_rad, a.pitch_rad, a.yaw_rad)
+    r_ab = r_a.T @ rotation_ned_from_body(b.roll_rad, b.pitch_rad, b.yaw_rad)
+    c = 0.5 * (float(r_ab[0, 0] + r_ab[1, 1] + r_ab[2, 2]) - 1.0)
+    if c <= 0.0:
+        log_ab = Rotation.from_matrix(r_ab).as_rotvec()
+    else:
+        axial = 0.5 * np.array([r_ab[2, 1] - r_ab[1, 2], r_ab[0, 2] - r_ab[2, 0], r_ab[1, 0] - r_ab[0, 1]])
+        s = float(np.linalg.norm(axial))
+        log_ab = axial if s == 0.0 else axial * (math.atan2(s, c) / s)
+    step, _ = cv2.Rodrigues(log_ab * w)
+    return rpy_from_rotation(r_a @ step)
 
 
 def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
@@ -117,7 +123,7 @@ def interpolate_uav_state(  # noqa: PLR0911  (one return per rejection reason)
     if span <= 0.0:
         return b
     w = (t_s - a.t_s) / span
-    yaw, pitch, roll = _slerp_zyx(a, b, w)
+    roll, pitch, yaw = _slerp_rpy(a, b, w)
     return UavState(
         t_s=t_s,
         pos_ned_m=_lerp3(a.pos_ned_m, b.pos_ned_m, w),

@@ -30,12 +30,12 @@ def test_nominal_mount_sees_pad_forward_at_image_top() -> None:
 
 
 def test_default_mount_puts_the_long_image_side_fore_aft() -> None:
-    # the default camera is turned 90 deg about body down: the nose is to the image's left, the
-    # 1920 px side, where a headwind's nose-down pitch swings the pad
+    # the default camera is turned -90 deg about body down: the nose is to the image's right, along
+    # the 1920 px side, where a headwind's nose-down pitch swings the pad; camera axes = body axes,
+    # so a level pad heading the drone's way has R_cam_pad = I (Rodrigues vector 0, not |r| = pi)
     r, _ = pad_pose_in_camera((0.0, 0.0, -5.1), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), CAM)
     assert CAM.width_px > CAM.height_px
-    np.testing.assert_allclose(r @ np.array([1.0, 0.0, 0.0]), [-1.0, 0.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(r @ np.array([0.0, 1.0, 0.0]), [0.0, -1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(r, np.eye(3), atol=1e-12)
 
 
 @settings(max_examples=60, deadline=None)

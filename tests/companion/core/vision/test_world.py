@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from companion.config.sections.camera import CameraConfig
@@ -31,9 +31,11 @@ def _uav(t_s: float, roll: float = 0.0, pitch: float = 0.0, yaw: float = 0.0, x:
 
 
 def _pose(r: np.ndarray, t: np.ndarray, t_s: float = 0.0) -> PadPoseInCamera:
-    import cv2
+    from scipy.spatial.transform import Rotation
 
-    rv = cv2.Rodrigues(r)[0].ravel()
+    # not cv2.Rodrigues: it rounds a rotation under 1e-5 rad to none, and the default camera mount
+    # makes R_cam_pad of a level pad the identity
+    rv = Rotation.from_matrix(r).as_rotvec()
     return PadPoseInCamera(
         t_s=t_s,
         t_cam_pad_m=(float(t[0]), float(t[1]), float(t[2])),
@@ -68,17 +70,20 @@ _angle = st.floats(-1.5, 1.5)
     st.tuples(_angle, _angle, st.floats(-math.pi, math.pi)),
     st.floats(0.0, 1.0, exclude_max=True),
 )
-def test_attitude_is_exactly_scipys_slerp(
+def test_attitude_is_scipys_slerp(
     rpy_a: tuple[float, float, float], rpy_b: tuple[float, float, float], w: float
 ) -> None:
     from scipy.spatial.transform import Rotation, Slerp
 
+    rots = Rotation.from_euler("ZYX", [rpy_a[::-1], rpy_b[::-1]])
+    # a relative rotation of ~pi has two geodesics; telemetry samples 10 ms apart are far from it
+    assume((rots[0].inv() * rots[1]).magnitude() < 3.0)
     a, b = _uav(0.0, *rpy_a), _uav(1.0, *rpy_b)
     mid = interpolate_uav_state([a, b], w, max_gap_s=1.0)
     assert isinstance(mid, UavState)
-    rots = Rotation.from_euler("ZYX", [rpy_a[::-1], rpy_b[::-1]])
-    yaw, pitch, roll = Slerp([0.0, 1.0], rots)([w]).as_euler("ZYX")[0]
-    assert (mid.roll_rad, mid.pitch_rad, mid.yaw_rad) == (roll, pitch, yaw)  # bit for bit
+    expected = Slerp([0.0, 1.0], rots)([w])[0]
+    got = Rotation.from_euler("ZYX", [mid.yaw_rad, mid.pitch_rad, mid.roll_rad])
+    assert (got.inv() * expected).magnitude() < 1e-9
 
 
 def test_combined_roll_and_pitch_follow_the_geodesic() -> None:
@@ -155,9 +160,7 @@ def test_noise_estimate_is_finite_and_includes_the_attitude_error() -> None:
     assert obs.tilt_noise_rad == pytest.approx(0.003, rel=1e-9)
     assert obs.pos_noise_m == pytest.approx(math.sqrt(1e-4 + (0.003 * 9.9) ** 2), rel=1e-3)
     noisy = deck_observation(_pose(r, t), _uav(0.0), CAM, cov_rvec_tvec=np.diag([1e-4] * 3 + [1e-4] * 3))
-    # 1e-2 rad of Rodrigues-vector noise dominates the 0.003 rad attitude error; at the default
-    # mount's 90 deg base rotation the vector's change maps to ~0.7x that rotation (its Jacobian)
-    assert noisy.tilt_noise_rad > 0.006
+    assert noisy.tilt_noise_rad > 0.008  # ~ sqrt(1e-4) rad of PnP tilt noise dominates
     fallback = deck_observation(_pose(r, t), _uav(0.0), CAM, cov_rvec_tvec=np.full((6, 6), np.nan))
     assert math.isfinite(fallback.tilt_noise_rad)
     assert fallback.tilt_noise_rad > 0.02
