@@ -174,6 +174,14 @@ class ControlConfig:
         max=20.0,
         description="Envelope slope: extra descent rate per metre of gear height above the deck",
     )
+    touchdown_envelope_lag_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=1.0,
+        description="The envelope limits v - lag*a of the plan rather than v: about the velocity the "
+        "vehicle has while its velocity loop trails a plan that brakes or speeds up (0 = the plan's v)",
+    )
     gear_height_m: float = param(
         0.2,
         unit="m",

@@ -519,6 +519,7 @@ def mpc_ne_step(
             touchdown_speed_m_s=setup.cfg.touchdown_speed_m_s
             - setup.cfg.touchdown_envelope_gain_1_s * setup.cfg.gear_height_m,
             envelope_gain_1_s=setup.cfg.touchdown_envelope_gain_1_s,
+            envelope_lag_s=setup.cfg.touchdown_envelope_lag_s,
             deck_vz_ned_m_s=hz.deck_vz_ned_m_s,
             alpha_contact=setup.cfg.alpha_contact,
             contact_height_m=setup.cfg.gear_height_m,

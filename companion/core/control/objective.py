@@ -60,6 +60,9 @@ class LandingTerm:
 
     with v_td = ``touchdown_speed_m_s``, k = ``envelope_gain_1_s`` and vdeck the predicted heave rate
     ``deck_vz_ned_m_s`` (so the limit is on the speed relative to the deck; zeros when not given).
+    With ``envelope_lag_s`` = τ > 0, v_m is replaced by v_m - τ·a_m: about the velocity the vehicle
+    will really have, since the autopilot's velocity loop trails a plan that is changing speed (a plan
+    braking hard just before contact is still falling fast when the gear touches).
     It is linear in the states, so the term is convex; it makes the plan arrive at the deck at about
     v_td instead of diving through the barrier at the speed limit (which the SITL's contact model
     classifies as a hard landing).
@@ -78,6 +81,7 @@ class LandingTerm:
     w_envelope: float = 0.0
     touchdown_speed_m_s: float = 0.3
     envelope_gain_1_s: float = 1.5
+    envelope_lag_s: float = 0.0
     deck_vz_ned_m_s: FloatArray | None = None
     alpha_contact: float = 0.0
     contact_height_m: float = 0.2
@@ -180,10 +184,12 @@ class AxisProblem:
             cost += landing.alpha_l * float(f @ landing.tilt_sq_rad2)
             gy[:n_p] -= landing.alpha_l * df * landing.tilt_sq_rad2
             if landing.w_envelope > 0.0:
-                k = landing.envelope_gain_1_s
-                ex_env = np.maximum(y[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k * z_tilde, 0.0)
+                k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
+                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :]
+                ex_env = np.maximum(v_eff - landing.envelope_speed_m_s() - k * z_tilde, 0.0)
                 cost += landing.w_envelope * float(ex_env @ ex_env)
                 gy[n_p : 2 * n_p] += 2.0 * landing.w_envelope * ex_env
+                gy[2 * n_p :] -= 2.0 * landing.w_envelope * lag * ex_env
                 gy[:n_p] += 2.0 * landing.w_envelope * k * ex_env
             if landing.alpha_contact > 0.0:
                 j_c, dj_ds = contact_cost(
@@ -241,11 +247,13 @@ class AxisProblem:
                 gp = lifted.g[:n_p][active]
                 hess += gp.T @ (curv[active, None] * gp)
             if landing.w_envelope > 0.0:
-                k = landing.envelope_gain_1_s
+                k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
                 z_tilde = landing.deck_z_ned_m - y[:n_p]
-                on = y[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k * z_tilde > 0.0
+                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :]
+                on = v_eff - landing.envelope_speed_m_s() - k * z_tilde > 0.0
                 if on.any():
-                    ge = lifted.g[n_p : 2 * n_p][on] + k * lifted.g[:n_p][on]
+                    g = lifted.g
+                    ge = g[n_p : 2 * n_p][on] - lag * g[2 * n_p :][on] + k * g[:n_p][on]
                     hess += 2.0 * landing.w_envelope * (ge.T @ ge)
         return hess
 

@@ -11,7 +11,7 @@ horizon step (M_p rows per block):
 
 - eq. 18's two sigmoid arguments s_upper = (h_d - z̃)/0.15 and s_lower = (z̃ - 0.1)/0.01 (z̃ the height
   above the predicted deck), so J2 = alpha_L Σ tilt²·sig(min(s_upper, s_lower)) needs no further algebra;
-- the touchdown-envelope excess v - v_td - k z̃ (when ``w_envelope`` > 0);
+- the touchdown-envelope excess v - lag·a - v_td - k z̃ (when ``w_envelope`` > 0);
 - v, a and U itself, for the soft limits and the input-bound penalty, whose terms are formed only when
   some row exceeds its limit.
 
@@ -136,10 +136,10 @@ def whitened_objective(
         offsets += [slope_u * zt0 + icpt_u, slope_l * zt0 + icpt_l]
         tilt_weight = landing.alpha_l * landing.tilt_sq_rad2
         w_env = landing.w_envelope
-        if w_env > 0.0:  # excess = v - v_td - k z̃ = (Gw_v + k Gw_p) w + const, one-sided
-            k = landing.envelope_gain_1_s
-            blocks_t.append(rows.vel_t + k * rows.pos_t)
-            offsets.append(y0[n_p : 2 * n_p] - landing.envelope_speed_m_s() - k * zt0)
+        if w_env > 0.0:
+            block, offset = _envelope_rows(rows, landing, y0, zt0)
+            blocks_t.append(block)
+            offsets.append(offset)
         if landing.alpha_contact > 0.0:  # s_c = (z̃ - contact)/width = offset - Gw_p w / width
             inv_w = 1.0 / landing.contact_width_m
             blocks_t.append(-inv_w * rows.pos_t)
@@ -190,6 +190,21 @@ def whitened_objective(
         r_inv=rows.r_inv,
         r_upper=problem.r_upper,
     )
+
+
+def _envelope_rows(
+    rows: WhitenedRows, landing: LandingTerm, y0: FloatArray, zt0: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """(Aᵀ block (M_c, M_p), offset (M_p,)) of the envelope excess v - lag·a - v_td - k z̃, affine in w:
+    (Gw_v - lag·Gw_a + k·Gw_p) w + const; ``y0``/``zt0`` the trajectory and height with w = 0."""
+    n_p = zt0.shape[0]
+    k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
+    block = rows.vel_t + k * rows.pos_t
+    v_eff0 = y0[n_p : 2 * n_p]
+    if lag > 0.0:
+        block = block - lag * rows.soft_t[:, n_p : 2 * n_p]  # the soft rows are [Gw_v; Gw_a; R⁻¹]
+        v_eff0 = v_eff0 - lag * y0[2 * n_p :]
+    return block, v_eff0 - landing.envelope_speed_m_s() - k * zt0
 
 
 def _fused(

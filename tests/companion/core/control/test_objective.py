@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import nlopt
 import numpy as np
+import pytest
 
 from companion.config.sections.control import ControlConfig
 from companion.core.control.mpc import build_setup, convex_plan
@@ -94,17 +95,19 @@ def _enveloped(rng: np.random.Generator) -> LandingTerm:
     return replace(base, w_envelope=CFG.w_touchdown_envelope, deck_vz_ned_m_s=deck_vz)
 
 
-def test_envelope_gradient_and_hessian_match_finite_differences() -> None:
+@pytest.mark.parametrize("lag_s", [0.0, 0.15])
+def test_envelope_gradient_and_hessian_match_finite_differences(lag_s: float) -> None:
     rng = np.random.default_rng(11)
     problem = SETUP.z
-    landing = _enveloped(rng)
+    landing = replace(_enveloped(rng), envelope_lag_s=lag_s)
     s0 = np.array([-0.5, 1.5, 0.0])  # 0.5 m above the deck, already sinking at 1.5 m/s: envelope active
     ref = np.zeros(3 * N_P)
     ref[:N_P] = landing.deck_z_ned_m + 0.2
     u = rng.normal(scale=3.0, size=problem.n_inputs)
     cost, grad, y = problem.cost_grad(u, s0, ref, 0.0, landing)
     z_tilde = landing.deck_z_ned_m - y[:N_P]
-    excess = y[N_P : 2 * N_P] - landing.envelope_speed_m_s() - CFG.touchdown_envelope_gain_1_s * z_tilde
+    v_eff = y[N_P : 2 * N_P] - lag_s * y[2 * N_P :]
+    excess = v_eff - landing.envelope_speed_m_s() - CFG.touchdown_envelope_gain_1_s * z_tilde
     assert (excess > 0.0).any(), "the trial did not exercise the envelope"
     eps = 1e-6
     fd = np.array(

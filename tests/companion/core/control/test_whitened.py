@@ -34,6 +34,7 @@ def _case(
             h_d_m=float(rng.uniform(0.3, 1.5)),
             w_envelope=CFG.w_touchdown_envelope if landing_kind == 2 else 0.0,
             deck_vz_ned_m_s=np.gradient(deck, CFG.dt_pred_s) if landing_kind == 2 else None,
+            envelope_lag_s=0.15 if landing_kind == 2 else 0.0,
             alpha_contact=1e5 if landing_kind == 2 else 0.0,
             contact_height_m=CFG.gear_height_m,
         )
@@ -86,7 +87,7 @@ def test_fused_objective_equals_cost_grad(seed: int, landing_kind: int, input_sc
 def test_the_cases_exercise_every_term() -> None:
     """The random cases reach the soft limits, the input bounds, the envelope, a contact within the
     horizon and both branches of eq. 18 (else the equality test above could pass with a term missing)."""
-    seen = {"soft": False, "bound": False, "envelope": False, "lower branch": False, "contact": False}
+    seen = dict.fromkeys(("soft", "bound", "envelope", "lag", "lower branch", "contact"), False)
     for seed in range(40):
         s0, _ref, _, landing, u = _case(seed, 2, 40.0 if seed % 2 else 5.0)
         assert landing is not None
@@ -94,8 +95,10 @@ def test_the_cases_exercise_every_term() -> None:
         z_tilde = landing.deck_z_ned_m - y[:N_P]
         seen["soft"] |= bool(np.any(np.abs(y[N_P : 2 * N_P]) > CFG.v_max_z_m_s))
         seen["bound"] |= bool(np.any(np.abs(u) > CFG.jerk_max_z_m_s3))
-        excess = y[N_P : 2 * N_P] - landing.envelope_speed_m_s() - CFG.touchdown_envelope_gain_1_s * z_tilde
+        v_eff = y[N_P : 2 * N_P] - landing.envelope_lag_s * y[2 * N_P :]
+        excess = v_eff - landing.envelope_speed_m_s() - CFG.touchdown_envelope_gain_1_s * z_tilde
         seen["envelope"] |= bool(np.any(excess > 0.0))
+        seen["lag"] |= bool(np.any(np.abs(y[2 * N_P :]) > 1.0))  # the lag term moves the excess
         seen["lower branch"] |= bool(np.any(z_tilde < 0.15))
         # the contact term's value moves: the plan crosses the contact height within the horizon
         gear = z_tilde - CFG.gear_height_m
