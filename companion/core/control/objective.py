@@ -185,11 +185,12 @@ class AxisProblem:
             gy[:n_p] -= landing.alpha_l * df * landing.tilt_sq_rad2
             if landing.w_envelope > 0.0:
                 k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
-                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :]
+                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :] if lag > 0.0 else y[n_p : 2 * n_p]
                 ex_env = np.maximum(v_eff - landing.envelope_speed_m_s() - k * z_tilde, 0.0)
                 cost += landing.w_envelope * float(ex_env @ ex_env)
                 gy[n_p : 2 * n_p] += 2.0 * landing.w_envelope * ex_env
-                gy[2 * n_p :] -= 2.0 * landing.w_envelope * lag * ex_env
+                if lag > 0.0:
+                    gy[2 * n_p :] -= 2.0 * landing.w_envelope * lag * ex_env
                 gy[:n_p] += 2.0 * landing.w_envelope * k * ex_env
             if landing.alpha_contact > 0.0:
                 j_c, dj_ds = contact_cost(
@@ -249,11 +250,13 @@ class AxisProblem:
             if landing.w_envelope > 0.0:
                 k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
                 z_tilde = landing.deck_z_ned_m - y[:n_p]
-                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :]
+                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :] if lag > 0.0 else y[n_p : 2 * n_p]
                 on = v_eff - landing.envelope_speed_m_s() - k * z_tilde > 0.0
                 if on.any():
                     g = lifted.g
-                    ge = g[n_p : 2 * n_p][on] - lag * g[2 * n_p :][on] + k * g[:n_p][on]
+                    ge = g[n_p : 2 * n_p][on] + k * g[:n_p][on]
+                    if lag > 0.0:
+                        ge -= lag * g[2 * n_p :][on]
                     hess += 2.0 * landing.w_envelope * (ge.T @ ge)
         return hess
 
