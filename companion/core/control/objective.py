@@ -98,6 +98,16 @@ class LandingTerm:
         d[-1] = -tau[-1]
         return self.alpha_contact * d, self.alpha_contact * float(tau[0])
 
+    def envelope_excess(self, y: FloatArray, z_tilde: FloatArray) -> FloatArray:
+        """The envelope's argument v - lag·a - (v_td + vdeck) - k·z̃ per step (M_p,) for the stacked
+        trajectory ``y`` (3 M_p,) and heights ``z_tilde`` (M_p,); the term penalises its positive part."""
+        n_p = z_tilde.shape[0]
+        v = y[n_p : 2 * n_p]
+        v_eff = v - self.envelope_lag_s * y[2 * n_p :] if self.envelope_lag_s > 0.0 else v
+        return np.asarray(
+            v_eff - self.envelope_speed_m_s() - self.envelope_gain_1_s * z_tilde, dtype=np.float64
+        )
+
     def envelope_speed_m_s(self) -> FloatArray | float:
         """The allowed descent rate at zero height: v_td plus the deck's own heave rate, (M_p,) or scalar."""
         if self.deck_vz_ned_m_s is None:
@@ -185,8 +195,7 @@ class AxisProblem:
             gy[:n_p] -= landing.alpha_l * df * landing.tilt_sq_rad2
             if landing.w_envelope > 0.0:
                 k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
-                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :] if lag > 0.0 else y[n_p : 2 * n_p]
-                ex_env = np.maximum(v_eff - landing.envelope_speed_m_s() - k * z_tilde, 0.0)
+                ex_env = np.maximum(landing.envelope_excess(y, z_tilde), 0.0)
                 cost += landing.w_envelope * float(ex_env @ ex_env)
                 gy[n_p : 2 * n_p] += 2.0 * landing.w_envelope * ex_env
                 if lag > 0.0:
@@ -249,9 +258,7 @@ class AxisProblem:
                 hess += gp.T @ (curv[active, None] * gp)
             if landing.w_envelope > 0.0:
                 k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
-                z_tilde = landing.deck_z_ned_m - y[:n_p]
-                v_eff = y[n_p : 2 * n_p] - lag * y[2 * n_p :] if lag > 0.0 else y[n_p : 2 * n_p]
-                on = v_eff - landing.envelope_speed_m_s() - k * z_tilde > 0.0
+                on = landing.envelope_excess(y, landing.deck_z_ned_m - y[:n_p]) > 0.0
                 if on.any():
                     g = lifted.g
                     ge = g[n_p : 2 * n_p][on] + k * g[:n_p][on]

@@ -38,8 +38,8 @@ def _sample_time(sample: UavState) -> float:
 
 def _slerp_rpy(a: UavState, b: UavState, w: float) -> tuple[float, float, float]:
     """Z-Y-X angles (roll, pitch, yaw) of ``R_a exp(w log(R_a^T R_b))``, 0 <= w <= 1: the attitude
-    slerp, the same rotation as scipy's ``Slerp([0, 1], [R_a, R_b])([w])`` to ~1e-15 rad (a test
-    checks it). scipy's ``Rotation`` costs ~0.4 ms a call in per-call overhead for this two-rotation
+    slerp, the same rotation as scipy's ``Slerp([0, 1], [R_a, R_b])([w])`` (a test holds them
+    within 1e-9 rad). scipy's ``Rotation`` costs ~0.4 ms a call in per-call overhead for this two-rotation
     problem (12 % of a fast-fidelity landing), so the usual case, samples less than 90 deg apart, takes
     the logarithm from the matrix directly (angle atan2(|s|, c) about s, with s the axial vector of
     (R - R^T)/2 and c = (tr R - 1)/2; exact down to zero angle, where OpenCV's Rodrigues rounds a
