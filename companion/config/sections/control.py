@@ -182,6 +182,29 @@ class ControlConfig:
         description="The envelope limits v - lag*a of the plan rather than v: about the velocity the "
         "vehicle has while its velocity loop trails a plan that brakes or speeds up (0 = the plan's v)",
     )
+    patience_delay_s: float = param(
+        15.0,
+        unit="s",
+        min=0.0,
+        max=600.0,
+        description="Patience: J2 has been on this long before its tilt allowance starts to grow",
+    )
+    patience_rate_deg_s: float = param(
+        0.0,
+        unit="deg/s",
+        min=0.0,
+        max=10.0,
+        description="Patience (not in the paper; 0 = off): after patience_delay_s the tilt J2 charges is "
+        "reduced by an allowance growing at this rate, tilt^2 -> max(tilt^2 - allowance^2, 0), so a drone "
+        "that has waited long accepts a less level window",
+    )
+    patience_max_deg: float = param(
+        6.0,
+        unit="deg",
+        min=0.0,
+        max=30.0,
+        description="Largest patience allowance",
+    )
     gear_height_m: float = param(
         0.2,
         unit="m",

@@ -38,8 +38,20 @@ from companion.core.control.whitened import WhitenedObjective, whitened_objectiv
 from companion.core.frames import wrap_angle_rad
 from companion.core.records import DeckPrediction, UavState, VelocitySetpoint
 
+# What NLopt raises when it stops early (round-off, a failed line search, a bad step): the best
+# point evaluated so far is kept either way. NLopt 2.11 raises its own ``nlopt.exception`` subclasses
+# (``nlopt.runtime_error`` is not a RuntimeError); earlier versions Python's RuntimeError/ValueError.
+NLOPT_FAILURES: tuple[type[BaseException], ...] = (
+    nlopt.RoundoffLimited,
+    nlopt.ForcedStop,
+    RuntimeError,
+    ValueError,
+    *((nlopt.exception,) if hasattr(nlopt, "exception") else ()),
+)
+
 __all__ = [
     "HEADING",
+    "NLOPT_FAILURES",
     "HorizonData",
     "MpcSetup",
     "X",
@@ -294,7 +306,7 @@ def _nlopt_minimise(
     opt.set_maxeval(max_evals)
     if setup.cfg.z_vector_storage > 0:
         opt.set_vector_storage(setup.cfg.z_vector_storage)
-    with contextlib.suppress(nlopt.RoundoffLimited, nlopt.ForcedStop, RuntimeError, ValueError):
+    with contextlib.suppress(*NLOPT_FAILURES):
         opt.optimize(w_start)
     return best_w[0], best_cost[0], int(opt.get_numevals())
 
@@ -482,6 +494,18 @@ def convex_plan(
     return plan, cost
 
 
+def patient_tilt_sq(cfg: ControlConfig, tilt_sq_rad2: FloatArray, waited_s: float) -> FloatArray:
+    """The tilt² J2 charges after J2 has been on for ``waited_s``: max(tilt² - allowance², 0), the
+    allowance growing at ``patience_rate_deg_s`` after ``patience_delay_s`` up to ``patience_max_deg``
+    (our addition: a drone that has waited long for a level window takes a less level one). Off
+    (``patience_rate_deg_s`` = 0) or before the delay, ``tilt_sq_rad2`` itself."""
+    grow_s = waited_s - cfg.patience_delay_s
+    if cfg.patience_rate_deg_s <= 0.0 or grow_s <= 0.0:
+        return tilt_sq_rad2
+    allowance = math.radians(min(cfg.patience_rate_deg_s * grow_s, cfg.patience_max_deg))
+    return np.asarray(np.maximum(tilt_sq_rad2 - allowance * allowance, 0.0), dtype=np.float64)
+
+
 def mpc_ne_step(
     setup: MpcSetup,
     state: ControllerState,
@@ -508,10 +532,13 @@ def mpc_ne_step(
     plan, cost = convex_plan(setup, s0, refs, u_now, (X, Y, HEADING) if use_j2 else (X, Y, Z, HEADING))
     j2_cost = 0.0
     n_evals = 0
+    j2_since = (state.j2_since_s if state.j2_since_s is not None else t_s) if use_j2 else None
     if use_j2:
         landing = LandingTerm(
             deck_z_ned_m=hz.deck_z_ned_m,
-            tilt_sq_rad2=hz.tilt_sq_rad2,
+            tilt_sq_rad2=patient_tilt_sq(
+                setup.cfg, hz.tilt_sq_rad2, t_s - j2_since if j2_since is not None else 0.0
+            ),
             alpha_l=setup.cfg.alpha_l,
             h_d_m=setup.cfg.h_d_m,
             w_envelope=setup.cfg.w_touchdown_envelope,
@@ -532,4 +559,4 @@ def mpc_ne_step(
         j2_cost = result.landing_cost
         cost += result.cost
         n_evals = result.n_evals
-    return output_from_plan(setup, state, s0, plan, hz, t_s, cost, j2_cost, n_evals)
+    return output_from_plan(setup, state, s0, plan, hz, t_s, cost, j2_cost, n_evals, j2_since_s=j2_since)

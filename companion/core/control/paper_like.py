@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.control.landing_cost import landing_f
-from companion.core.control.mpc import MpcSetup, Z
+from companion.core.control.mpc import NLOPT_FAILURES, MpcSetup, Z
 from companion.core.control.objective import LandingTerm
 
 __all__ = ["PaperLikeResult", "solve_paper_like"]
@@ -107,6 +107,6 @@ def solve_paper_like(
     opt.set_min_objective(fun)
     opt.set_ftol_rel(setup.cfg.z_ftol_rel)
     opt.set_maxeval(max(max_evals // (4 * n_c + 1), 1))  # NLopt counts calls; each costs 161 evaluations
-    with contextlib.suppress(nlopt.RoundoffLimited, nlopt.ForcedStop, RuntimeError, ValueError):
+    with contextlib.suppress(*NLOPT_FAILURES):
         opt.optimize(start.reshape(-1).copy())
     return PaperLikeResult(plan=best_u[0].reshape(4, n_c), cost=best_cost[0], n_evals=evals[0])

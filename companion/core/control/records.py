@@ -74,13 +74,15 @@ class ControllerState:
 
     ``plan``: (4, M_c) the previous optimal jerks (x, y, z, heading) or None before the first step;
     ``plan_t_s``: when it was made. ``land_at_s``: standard MPC's random descent time, fixed once
-    landing is enabled; ``touchdown_at_s``: the planners' committed touchdown time.
+    landing is enabled; ``touchdown_at_s``: the planners' committed touchdown time; ``j2_since_s``:
+    when MPC-NE's J2 was last switched on (for the patience allowance), None while it is off.
     """
 
     plan: FloatArray | None = None
     plan_t_s: float | None = None
     land_at_s: float | None = None
     touchdown_at_s: float | None = None
+    j2_since_s: float | None = None
     seed: int = 0
 
 

@@ -6,13 +6,22 @@ import math
 from collections.abc import Callable
 from dataclasses import replace
 
+import nlopt
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import build_setup, horizon_data, mpc_ne_step, shifted_plan
+from companion.core.control.mpc import (
+    NLOPT_FAILURES,
+    MpcSetup,
+    build_setup,
+    horizon_data,
+    mpc_ne_step,
+    patient_tilt_sq,
+    shifted_plan,
+)
 from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
 from companion.core.records import DeckPrediction, UavState
 
@@ -41,7 +50,7 @@ def _prediction(t_s: float, roll: Callable[[np.ndarray], np.ndarray], n: int = 1
 
 
 def _fly(
-    roll: Callable[[np.ndarray], np.ndarray], duration_s: float, z0_m: float
+    roll: Callable[[np.ndarray], np.ndarray], duration_s: float, z0_m: float, setup: MpcSetup = SETUP
 ) -> tuple[list[float], float | None]:
     """Fly MPC-NE with J2 on over a deck at z = 0 (NED) rolling per ``roll``; lockstep simulated time.
 
@@ -63,7 +72,7 @@ def _fly(
             pitch_rad=0.0,
             yaw_rad=0.0,
         )
-        out = mpc_ne_step(SETUP, state, uav, REF, _prediction(t, roll), True, t)
+        out = mpc_ne_step(setup, state, uav, REF, _prediction(t, roll), True, t)
         assert out.status is ControlStatus.OK
         state = out.state
         v_cmd = np.array(out.setpoint.vel_ned_m_s)
@@ -95,6 +104,47 @@ def test_j2_descends_into_a_predicted_level_window() -> None:
     assert touchdown < level_from_s + 4.0, f"touched down late, at {touchdown:.2f} s"
     waiting = heights[int(5.0 * CFG.rate_hz) : int(7.0 * CFG.rate_hz)]
     assert min(waiting) > 0.7 * CFG.h_d_m
+
+
+def test_patience_lands_on_a_deck_that_never_levels() -> None:
+    """A deck held at 12 deg: the paper's J2 waits the whole 16 s; with patience (allowance from 4 s,
+    2 deg/s) the drone goes down once the allowance passes the tilt, at about 10 s. (The first flight
+    also pins a crash: NLopt 2.11's own ``nlopt.runtime_error`` escaped the z solve here.)"""
+    tilt = lambda t: np.full_like(t, math.radians(12.0))  # noqa: E731
+    _, patient_off = _fly(tilt, duration_s=16.0, z0_m=-1.0)
+    assert patient_off is None, f"landed at t={patient_off:.2f} s without patience"
+    cfg = replace(CFG, patience_delay_s=4.0, patience_rate_deg_s=2.0, patience_max_deg=15.0)
+    _, touchdown = _fly(tilt, duration_s=16.0, z0_m=-1.0, setup=build_setup(cfg))
+    assert touchdown is not None, "no touchdown with patience"
+    assert 8.0 < touchdown < 15.0, f"touched down at {touchdown:.2f} s"
+
+
+def test_every_nlopt_stop_is_caught() -> None:
+    """NLopt 2.11 raises its own exception classes, not RuntimeError: the z solve must catch them."""
+    if hasattr(nlopt, "exception"):
+        assert issubclass(nlopt.runtime_error, NLOPT_FAILURES)
+    assert issubclass(nlopt.RoundoffLimited, NLOPT_FAILURES)
+
+
+def test_patience_allowance_grows_after_the_delay_and_resets_with_j2() -> None:
+    cfg = replace(CFG, patience_delay_s=10.0, patience_rate_deg_s=0.5, patience_max_deg=3.0)
+    tilt_sq = np.radians([1.0, 2.0, 4.0]) ** 2
+    np.testing.assert_array_equal(patient_tilt_sq(cfg, tilt_sq, 9.9), tilt_sq)
+    np.testing.assert_allclose(
+        patient_tilt_sq(cfg, tilt_sq, 14.0), np.maximum(tilt_sq - np.radians(2.0) ** 2, 0.0), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        patient_tilt_sq(cfg, tilt_sq, 100.0), [0.0, 0.0, np.radians(4.0) ** 2 - np.radians(3.0) ** 2]
+    )
+    np.testing.assert_array_equal(patient_tilt_sq(CFG, tilt_sq, 100.0), tilt_sq)  # off by default
+    # the controller remembers when J2 came on, across steps, and forgets it when J2 goes off
+    pred = _prediction(5.0, np.zeros_like)
+    on = mpc_ne_step(SETUP, ControllerState(), _uav(5.0), REF, pred, True, 5.0)
+    assert on.state.j2_since_s == 5.0
+    later = mpc_ne_step(SETUP, on.state, _uav(5.05), REF, _prediction(5.05, np.zeros_like), True, 5.05)
+    assert later.state.j2_since_s == 5.0
+    off = mpc_ne_step(SETUP, later.state, _uav(5.1), REF, _prediction(5.1, np.zeros_like), False, 5.1)
+    assert off.state.j2_since_s is None
 
 
 def test_warm_start_is_the_previous_plan_shifted_by_the_elapsed_steps() -> None:
