@@ -110,7 +110,9 @@ class McapScan:
                 self.problem = "file ends without a data-end record or footer (writer did not close it)"
                 return
             if len(head) < 9:
-                self.problem = f"file ends inside a record header at byte {start} of {self.file_size}"
+                self.problem = (
+                    f"file ends inside a record header at byte {start} of {self.file_size}: cut short"
+                )
                 return
             op, length = head[0], int(struct.unpack("<Q", head[1:])[0])
             if length > _MAX_RECORD or start + 9 + length > self.file_size:

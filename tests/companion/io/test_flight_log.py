@@ -321,12 +321,24 @@ def test_euler_quaternion_round_trip(roll: float, pitch: float, yaw: float) -> N
     assert np.allclose(diff, 0.0, atol=1e-9), (back, (roll, pitch, yaw))
 
 
-def test_truncated_log_reads_up_to_the_cut(tmp_path: Path) -> None:
+@pytest.mark.parametrize("cut", ["half", "inside a record header"])
+def test_truncated_log_reads_up_to_the_cut(tmp_path: Path, cut: str) -> None:
     records = [deck(0.1 * k) for k in range(300)]
     write_log(tmp_path / "log", records, flush_every=20)
     mcap = tmp_path / "log" / "log.mcap"
     data = mcap.read_bytes()
-    mcap.write_bytes(data[: len(data) // 2])
+    # where half the file falls depends on the chunk sizes; the other case cuts 4 bytes into the
+    # 9-byte header of the first record at or after the middle (found by walking the records)
+    end = len(data) // 2
+    if cut != "half":
+        pos = 8  # after the magic
+        while pos + 9 <= len(data):
+            length = int.from_bytes(data[pos + 1 : pos + 9], "little")
+            if pos >= len(data) // 2:
+                break
+            pos += 9 + length
+        end = pos + 4
+    mcap.write_bytes(data[:end])
     (tmp_path / "log" / "metadata.yaml").unlink()
     log = read_flight_log(tmp_path / "log")
     assert not log.complete
@@ -334,6 +346,8 @@ def test_truncated_log_reads_up_to_the_cut(tmp_path: Path) -> None:
     assert 80 <= n < 300, n
     assert list(log.records) == records[:n]
     assert any(str(mcap) in p and "cut short" in p for p in log.problems), log.problems
+    if cut != "half":
+        assert any("inside a record header" in p for p in log.problems), log.problems
 
 
 def test_corrupt_chunk_stops_there_with_a_message(tmp_path: Path) -> None:
