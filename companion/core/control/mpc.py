@@ -532,13 +532,12 @@ def mpc_ne_step(
     plan, cost = convex_plan(setup, s0, refs, u_now, (X, Y, HEADING) if use_j2 else (X, Y, Z, HEADING))
     j2_cost = 0.0
     n_evals = 0
-    j2_since = (state.j2_since_s if state.j2_since_s is not None else t_s) if use_j2 else None
+    j2_since: float | None = None  # J2 off: forgotten
     if use_j2:
+        j2_since = state.j2_since_s if state.j2_since_s is not None else t_s
         landing = LandingTerm(
             deck_z_ned_m=hz.deck_z_ned_m,
-            tilt_sq_rad2=patient_tilt_sq(
-                setup.cfg, hz.tilt_sq_rad2, t_s - j2_since if j2_since is not None else 0.0
-            ),
+            tilt_sq_rad2=patient_tilt_sq(setup.cfg, hz.tilt_sq_rad2, t_s - j2_since),
             alpha_l=setup.cfg.alpha_l,
             h_d_m=setup.cfg.h_d_m,
             w_envelope=setup.cfg.w_touchdown_envelope,

@@ -198,13 +198,11 @@ def _envelope_rows(
     """(Aᵀ block (M_c, M_p), offset (M_p,)) of the envelope excess v - lag·a - v_td - k z̃, affine in w:
     (Gw_v - lag·Gw_a + k·Gw_p) w + const; ``y0``/``zt0`` the trajectory and height with w = 0."""
     n_p = zt0.shape[0]
-    k, lag = landing.envelope_gain_1_s, landing.envelope_lag_s
-    block = rows.vel_t + k * rows.pos_t
-    v_eff0 = y0[n_p : 2 * n_p]
+    lag = landing.envelope_lag_s
+    block = rows.vel_t + landing.envelope_gain_1_s * rows.pos_t
     if lag > 0.0:
         block = block - lag * rows.soft_t[:, n_p : 2 * n_p]  # the soft rows are [Gw_v; Gw_a; R⁻¹]
-        v_eff0 = v_eff0 - lag * y0[2 * n_p :]
-    return block, v_eff0 - landing.envelope_speed_m_s() - k * zt0
+    return block, landing.envelope_excess(y0, zt0)
 
 
 def _fused(
