@@ -183,14 +183,14 @@ class ControlConfig:
         "vehicle has while its velocity loop trails a plan that brakes or speeds up (0 = the plan's v)",
     )
     patience_delay_s: float = param(
-        15.0,
+        12.0,
         unit="s",
         min=0.0,
         max=600.0,
         description="Patience: J2 has been on this long before its tilt allowance starts to grow",
     )
     patience_rate_deg_s: float = param(
-        0.0,
+        0.5,
         unit="deg/s",
         min=0.0,
         max=10.0,

@@ -111,7 +111,8 @@ def test_patience_lands_on_a_deck_that_never_levels() -> None:
     2 deg/s) the drone goes down once the allowance passes the tilt, at about 10 s. (The first flight
     also pins a crash: NLopt 2.11's own ``nlopt.runtime_error`` escaped the z solve here.)"""
     tilt = lambda t: np.full_like(t, math.radians(12.0))  # noqa: E731
-    _, patient_off = _fly(tilt, duration_s=16.0, z0_m=-1.0)
+    off = replace(CFG, patience_rate_deg_s=0.0)
+    _, patient_off = _fly(tilt, duration_s=16.0, z0_m=-1.0, setup=build_setup(off))
     assert patient_off is None, f"landed at t={patient_off:.2f} s without patience"
     cfg = replace(CFG, patience_delay_s=4.0, patience_rate_deg_s=2.0, patience_max_deg=15.0)
     _, touchdown = _fly(tilt, duration_s=16.0, z0_m=-1.0, setup=build_setup(cfg))
@@ -136,7 +137,8 @@ def test_patience_allowance_grows_after_the_delay_and_resets_with_j2() -> None:
     np.testing.assert_allclose(
         patient_tilt_sq(cfg, tilt_sq, 100.0), [0.0, 0.0, np.radians(4.0) ** 2 - np.radians(3.0) ** 2]
     )
-    np.testing.assert_array_equal(patient_tilt_sq(CFG, tilt_sq, 100.0), tilt_sq)  # off by default
+    off = replace(CFG, patience_rate_deg_s=0.0)
+    np.testing.assert_array_equal(patient_tilt_sq(off, tilt_sq, 100.0), tilt_sq)  # rate 0 turns it off
     # the controller remembers when J2 came on, across steps, and forgets it when J2 goes off
     pred = _prediction(5.0, np.zeros_like)
     on = mpc_ne_step(SETUP, ControllerState(), _uav(5.0), REF, pred, True, 5.0)
