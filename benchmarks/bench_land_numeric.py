@@ -32,6 +32,8 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from companion.config.errors import ConfigError
+from companion.config.loader import load_config
 from companion.config.sections.control import ControlConfig
 from companion.core.control.anchor import plan_anchored_state
 from companion.core.control.methods import METHOD_NAMES, LandingMethod, make_method
@@ -265,14 +267,20 @@ def run(
 
 def _main(args: argparse.Namespace) -> int:
     methods = tuple(args.methods.split(",")) if args.methods else METHOD_NAMES
+    try:
+        cfg = load_config(args.config).control
+    except ConfigError as exc:
+        print(f"error: {exc}")
+        return 2
     print(
         f"land-numeric: {args.landings} landings per method and scenario, seeds {args.seed}.."
-        f"{args.seed + args.landings - 1}, plant lag {PLANT_TAU_S} s, timeout {args.timeout:g} s; "
-        f"machine {platform.machine()} x{os.cpu_count()}, shared and loaded: timings are indicative",
+        f"{args.seed + args.landings - 1}, plant lag {PLANT_TAU_S} s, timeout {args.timeout:g} s, "
+        f"config {args.config or 'defaults'}; machine {platform.machine()} x{os.cpu_count()}, "
+        "shared and loaded: timings are indicative",
         flush=True,
     )
     c0 = time.perf_counter()
-    rows = run(args.landings, args.seed, args.timeout, methods, workers=args.workers)
+    rows = run(args.landings, args.seed, args.timeout, methods, cfg=cfg, workers=args.workers)
     print()
     print(_table(rows))
     print(f"wall {time.perf_counter() - c0:.0f} s")
@@ -292,4 +300,5 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--timeout", type=float, default=150.0, help="simulated seconds before a landing fails")
     p.add_argument("--workers", type=int, default=2, help="worker processes (landings are independent)")
     p.add_argument("--methods", default="", help="comma-separated subset of " + ",".join(METHOD_NAMES))
+    p.add_argument("--config", metavar="FILE", default=None, help="TOML config (its [control] section)")
     p.set_defaults(func=_main)

@@ -213,6 +213,16 @@ class ControlConfig:
         description="Landing-gear contact below the vehicle's position reference (the autopilot's "
         "local position): the touchdown envelope and the planners' touchdowns are at this height",
     )
+    z_autopilot_lag_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=2.0,
+        description="Time constant of the autopilot's vertical velocity loop, modelled in the z "
+        "prediction (not in the paper; 0 = the paper's triple integrator): the plan then charges its "
+        "costs on the vehicle's own predicted height and speed, the setpoint is the commanded velocity "
+        "(no setpoint_lead_s for z) and the measured vertical velocity enters every step",
+    )
     setpoint_lead_s: float = param(
         0.2,
         unit="s",

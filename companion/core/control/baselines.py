@@ -27,10 +27,10 @@ from companion.core.control.mpc import (
     convex_plan,
     hold_output,
     horizon_data,
-    initial_states,
     output_from_plan,
     references,
     shifted_plan,
+    start_states,
     validate_inputs,
 )
 from companion.core.control.records import ControllerState, ControlOutput, ControlReference, HoldReason
@@ -62,7 +62,7 @@ def standard_step(
         land_at = t_s + delay
     descending = landing_enabled and land_at is not None and t_s >= land_at
     hz = horizon_data(setup, prediction, t_s)
-    s0 = initial_states(uav, ref)
+    s0 = start_states(setup, state, uav, ref, t_s)
     _, u_now = shifted_plan(setup, state, t_s)
     refs = references(setup, ref, hz, descending, ref.yaw_rad)
     plan, cost = convex_plan(setup, s0, refs, u_now)
@@ -129,7 +129,7 @@ def planner_step(
     if reason is not HoldReason.NONE or prediction is None:
         return hold_output(state, t_s, reason if reason is not HoldReason.NONE else HoldReason.NO_PREDICTION)
     hz = horizon_data(setup, prediction, t_s)
-    s0 = initial_states(uav, ref)
+    s0 = start_states(setup, state, uav, ref, t_s)
     _, u_now = shifted_plan(setup, state, t_s)
     gear_m = setup.cfg.gear_height_m
     height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2]) - gear_m

@@ -7,6 +7,11 @@ from several starts — the shifted previous plan, a "descend now" candidate (th
 and a "wait" candidate (J1 towards the waiting height; by default on every step, else only on a cold
 start) — keeping the best, because "wait" and "descend" are separate basins of the non-convex J2.
 
+With ``control.z_autopilot_lag_s`` > 0 (off by default) the z axis is planned on the lagged model of
+:mod:`companion.core.control.model`: its costs fall on the vehicle's predicted height and speed, its
+setpoint is the commanded velocity (no ``setpoint_lead_s``), and the command carries from step to step
+in ``ControllerState.z_command``.
+
 The step is pure: the caller passes the time and measures the compute time. Cost on this 2-core
 machine (``zerotilt bench mpc``, idle): ~1.7 ms per step at the median, ~2.5-3.5 ms at p99
 (three z starts, ~50 and ~85 objective evaluations of ~18 µs plus ~4 µs of NLopt's own).
@@ -16,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import nlopt
@@ -24,6 +30,7 @@ import numpy.typing as npt
 import scipy.linalg
 
 from companion.config.sections.control import ControlConfig
+from companion.core.control.anchor import PLAN_FRESH_S
 from companion.core.control.model import LiftedAxis, lift_axis
 from companion.core.control.objective import AxisProblem, AxisWeights, LandingTerm, axis_problem
 from companion.core.control.records import (
@@ -69,6 +76,7 @@ __all__ = [
     "references",
     "shifted_plan",
     "solve_z",
+    "start_states",
     "validate_inputs",
 ]
 
@@ -83,7 +91,8 @@ class MpcSetup:
     """Everything precomputed from the configuration (built once; immutable)."""
 
     cfg: ControlConfig
-    lifted: LiftedAxis
+    lifted: LiftedAxis  # x, y and heading (the paper's model)
+    lifted_z: LiftedAxis  # z: the same, or with the autopilot's lag (control.z_autopilot_lag_s)
     xy: AxisProblem
     z: AxisProblem
     heading: AxisProblem
@@ -102,6 +111,16 @@ class MpcSetup:
         """Model steps between now and the state whose velocity becomes the setpoint (1..M_p)."""
         return min(max(round(self.cfg.setpoint_lead_s / self.cfg.dt_pred_s), 1), self.horizon_steps)
 
+    @property
+    def lead_steps_z(self) -> int:
+        """The step whose (commanded) vertical velocity becomes the setpoint: with the lag modelled,
+        the middle of the control period the setpoint is held for (the model's command is what the
+        autopilot should be told now); without, :attr:`lead_steps`."""
+        if self.lifted_z.lag_s == 0.0:
+            return self.lead_steps
+        half_period = 0.5 / (self.cfg.rate_hz * self.cfg.dt_pred_s)
+        return min(max(round(half_period), 1), self.horizon_steps)
+
     def problems(self) -> tuple[AxisProblem, AxisProblem, AxisProblem, AxisProblem]:
         return (self.xy, self.xy, self.z, self.heading)
 
@@ -109,6 +128,11 @@ class MpcSetup:
 def build_setup(cfg: ControlConfig) -> MpcSetup:
     """Lift the model and factor the quadratic parts for ``cfg`` (do once per configuration)."""
     lifted = lift_axis(cfg.dt_pred_s, cfg.horizon_steps, cfg.control_steps)
+    lifted_z = (
+        lift_axis(cfg.dt_pred_s, cfg.horizon_steps, cfg.control_steps, lag_s=cfg.z_autopilot_lag_s)
+        if cfg.z_autopilot_lag_s > 0.0
+        else lifted
+    )
     xy = AxisWeights(
         w_pos=cfg.w_pos_xy,
         w_vel=cfg.w_vel_xy,
@@ -142,8 +166,9 @@ def build_setup(cfg: ControlConfig) -> MpcSetup:
     return MpcSetup(
         cfg=cfg,
         lifted=lifted,
+        lifted_z=lifted_z,
         xy=axis_problem(lifted, xy),
-        z=axis_problem(lifted, z),
+        z=axis_problem(lifted_z, z),
         heading=axis_problem(lifted, heading),
         nlopt_algorithm=-1 if cfg.z_algorithm == "newton" else int(getattr(nlopt, cfg.z_algorithm)),
     )
@@ -213,7 +238,7 @@ def hold_output(state: ControllerState, t_s: float, reason: HoldReason) -> Contr
         trajectory=None,
         cost=0.0,
         j2_cost=0.0,
-        state=replace(state, plan=None, plan_t_s=None),
+        state=replace(state, plan=None, plan_t_s=None, z_command=None),
     )
 
 
@@ -229,6 +254,28 @@ def initial_states(uav: UavState, ref: ControlReference) -> FloatArray:
             [psi, uav.yaw_rate_rad_s, 0.0],
         ]
     )
+
+
+def start_states(
+    setup: MpcSetup, state: ControllerState, uav: UavState, ref: ControlReference, t_s: float
+) -> list[FloatArray]:
+    """The four axes' initial states (:func:`initial_states`); with the autopilot lag modelled in z
+    (``control.z_autopilot_lag_s`` > 0) z's is ``[p, w, v_c, a_c]``: the height and vertical velocity
+    of ``uav`` (the plan-anchored state of :mod:`companion.core.control.anchor`, so w is the previous
+    plan's predicted vehicle velocity) and the command the previous plan gives for ``t_s``
+    (``state.z_command``); without a fresh previous plan the command is taken equal to the vehicle's
+    velocity and acceleration."""
+    rows = list(initial_states(uav, ref))
+    if setup.lifted_z.lag_s == 0.0:
+        return rows
+    p, w, a = rows[Z]
+    v_c, a_c = w, a
+    if state.z_command is not None and state.plan_t_s is not None:
+        k = round((t_s - state.plan_t_s) / setup.cfg.dt_pred_s)
+        if 1 <= k <= min(state.z_command.shape[1], round(PLAN_FRESH_S / setup.cfg.dt_pred_s)):
+            v_c, a_c = float(state.z_command[0, k - 1]), float(state.z_command[1, k - 1])
+    rows[Z] = np.array([p, w, v_c, a_c])
+    return rows
 
 
 def shifted_plan(setup: MpcSetup, state: ControllerState, t_s: float) -> tuple[FloatArray, FloatArray]:
@@ -421,7 +468,7 @@ def solve_z(
 def output_from_plan(
     setup: MpcSetup,
     state: ControllerState,
-    s0: FloatArray,
+    s0: Sequence[FloatArray],
     plan: FloatArray,
     hz: HorizonData,
     t_s: float,
@@ -432,15 +479,19 @@ def output_from_plan(
 ) -> ControlOutput:
     """Turn an optimal plan (4, M_c) into the setpoint (eq. 13: the predicted state
     ``setpoint_lead_steps`` ahead; its velocities and heading rate) and the predicted trajectory."""
-    lifted = setup.lifted
+    lifted, lifted_z = setup.lifted, setup.lifted_z
     n_p = setup.horizon_steps
     lead = setup.lead_steps
-    ys = s0 @ lifted.psi.T + plan @ lifted.g.T  # (4, 3 M_p): each axis' rollout
-    if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan))):
+    ys = np.stack(
+        [lifted_z.rollout(s0[a], plan[a]) if a == Z else lifted.rollout(s0[a], plan[a]) for a in range(4)]
+    )
+    command_z = lifted_z.command(s0[Z], plan[Z]).reshape(2, n_p)  # (v_c, a_c) of z at steps 1..M_p
+    if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan)) and np.all(np.isfinite(command_z))):
         return hold_output(state, t_s, HoldReason.SOLVER_FAILURE)
     v = ys[:, n_p + lead - 1]
+    vz = float(command_z[0, setup.lead_steps_z - 1])
     setpoint = VelocitySetpoint(
-        t_s=t_s, vel_ned_m_s=(float(v[X]), float(v[Y]), float(v[Z])), yaw_rate_rad_s=float(v[HEADING])
+        t_s=t_s, vel_ned_m_s=(float(v[X]), float(v[Y]), vz), yaw_rate_rad_s=float(v[HEADING])
     )
     traj = PredictedTrajectory(
         t_s=hz.t_s,
@@ -448,7 +499,13 @@ def output_from_plan(
         yaw_rad=ys[HEADING, :n_p].copy(),
         deck_tilt_sq_rad2=hz.tilt_sq_rad2,
     )
-    new_state = replace(state, plan=plan, plan_t_s=t_s, **state_changes)  # type: ignore[arg-type]
+    new_state = replace(
+        state,
+        plan=plan,
+        plan_t_s=t_s,
+        z_command=command_z if lifted_z.lag_s > 0.0 else None,
+        **state_changes,  # type: ignore[arg-type]
+    )
     return ControlOutput(
         setpoint=setpoint,
         status=ControlStatus.OK,
@@ -463,7 +520,7 @@ def output_from_plan(
 
 def convex_plan(
     setup: MpcSetup,
-    s0: FloatArray,
+    s0: Sequence[FloatArray],
     refs: FloatArray,
     u_now: FloatArray,
     axes: tuple[int, ...] = (X, Y, Z, HEADING),
@@ -483,7 +540,9 @@ def convex_plan(
         groups.setdefault(id(problems[axis]), []).append(axis)
     for group in groups.values():
         problem = problems[group[0]]
-        u, costs, final = problem.closed_form_many(s0[group], refs[group], u_now[group])
+        u, costs, final = problem.closed_form_many(
+            np.stack([s0[a] for a in group]), refs[group], u_now[group]
+        )
         for j, axis in enumerate(group):
             if final[j]:
                 plan[axis] = u[j]
@@ -525,7 +584,7 @@ def mpc_ne_step(
     if reason is not HoldReason.NONE or prediction is None:
         return hold_output(state, t_s, reason if reason is not HoldReason.NONE else HoldReason.NO_PREDICTION)
     hz = horizon_data(setup, prediction, t_s)
-    s0 = initial_states(uav, ref)
+    s0 = start_states(setup, state, uav, ref, t_s)
     warm, u_now = shifted_plan(setup, state, t_s)
     refs = references(setup, ref, hz, j2_enabled, ref.yaw_rad)
     use_j2 = j2_enabled and setup.cfg.alpha_l > 0.0

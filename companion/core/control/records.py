@@ -75,7 +75,9 @@ class ControllerState:
     ``plan``: (4, M_c) the previous optimal jerks (x, y, z, heading) or None before the first step;
     ``plan_t_s``: when it was made. ``land_at_s``: standard MPC's random descent time, fixed once
     landing is enabled; ``touchdown_at_s``: the planners' committed touchdown time; ``j2_since_s``:
-    when MPC-NE's J2 was last switched on (for the patience allowance), None while it is off.
+    when MPC-NE's J2 was last switched on (for the patience allowance), None while it is off;
+    ``z_command``: (2, M_p) the commanded vertical velocity and acceleration of ``plan`` at
+    ``plan_t_s`` + m·Δt_pred, m = 1..M_p, when the z model carries the autopilot's lag (else None).
     """
 
     plan: FloatArray | None = None
@@ -83,6 +85,7 @@ class ControllerState:
     land_at_s: float | None = None
     touchdown_at_s: float | None = None
     j2_since_s: float | None = None
+    z_command: FloatArray | None = None
     seed: int = 0
 
 

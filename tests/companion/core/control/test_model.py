@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from companion.core.control.errors import ControlConfigError
-from companion.core.control.model import axis_matrices, lift_axis, uav_model_matrices
+from companion.core.control.model import axis_matrices, lagged_axis_matrices, lift_axis, uav_model_matrices
 
 
 def test_model_matrices_are_the_kronecker_form_of_eq_14_15() -> None:
@@ -55,3 +55,60 @@ def test_lifted_rollout_matches_stepping_with_inputs_held_after_mc() -> None:
 def test_control_horizon_longer_than_prediction_is_refused() -> None:
     with pytest.raises(ControlConfigError, match="M_c=50"):
         lift_axis(0.01, 20, 50)
+
+
+def _euler_lagged(s0: np.ndarray, jerk: float, dt_s: float, lag_s: float, n: int) -> np.ndarray:
+    """ṗ = w, ẇ = (v_c - w)/τ, v̇_c = a_c, ȧ_c = u integrated with 1000 Euler substeps per step."""
+    s = s0.astype(float).copy()
+    h = dt_s / 1000.0
+    for _ in range(1000 * n):
+        _, w, v_c, a_c = s
+        s = s + h * np.array([w, (v_c - w) / lag_s, a_c, jerk])
+    return s
+
+
+def test_lagged_axis_is_the_exact_discretisation_of_the_lag_and_triple_integrator() -> None:
+    d, e = lagged_axis_matrices(0.01, 0.25)
+    s0 = np.array([1.0, -0.5, 0.8, 2.0])
+    s = s0.copy()
+    for _ in range(20):
+        s = d @ s + e[:, 0] * 3.0
+    np.testing.assert_allclose(s, _euler_lagged(s0, 3.0, 0.01, 0.25, 20), rtol=2e-4, atol=1e-6)
+    # the command part is the paper's triple integrator: v_c, a_c advance exactly as eq. 14-15's v, a
+    d3, e3 = axis_matrices(0.01)
+    np.testing.assert_allclose(d[2:, 2:], d3[1:, 1:], atol=1e-15)
+    np.testing.assert_allclose(e[2:, 0], e3[1:, 0], atol=1e-15)
+
+
+def test_lagged_lift_rows_are_the_vehicle_and_the_command() -> None:
+    lag = 0.25
+    lifted = lift_axis(0.01, 100, 40, lag_s=lag)
+    assert lifted.state_size == 4
+    rng = np.random.default_rng(2)
+    s0 = rng.normal(size=4)
+    u = rng.normal(size=40)
+    d, e = lagged_axis_matrices(0.01, lag)
+    s = s0.copy()
+    states = np.zeros((4, 100))
+    for m in range(100):
+        s = d @ s + e[:, 0] * u[min(m, 39)]
+        states[:, m] = s
+    y = lifted.rollout(s0, u).reshape(3, 100)
+    np.testing.assert_allclose(y[0], states[0], rtol=1e-10, atol=1e-12)  # vehicle position
+    np.testing.assert_allclose(y[1], states[1], rtol=1e-10, atol=1e-12)  # vehicle velocity w
+    np.testing.assert_allclose(y[2], (states[2] - states[1]) / lag, rtol=1e-9, atol=1e-10)  # ẇ
+    cmd = lifted.command(s0, u).reshape(2, 100)
+    np.testing.assert_allclose(cmd, states[2:], rtol=1e-10, atol=1e-12)
+
+
+def test_without_a_lag_the_command_rows_are_the_plan_velocity_and_acceleration() -> None:
+    lifted = lift_axis(0.01, 50, 20)
+    s0 = np.array([0.3, -1.0, 0.5])
+    u = np.linspace(-2.0, 2.0, 20)
+    y = lifted.rollout(s0, u)
+    np.testing.assert_array_equal(lifted.command(s0, u), y[50:])
+
+
+def test_a_negative_lag_is_refused() -> None:
+    with pytest.raises(ControlConfigError, match="lag"):
+        lift_axis(0.01, 20, 10, lag_s=-0.1)

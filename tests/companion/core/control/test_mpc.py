@@ -16,11 +16,13 @@ from companion.config.sections.control import ControlConfig
 from companion.core.control.mpc import (
     NLOPT_FAILURES,
     MpcSetup,
+    Z,
     build_setup,
     horizon_data,
     mpc_ne_step,
     patient_tilt_sq,
     shifted_plan,
+    start_states,
 )
 from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
 from companion.core.records import DeckPrediction, UavState
@@ -50,11 +52,16 @@ def _prediction(t_s: float, roll: Callable[[np.ndarray], np.ndarray], n: int = 1
 
 
 def _fly(
-    roll: Callable[[np.ndarray], np.ndarray], duration_s: float, z0_m: float, setup: MpcSetup = SETUP
+    roll: Callable[[np.ndarray], np.ndarray],
+    duration_s: float,
+    z0_m: float,
+    setup: MpcSetup = SETUP,
+    vz_log: list[float] | None = None,
 ) -> tuple[list[float], float | None]:
     """Fly MPC-NE with J2 on over a deck at z = 0 (NED) rolling per ``roll``; lockstep simulated time.
 
-    Returns the heights above the deck at each step and the touchdown time (None if none)."""
+    Returns the heights above the deck at each step and the touchdown time (None if none); appends
+    the vehicle's vertical velocity at each step to ``vz_log`` when given."""
     state = ControllerState()
     pos = np.array([0.0, 0.0, z0_m])
     vel = np.zeros(3)
@@ -82,6 +89,8 @@ def _fly(
         acc = (v_cmd - vel) / TAU_S
         t += period
         heights.append(-float(pos[2]))
+        if vz_log is not None:
+            vz_log.append(float(vel[2]))
         if pos[2] >= 0.0:
             return heights, t
     return heights, None
@@ -251,3 +260,80 @@ def test_z_solve_budget_first_start_and_the_others() -> None:
         counts.append(out.n_evals)
         assert first + extra <= out.n_evals <= first + extra + 4, f"{out.n_evals} evaluations"
     assert counts[1] > counts[0]
+
+
+def _heaving(t_s: float) -> DeckPrediction:
+    times = t_s + 0.01 * np.arange(250)
+    return DeckPrediction(
+        t0_s=t_s,
+        dt_s=0.01,
+        roll_rad=np.zeros(250),
+        pitch_rad=np.zeros(250),
+        z_ned_m=-0.3 * np.sin(1.2 * times),
+    )
+
+
+def _one_period_errors(setup: MpcSetup, duration_s: float = 1.5) -> list[float]:
+    """Descend onto a heaving deck through the lag plant; per step, |the plan's height one control
+    period ahead - the plant's height then| (the plan linearly interpolated on its grid)."""
+    state = ControllerState()
+    pos, vel = np.array([0.0, 0.0, -1.5]), np.zeros(3)
+    period = 1.0 / CFG.rate_hz
+    step = period / CFG.dt_pred_s  # model steps per control period (2.5)
+    lo = int(step)
+    errors: list[float] = []
+    predicted: float | None = None
+    t = 0.0
+    while t < duration_s:
+        if predicted is not None:
+            errors.append(abs(predicted - float(pos[2])))
+        uav = UavState(
+            t_s=t,
+            pos_ned_m=(0.0, 0.0, float(pos[2])),
+            vel_ned_m_s=(0.0, 0.0, float(vel[2])),
+            acc_ned_m_s2=(0.0, 0.0, 0.0),
+            roll_rad=0.0,
+            pitch_rad=0.0,
+            yaw_rad=0.0,
+        )
+        out = mpc_ne_step(setup, state, uav, REF, _heaving(t), True, t)
+        assert out.trajectory is not None
+        state = out.state
+        z_plan = out.trajectory.pos_ned_m[:, 2]
+        frac = step - lo
+        predicted = float((1.0 - frac) * z_plan[lo - 1] + frac * z_plan[lo])  # steps lo, lo + 1 (1-based)
+        v_cmd = np.array(out.setpoint.vel_ned_m_s)
+        decay = math.exp(-period / TAU_S)
+        pos = pos + v_cmd * period + (vel - v_cmd) * TAU_S * (1.0 - decay)
+        vel = v_cmd + (vel - v_cmd) * decay
+        t += period
+    return errors
+
+
+def test_with_the_autopilot_lag_modelled_the_plan_predicts_the_lag_plant() -> None:
+    """The paper's model believes the vehicle is where its plan is; with ``z_autopilot_lag_s`` = the
+    plant's lag the plan's height one control period ahead is where the plant really gets to."""
+    paper = _one_period_errors(SETUP)
+    lagged = _one_period_errors(build_setup(replace(CFG, z_autopilot_lag_s=TAU_S)))
+    assert max(lagged) < 3e-4, f"lag model off by {max(lagged) * 1e3:.2f} mm over one period"
+    assert max(lagged) < 0.2 * max(paper), f"lag model {max(lagged):.2e} m vs paper model {max(paper):.2e} m"
+
+
+def test_lag_model_setpoint_is_the_command_and_the_next_step_starts_from_it() -> None:
+    setup = build_setup(replace(CFG, z_autopilot_lag_s=TAU_S))
+    first = mpc_ne_step(setup, ControllerState(), _uav(0.0, vz=0.3), REF, _heaving(0.0), True, 0.0)
+    command = first.state.z_command
+    assert command is not None
+    assert command.shape == (2, CFG.horizon_steps)
+    assert first.setpoint.vel_ned_m_s[2] == command[0, setup.lead_steps_z - 1]
+    t1 = 2 * CFG.dt_pred_s  # two model steps later the start state carries the command of step 2
+    s0 = start_states(setup, first.state, _uav(t1, vz=0.25), REF, t1)[Z]
+    np.testing.assert_array_equal(s0, [-2.0, 0.25, command[0, 1], command[1, 1]])
+    cold = start_states(setup, ControllerState(), _uav(t1, vz=0.25), REF, t1)[Z]
+    np.testing.assert_array_equal(cold, [-2.0, 0.25, 0.25, 0.0])  # no plan: the command is the velocity
+    held = mpc_ne_step(setup, first.state, _uav(t1), REF, None, True, t1)
+    assert held.status is ControlStatus.HOLD
+    assert held.state.z_command is None
+    assert SETUP.lifted_z is SETUP.lifted  # off by default: the paper's model, no command carried
+    paper = mpc_ne_step(SETUP, ControllerState(), _uav(0.0), REF, _heaving(0.0), True, 0.0)
+    assert paper.state.z_command is None
