@@ -482,14 +482,19 @@ def output_from_plan(
     lifted, lifted_z = setup.lifted, setup.lifted_z
     n_p = setup.horizon_steps
     lead = setup.lead_steps
-    ys = np.stack(
-        [lifted_z.rollout(s0[a], plan[a]) if a == Z else lifted.rollout(s0[a], plan[a]) for a in range(4)]
-    )
-    command_z = lifted_z.command(s0[Z], plan[Z]).reshape(2, n_p)  # (v_c, a_c) of z at steps 1..M_p
-    if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan)) and np.all(np.isfinite(command_z))):
+    command_z: FloatArray | None = None  # (v_c, a_c) of z at steps 1..M_p, with the lag modelled
+    if lifted_z is lifted:  # the paper's model on every axis: one product for all four rollouts
+        ys = np.asarray(s0) @ lifted.psi.T + plan @ lifted.g.T  # (4, 3 M_p)
+    else:
+        ys = np.stack(
+            [lifted_z.rollout(s0[a], plan[a]) if a == Z else lifted.rollout(s0[a], plan[a]) for a in range(4)]
+        )
+        command_z = lifted_z.command(s0[Z], plan[Z]).reshape(2, n_p)
+    finite_cmd = command_z is None or bool(np.all(np.isfinite(command_z)))
+    if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan)) and finite_cmd):
         return hold_output(state, t_s, HoldReason.SOLVER_FAILURE)
     v = ys[:, n_p + lead - 1]
-    vz = float(command_z[0, setup.lead_steps_z - 1])
+    vz = float(v[Z]) if command_z is None else float(command_z[0, setup.lead_steps_z - 1])
     setpoint = VelocitySetpoint(
         t_s=t_s, vel_ned_m_s=(float(v[X]), float(v[Y]), vz), yaw_rate_rad_s=float(v[HEADING])
     )
@@ -503,7 +508,7 @@ def output_from_plan(
         state,
         plan=plan,
         plan_t_s=t_s,
-        z_command=command_z if lifted_z.lag_s > 0.0 else None,
+        z_command=command_z,
         **state_changes,  # type: ignore[arg-type]
     )
     return ControlOutput(
