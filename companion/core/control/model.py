@@ -91,10 +91,6 @@ class LiftedAxis:
     lag_s: float = 0.0
 
     @property
-    def state_size(self) -> int:
-        return int(self.psi.shape[1])
-
-    @property
     def pos(self) -> slice:
         return slice(0, self.horizon_steps)
 

@@ -83,7 +83,7 @@ def test_lagged_axis_is_the_exact_discretisation_of_the_lag_and_triple_integrato
 def test_lagged_lift_rows_are_the_vehicle_and_the_command() -> None:
     lag = 0.25
     lifted = lift_axis(0.01, 100, 40, lag_s=lag)
-    assert lifted.state_size == 4
+    assert lifted.psi.shape == (300, 4)
     rng = np.random.default_rng(2)
     s0 = rng.normal(size=4)
     u = rng.normal(size=40)
