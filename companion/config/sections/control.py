@@ -221,7 +221,7 @@ class ControlConfig:
         description="Time constant of the autopilot's vertical velocity loop, modelled in the z "
         "prediction (not in the paper; 0 = the paper's triple integrator): the plan then charges its "
         "costs on the vehicle's own predicted height and speed, the setpoint is the commanded velocity "
-        "(no setpoint_lead_s for z) and the measured vertical velocity enters every step",
+        "(no setpoint_lead_s for z), carried from step to step with the plan",
     )
     setpoint_lead_s: float = param(
         0.2,
