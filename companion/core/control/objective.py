@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.linalg
+import scipy.optimize
 
 from companion.core.control.landing_cost import contact_cost, landing_f
 from companion.core.control.model import LiftedAxis
@@ -32,7 +33,12 @@ __all__ = ["AxisProblem", "AxisWeights", "LandingTerm", "axis_problem"]
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-_MAX_ACTIVE_SET_ITERATIONS = 12
+_MAX_NEWTON_ITERATIONS = 30
+_NEWTON_GTOL = 1e-9  # |dJ/dU| relative to 1 + J where the Newton iteration stops
+_ARMIJO = 1e-4  # sufficient decrease of the Newton line search
+_MIN_STEP = 1e-6
+_KKT_RTOL = 1e-6  # projected gradient, relative to 1 + J: above it the Newton answer is polished
+_POLISH_MAX_ITERATIONS = 200
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -304,10 +310,16 @@ class AxisProblem:
         """Minimise J1 of this axis within the input bounds; returns U (M_c,).
 
         Without active soft limits or bounds the answer is the closed form U = -H⁻¹ b with the
-        factor computed once. Otherwise a primal active-set (semi-smooth Newton) iteration: the soft
-        limits that are exceeded add their quadratic terms, inputs beyond a bound are fixed at it,
-        and the reduced quadratic is solved again until the sets settle (at most 12 rounds; the best
-        iterate by true cost is kept).
+        factor computed once. Otherwise a damped semi-smooth Newton iteration on J1 as
+        :meth:`cost_grad` defines it, where the input bound is a penalty like the soft limits (J1 is
+        then convex and once differentiable: squared hinges). Each round solves with the Hessian of
+        the terms active at U and backtracks until J1 falls enough (Armijo); at most 30 rounds.
+        The answer is clipped to the bounds and checked (:meth:`_verified`).
+
+        A full step without the line search overshoots when the soft limits weigh 1000 (the active
+        sets swing between all inputs at +bound and all at -bound), and fixing inputs at the bounds
+        as an active set fails the same way with the clipping (the earlier iteration here returned
+        plans up to 40 times the minimum).
         """
         lifted, wt = self.lifted, self.weights
         b = self.linear_term(s0, ref, u0)
@@ -316,38 +328,61 @@ class AxisProblem:
         free_resp = lifted.psi[n_p:] @ s0  # velocities/accelerations with U = 0
         lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
         g_va = lifted.g[n_p:]
-        best_u, best_cost = u, np.inf
-        prev_key: tuple[bytes, bytes] | None = None
-        for _ in range(_MAX_ACTIVE_SET_ITERATIONS):
-            va = free_resp + g_va @ u
-            soft = (np.abs(va) > lim) if wt.w_soft > 0.0 else np.zeros(2 * n_p, dtype=bool)
-            out = np.abs(u) > wt.u_max * (1.0 + 1e-9)
-            if not soft.any() and not out.any():
-                return u
-            cost, _, _ = self.cost_grad(np.clip(u, -wt.u_max, wt.u_max), s0, ref, u0)
-            if cost < best_cost:
-                best_u, best_cost = np.clip(u, -wt.u_max, wt.u_max), cost
-            key = (soft.tobytes(), out.tobytes())
-            if key == prev_key:
+        soft_on = wt.w_soft > 0.0
+        if not (np.abs(u) > wt.u_max).any() and not (soft_on and (np.abs(free_resp + g_va @ u) > lim).any()):
+            return u
+        cost, grad, _ = self.cost_grad(u, s0, ref, u0)
+        diag = np.diag_indices(u.shape[0])
+        for _ in range(_MAX_NEWTON_ITERATIONS):
+            if float(np.abs(grad).max()) <= _NEWTON_GTOL * (1.0 + abs(cost)):
                 break
-            prev_key = key
             hess = self.hess0.copy()
-            rhs = -b.copy()
-            if soft.any():
-                ga = g_va[soft]
-                target = np.sign(va[soft]) * lim[soft] - free_resp[soft]
-                hess += 2.0 * wt.w_soft * (ga.T @ ga)
-                rhs += 2.0 * wt.w_soft * (ga.T @ target)
-            fixed = out
-            u_fixed = np.sign(u) * wt.u_max
-            free = ~fixed
-            u_new = np.where(fixed, u_fixed, 0.0)
-            if free.any():
-                rhs_f = rhs[free] - hess[np.ix_(free, fixed)] @ u_fixed[fixed]
-                u_new[free] = np.linalg.solve(hess[np.ix_(free, free)], rhs_f)
-            u = np.clip(u_new, -wt.u_max, wt.u_max)
-        cost, _, _ = self.cost_grad(u, s0, ref, u0)
-        return u if cost <= best_cost else best_u
+            if soft_on:
+                soft = np.abs(free_resp + g_va @ u) > lim
+                if soft.any():
+                    ga = g_va[soft]
+                    hess += 2.0 * wt.w_soft * (ga.T @ ga)
+                hess[diag] += 2.0 * wt.w_soft * (np.abs(u) > wt.u_max)
+            step = -np.linalg.solve(hess, grad)
+            slope = float(grad @ step)
+            t = 1.0
+            trial = u + step
+            trial_cost, trial_grad, _ = self.cost_grad(trial, s0, ref, u0)
+            while trial_cost > cost + _ARMIJO * t * slope and t > _MIN_STEP:
+                t *= 0.5
+                trial = u + t * step
+                trial_cost, trial_grad, _ = self.cost_grad(trial, s0, ref, u0)
+            if trial_cost >= cost:
+                break  # no descent left along the Newton direction
+            u, cost, grad = trial, trial_cost, trial_grad
+        return self._verified(np.clip(u, -wt.u_max, wt.u_max), s0, ref, u0)
+
+    def _verified(self, u: FloatArray, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
+        """``u`` if it is a minimiser of J1 within the input bounds (projected gradient ~0), else the
+        bounded quasi-Newton minimum started from it.
+
+        A guard for the Newton iteration, which may stop after its 30 rounds or, with the autopilot's
+        lag in the z model, slow down. (Without a check, the earlier iteration's poor plans gave
+        standard MPC's descent with the lag a runaway command from step to step: setpoints of
+        8.9 m/s down.) The check costs one gradient; the polish runs only when it fails.
+        """
+        wt = self.weights
+        cost, grad, _ = self.cost_grad(u, s0, ref, u0)
+        at_upper = u >= wt.u_max * (1.0 - 1e-9)
+        at_lower = u <= -wt.u_max * (1.0 - 1e-9)
+        projected = np.where(at_upper, np.maximum(grad, 0.0), np.where(at_lower, np.minimum(grad, 0.0), grad))
+        if float(np.abs(projected).max()) <= _KKT_RTOL * (1.0 + abs(cost)):
+            return u
+        result = scipy.optimize.minimize(
+            lambda v: self.cost_grad(v, s0, ref, u0)[:2],
+            u,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=scipy.optimize.Bounds(-wt.u_max, wt.u_max),
+            options={"maxiter": _POLISH_MAX_ITERATIONS},
+        )
+        polished = np.clip(np.asarray(result.x, dtype=np.float64), -wt.u_max, wt.u_max)
+        return polished if self.cost_grad(polished, s0, ref, u0)[0] < cost else u
 
 
 def axis_problem(lifted: LiftedAxis, weights: AxisWeights) -> AxisProblem:

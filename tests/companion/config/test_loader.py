@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from benchmarks.bench_land_numeric import PLANT_TAU_S
 from companion.config import (
     Config,
     ConfigError,
@@ -47,6 +48,16 @@ def test_nuc_config_overrides_only_what_it_names() -> None:
     assert cfg.link.url == "serial:/dev/ttyACM0:921600"
     assert cfg.logging.json_lines is True
     assert cfg.waves == Config().waves
+
+
+def test_exact_prediction_config_retunes_only_the_controller() -> None:
+    cfg = load_config(CONFIGS / "exact-prediction.toml")
+    default = Config()
+    assert dataclasses.replace(cfg, control=default.control) == default
+    assert cfg.control.alpha_contact > 0.0
+    assert default.control.alpha_contact == 0.0
+    assert cfg.control.z_autopilot_lag_s == PLANT_TAU_S  # the numeric benchmark's plant lag
+    assert cfg.control.alpha_l < default.control.alpha_l
 
 
 def test_every_parameter_declares_unit_and_description() -> None:

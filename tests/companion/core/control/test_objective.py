@@ -7,6 +7,7 @@ from dataclasses import replace
 import nlopt
 import numpy as np
 import pytest
+from scipy.optimize import Bounds, minimize
 
 from companion.config.sections.control import ControlConfig
 from companion.core.control.mpc import build_setup, convex_plan
@@ -87,6 +88,40 @@ def test_input_bounds_hold_on_convex_axes() -> None:
     u = tight.xy.solve_convex(s0, ref, 0.0)
     assert np.abs(u).max() <= 2.0 + 1e-9
     assert np.abs(u).max() > 1.9  # the bound is active, not trivially satisfied
+
+
+@pytest.mark.parametrize("lag_s", [0.0, 0.25])
+def test_convex_solve_with_active_limits_and_bounds_reaches_the_minimum(lag_s: float) -> None:
+    """Standard MPC starting its 3 m descent while climbing with the deck: soft limits and jerk bounds
+    both active. The answer matches a long bounded quasi-Newton run on the same J1 (the active-set
+    iteration this replaced gave 2.5 and 1.7 times the minimum here)."""
+    setup = build_setup(replace(CFG, z_autopilot_lag_s=lag_s))
+    problem = setup.z
+    s0 = np.array([-3.21, -0.36, -0.69, -0.29]) if lag_s > 0.0 else np.array([-3.21, -0.36, -0.29])
+    ref = np.zeros(3 * N_P)
+    ref[:N_P] = -0.3 + 0.002 * np.arange(N_P)  # the deck (plus the sink) heaving down past 0.3 m up
+    u_max = problem.weights.u_max
+    unconstrained = problem.solve_unconstrained(s0, ref, 0.0)
+    assert np.abs(unconstrained).max() > u_max  # the closed form breaks the bounds ...
+    y_free = problem.lifted.rollout(s0, unconstrained)
+    assert np.abs(y_free[N_P : 2 * N_P]).max() > CFG.v_max_z_m_s  # ... and the soft limit
+    u = problem.solve_convex(s0, ref, 0.0)
+    assert np.abs(u).max() <= u_max
+
+    def fun(v: np.ndarray) -> tuple[float, np.ndarray]:
+        cost, grad, _ = problem.cost_grad(v, s0, ref, 0.0)
+        return cost, grad
+
+    reference = minimize(
+        fun,
+        np.zeros_like(u),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=Bounds(-u_max, u_max),
+        options={"maxiter": 20000, "ftol": 1e-15, "gtol": 1e-10},
+    )
+    cost = fun(u)[0]
+    assert cost <= reference.fun * (1.0 + 1e-4), f"J1 {cost:.3f} against the minimum {reference.fun:.3f}"
 
 
 def _enveloped(rng: np.random.Generator) -> LandingTerm:
