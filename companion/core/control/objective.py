@@ -34,11 +34,11 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 _MAX_NEWTON_ITERATIONS = 30
-_NEWTON_GTOL = 1e-9  # |dJ/dU| relative to 1 + J where the Newton iteration stops
+_NEWTON_GTOL = 1e-6  # |dJ/dU| relative to 1 + J where the Newton iteration stops
 _ARMIJO = 1e-4  # sufficient decrease of the Newton line search
 _MIN_STEP = 1e-6
-_KKT_RTOL = 1e-6  # projected gradient, relative to 1 + J: above it the Newton answer is polished
-_POLISH_MAX_ITERATIONS = 200
+_KKT_RTOL = 1e-4  # projected gradient, relative to 1 + J: above it the Newton answer is polished
+_POLISH_MAX_ITERATIONS = 30
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -364,7 +364,9 @@ class AxisProblem:
         A guard for the Newton iteration, which may stop after its 30 rounds or, with the autopilot's
         lag in the z model, slow down. (Without a check, the earlier iteration's poor plans gave
         standard MPC's descent with the lag a runaway command from step to step: setpoints of
-        8.9 m/s down.) The check costs one gradient; the polish runs only when it fails.
+        8.9 m/s down.) The check costs one gradient; the polish runs only when it fails and is capped
+        at 30 iterations (60 evaluations, a few ms): uncapped, in the SITL it took up to 0.6 s for gains
+        below 1e-8 of J1 (the Newton answers there are within 1e-4 of the minimum).
         """
         wt = self.weights
         cost, grad, _ = self.cost_grad(u, s0, ref, u0)
@@ -379,7 +381,7 @@ class AxisProblem:
             jac=True,
             method="L-BFGS-B",
             bounds=scipy.optimize.Bounds(-wt.u_max, wt.u_max),
-            options={"maxiter": _POLISH_MAX_ITERATIONS},
+            options={"maxiter": _POLISH_MAX_ITERATIONS, "maxfun": 2 * _POLISH_MAX_ITERATIONS},
         )
         polished = np.clip(np.asarray(result.x, dtype=np.float64), -wt.u_max, wt.u_max)
         return polished if self.cost_grad(polished, s0, ref, u0)[0] < cost else u
