@@ -319,7 +319,7 @@ class AxisProblem:
         A full step without the line search overshoots when the soft limits weigh 1000 (the active
         sets swing between all inputs at +bound and all at -bound), and fixing inputs at the bounds
         as an active set fails the same way with the clipping (the earlier iteration here returned
-        plans up to 40 times the minimum).
+        plans up to 12 times the minimum in standard MPC's descents).
         """
         lifted, wt = self.lifted, self.weights
         b = self.linear_term(s0, ref, u0)
