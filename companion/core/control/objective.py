@@ -325,20 +325,19 @@ class AxisProblem:
         b = self.linear_term(s0, ref, u0)
         u = np.asarray(-(self.hess_inv @ b), dtype=np.float64)
         n_p = lifted.horizon_steps
-        free_resp = lifted.psi[n_p:] @ s0  # velocities/accelerations with U = 0
-        lim = np.concatenate([np.full(n_p, wt.v_max), np.full(n_p, wt.a_max)])
+        lim = self.white.soft_lim[: 2 * n_p]  # [v_max; a_max]
         g_va = lifted.g[n_p:]
         soft_on = wt.w_soft > 0.0
-        if not (np.abs(u) > wt.u_max).any() and not (soft_on and (np.abs(free_resp + g_va @ u) > lim).any()):
+        cost, grad, y = self.cost_grad(u, s0, ref, u0)
+        if not (np.abs(u) > wt.u_max).any() and not (soft_on and (np.abs(y[n_p:]) > lim).any()):
             return u
-        cost, grad, _ = self.cost_grad(u, s0, ref, u0)
         diag = np.diag_indices(u.shape[0])
         for _ in range(_MAX_NEWTON_ITERATIONS):
             if float(np.abs(grad).max()) <= _NEWTON_GTOL * (1.0 + abs(cost)):
                 break
             hess = self.hess0.copy()
             if soft_on:
-                soft = np.abs(free_resp + g_va @ u) > lim
+                soft = np.abs(y[n_p:]) > lim  # the velocities and accelerations of U
                 if soft.any():
                     ga = g_va[soft]
                     hess += 2.0 * wt.w_soft * (ga.T @ ga)
@@ -347,14 +346,14 @@ class AxisProblem:
             slope = float(grad @ step)
             t = 1.0
             trial = u + step
-            trial_cost, trial_grad, _ = self.cost_grad(trial, s0, ref, u0)
+            trial_cost, trial_grad, trial_y = self.cost_grad(trial, s0, ref, u0)
             while trial_cost > cost + _ARMIJO * t * slope and t > _MIN_STEP:
                 t *= 0.5
                 trial = u + t * step
-                trial_cost, trial_grad, _ = self.cost_grad(trial, s0, ref, u0)
+                trial_cost, trial_grad, trial_y = self.cost_grad(trial, s0, ref, u0)
             if trial_cost >= cost:
                 break  # no descent left along the Newton direction
-            u, cost, grad = trial, trial_cost, trial_grad
+            u, cost, grad, y = trial, trial_cost, trial_grad, trial_y
         return self._verified(np.clip(u, -wt.u_max, wt.u_max), s0, ref, u0)
 
     def _verified(self, u: FloatArray, s0: FloatArray, ref: FloatArray, u0: float) -> FloatArray:
