@@ -212,6 +212,16 @@ class SimCamera:
         t = [r_cn[i][0] * d[0] + r_cn[i][1] * d[1] + r_cn[i][2] * d[2] for i in range(3)]
         return _matmul(r_cn, r_np), t
 
+    def pad_centre_in_image(self, truth: CameraPoseInputs) -> tuple[float, float, float]:
+        """(u, v, depth) of the true pad centre: pixel coordinates and its depth along the optical axis
+        (m; <= 0 behind the camera, where u and v are NaN). Diagnostics: how near the image's edge the
+        pad sits."""
+        _, t = self._true_pose(truth)
+        cam = self._cfg.camera
+        if t[2] <= 1e-6:
+            return math.nan, math.nan, t[2]
+        return cam.fx_px * t[0] / t[2] + cam.cx_px, cam.fy_px * t[1] / t[2] + cam.cy_px, t[2]
+
     def _visible_tags(self, r: list[list[float]], t: list[float]) -> int:
         cam = self._cfg.camera
         fx, fy, cx, cy, w, h = cam.fx_px, cam.fy_px, cam.cx_px, cam.cy_px, cam.width_px, cam.height_px

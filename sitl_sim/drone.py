@@ -58,7 +58,18 @@ class AttitudeCommand:
 class VelocityController:
     """PX4-like velocity -> acceleration -> thrust-vector controller with integrators and limits."""
 
-    __slots__ = ("_cfg", "_mass_kg", "_max_thrust_n", "_tan_tilt", "i_d", "i_e", "i_n")
+    __slots__ = (
+        "_cfg",
+        "_mass_kg",
+        "_max_thrust_n",
+        "_tan_tilt",
+        "i_d",
+        "i_e",
+        "i_n",
+        "sat_acc_hor",
+        "sat_thrust",
+        "sat_tilt",
+    )
 
     def __init__(self, cfg: SimConfig) -> None:
         self._cfg = cfg
@@ -68,6 +79,10 @@ class VelocityController:
         self.i_n = 0.0
         self.i_e = 0.0
         self.i_d = 0.0
+        # which limit the last update met (diagnostics: MPC_ACC_HOR, MPC_TILTMAX_AIR, full thrust)
+        self.sat_acc_hor = False
+        self.sat_tilt = False
+        self.sat_thrust = False
 
     def reset(self) -> None:
         """Forget the integrators (PX4 does this on the ground)."""
@@ -112,10 +127,13 @@ class VelocityController:
         td = min(td, -0.1 * m * GRAVITY_M_S2)  # always keep some upward thrust in the air
         th = math.hypot(tn, te)
         th_max = -td * self._tan_tilt
-        if th > th_max:
+        self.sat_tilt = th > th_max
+        if self.sat_tilt:
             k = th_max / th
             tn, te = tn * k, te * k
         mag = math.sqrt(tn * tn + te * te + td * td)
+        self.sat_thrust = mag > self._max_thrust_n
+        self.sat_acc_hor = sat_xy
         mag = min(mag, self._max_thrust_n)
         cy, sy = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
         tx = cy * tn + sy * te  # heading frame

@@ -20,6 +20,7 @@ import dataclasses
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,12 +55,16 @@ from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
 
-__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "run_landing"]
+__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickProbe", "run_landing"]
 
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
+
+TickProbe = Callable[[LockstepSim, TickOutput], None]
+"""Called after every control tick with the simulator and the tick's output (diagnostics only: it
+may read the simulator's truth but must not change it)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -241,7 +246,7 @@ class _Episode:
             battery_frac=sim.battery().remaining_frac,
         )
 
-    def run(self, max_sim_s: float) -> LandingResult:
+    def run(self, max_sim_s: float, probe: TickProbe | None = None) -> LandingResult:
         wall0 = time.perf_counter()
         sim, setup = self.sim, self.setup
         period_s = 1.0 / self.cfg.control.rate_hz
@@ -274,6 +279,8 @@ class _Episode:
                 self.state = report_compute(setup, self.state, out, 0.0)
                 self.transitions.extend(out.transitions)
                 self._carry_out(out)
+                if probe is not None:
+                    probe(sim, out)
         return self._result(time.perf_counter() - wall0)
 
     def _result(self, wall_s: float) -> LandingResult:
@@ -330,6 +337,9 @@ def _outcome_name(touch: Touchdown) -> str:
     return "missed" if touch.surface is not Surface.PAD else touch.outcome.value
 
 
-def run_landing(spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0) -> LandingResult:
-    """Fly one landing in lockstep simulated time (deterministic for a given spec and config)."""
-    return _Episode(spec, cfg).run(max_sim_s)
+def run_landing(
+    spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0, probe: TickProbe | None = None
+) -> LandingResult:
+    """Fly one landing in lockstep simulated time (deterministic for a given spec and config);
+    ``probe`` sees every tick (see :data:`TickProbe`)."""
+    return _Episode(spec, cfg).run(max_sim_s, probe)
