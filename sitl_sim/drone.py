@@ -4,9 +4,12 @@ Everything is scalar float arithmetic (no small numpy arrays): one physics step 
 microseconds for lockstep campaigns to run hundreds of times faster than real time.
 
 Velocity controller (PX4 ``PositionControl`` in spirit): acceleration set point
-a_sp = K_p (v_sp - v) + K_i integral(v_sp - v), limited horizontally to MPC_ACC_HOR and vertically to
-[-MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX]; thrust vector T = m (a_sp - g), its tilt limited to
+a_sp = K_p (v_sp - v) + K_i integral(v_sp - v), the P part limited horizontally to MPC_ACC_HOR, the sum
+vertically to [-MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX]; thrust vector T = m (a_sp - g), its tilt limited to
 MPC_TILTMAX_AIR by shrinking the horizontal part; roll/pitch set points follow from T and the heading.
+The horizontal integrator winds up against the tilt limit only (tracking anti-windup), so it can hold
+the drag of a strong wind: freezing it whenever the P part met MPC_ACC_HOR left a drone blown off
+station at 12 m/s unable ever to build the lean it needed.
 Plant: attitude follows its set point with time constant ``attitude_tau_s``; acceleration
 a = -(|T|/m) z_body + g - (k_q |v_air| + k_l) v_air / m, v_air = v - wind; semi-implicit Euler.
 """
@@ -88,6 +91,15 @@ class VelocityController:
         """Forget the integrators (PX4 does this on the ground)."""
         self.i_n = self.i_e = self.i_d = 0.0
 
+    def trim(self, s: DroneState, wind_n: float, wind_e: float) -> None:
+        """Start in trim: the integrators holding the drag of a steady horizontal wind at zero ground
+        speed, and the attitude leaning into it (a drone that has been hovering in this wind)."""
+        c = self._cfg
+        k = (c.drag_quadratic_n_s2_m2 * math.hypot(wind_n, wind_e) + c.drag_linear_n_s_m) / self._mass_kg
+        self.i_n, self.i_e = -k * wind_n, -k * wind_e
+        cmd = self.update(s, s.vn_m_s, s.ve_m_s, s.vd_m_s, 0.0, 0.0)
+        s.roll_rad, s.pitch_rad = cmd.roll_rad, cmd.pitch_rad
+
     def limit_velocity(self, vn: float, ve: float, vd: float) -> tuple[float, float, float]:
         """Clamp a velocity set point to MPC_XY_VEL_MAX and MPC_Z_VEL_MAX_UP/_DN."""
         c = self._cfg
@@ -116,10 +128,6 @@ class VelocityController:
         ad = c.mpc_z_vel_p_acc * ed + self.i_d
         sat_z = not (-c.mpc_acc_up_max_m_s2 <= ad <= c.mpc_acc_down_max_m_s2)
         ad = min(max(ad, -c.mpc_acc_up_max_m_s2), c.mpc_acc_down_max_m_s2)
-        tilt_room = math.hypot(an, ae) < (GRAVITY_M_S2 - ad) * self._tan_tilt
-        if tilt_room and not sat_xy:  # conditional integration: no wind-up against a limit
-            self.i_n += c.mpc_xy_vel_i_acc * en * dt_s
-            self.i_e += c.mpc_xy_vel_i_acc * ee * dt_s
         if not sat_z:
             self.i_d += c.mpc_z_vel_i_acc * ed * dt_s
         m = self._mass_kg
@@ -131,6 +139,13 @@ class VelocityController:
         if self.sat_tilt:
             k = th_max / th
             tn, te = tn * k, te * k
+        # Tracking anti-windup against the tilt limit only (the hard bound, as in PX4): the integrator
+        # learns the wind's drag while the P part is held to MPC_ACC_HOR, and is pulled back by
+        # (2 / K_p) x the acceleration the tilt limit cut off.
+        arw = 2.0 / c.mpc_xy_vel_p_acc
+        cut_n, cut_e = an - tn / m, ae - te / m
+        self.i_n += c.mpc_xy_vel_i_acc * (en - arw * cut_n) * dt_s
+        self.i_e += c.mpc_xy_vel_i_acc * (ee - arw * cut_e) * dt_s
         mag = math.sqrt(tn * tn + te * te + td * td)
         self.sat_thrust = mag > self._max_thrust_n
         self.sat_acc_hor = sat_xy

@@ -71,6 +71,9 @@ class SitlWorld:
         self.drone.thrust_n = c.mass_kg * GRAVITY_M_S2 if airborne else 0.0
         self.autopilot = Autopilot(c, t_s=0.0, airborne=airborne)
         self.wind = WindField(c, seed=c.seed)
+        if airborne:  # hovering in this wind already, not released into it from rest
+            w = self.wind.wind_ned_m_s
+            self.autopilot.controller.trim(self.drone, w[0], w[1])
         self.boat = Boat(c, deck if deck is not None else make_deck(cfg), seed=c.seed)
         mode = c.camera_mode if camera_mode is None else camera_mode
         self.camera = None if mode == "off" else SimCamera(cfg, mode=mode, seed=c.seed)
