@@ -18,6 +18,7 @@ from companion.config.sections.mission import MissionConfig
 from companion.config.sections.sim import SimConfig
 from companion.config.sections.vision import VisionConfig
 from companion.config.sections.waves import WavesConfig
+from companion.config.sections.wind import WindConfig
 
 __all__ = ["Config"]
 
@@ -35,3 +36,4 @@ class Config:
     mission: MissionConfig = field(default_factory=MissionConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     logs: LogsConfig = field(default_factory=LogsConfig)
+    wind: WindConfig = field(default_factory=WindConfig)

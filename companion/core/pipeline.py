@@ -29,6 +29,13 @@ import numpy as np
 
 from companion.config.model import Config
 from companion.core.control.anchor import plan_anchored_state
+from companion.core.control.disturbance import (
+    WindEstimate,
+    feed_forward_m_s,
+    heading_into_wind_rad,
+    observe_disturbance,
+    yaw_rate_into_wind_rad_s,
+)
 from companion.core.control.methods import LandingMethod, make_method
 from companion.core.control.records import (
     ControllerState,
@@ -129,6 +136,7 @@ class CoreState:
     mpc_overruns: int = 0
     plan: PredictedTrajectory | None = None
     station_ned_m: tuple[float, float] | None = None
+    wind: WindEstimate | None = None
 
 
 def init_core(setup: CoreSetup, t_s: float, *, seed: int = 0) -> CoreState:
@@ -235,6 +243,8 @@ def tick(
     the true future of the deck); in flight it is None.
     """
     t_s = vehicle.t_s
+    if vehicle.uav is not None:
+        state = replace(state, wind=observe_disturbance(state.wind, vehicle.uav, setup.cfg.wind))
     health = setup.estimator.health(state.waves, t_s)
     inp = _mission_input(state, vehicle, health, setup.cfg, truth_known=truth_prediction is not None)
     step = mission.step(state.mission, inp, setup.cfg.mission)
@@ -256,7 +266,8 @@ def tick(
     elif ref in (Reference.STOP, Reference.CLIMB):
         vn, ve = _station_keeping(setup, state, vehicle.uav)
         vd = -command.climb_rate_m_s if ref is Reference.CLIMB else 0.0
-        setpoint = VelocitySetpoint(t_s=t_s, vel_ned_m_s=(vn, ve, vd), yaw_rate_rad_s=0.0)
+        yaw_rate = _station_yaw_rate(setup, state, vehicle.uav)
+        setpoint = VelocitySetpoint(t_s=t_s, vel_ned_m_s=(vn, ve, vd), yaw_rate_rad_s=yaw_rate)
     elif ref is Reference.PRESS_DOWN:
         setpoint = VelocitySetpoint(
             t_s=t_s, vel_ned_m_s=(0.0, 0.0, command.descent_rate_m_s), yaw_rate_rad_s=0.0
@@ -273,13 +284,14 @@ def tick(
             landing = False  # never descend on a prediction the estimator does not trust
         reference = ControlReference(
             pad_pos_ned_m=state.pad.pos_ned_m,
-            yaw_rad=vehicle.uav.yaw_rad,
+            yaw_rad=_reference_heading(setup, state, vehicle.uav),
             height_above_deck_m=command.height_above_pad_m,
         )
         uav = plan_anchored_state(vehicle.uav, state.plan, t_s, setup.cfg.control.dt_pred_s)
         control = setup.controller.step(state.control, uav, reference, prediction, landing, t_s)
         state = replace(state, control=control.state, plan=control.trajectory)
         setpoint = control.setpoint
+    state, setpoint = _with_wind(setup, state, setpoint, ref)
     return state, TickOutput(
         t_s=t_s,
         setpoint=setpoint,
@@ -292,18 +304,48 @@ def tick(
     )
 
 
+def _reference_heading(setup: CoreSetup, state: CoreState, uav: UavState) -> float:
+    """The MPC's heading reference: into the wind (``wind.yaw_into_wind``) or the current heading."""
+    if not setup.cfg.wind.yaw_into_wind:
+        return uav.yaw_rad
+    return heading_into_wind_rad(state.wind, uav.yaw_rad, setup.cfg.wind)
+
+
+def _station_yaw_rate(setup: CoreSetup, state: CoreState, uav: UavState | None) -> float:
+    """Heading rate while station keeping: into the wind (``wind.yaw_into_wind``) or none."""
+    if not setup.cfg.wind.yaw_into_wind or uav is None:
+        return 0.0
+    return yaw_rate_into_wind_rad_s(state.wind, uav.yaw_rad, setup.cfg.wind)
+
+
+def _with_wind(
+    setup: CoreSetup, state: CoreState, sp: VelocitySetpoint | None, ref: Reference
+) -> tuple[CoreState, VelocitySetpoint | None]:
+    """``sp`` with the disturbance observer's feed-forward added horizontally (``wind.feed_forward``;
+    not to hold fallbacks nor on the deck), and the state remembering what was sent."""
+    if sp is not None and not sp.hold and setup.cfg.wind.feed_forward and ref is not Reference.PRESS_DOWN:
+        fn, fe = feed_forward_m_s(state.wind, setup.cfg.wind)
+        v = sp.vel_ned_m_s
+        sp = replace(sp, vel_ned_m_s=(v[0] + fn, v[1] + fe, v[2]))
+    if state.wind is None:
+        return state, sp
+    sent = None if sp is None else (sp.vel_ned_m_s[0], sp.vel_ned_m_s[1])
+    return replace(state, wind=replace(state.wind, last_setpoint_ne_m_s=sent)), sp
+
+
 def adopt_tick(current: CoreState, ticked: CoreState) -> CoreState:
     """``current`` with the fields :func:`tick` owns taken from ``ticked`` (the state a tick returned).
 
     The app runs a tick on a snapshot while frames, observations and identifications go on updating
     the rest of the state (waves, pad track, frame time); this merges the two halves. The tick owns
-    the mission, the controller state, the last plan and the station-keeping point."""
+    the mission, the controller state, the last plan, the station-keeping point and the wind estimate."""
     return replace(
         current,
         mission=ticked.mission,
         control=ticked.control,
         plan=ticked.plan,
         station_ned_m=ticked.station_ned_m,
+        wind=ticked.wind,
     )
 
 

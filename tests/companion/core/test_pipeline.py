@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from companion.config import Config
 from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
@@ -186,3 +187,40 @@ def test_adopting_a_tick_keeps_what_arrived_meanwhile_and_takes_what_the_tick_ow
     assert merged.station_ned_m == ticked.station_ned_m
     assert merged.plan is ticked.plan
     assert merged.control is ticked.control
+
+
+def _leaning_uav(t_s: float, pitch_rad: float, vn: float = 0.0) -> UavState:
+    return UavState(
+        t_s=t_s,
+        pos_ned_m=(0.0, 0.0, -3.0),
+        vel_ned_m_s=(vn, 0.0, 0.0),
+        roll_rad=0.0,
+        pitch_rad=pitch_rad,
+        yaw_rad=0.5,
+        yaw_rate_rad_s=0.0,
+    )
+
+
+def test_the_wind_observer_runs_every_tick_and_acts_only_when_switched_on() -> None:
+    """Searching (station keeping) while leaning into a wind and sliding downwind: off, the set point
+    is the plain climb and keeps the heading; on, it gets a feed-forward against the slide and a
+    heading rate towards the wind."""
+    on = Config(wind=replace(CFG.wind, feed_forward=True, yaw_into_wind=True))
+    outs = {}
+    for name, cfg in (("off", CFG), ("on", on)):
+        setup = make_core(cfg)
+        state = init_core(setup, 0.0)
+        out = None
+        for k in range(1, 40):
+            t = 0.05 * k
+            state, out = tick(setup, on_frame(state, t), _vehicle(t, _leaning_uav(t, -0.3, vn=-0.05 * k)))
+        assert state.wind is not None
+        assert state.wind.drag_m_s2 > 2.0
+        assert out is not None
+        assert out.setpoint is not None
+        outs[name] = out.setpoint
+    assert outs["off"].yaw_rate_rad_s == 0.0
+    # leaning along the heading (0.5 rad) while sliding south: the drag observed comes from nearer north
+    assert outs["on"].yaw_rate_rad_s < 0.0
+    assert outs["on"].vel_ned_m_s[0] > outs["off"].vel_ned_m_s[0] + 0.1  # pushed back upwind
+    assert outs["on"].vel_ned_m_s[2] == outs["off"].vel_ned_m_s[2]

@@ -1,0 +1,61 @@
+"""[wind]: the companion's wind handling: the disturbance observer, its feed-forward and the yaw policy.
+
+The observer (companion.core.control.disturbance) reads only telemetry: attitude, acceleration and
+velocity, and the velocity set points the companion itself sent. ``autopilot_vel_p_1_s`` and
+``autopilot_acc_hor_m_s2`` must match the autopilot's MPC_XY_VEL_P_ACC and MPC_ACC_HOR: the
+feed-forward is expressed through the autopilot's velocity P term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from companion.config.schema import param
+
+__all__ = ["WindConfig"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class WindConfig:
+    observer_tau_s: float = param(
+        0.5,
+        unit="s",
+        min=0.05,
+        max=10.0,
+        description="Time constant of the disturbance observer's low-pass filters",
+    )
+    feed_forward: bool = param(
+        False,
+        unit="-",
+        description="Add the observed unrejected disturbance to the horizontal velocity set point, "
+        "through the autopilot's velocity P gain (offset-free tracking while its integrator catches up)",
+    )
+    feed_forward_max_m_s: float = param(
+        2.0, unit="m/s", min=0.0, max=10.0, description="Cap on the feed-forward's horizontal velocity"
+    )
+    autopilot_vel_p_1_s: float = param(
+        1.8, unit="1/s", min=0.1, max=10.0, description="The autopilot's MPC_XY_VEL_P_ACC"
+    )
+    autopilot_acc_hor_m_s2: float = param(
+        3.0, unit="m/s^2", min=0.5, max=15.0, description="The autopilot's MPC_ACC_HOR"
+    )
+    yaw_into_wind: bool = param(
+        False,
+        unit="-",
+        description="Turn the nose into the observed wind (the camera's long image axis along it, the "
+        "axis the drone leans on) while tracking and station keeping",
+    )
+    yaw_min_drag_m_s2: float = param(
+        0.5,
+        unit="m/s^2",
+        min=0.0,
+        max=10.0,
+        description="Observed wind drag below which the heading is left alone (about 5 m/s of wind on "
+        "the default 4 kg drone)",
+    )
+    yaw_gain_1_s: float = param(
+        1.0, unit="1/s", min=0.0, max=10.0, description="Heading-rate command per radian of heading error"
+    )
+    yaw_rate_max_rad_s: float = param(
+        0.5, unit="rad/s", min=0.0, max=6.0, description="Cap on the wind-yaw heading rate (PX4: 0.785)"
+    )

@@ -1,0 +1,150 @@
+"""Wind-disturbance observer, the feed-forward it offers the velocity set point, and the yaw policy.
+
+Two horizontal accelerations are estimated from telemetry alone (NED, m/s^2), each low-passed with
+time constant ``wind.observer_tau_s``. The acceleration is the difference of successive velocities
+(LOCAL_POSITION_NED carries none), so the observer runs on whatever rate it is called at (the control
+tick's 20 Hz):
+
+``drag``: what the air does to the drone, from attitude and acceleration. In level-height flight the
+    thrust's vertical part carries the weight, so the specific thrust is f = (g - a_d) / z_d and its
+    horizontal part -f (z_n, z_e) (z = the body's down axis in NED); drag = a_h + f (z_n, z_e). It points
+    downwind; its size grows with the wind (about 3.5 m/s^2 at 12 m/s on the default 4 kg drone).
+``residual``: what the autopilot's velocity loop has not yet rejected. The loop is modelled as
+    a_h = sat(K_p (v_sp - v)) + r, where K_p is MPC_XY_VEL_P_ACC, sat the MPC_ACC_HOR cap and r everything
+    else (its integrator plus the disturbance); r -> 0 once the integrator holds the wind, and a gust
+    shows in r before the integrator (time constant K_p / K_i, ~4.5 s with PX4's defaults) catches up.
+
+Feed-forward: adding -r / K_p to the velocity set point makes the loop's P term cancel r at once
+(offset-free tracking of the plan's velocity while the integrator catches up), capped at
+``wind.feed_forward_max_m_s``. The residual is computed against the set point actually sent, feed-forward
+included, so the compensation does not feed on itself.
+
+Yaw policy: nose into the observed drag (the camera's long image axis along the wind, the axis the
+drone leans on) once the drag exceeds ``wind.yaw_min_drag_m_s2``; the heading rate is proportional
+to the heading error and capped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from companion.config.sections.wind import WindConfig
+from companion.core.records import UavState
+
+__all__ = [
+    "GRAVITY_M_S2",
+    "WindEstimate",
+    "feed_forward_m_s",
+    "heading_into_wind_rad",
+    "observe_disturbance",
+    "yaw_rate_into_wind_rad_s",
+]
+
+GRAVITY_M_S2 = 9.80665
+_MIN_VERTICAL = 0.3  # body down axis more than ~73 deg from vertical: the thrust model is meaningless
+_MAX_GAP_S = 0.5  # telemetry older than this apart restarts the filters
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class WindEstimate:
+    """The observer's state at ``t_s``: filtered ``drag`` and ``residual`` (NED north, east; m/s^2), the
+    velocity then (for the next difference) and the horizontal velocity set point last sent (what the
+    residual is measured against)."""
+
+    t_s: float
+    vel_ned_m_s: tuple[float, float, float]
+    drag_ned_m_s2: tuple[float, float] = (0.0, 0.0)
+    residual_ned_m_s2: tuple[float, float] = (0.0, 0.0)
+    last_setpoint_ne_m_s: tuple[float, float] | None = None
+
+    @property
+    def drag_m_s2(self) -> float:
+        return math.hypot(*self.drag_ned_m_s2)
+
+
+def _drag_sample(uav: UavState, acc: tuple[float, float, float]) -> tuple[float, float] | None:
+    cr, sr = math.cos(uav.roll_rad), math.sin(uav.roll_rad)
+    cp, sp = math.cos(uav.pitch_rad), math.sin(uav.pitch_rad)
+    cy, sy = math.cos(uav.yaw_rad), math.sin(uav.yaw_rad)
+    zn, ze, zd = cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr
+    if zd < _MIN_VERTICAL:
+        return None
+    f = (GRAVITY_M_S2 - acc[2]) / zd
+    return acc[0] + f * zn, acc[1] + f * ze
+
+
+def _residual_sample(
+    uav: UavState, acc: tuple[float, float, float], setpoint: tuple[float, float] | None, cfg: WindConfig
+) -> tuple[float, float] | None:
+    if setpoint is None:
+        return None
+    kp = cfg.autopilot_vel_p_1_s
+    pn, pe = kp * (setpoint[0] - uav.vel_ned_m_s[0]), kp * (setpoint[1] - uav.vel_ned_m_s[1])
+    ph = math.hypot(pn, pe)
+    if ph > cfg.autopilot_acc_hor_m_s2:
+        k = cfg.autopilot_acc_hor_m_s2 / ph
+        pn, pe = pn * k, pe * k
+    return acc[0] - pn, acc[1] - pe
+
+
+def observe_disturbance(est: WindEstimate | None, uav: UavState, cfg: WindConfig) -> WindEstimate:
+    """The estimate after telemetry sample ``uav`` (finite: :class:`UavState` checks). After the first
+    sample, or one more than 0.5 s after the last (or before it), the next one is differenced against
+    it and the filters keep their values."""
+    sp = None if est is None else est.last_setpoint_ne_m_s
+    if est is not None and uav.t_s == est.t_s:
+        return est  # the same sample again
+    if est is None:
+        return WindEstimate(t_s=uav.t_s, vel_ned_m_s=uav.vel_ned_m_s)
+    if not (0.0 < uav.t_s - est.t_s <= _MAX_GAP_S):  # no difference to take: keep the filters
+        return replace(est, t_s=uav.t_s, vel_ned_m_s=uav.vel_ned_m_s)
+    dt = uav.t_s - est.t_s
+    v0 = est.vel_ned_m_s
+    acc = (
+        (uav.vel_ned_m_s[0] - v0[0]) / dt,
+        (uav.vel_ned_m_s[1] - v0[1]) / dt,
+        (uav.vel_ned_m_s[2] - v0[2]) / dt,
+    )
+    drag = _drag_sample(uav, acc)
+    resid = _residual_sample(uav, acc, sp, cfg)
+    w = 1.0 - math.exp(-dt / cfg.observer_tau_s)
+    d0, r0 = est.drag_ned_m_s2, est.residual_ned_m_s2
+    new_drag = d0 if drag is None else (d0[0] + w * (drag[0] - d0[0]), d0[1] + w * (drag[1] - d0[1]))
+    new_resid = r0 if resid is None else (r0[0] + w * (resid[0] - r0[0]), r0[1] + w * (resid[1] - r0[1]))
+    return WindEstimate(
+        t_s=uav.t_s,
+        vel_ned_m_s=uav.vel_ned_m_s,
+        drag_ned_m_s2=new_drag,
+        residual_ned_m_s2=new_resid,
+        last_setpoint_ne_m_s=sp,
+    )
+
+
+def feed_forward_m_s(est: WindEstimate | None, cfg: WindConfig) -> tuple[float, float]:
+    """The horizontal velocity (north, east; m/s) to add to the set point: -residual / K_p, capped."""
+    if est is None:
+        return 0.0, 0.0
+    kp = cfg.autopilot_vel_p_1_s
+    fn, fe = -est.residual_ned_m_s2[0] / kp, -est.residual_ned_m_s2[1] / kp
+    h = math.hypot(fn, fe)
+    cap = cfg.feed_forward_max_m_s
+    if h > cap:
+        fn, fe = fn * cap / h, fe * cap / h
+    return fn, fe
+
+
+def heading_into_wind_rad(est: WindEstimate | None, yaw_rad: float, cfg: WindConfig) -> float:
+    """The heading to hold: nose into the observed drag, or ``yaw_rad`` (unchanged) in light air."""
+    if est is None or est.drag_m_s2 < cfg.yaw_min_drag_m_s2 or not math.isfinite(est.drag_m_s2):
+        return yaw_rad
+    return math.atan2(-est.drag_ned_m_s2[1], -est.drag_ned_m_s2[0])
+
+
+def yaw_rate_into_wind_rad_s(est: WindEstimate | None, yaw_rad: float, cfg: WindConfig) -> float:
+    """Heading rate (rad/s) towards :func:`heading_into_wind_rad`: gain x error, capped."""
+    target = heading_into_wind_rad(est, yaw_rad, cfg)
+    err = (target - yaw_rad + math.pi) % (2.0 * math.pi) - math.pi
+    rate = cfg.yaw_gain_1_s * err
+    cap = cfg.yaw_rate_max_rad_s
+    return max(-cap, min(cap, rate))

@@ -1,0 +1,97 @@
+"""The wind-disturbance observer: drag from attitude, the residual the autopilot has not rejected, the
+feed-forward and the into-wind heading; bad telemetry never crashes it."""
+
+from __future__ import annotations
+
+import math
+
+from companion.config.sections.wind import WindConfig
+from companion.core.control.disturbance import (
+    GRAVITY_M_S2,
+    WindEstimate,
+    feed_forward_m_s,
+    heading_into_wind_rad,
+    observe_disturbance,
+    yaw_rate_into_wind_rad_s,
+)
+from companion.core.records import UavState
+
+CFG = WindConfig()
+
+
+def _uav(t_s: float, *, pitch: float = 0.0, roll: float = 0.0, yaw: float = 0.0, vn: float = 0.0) -> UavState:
+    return UavState(
+        t_s=t_s,
+        pos_ned_m=(0.0, 0.0, -5.0),
+        vel_ned_m_s=(vn, 0.0, 0.0),
+        roll_rad=roll,
+        pitch_rad=pitch,
+        yaw_rad=yaw,
+        yaw_rate_rad_s=0.0,
+    )
+
+
+def _run(samples: list[UavState], setpoint: tuple[float, float] | None = None) -> WindEstimate:
+    est: WindEstimate | None = None
+    for uav in samples:
+        est = observe_disturbance(est, uav, CFG)
+        if setpoint is not None:
+            est = WindEstimate(
+                t_s=est.t_s,
+                vel_ned_m_s=est.vel_ned_m_s,
+                drag_ned_m_s2=est.drag_ned_m_s2,
+                residual_ned_m_s2=est.residual_ned_m_s2,
+                last_setpoint_ne_m_s=setpoint,
+            )
+    assert est is not None
+    return est
+
+
+def test_a_drone_pitched_nose_down_at_rest_feels_a_north_wind() -> None:
+    pitch = math.radians(-20.0)  # nose down, thrust leaning north: the wind blows from the north
+    est = _run([_uav(0.05 * k, pitch=pitch) for k in range(100)])
+    dn, de = est.drag_ned_m_s2
+    assert dn < 0.0  # drag points south, downwind
+    assert math.isclose(est.drag_m_s2, GRAVITY_M_S2 * math.tan(-pitch), rel_tol=1e-3)
+    assert abs(de) < 1e-9
+    # facing the way it leans: nose north, into the wind
+    assert math.isclose(heading_into_wind_rad(est, 1.0, CFG), 0.0, abs_tol=1e-9)
+
+
+def test_the_heading_turns_nose_into_an_east_wind_and_is_left_alone_in_calm_air() -> None:
+    roll = math.radians(15.0)  # heading north, rolled right: thrust leans east, wind from the east
+    est = _run([_uav(0.05 * k, roll=roll) for k in range(100)])
+    assert math.isclose(heading_into_wind_rad(est, 0.0, CFG), math.pi / 2.0, abs_tol=1e-6)
+    rate = yaw_rate_into_wind_rad_s(est, 0.0, CFG)
+    assert rate == CFG.yaw_rate_max_rad_s  # 90 deg away: the capped rate, turning towards east
+    calm = _run([_uav(0.05 * k) for k in range(20)])
+    assert heading_into_wind_rad(calm, 0.7, CFG) == 0.7
+    assert yaw_rate_into_wind_rad_s(calm, 0.7, CFG) == 0.0
+
+
+def test_an_unrejected_push_shows_in_the_residual_and_the_feed_forward_opposes_it() -> None:
+    # commanded 0 m/s, level, yet accelerating south at 1 m/s^2: the loop's P term (pushing north
+    # against the growing southward speed) does not explain it, so r < -1 and the feed-forward points north
+    samples = [_uav(0.05 * k, vn=-0.05 * k) for k in range(60)]
+    est = _run(samples, setpoint=(0.0, 0.0))
+    assert est.residual_ned_m_s2[0] < -1.0
+    fn, fe = feed_forward_m_s(est, CFG)
+    assert fn > 0.0
+    assert abs(fe) < 1e-9
+    assert math.hypot(fn, fe) <= CFG.feed_forward_max_m_s + 1e-12
+
+
+def test_no_setpoint_means_no_residual_and_no_estimate_means_no_feed_forward() -> None:
+    est = _run([_uav(0.05 * k, vn=-0.05 * k) for k in range(60)])
+    assert est.residual_ned_m_s2 == (0.0, 0.0)
+    assert feed_forward_m_s(None, CFG) == (0.0, 0.0)
+
+
+def test_gaps_and_repeats_keep_the_estimate_and_a_flipped_drone_teaches_nothing() -> None:
+    est = _run([_uav(0.05 * k, pitch=-0.3) for k in range(40)])
+    assert observe_disturbance(est, _uav(est.t_s, pitch=-0.3), CFG) is est  # the same sample again
+    after_gap = observe_disturbance(est, _uav(est.t_s + 5.0, pitch=-0.3), CFG)
+    assert after_gap.drag_ned_m_s2 == est.drag_ned_m_s2  # no difference across the gap: filters kept
+    assert after_gap.t_s == est.t_s + 5.0
+    upside_down = _run([_uav(0.05 * k, roll=2.0) for k in range(10)])
+    assert upside_down.drag_ned_m_s2 == (0.0, 0.0)  # the thrust model does not apply: nothing learnt
