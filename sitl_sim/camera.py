@@ -11,6 +11,11 @@ uniform in +-``pose_noise_rad`` applied in the pad frame (the paper's +-0.02 rad
 angle) and a position error N(0, (``pose_noise_range_frac`` * range)^2) per axis. No detection when the
 pad centre is behind the camera, outside the image or beyond ``camera_max_range_m``.
 
+Gimbal (``sim.gimbal_mode = "stabilised"``): the camera's roll and pitch are those of a platform held
+level by a two-axis gimbal (:meth:`SimCamera.platform_tilt_rad`: lag and travel limit), its heading and
+optical centre the drone's; both modes (pose noise and render) see the pad through it, and every
+frame carries the platform's tilt as the gimbal measures it.
+
 Image mode: :mod:`sitl_sim.render` draws the ideal frame; this module adds a slowly drifting exposure
 gain, motion blur proportional to the body rate and additive pixel noise (one ``cv2.addWeighted``
 over a pre-drawn noise field at a random offset, so a 2 MP frame costs a few ms).
@@ -56,6 +61,8 @@ class CameraFrame:
 
     In image mode the world hands out frames with ``image`` filled in; the real-time driver asks for
     them unrendered (``render_job`` set, ``image`` None) and renders them on a worker thread.
+    ``camera_tilt_rad``: with a stabilised gimbal, the camera platform's (roll, pitch) in NED at capture
+    as the gimbal reports it (with its measurement error); None for a camera fixed to the body.
     """
 
     seq: int
@@ -64,6 +71,7 @@ class CameraFrame:
     pose: PadPoseInCamera | None = None
     image: ImageU8 | None = None
     render_job: RenderJob | None = None
+    camera_tilt_rad: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -75,6 +83,8 @@ class CameraPoseInputs:
     uav_body_rate_rad_s: float
     pad_pos_ned_m: Vec3
     pad_rpy_rad: Vec3
+    uav_roll_rate_rad_s: float = 0.0
+    uav_pitch_rate_rad_s: float = 0.0
 
 
 def _rzyx(roll: float, pitch: float, yaw: float) -> list[list[float]]:
@@ -139,6 +149,7 @@ class SimCamera:
         self._cfg = cfg
         self.mode = mode
         self._rng = np.random.default_rng([seed, 0xCA3E])
+        self._gimbal_rng = np.random.default_rng([seed, 0x61B])  # its own stream: fixed-mount runs unchanged
         self._period_s = 1.0 / cfg.vision.frame_rate_hz
         self.next_capture_s = self._period_s
         self._last_delivery_s = -math.inf
@@ -152,6 +163,7 @@ class SimCamera:
         self._noise: ImageU8 | None = None
         self._r_body_cam = rotation_body_from_camera(cam).tolist()
         self._mount_body = tuple(cam.mount_pos_body_frd_m)
+        self._gimbal = cfg.sim.gimbal_mode == "stabilised"
         self._tag_xy = [(tag.x_m, tag.y_m) for tag in cfg.vision.pad_tags]
         self._uniform: list[list[float]] = []
         self._normal: list[list[float]] = []
@@ -189,13 +201,27 @@ class SimCamera:
         t_delivery = max(t_s + latency, self._last_delivery_s)
         self._last_delivery_s = t_delivery
         r_cam_pad, t_cam_pad = self._true_pose(truth)
+        tilt = self._reported_tilt(truth)
         if self.mode == "pose":
             pose = self._noisy_pose(t_s, r_cam_pad, t_cam_pad)
             if pose is None:
                 return None
-            return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose)
+            return CameraFrame(
+                seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose, camera_tilt_rad=tilt
+            )
         job = self._render_job(t_s, np.array(r_cam_pad), np.array(t_cam_pad), truth.uav_body_rate_rad_s)
-        return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, render_job=job)
+        return CameraFrame(
+            seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, render_job=job, camera_tilt_rad=tilt
+        )
+
+    def _reported_tilt(self, truth: CameraPoseInputs) -> tuple[float, float] | None:
+        """What the gimbal reports with the frame: the platform's tilt plus its measurement error."""
+        if not self._gimbal:
+            return None
+        roll, pitch = self.platform_tilt_rad(truth)
+        sd = self._cfg.sim.gimbal_angle_noise_rad
+        n = self._gimbal_rng.standard_normal(2)
+        return roll + sd * float(n[0]), pitch + sd * float(n[1])
 
     def _true_pose(self, truth: CameraPoseInputs) -> tuple[list[list[float]], list[float]]:
         """(R_cam_pad, t_cam_pad) as nested lists, the arithmetic of
@@ -203,7 +229,11 @@ class SimCamera:
         simulated second in campaigns; a test checks both agree)."""
         r_nb = _rzyx(*truth.uav_rpy_rad)
         r_np = _rzyx(*truth.pad_rpy_rad)
-        r_nc = _matmul(r_nb, self._r_body_cam)
+        if self._gimbal:
+            roll, pitch = self.platform_tilt_rad(truth)
+            r_nc = _matmul(_rzyx(roll, pitch, truth.uav_rpy_rad[2]), self._r_body_cam)
+        else:
+            r_nc = _matmul(r_nb, self._r_body_cam)
         mp = self._mount_body
         p = truth.uav_pos_ned_m
         q = truth.pad_pos_ned_m
@@ -211,6 +241,19 @@ class SimCamera:
         r_cn = [[r_nc[0][i], r_nc[1][i], r_nc[2][i]] for i in range(3)]
         t = [r_cn[i][0] * d[0] + r_cn[i][1] * d[1] + r_cn[i][2] * d[2] for i in range(3)]
         return _matmul(r_cn, r_np), t
+
+    def platform_tilt_rad(self, truth: CameraPoseInputs) -> tuple[float, float]:
+        """The gimballed camera platform's true (roll, pitch) in NED: level but for the lag (body rate x
+        ``gimbal_tau_s``) and what exceeds the gimbal's travel (``gimbal_range_rad``); the drone's own
+        (roll, pitch) for a fixed camera."""
+        roll, pitch, _ = truth.uav_rpy_rad
+        if not self._gimbal:
+            return roll, pitch
+        c = self._cfg.sim
+        lim, tau = c.gimbal_range_rad, c.gimbal_tau_s
+        g_roll = max(-lim, min(lim, -(roll - tau * truth.uav_roll_rate_rad_s)))
+        g_pitch = max(-lim, min(lim, -(pitch - tau * truth.uav_pitch_rate_rad_s)))
+        return roll + g_roll, pitch + g_pitch
 
     def pad_centre_in_image(self, truth: CameraPoseInputs) -> tuple[float, float, float]:
         """(u, v, depth) of the true pad centre: pixel coordinates and its depth along the optical axis

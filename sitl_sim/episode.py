@@ -196,7 +196,9 @@ class _Episode:
         uav = interpolate_uav_state(list(self.samples), pose.t_s)
         if not isinstance(uav, UavState):
             return None
-        return deck_observation(pose, uav, self.cfg.camera, cov_rvec_tvec=cov)
+        return deck_observation(
+            pose, uav, self.cfg.camera, cov_rvec_tvec=cov, camera_tilt_rad=frame.camera_tilt_rad
+        )
 
     # -- truth -----------------------------------------------------------------------------
     def _true_future(self, t_s: float) -> DeckPrediction:

@@ -275,6 +275,8 @@ class SitlWorld:
                 uav_body_rate_rad_s=rate,
                 pad_pos_ned_m=pad.pos_ned_m,
                 pad_rpy_rad=(pad.roll_rad, pad.pitch_rad, pad.yaw_rad),
+                uav_roll_rate_rad_s=s.roll_rate_rad_s,
+                uav_pitch_rate_rad_s=s.pitch_rate_rad_s,
             ),
         )
         if frame is not None:

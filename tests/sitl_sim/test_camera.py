@@ -165,3 +165,54 @@ def test_scalar_rodrigues_matches_opencv_up_to_180_degrees(
     np.testing.assert_allclose(r_back, r, atol=1e-9)  # same rotation (at 180 deg the sign is free)
     if angle < math.pi - 1e-6:
         np.testing.assert_allclose(got, a, atol=1e-7)
+
+
+def _truth(pitch_rad: float, pitch_rate_rad_s: float = 0.0) -> object:
+    from sitl_sim.camera import CameraPoseInputs
+
+    return CameraPoseInputs(
+        uav_pos_ned_m=(0.0, 0.0, -3.0),
+        uav_rpy_rad=(0.0, pitch_rad, 0.0),
+        uav_body_rate_rad_s=abs(pitch_rate_rad_s),
+        pad_pos_ned_m=(0.0, 0.0, 0.0),
+        pad_rpy_rad=(0.0, 0.0, 0.0),
+        uav_pitch_rate_rad_s=pitch_rate_rad_s,
+    )
+
+
+def test_a_gimbal_keeps_the_pad_centred_where_the_fixed_camera_loses_it() -> None:
+    """A drone pitched 40 deg nose down 3 m over the pad: the fixed camera's long half-field of view is
+    34 deg, so the pad is out of the image; the gimbal holds it in the centre. Beyond the gimbal's
+    travel the camera tilts by the excess, and a pitch rate leaves the lag's tilt."""
+    from sitl_sim.camera import CameraPoseInputs, SimCamera
+
+    pitch = math.radians(-40.0)
+    fixed = SimCamera(make_cfg(), mode="pose", seed=1)
+    stab_cfg = make_cfg(gimbal_mode="stabilised")
+    gimbal = SimCamera(stab_cfg, mode="pose", seed=1)
+    truth = _truth(pitch)
+    assert isinstance(truth, CameraPoseInputs)
+    u, _, _ = fixed.pad_centre_in_image(truth)
+    assert u > stab_cfg.camera.width_px  # off the image's long side
+    u, v, depth = gimbal.pad_centre_in_image(truth)
+    # the mount's 0.1 m below the centre of mass swings 6 cm forward: ~30 px along the long side
+    assert math.isclose(u, stab_cfg.camera.cx_px, abs_tol=40.0)
+    assert math.isclose(v, stab_cfg.camera.cy_px, abs_tol=1.0)
+    assert depth > 2.5
+    assert gimbal.platform_tilt_rad(truth) == (0.0, 0.0)
+    beyond = _truth(-(stab_cfg.sim.gimbal_range_rad + 0.1))
+    assert isinstance(beyond, CameraPoseInputs)
+    assert math.isclose(gimbal.platform_tilt_rad(beyond)[1], -0.1, abs_tol=1e-12)
+    moving = _truth(math.radians(-20.0), pitch_rate_rad_s=1.0)
+    assert isinstance(moving, CameraPoseInputs)
+    assert math.isclose(gimbal.platform_tilt_rad(moving)[1], stab_cfg.sim.gimbal_tau_s, abs_tol=1e-12)
+
+
+def test_gimballed_frames_carry_the_camera_tilt_and_fixed_ones_none() -> None:
+    sims = {m: LockstepSim(make_cfg(camera_mode="pose", gimbal_mode=m)) for m in ("fixed", "stabilised")}
+    frames = {m: hover_and_collect(sim, 2.0)[0] for m, sim in sims.items()}
+    assert frames["fixed"]
+    assert all(f.camera_tilt_rad is None for f in frames["fixed"])
+    tilts = [f.camera_tilt_rad for f in frames["stabilised"]]
+    assert tilts
+    assert all(t is not None and abs(t[0]) < 0.02 and abs(t[1]) < 0.02 for t in tilts)

@@ -244,6 +244,35 @@ class SimConfig:
     image_exposure_drift: float = param(
         0.15, unit="-", min=0.0, max=1.0, description="Image mode: std of the slow exposure gain change"
     )
+    gimbal_mode: str = param(
+        "fixed",
+        unit="-",
+        choices=("fixed", "stabilised"),
+        description="fixed = the camera tilts with the drone; stabilised = a roll/pitch gimbal holds it "
+        "level and each frame carries the camera's measured roll and pitch",
+    )
+    gimbal_tau_s: float = param(
+        0.03,
+        unit="s",
+        min=0.0,
+        max=1.0,
+        description="Gimbal lag: the camera keeps body rate x this of tilt (a first-order follower's "
+        "error on a ramp)",
+    )
+    gimbal_range_rad: float = param(
+        0.70,
+        unit="rad",
+        min=0.0,
+        max=1.6,
+        description="Gimbal travel either way about roll and pitch (40 deg); beyond it the camera tilts",
+    )
+    gimbal_angle_noise_rad: float = param(
+        0.002,
+        unit="rad",
+        min=0.0,
+        max=0.1,
+        description="Std of the error in the camera roll and pitch the gimbal reports with each frame",
+    )
     frame_host: str = param("127.0.0.1", unit="-", description="Frame socket address (real-time mode)")
     frame_port: int = param(
         5601, unit="-", min=0, max=65535, description="Frame socket TCP port (0 = any free port)"

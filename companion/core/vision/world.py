@@ -1,6 +1,7 @@
 """Deck pose in the world frame from a pad pose in the camera and the drone's state at capture time.
 
-``R_ned_pad = R_ned_body(uav at t_capture) @ R_body_cam @ R_cam_pad``: the drone's own tilt is
+``R_ned_pad = R_ned_body(uav at t_capture) @ R_body_cam @ R_cam_pad`` (a gimballed camera: the
+platform's reported tilt with the drone's heading in place of R_ned_body): the drone's own tilt is
 removed exactly, provided the attitude is the one at the frame's capture time, which is what
 :func:`interpolate_uav_state` gives from the telemetry buffer (attitude by quaternion slerp,
 the rest linearly).
@@ -21,7 +22,7 @@ from companion.config.sections.camera import CameraConfig
 from companion.core.frames import Vec3, rotation_ned_from_body
 from companion.core.records import DeckObservation, PadPoseInCamera, UavState
 from companion.core.vision.errors import RejectReason, VisionRejection
-from companion.core.vision.geometry import camera_pose_in_world, rpy_from_rotation
+from companion.core.vision.geometry import camera_pose_in_world, rotation_body_from_camera, rpy_from_rotation
 
 __all__ = ["deck_observation", "interpolate_uav_state"]
 
@@ -156,6 +157,7 @@ def deck_observation(
     cam: CameraConfig,
     *,
     cov_rvec_tvec: FloatArray | None = None,
+    camera_tilt_rad: tuple[float, float] | None = None,
     attitude_noise_rad: float = 0.003,
     fallback_tilt_noise_rad: float = 0.02,
     fallback_pos_noise_m: float = 0.05,
@@ -163,6 +165,9 @@ def deck_observation(
     """The deck (pad) pose in NED at the frame's capture time, with a 1-sigma noise estimate.
 
     ``uav_at_capture``: the drone's state at ``pose.t_s`` (see :func:`interpolate_uav_state`).
+    ``camera_tilt_rad``: for a gimballed camera, the platform's (roll, pitch) in NED at capture as the
+    gimbal reports it; the camera's rotation is then that tilt with the drone's heading (its optical
+    centre still rides on the body), and the drone's own roll and pitch no longer enter.
     ``cov_rvec_tvec`` (6, 6): the PnP covariance (:class:`~companion.core.vision.pose.PoseEstimate`);
     without it the fallback noise figures are used. Noise: PnP rotation error about the world's
     horizontal axes and position error, each combined in quadrature with the attitude's
@@ -173,6 +178,9 @@ def deck_observation(
     r_cam_pad, _ = cv2.Rodrigues(rvec)
     rpy = (uav_at_capture.roll_rad, uav_at_capture.pitch_rad, uav_at_capture.yaw_rad)
     r_ned_cam, p_cam = camera_pose_in_world(uav_at_capture.pos_ned_m, rpy, cam)
+    if camera_tilt_rad is not None:  # gimballed: the platform's measured tilt, the drone's heading
+        platform = rotation_ned_from_body(camera_tilt_rad[0], camera_tilt_rad[1], uav_at_capture.yaw_rad)
+        r_ned_cam = platform @ rotation_body_from_camera(cam)
     r_ned_pad = r_ned_cam @ r_cam_pad
     pos = p_cam + r_ned_cam @ tvec
     roll, pitch, yaw = rpy_from_rotation(r_ned_pad)

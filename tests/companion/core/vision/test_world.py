@@ -174,3 +174,28 @@ def test_tilted_camera_mount_is_accounted_for() -> None:
     np.testing.assert_allclose((obs.roll_rad, obs.pitch_rad, obs.yaw_rad), (0.3, -0.1, -2.0), atol=1e-9)
     wrong = deck_observation(_pose(r, t), uav, CAM)  # the same pose read with the nominal mount
     assert abs(wrong.pitch_rad - (-0.1)) > 0.1
+
+
+def test_a_gimballed_frame_is_fused_with_the_platforms_tilt_not_the_drones() -> None:
+    """The drone pitched 25 deg and rolled 10 deg, the camera platform held at (0.01, -0.02) rad: with
+    the reported tilt the deck pose comes back exact; fused as if fixed to the body it is 25 deg off."""
+    from companion.core.frames import rotation_ned_from_body
+    from companion.core.vision.geometry import rotation_body_from_camera
+
+    uav = _uav(0.0, roll=math.radians(10.0), pitch=math.radians(-25.0), yaw=0.4)
+    tilt = (0.01, -0.02)
+    r_ned_cam = rotation_ned_from_body(tilt[0], tilt[1], uav.yaw_rad) @ rotation_body_from_camera(CAM)
+    r_ned_body = rotation_ned_from_body(uav.roll_rad, uav.pitch_rad, uav.yaw_rad)
+    p_cam = np.asarray(uav.pos_ned_m) + r_ned_body @ np.asarray(CAM.mount_pos_body_frd_m)
+    pad_pos = np.array([0.3, -0.2, 0.0])
+    r_ned_pad = rotation_ned_from_body(0.05, -0.03, 0.2)
+    pose = _pose(r_ned_cam.T @ r_ned_pad, r_ned_cam.T @ (pad_pos - p_cam))
+    obs = deck_observation(pose, uav, CAM, camera_tilt_rad=tilt)
+    assert obs.roll_rad == pytest.approx(0.05, abs=1e-9)
+    assert obs.pitch_rad == pytest.approx(-0.03, abs=1e-9)
+    assert obs.yaw_rad == pytest.approx(0.2, abs=1e-9)
+    assert np.allclose(obs.pos_ned_m, pad_pos, atol=1e-9)
+    wrong = deck_observation(pose, uav, CAM)
+    assert abs(wrong.pitch_rad - (-0.03)) > math.radians(15.0) or abs(wrong.roll_rad - 0.05) > math.radians(
+        15.0
+    )
