@@ -19,6 +19,7 @@ import numpy.typing as npt
 from companion.config.model import Config
 from companion.core.frames import rotation_ned_from_body
 from companion.core.records import UavState
+from sitl_sim.airwake import AirWake
 from sitl_sim.autopilot import Autopilot, Px4Mode
 from sitl_sim.boat import Boat, DeckMotionLike, PadPose
 from sitl_sim.camera import CameraFrame, CameraPoseInputs, SimCamera
@@ -71,6 +72,9 @@ class SitlWorld:
         self.drone.thrust_n = c.mass_kg * GRAVITY_M_S2 if airborne else 0.0
         self.autopilot = Autopilot(c, t_s=0.0, airborne=airborne)
         self.wind = WindField(c, seed=c.seed)
+        self.airwake = AirWake(c, seed=c.seed) if c.airwake else None
+        b = c.boat_pos_ned_m
+        self._pad_mean_ned_m = (b[0], b[1], b[2])
         if airborne:  # hovering in this wind already, not released into it from rest
             w = self.wind.wind_ned_m_s
             self.autopilot.controller.trim(self.drone, w[0], w[1])
@@ -115,6 +119,11 @@ class SitlWorld:
         s = self.drone
         t_new = self.t_s + h
         wn, we, wd = self.wind.step(t_new, h, c.sea_z_ned_m - s.d_m)
+        if self.airwake is not None:
+            an, ae, ad = self.airwake.step(
+                h, (s.n_m, s.e_m, s.d_m), self._pad_mean_ned_m, c.boat_yaw_rad, (wn, we, wd)
+            )
+            wn, we, wd = wn + an, we + ae, wd + ad
         cmd = self.autopilot.update(t_new, h, s, self.attached is not None)
         self.t_s = t_new
         self.steps += 1

@@ -47,6 +47,49 @@ class SimConfig:
         0.4, unit="-", min=0.0, max=2.0, description="Largest gust amplitude as a fraction of the mean wind"
     )
     gust_duration_s: float = param(3.0, unit="s", min=0.2, max=30.0, description="Duration of one gust")
+    # --- ship air-wake (sitl_sim.airwake: the model and its sources) ----------------------------
+    airwake: bool = param(
+        False,
+        unit="-",
+        description="Add the wake of a superstructure forward of the pad (shear layer, recirculation, "
+        "updraft at its face, downdraft at reattachment, shear-layer turbulence) to the wind",
+    )
+    airwake_height_m: float = param(
+        2.5, unit="m", min=0.5, max=30.0, description="Superstructure height above the deck (H)"
+    )
+    airwake_distance_m: float = param(
+        4.0,
+        unit="m",
+        min=0.0,
+        max=100.0,
+        description="From the superstructure's aft face to the pad centre, along the boat's heading",
+    )
+    airwake_width_m: float = param(
+        6.0, unit="m", min=0.5, max=50.0, description="Superstructure width (the wake's width)"
+    )
+    airwake_reattach_heights: float = param(
+        1.5,
+        unit="-",
+        min=0.3,
+        max=10.0,
+        description="Where the shear layer reaches the deck, in superstructure heights aft of its face",
+    )
+    airwake_deficit: float = param(
+        0.6,
+        unit="-",
+        min=0.0,
+        max=1.2,
+        description="Fraction of the headwind lost below the shear layer (above 1: reversed flow)",
+    )
+    airwake_updraft: float = param(
+        0.10, unit="-", min=0.0, max=1.0, description="Updraft along the aft face, fraction of the wind"
+    )
+    airwake_downdraft: float = param(
+        0.15, unit="-", min=0.0, max=1.0, description="Downdraft about reattachment, fraction of the wind"
+    )
+    airwake_turbulence: float = param(
+        0.15, unit="-", min=0.0, max=1.0, description="Shear-layer turbulence std, fraction of the wind"
+    )
     # --- drone --------------------------------------------------------------------------------
     mass_kg: float = param(4.0, unit="kg", min=3.6, max=4.5, description="Take-off mass of the quadrotor")
     thrust_to_weight: float = param(
