@@ -52,7 +52,16 @@ class WindProbe:
     sat_speed: int = 0
     pad_losses: int = 0
     ticks: int = 0
+    out_runs_s: list[float] = field(default_factory=list)  # how long each spell out of view lasted
     _last_sp: tuple[float, float] | None = None
+    _out_since_s: float | None = None
+
+    def _out_of_view(self, t_s: float, out: bool) -> None:
+        if out and self._out_since_s is None:
+            self._out_since_s = t_s
+        elif not out and self._out_since_s is not None:
+            self.out_runs_s.append(t_s - self._out_since_s)
+            self._out_since_s = None
 
     def __call__(self, sim: LockstepSim, out: TickOutput) -> None:
         w = sim.world
@@ -100,6 +109,7 @@ class WindProbe:
                     self.out_long += 1
                 elif ev > 1.0:
                     self.out_short += 1
+            self._out_of_view(sim.t_s, self.image_edge[-1] > 1.0)
         if prev is not None:
             dn, de = s.vn_m_s - prev[0], s.ve_m_s - prev[1]
             self.vel_err_m_s.append(math.hypot(dn, de))
@@ -140,6 +150,9 @@ class WindRow:
     sat_thrust_pct: float
     sat_speed_pct: float
     pad_losses_per_landing: float
+    out_run_p50_s: float
+    out_run_p95_s: float
+    out_run_max_s: float
     wall_s: float
     outcomes: dict[str, int]
 
@@ -158,6 +171,7 @@ def summarise(
         for k in ("tilt_deg", "tilt_into_wind_deg", "offset_m", "image_edge", "vel_err_m_s")
     }
     down = [x for p in probes for x in p.vel_err_downwind_m_s]
+    runs = [x for p in probes for x in p.out_runs_s]
     ticks = max(1, sum(p.ticks for p in probes))
     outs = sum(p.out_long + p.out_short for p in probes)
     outcomes: dict[str, int] = {}
@@ -189,6 +203,9 @@ def summarise(
         sat_thrust_pct=100.0 * sum(p.sat_thrust for p in probes) / ticks,
         sat_speed_pct=100.0 * sum(p.sat_speed for p in probes) / ticks,
         pad_losses_per_landing=sum(p.pad_losses for p in probes) / max(n, 1),
+        out_run_p50_s=_pct(runs, 50),
+        out_run_p95_s=_pct(runs, 95),
+        out_run_max_s=max(runs) if runs else math.nan,
         wall_s=wall_s,
         outcomes=outcomes,
     )
@@ -230,15 +247,16 @@ def format_tables(rows: list[WindRow]) -> str:
     out = [
         (
             "| wind m/s | config | n | safe | <= 10 deg | aborts/landing | <= 30 s of gate "
-            "| pad losses/landing | outcomes |"
+            "| pad losses/landing | out of view p50/p95/max s | outcomes |"
         ),
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         oc = ", ".join(f"{k} {v}" for k, v in sorted(r.outcomes.items()))
         out.append(
             f"| {r.wind_m_s:g} | {r.label} | {r.n} | {r.safe} | {r.within_10deg} | "
-            f"{r.aborts_per_landing:.2f} | {r.within_30s_of_gate} | {r.pad_losses_per_landing:.2f} | {oc} |"
+            f"{r.aborts_per_landing:.2f} | {r.within_30s_of_gate} | {r.pad_losses_per_landing:.2f} | "
+            f"{_f(r.out_run_p50_s, 2)}/{_f(r.out_run_p95_s, 2)}/{_f(r.out_run_max_s, 2)} | {oc} |"
         )
     out += [
         "",
@@ -267,7 +285,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--seed", type=int, default=10000, help="first seed (seeds seed .. seed+n-1)")
     p.add_argument("--scenario", default="harsh")
     p.add_argument("--method", default="mpc-ne")
-    p.add_argument("--config", help="a candidate configuration TOML flown beside the baseline")
+    p.add_argument(
+        "--config", nargs="+", default=[], help="candidate configuration TOMLs flown beside the baseline"
+    )
     p.add_argument("--baseline-config", help="the baseline's TOML (default: the built-in defaults)")
     p.add_argument("--max-sim-s", type=float, default=240.0, help="give-up time of each landing")
     p.add_argument("--json", help="write the rows to this JSON file")
@@ -278,8 +298,7 @@ def _main(args: argparse.Namespace) -> int:
     if args.n < 1:
         raise SystemExit("--n must be >= 1")
     configs = [("baseline", load_config(args.baseline_config))]
-    if args.config:
-        configs.append((Path(args.config).stem, load_config(args.config)))
+    configs += [(Path(path).stem, load_config(path)) for path in args.config]
     seeds = list(range(args.seed, args.seed + args.n))
     rows = run_wind(
         configs, list(args.winds), seeds, scenario=args.scenario, method=args.method, max_sim_s=args.max_sim_s

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+import pytest
+
 from benchmarks.bench_wind import register
 
 
@@ -29,10 +31,19 @@ def test_a_short_windy_flight_reports_its_lean_into_the_wind_and_the_table(tmp_p
     assert windy["outcomes"] == {"timeout": 1}  # 4 s is too short to land
 
 
+def test_spells_out_of_view_are_timed() -> None:
+    from benchmarks.bench_wind import WindProbe
+
+    probe = WindProbe()
+    for t, out in ((0.0, False), (1.0, True), (1.05, True), (1.5, False), (2.0, True), (2.2, False)):
+        probe._out_of_view(t, out)
+    assert probe.out_runs_s == pytest.approx([0.5, 0.2])
+
+
 def test_the_tables_name_every_column_once() -> None:
     from benchmarks.bench_wind import WindProbe, format_tables, summarise
 
     row = summarise("x", 12.0, [], [WindProbe()], 0.0)
     text = format_tables([row])
-    assert "| 12 | x | 0 | 0 | 0 | 0.00 | 0 | 0.00 |  |" in text
+    assert "| 12 | x | 0 | 0 | 0 | 0.00 | 0 | 0.00 | -/-/- |  |" in text
     assert text.count("TILTMAX %") == 1
