@@ -26,6 +26,7 @@ from companion.config.loader import load_config
 from companion.config.model import Config
 from companion.core.pipeline import TickOutput
 from sitl_sim.camera import CameraPoseInputs
+from sitl_sim.drone import wind_limits
 from sitl_sim.episode import LandingResult, LandingSpec, run_landing
 from sitl_sim.lockstep import LockstepSim
 
@@ -278,6 +279,29 @@ def format_tables(rows: list[WindRow]) -> str:
     return "\n".join(out)
 
 
+def format_limits(cfg: Config, winds_m_s: list[float]) -> str:
+    """What each wind asks of the drone: drag, trim lean and thrust, the margin left (the limits)."""
+    c = cfg.sim
+    out = [
+        (
+            f"drone: {c.mass_kg:g} kg, thrust/weight {c.thrust_to_weight:g}, MPC_TILTMAX_AIR "
+            f"{math.degrees(c.mpc_tiltmax_air_rad):.0f} deg, MPC_ACC_HOR {c.mpc_acc_hor_m_s2:g} m/s^2, "
+            f"MPC_XY_VEL_MAX {c.mpc_xy_vel_max_m_s:g} m/s, drag {c.drag_quadratic_n_s2_m2:g} v^2 + "
+            f"{c.drag_linear_n_s_m:g} v N; the MPC's soft limit a_max_xy {cfg.control.a_max_xy_m_s2:g} m/s^2"
+        ),
+        "",
+        "| wind m/s | drag m/s^2 | trim lean deg | trim thrust/max | margin m/s^2 | strongest holdable m/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for w in winds_m_s:
+        lim = wind_limits(c, w)
+        out.append(
+            f"| {w:g} | {lim.drag_m_s2:.2f} | {math.degrees(lim.trim_tilt_rad):.1f} | "
+            f"{lim.trim_thrust_ratio:.2f} | {lim.margin_m_s2:.2f} | {lim.max_wind_m_s:.1f} |"
+        )
+    return "\n".join(out)
+
+
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser("wind", help="windy-landing diagnostics: tilt, offset, field of view, limits")
     p.add_argument("--winds", type=float, nargs="+", default=[7.0, 10.0, 12.0, 15.0], help="mean winds, m/s")
@@ -307,6 +331,8 @@ def _main(args: argparse.Namespace) -> int:
         f"bench wind: {args.scenario}, {args.method}, fast fidelity, seeds {seeds[0]}..{seeds[-1]}, "
         f"per-tick truth while airborne"
     )
+    print(format_limits(configs[0][1], list(args.winds)))
+    print()
     print(format_tables(rows))
     if args.json:
         doc: list[dict[str, Any]] = [dataclasses.asdict(r) for r in rows]

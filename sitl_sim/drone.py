@@ -21,7 +21,15 @@ from dataclasses import dataclass
 
 from companion.config.sections.sim import SimConfig
 
-__all__ = ["GRAVITY_M_S2", "AttitudeCommand", "DroneState", "VelocityController", "step_drone"]
+__all__ = [
+    "GRAVITY_M_S2",
+    "AttitudeCommand",
+    "DroneState",
+    "VelocityController",
+    "WindLimits",
+    "step_drone",
+    "wind_limits",
+]
 
 GRAVITY_M_S2 = 9.80665
 
@@ -46,6 +54,42 @@ class DroneState:
     pitch_rate_rad_s: float = 0.0
     yaw_rate_rad_s: float = 0.0
     thrust_n: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class WindLimits:
+    """What a steady wind asks of the drone (:func:`wind_limits`)."""
+
+    wind_m_s: float
+    drag_m_s2: float  # drag of the wind on the drone at zero ground speed, per unit mass
+    trim_tilt_rad: float  # lean that holds it
+    trim_thrust_ratio: float  # thrust then, over the maximum
+    margin_m_s2: float  # horizontal acceleration left for manoeuvring within MPC_TILTMAX_AIR and thrust
+    max_wind_m_s: float  # the strongest steady wind the drone can hold station in at all
+
+
+def wind_limits(cfg: SimConfig, wind_m_s: float) -> WindLimits:
+    """The drag of a steady ``wind_m_s`` on the drone, the lean and thrust holding it, what is left of
+    the tilt (MPC_TILTMAX_AIR) and thrust (thrust_to_weight) limits, and the strongest holdable wind."""
+    m = cfg.mass_kg
+
+    def drag(v: float) -> float:
+        return (cfg.drag_quadratic_n_s2_m2 * v * v + cfg.drag_linear_n_s_m * v) / m
+
+    a_tilt = GRAVITY_M_S2 * math.tan(cfg.mpc_tiltmax_air_rad)
+    a_thrust = GRAVITY_M_S2 * math.sqrt(max(cfg.thrust_to_weight**2 - 1.0, 0.0))
+    a_max = min(a_tilt, a_thrust)
+    d = drag(wind_m_s)
+    qa, qb = cfg.drag_quadratic_n_s2_m2 / m, cfg.drag_linear_n_s_m / m
+    v_max = a_max / qb if qa == 0.0 else (-qb + math.sqrt(qb * qb + 4.0 * qa * a_max)) / (2.0 * qa)
+    return WindLimits(
+        wind_m_s=wind_m_s,
+        drag_m_s2=d,
+        trim_tilt_rad=math.atan2(d, GRAVITY_M_S2),
+        trim_thrust_ratio=math.hypot(d, GRAVITY_M_S2) / (cfg.thrust_to_weight * GRAVITY_M_S2),
+        margin_m_s2=a_max - d,
+        max_wind_m_s=v_max,
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -63,3 +63,21 @@ def test_the_tilt_limit_still_bounds_a_wind_beyond_the_drones_reach() -> None:
     assert ctl.sat_tilt
     # tracking anti-windup keeps the integrator near what the limit lets through, not growing for ever
     assert math.hypot(ctl.i_n, ctl.i_e) < 2.0 * 9.81 * math.tan(0.35)
+
+
+def test_the_wind_limits_of_the_default_drone() -> None:
+    from sitl_sim.drone import wind_limits
+
+    sim = Config().sim
+    at12 = wind_limits(sim, 12.0)
+    assert math.isclose(at12.drag_m_s2, (0.08 * 144.0 + 0.2 * 12.0) / 4.0)
+    assert math.isclose(math.degrees(at12.trim_tilt_rad), 19.5, abs_tol=0.1)
+    # at MPC_TILTMAX_AIR (45 deg: 9.81 m/s^2 of lean) the drag equals g at ~21 m/s
+    top = wind_limits(sim, at12.max_wind_m_s)
+    assert math.isclose(top.margin_m_s2, 0.0, abs_tol=1e-9)
+    assert 20.0 < at12.max_wind_m_s < 22.0
+    weak = wind_limits(_cfg(thrust_to_weight=1.2).sim, 12.0)  # thrust, not tilt, binds: sqrt(1.44-1) g
+    assert weak.max_wind_m_s < at12.max_wind_m_s
+    assert math.isclose(
+        wind_limits(_cfg(thrust_to_weight=1.2).sim, weak.max_wind_m_s).margin_m_s2, 0.0, abs_tol=1e-9
+    )

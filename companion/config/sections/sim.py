@@ -93,14 +93,21 @@ class SimConfig:
     # --- drone --------------------------------------------------------------------------------
     mass_kg: float = param(4.0, unit="kg", min=3.6, max=4.5, description="Take-off mass of the quadrotor")
     thrust_to_weight: float = param(
-        2.0, unit="-", min=1.2, max=5.0, description="Maximum collective thrust over weight"
+        2.0,
+        unit="-",
+        min=1.2,
+        max=5.0,
+        description="Maximum collective thrust over weight (PX4 has no parameter for it; MPC_THR_MAX "
+        "caps the fraction used). 2 is typical of a 2-4 kg survey quadrotor",
     )
     drag_quadratic_n_s2_m2: float = param(
         0.08,
         unit="N s^2/m^2",
         min=0.0,
         max=2.0,
-        description="Air drag 0.5*rho*Cd*A on the air-relative speed",
+        description="Air drag 0.5*rho*Cd*A on the air-relative speed (0.08: Cd*A ~ 0.13 m^2, a 4 kg "
+        "quadrotor's frontal area; with the linear term, 12 m/s of wind costs 3.5 m/s^2 and 19.5 deg of "
+        "lean, and the tilt limit holds station up to ~21 m/s: `zerotilt bench wind` prints the table)",
     )
     drag_linear_n_s_m: float = param(
         0.2, unit="N s/m", min=0.0, max=5.0, description="Rotor (induced) drag, linear in air speed"
