@@ -20,6 +20,7 @@ import dataclasses
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,7 +43,7 @@ from companion.core.pipeline import (
     report_compute,
     tick,
 )
-from companion.core.records import DeckObservation, DeckPrediction, UavState
+from companion.core.records import DeckObservation, DeckPrediction, UavState, VelocitySetpoint
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import TrackState, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
@@ -54,12 +55,16 @@ from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
 
-__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "run_landing"]
+__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickTrace", "run_landing"]
 
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
+
+TickTrace = Callable[[float, VelocitySetpoint | None, UavState], None]
+"""Called after each control tick with (sim time s, the set point offered or None, the latest telemetry
+sample): what the bit-exact reference test digests. Observes only; the landing does not depend on it."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -145,8 +150,9 @@ def episode_config(spec: LandingSpec, cfg: Config) -> Config:
 class _Episode:
     """The imperative loop around the pure core (kept small: everything decided is in the core)."""
 
-    def __init__(self, spec: LandingSpec, cfg: Config) -> None:
+    def __init__(self, spec: LandingSpec, cfg: Config, trace: TickTrace | None = None) -> None:
         self.spec = spec
+        self.trace = trace
         self.cfg = episode_config(spec, cfg)
         deck = make_deck_motion(spec.scenario, spec.seed)
         self.sim = LockstepSim(self.cfg, deck=deck)
@@ -274,6 +280,8 @@ class _Episode:
                 self.state = report_compute(setup, self.state, out, 0.0)
                 self.transitions.extend(out.transitions)
                 self._carry_out(out)
+                if self.trace is not None:
+                    self.trace(sim.t_s, out.setpoint, self.samples[-1])
         return self._result(time.perf_counter() - wall0)
 
     def _result(self, wall_s: float) -> LandingResult:
@@ -330,6 +338,9 @@ def _outcome_name(touch: Touchdown) -> str:
     return "missed" if touch.surface is not Surface.PAD else touch.outcome.value
 
 
-def run_landing(spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0) -> LandingResult:
-    """Fly one landing in lockstep simulated time (deterministic for a given spec and config)."""
-    return _Episode(spec, cfg).run(max_sim_s)
+def run_landing(
+    spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0, trace: TickTrace | None = None
+) -> LandingResult:
+    """Fly one landing in lockstep simulated time (deterministic for a given spec and config);
+    ``trace``, if given, sees every control tick."""
+    return _Episode(spec, cfg, trace).run(max_sim_s)
