@@ -3,7 +3,7 @@
 Problems are harvested from MPC-NE landings in the ``harsh`` scenario (true future as the prediction,
 J2 on, the warm start the controller really had). On each problem the production step
 (:func:`mpc_ne_step`: all four axes, sampling the prediction, the multi-start z solve) and the
-paper-like formulation (:mod:`companion.core.control.paper_like`: 160 coupled inputs, forward-difference
+paper-like formulation (:mod:`benchmarks.paper_like`: 160 coupled inputs, forward-difference
 gradient, LD_LBFGS) are timed in the same run. The table also gives each one's cost J on the same
 problems (lower is better), so the speed is not bought with worse answers. Timings are wall-clock
 (``time.perf_counter``) and CPU (``time.thread_time``) on a shared, loaded machine.
@@ -23,19 +23,18 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_land_numeric import PLANT_TAU_S, START_HEIGHT_M
+from benchmarks.paper_like import solve_paper_like
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import (
+from companion.core.control.mpc import mpc_ne_step
+from companion.core.control.records import ControllerState, ControlReference, LandingTerm
+from companion.core.control.tracker import (
     MpcSetup,
     build_setup,
     horizon_data,
     initial_states,
-    mpc_ne_step,
     references,
     shifted_plan,
 )
-from companion.core.control.objective import LandingTerm
-from companion.core.control.paper_like import solve_paper_like
-from companion.core.control.records import ControllerState, ControlReference
 from companion.core.records import DeckPrediction, UavState
 from sitl_sim.seas import make_deck_motion
 

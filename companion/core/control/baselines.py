@@ -20,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.control.mpc import (
+from companion.core.control.records import ControllerState, ControlOutput, ControlReference, HoldReason
+from companion.core.control.tracker import (
     HorizonData,
     MpcSetup,
     Z,
@@ -33,7 +34,6 @@ from companion.core.control.mpc import (
     start_states,
     validate_inputs,
 )
-from companion.core.control.records import ControllerState, ControlOutput, ControlReference, HoldReason
 from companion.core.records import DeckPrediction, UavState
 
 __all__ = ["best_touchdown_time", "planner_step", "standard_step"]

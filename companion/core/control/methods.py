@@ -14,8 +14,9 @@ from functools import partial
 from companion.config.sections.control import ControlConfig
 from companion.core.control.baselines import planner_step, standard_step
 from companion.core.control.errors import UnknownMethodError
-from companion.core.control.mpc import MpcSetup, build_setup, mpc_ne_step
+from companion.core.control.mpc import mpc_ne_step
 from companion.core.control.records import ControllerState, ControlOutput, ControlReference
+from companion.core.control.tracker import MpcSetup, build_setup
 from companion.core.records import DeckPrediction, UavState
 
 __all__ = ["METHOD_NAMES", "LandingMethod", "StepFn", "make_method"]

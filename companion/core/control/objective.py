@@ -26,6 +26,7 @@ import scipy.optimize
 
 from companion.core.control.landing_cost import contact_cost, landing_f
 from companion.core.control.model import LiftedAxis
+from companion.core.control.records import AxisWeights, LandingTerm
 from companion.core.control.whitened import WhitenedRows, whitened_objective, whitened_rows
 
 __all__ = ["AxisProblem", "AxisWeights", "LandingTerm", "axis_problem"]
@@ -39,86 +40,6 @@ _ARMIJO = 1e-4  # sufficient decrease of the Newton line search
 _MIN_STEP = 1e-6
 _KKT_RTOL = 1e-4  # projected gradient, relative to 1 + J: above it the Newton answer is polished
 _POLISH_MAX_ITERATIONS = 30
-
-
-@dataclass(frozen=True, kw_only=True)
-class AxisWeights:
-    """Weights and limits of one axis (units of the axis: m or rad)."""
-
-    w_pos: float
-    w_vel: float
-    w_acc: float
-    w_dinput: float
-    v_max: float
-    a_max: float
-    w_soft: float
-    u_max: float
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class LandingTerm:
-    """Data of J2 over the horizon: deck z (NED, m) and tilt² = roll² + pitch² (rad²), shape (M_p,).
-
-    The touchdown-speed envelope (our addition to the paper; off when ``w_envelope`` is 0) is a soft
-    limit on the descent rate that shrinks with the height above the deck:
-
-        J_env = w_envelope · Σ_m relu(v_m - vdeck_m - v_td - k·z̃_m)²,   z̃_m = deck_m - z_m   (NED, down +)
-
-    with v_td = ``touchdown_speed_m_s``, k = ``envelope_gain_1_s`` and vdeck the predicted heave rate
-    ``deck_vz_ned_m_s`` (so the limit is on the speed relative to the deck; zeros when not given).
-    With ``envelope_lag_s`` = τ > 0, v_m is replaced by v_m - τ·a_m: about the velocity the vehicle
-    will really have, since the autopilot's velocity loop trails a plan that is changing speed (a plan
-    braking hard just before contact is still falling fast when the gear touches).
-    It is linear in the states, so the term is convex; it makes the plan arrive at the deck at about
-    v_td instead of diving through the barrier at the speed limit (which the SITL's contact model
-    classifies as a hard landing).
-
-    The contact-tilt term (also ours; off when ``alpha_contact`` is 0) is alpha_contact times the
-    predicted tilt² where the plan's landing gear first reaches the deck (``contact_height_m`` of z̃,
-    smoothed over ``contact_width_m``; :func:`companion.core.control.landing_cost.contact_cost`).
-    Eq. 18's plateau charges tilt² for every step spent between h_d and the barrier, so a slow final
-    descent costs more than a fast one; this term weights the moment of contact alone.
-    """
-
-    deck_z_ned_m: FloatArray
-    tilt_sq_rad2: FloatArray
-    alpha_l: float
-    h_d_m: float
-    w_envelope: float = 0.0
-    touchdown_speed_m_s: float = 0.3
-    envelope_gain_1_s: float = 1.5
-    envelope_lag_s: float = 0.0
-    deck_vz_ned_m_s: FloatArray | None = None
-    alpha_contact: float = 0.0
-    contact_height_m: float = 0.2
-    contact_width_m: float = 0.02
-
-    def contact_weights(self) -> tuple[FloatArray, float]:
-        """(alpha_contact·d (M_p,), alpha_contact·tau_0) of the contact-tilt term, d_m = tau_(m+1) - tau_m
-        and d_(M_p - 1) = -tau_(M_p - 1) with tau the tilt² per step: the coefficients of
-        J_c = alpha_contact·(tau_0 + Σ_m d_m P_m) (:func:`companion.core.control.landing_cost.contact_cost`).
-        """
-        tau = self.tilt_sq_rad2
-        d = np.empty_like(tau)
-        d[:-1] = tau[1:] - tau[:-1]
-        d[-1] = -tau[-1]
-        return self.alpha_contact * d, self.alpha_contact * float(tau[0])
-
-    def envelope_excess(self, y: FloatArray, z_tilde: FloatArray) -> FloatArray:
-        """The envelope's argument v - lag·a - (v_td + vdeck) - k·z̃ per step (M_p,) for the stacked
-        trajectory ``y`` (3 M_p,) and heights ``z_tilde`` (M_p,); the term penalises its positive part."""
-        n_p = z_tilde.shape[0]
-        v = y[n_p : 2 * n_p]
-        v_eff = v - self.envelope_lag_s * y[2 * n_p :] if self.envelope_lag_s > 0.0 else v
-        return np.asarray(
-            v_eff - self.envelope_speed_m_s() - self.envelope_gain_1_s * z_tilde, dtype=np.float64
-        )
-
-    def envelope_speed_m_s(self) -> FloatArray | float:
-        """The allowed descent rate at zero height: v_td plus the deck's own heave rate, (M_p,) or scalar."""
-        if self.deck_vz_ned_m_s is None:
-            return self.touchdown_speed_m_s
-        return self.touchdown_speed_m_s + self.deck_vz_ned_m_s
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

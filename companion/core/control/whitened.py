@@ -23,19 +23,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 from scipy.special import expit
 
 from companion.core.control.landing_cost import branch_coefficients, contact_cost
+from companion.core.control.model import LiftedAxis
+from companion.core.control.records import AxisWeights, LandingTerm
 
-if TYPE_CHECKING:
-    from companion.core.control.model import LiftedAxis
-    from companion.core.control.objective import AxisProblem, AxisWeights, LandingTerm
-
-__all__ = ["WhitenedObjective", "WhitenedRows", "whitened_objective", "whitened_rows"]
+__all__ = ["QuadraticAxis", "WhitenedObjective", "WhitenedRows", "whitened_objective", "whitened_rows"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -84,6 +82,28 @@ def whitened_rows(lifted: LiftedAxis, weights: AxisWeights, r_inv: FloatArray) -
     )
 
 
+class QuadraticAxis(Protocol):
+    """What :func:`whitened_objective` reads of an axis' factored quadratic part
+    (:class:`companion.core.control.objective.AxisProblem` is one)."""
+
+    @property
+    def lifted(self) -> LiftedAxis: ...
+    @property
+    def weights(self) -> AxisWeights: ...
+    @property
+    def white(self) -> WhitenedRows: ...
+    @property
+    def w_diag(self) -> FloatArray: ...
+    @property
+    def gtw(self) -> FloatArray: ...
+    @property
+    def dlin_u0(self) -> FloatArray: ...
+    @property
+    def r_upper(self) -> FloatArray: ...
+    @property
+    def ridge(self) -> float: ...
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class WhitenedObjective:
     """One axis' J for fixed (s0, ref, u0, landing) in whitened inputs w = R U (module docstring).
@@ -108,7 +128,7 @@ class WhitenedObjective:
 
 
 def whitened_objective(
-    problem: AxisProblem, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm | None = None
+    problem: QuadraticAxis, s0: FloatArray, ref: FloatArray, u0: float, landing: LandingTerm | None = None
 ) -> WhitenedObjective:
     """The fused J1 (+ J2 and the envelope when ``landing`` is given) of ``problem`` in w = R U.
 

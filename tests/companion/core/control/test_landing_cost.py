@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.control.landing_cost import contact_cost, landing_f, switch_height_m
-from companion.core.control.objective import LandingTerm
+from companion.core.control.records import LandingTerm
 
 H_D = 1.1
 

@@ -9,8 +9,8 @@ from companion.config.sections.control import ControlConfig
 from companion.core.control.baselines import best_touchdown_time
 from companion.core.control.errors import UnknownMethodError
 from companion.core.control.methods import METHOD_NAMES, make_method
-from companion.core.control.mpc import build_setup
 from companion.core.control.records import ControlReference, ControlStatus
+from companion.core.control.tracker import build_setup
 from companion.core.records import DeckPrediction, UavState
 
 CFG = ControlConfig()

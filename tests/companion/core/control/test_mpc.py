@@ -13,18 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import (
-    NLOPT_FAILURES,
-    MpcSetup,
-    Z,
-    build_setup,
-    horizon_data,
-    mpc_ne_step,
-    patient_tilt_sq,
-    shifted_plan,
-    start_states,
-)
+from companion.core.control.mpc import NLOPT_FAILURES, mpc_ne_step, patient_tilt_sq
 from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
+from companion.core.control.tracker import MpcSetup, Z, build_setup, horizon_data, shifted_plan, start_states
 from companion.core.records import DeckPrediction, UavState
 
 CFG = ControlConfig()

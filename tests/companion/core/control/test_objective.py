@@ -10,8 +10,8 @@ import pytest
 from scipy.optimize import Bounds, minimize
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.mpc import build_setup, convex_plan
-from companion.core.control.objective import LandingTerm
+from companion.core.control.records import LandingTerm
+from companion.core.control.tracker import build_setup, convex_plan
 
 CFG = ControlConfig()
 SETUP = build_setup(CFG)

@@ -10,8 +10,9 @@ from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
 from companion.core.control.model import lift_axis
-from companion.core.control.mpc import build_setup
-from companion.core.control.objective import AxisProblem, AxisWeights, LandingTerm, axis_problem
+from companion.core.control.objective import AxisProblem, axis_problem
+from companion.core.control.records import AxisWeights, LandingTerm
+from companion.core.control.tracker import build_setup
 from companion.core.control.whitened import whitened_objective
 
 CFG = ControlConfig()

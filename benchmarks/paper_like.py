@@ -18,8 +18,9 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.control.landing_cost import landing_f
-from companion.core.control.mpc import NLOPT_FAILURES, MpcSetup, Z
-from companion.core.control.objective import LandingTerm
+from companion.core.control.mpc import NLOPT_FAILURES
+from companion.core.control.records import LandingTerm
+from companion.core.control.tracker import MpcSetup, Z
 
 __all__ = ["PaperLikeResult", "solve_paper_like"]
 
