@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "companion.replay.cli",
     "companion.launch.cli",
     "sitl_sim.campaign.cli",
+    "benchmarks.results_readme",
 )
 
 
