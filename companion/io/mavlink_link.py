@@ -15,7 +15,11 @@ receive loop. The link
 - ignores (and counts) packets from any system/component but the autopilot's, malformed bytes,
   bad signatures and non-finite values; nothing a peer sends can raise out of the receive path;
 - signs outgoing packets (MAVLink 2 signing) when ``signing_key_hex`` is set, and then rejects
-  unsigned or badly signed input unless ``accept_unsigned``.
+  unsigned or badly signed input unless ``accept_unsigned``;
+- talks to the ground station through the autopilot: STATUSTEXT (chunked past 50 bytes),
+  NAMED_VALUE_FLOAT and LANDING_TARGET out; COMMAND_LONG addressed to our system and component in
+  (:meth:`MavlinkLink.commands`, answered with :meth:`MavlinkLink.answer_command`). The engage
+  command is ``MAV_CMD_USER_1`` (31010, :data:`MAV_CMD_ENGAGE`): param1 1 engages, 0 releases.
 
 Command timeouts run on the event loop's monotonic clock (``asyncio.timeout``); the heartbeat
 rate and every age the mission reads use the injected clock.
@@ -39,8 +43,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.config.sections.link import LinkConfig
 from companion.core.clock import Clock
-from companion.core.frames import rotation_ned_from_body
-from companion.core.records import VelocitySetpoint
+from companion.core.frames import Vec3, rotation_ned_from_body
+from companion.core.records import PadPoseInCamera, VelocitySetpoint
 from companion.io.errors import (
     CommandRejectedError,
     CommandTimeoutError,
@@ -54,6 +58,7 @@ from companion.io.telemetry import (
     DistanceReading,
     ExtendedSysState,
     Heartbeat,
+    IncomingCommand,
     LandedState,
     LocalPosition,
     Odometry,
@@ -66,12 +71,18 @@ from companion.io.telemetry import (
 from companion.io.transports import Transport
 
 __all__ = [
+    "MAV_CMD_ENGAGE",
+    "STATUSTEXT_CHUNK_BYTES",
+    "STATUSTEXT_MAX_CHUNKS",
     "TYPE_MASK_VELOCITY_YAW_RATE",
+    "LandingTarget",
     "LinkStats",
     "MavlinkCodec",
     "MavlinkLink",
     "decode_message",
+    "landing_target_from_pad_pose",
     "parse_signing_key",
+    "statustext_chunks",
 ]
 
 _log = logging.getLogger(__name__)
@@ -85,6 +96,11 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 ARM_FORCE_MAGIC = 21196.0  # param2 of ARM_DISARM that overrides PX4's pre-arm/landed checks
 _SIGNING_EPOCH_UNIX_S = 1420070400.0  # 2015-01-01T00:00:00Z, the MAVLink signing epoch
 _UINT16_MAX = 65535
+MAV_CMD_ENGAGE = 31010  # MAV_CMD_USER_1, addressed to the companion: param1 1 engage, 0 release
+STATUSTEXT_CHUNK_BYTES = 50  # STATUSTEXT.text is char[50]
+STATUSTEXT_MAX_CHUNKS = 8  # longer texts are cut (with "...") rather than flooding the link
+NAMED_VALUE_NAME_BYTES = 10  # NAMED_VALUE_FLOAT.name is char[10]
+COMMAND_QUEUE_SIZE = 32  # incoming commands a slow consumer may fall behind by
 
 
 class _DecodeRejectedError(ValueError):
@@ -102,6 +118,134 @@ def parse_signing_key(key_hex: str) -> bytes | None:
     if len(key) != 32:
         raise SigningKeyError(f"signing key must be 32 bytes (64 hex digits), got {len(key)} bytes")
     return key
+
+
+def statustext_chunks(text: str) -> list[bytes]:
+    """The STATUSTEXT ``text`` fields that carry ``text`` (UTF-8), each at most 50 bytes.
+
+    MAVLink 2 rules: a text that fits one field goes out alone with ``id`` 0; a longer one in
+    chunks sharing one non-zero ``id``, ``chunk_seq`` 0, 1, ..., and the receiver takes a NUL (a
+    field shorter than 50 bytes) as the last chunk, so a text filling its last chunk exactly gets
+    one more, empty, chunk. Chunks are cut at character boundaries. NUL characters are dropped
+    (they would end the text early); a text needing more than :data:`STATUSTEXT_MAX_CHUNKS`
+    chunks is cut and ends in ``...``.
+    """
+    data = text.replace("\x00", "").encode("utf-8", errors="replace")
+    chunks: list[bytes] = []
+    start = 0
+    while start < len(data):
+        end = min(start + STATUSTEXT_CHUNK_BYTES, len(data))
+        while end < len(data) and end > start + 1 and (data[end] & 0xC0) == 0x80:
+            end -= 1  # never split a UTF-8 sequence
+        chunks.append(data[start:end])
+        start = end
+    if len(chunks) <= 1:
+        return chunks or [b""]
+    if len(chunks[-1]) == STATUSTEXT_CHUNK_BYTES:
+        chunks.append(b"")
+    if len(chunks) > STATUSTEXT_MAX_CHUNKS:
+        chunks = chunks[:STATUSTEXT_MAX_CHUNKS]
+        last = chunks[-1][: STATUSTEXT_CHUNK_BYTES - 4].decode("utf-8", errors="ignore")  # no cut character
+        chunks[-1] = last.encode("utf-8") + b"..."
+    return chunks
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LandingTarget:
+    """One LANDING_TARGET for PX4's precision landing, from a pad detection.
+
+    ``t_s`` is the frame's capture time (companion clock). ``angle_x_rad``/``angle_y_rad`` are the
+    pad's offset from the image centre along the camera's x (right) and y (down) axes,
+    ``distance_m`` camera to pad, ``size_x_rad``/``size_y_rad`` its angular size (0 unknown).
+    ``pos_ned_m`` is the pad in the autopilot's MAV_FRAME_LOCAL_NED (None: position_valid 0);
+    ``q_ned_pad_wxyz`` its orientation (None: the zero quaternion MAVLink reads as unknown).
+    """
+
+    t_s: float
+    angle_x_rad: float
+    angle_y_rad: float
+    distance_m: float
+    size_x_rad: float = 0.0
+    size_y_rad: float = 0.0
+    pos_ned_m: Vec3 | None = None
+    q_ned_pad_wxyz: tuple[float, float, float, float] | None = None
+    target_num: int = 0
+
+    def values(self) -> tuple[float, ...]:
+        """Every float field, for the finiteness check before sending."""
+        pos = self.pos_ned_m or (0.0, 0.0, 0.0)
+        q = self.q_ned_pad_wxyz or (0.0, 0.0, 0.0, 0.0)
+        angles = (self.angle_x_rad, self.angle_y_rad, self.size_x_rad, self.size_y_rad)
+        return (self.t_s, self.distance_m, *angles, *pos, *q)
+
+
+def landing_target_from_pad_pose(
+    pose: PadPoseInCamera,
+    *,
+    pos_ned_m: Vec3 | None = None,
+    pad_size_m: float = 0.0,
+    q_ned_pad_wxyz: tuple[float, float, float, float] | None = None,
+) -> LandingTarget:
+    """The LANDING_TARGET of a pad pose in the camera frame (OpenCV axes: x right, y down, z out).
+
+    angle_x = atan2(t_x, t_z), angle_y = atan2(t_y, t_z), distance = |t|, angular size
+    2 atan(pad_size_m / (2 distance)). ``pos_ned_m`` (the fused pad position in local NED) makes
+    the target position-valid, which is what PX4's landing-target estimator uses. Raises
+    ValueError for a pose not in front of the camera (t_z <= 0).
+    """
+    tx, ty, tz = pose.t_cam_pad_m
+    if not tz > 0.0:
+        raise ValueError(f"pad at t_z={tz!r} m is not in front of the camera")
+    distance_m = math.sqrt(tx * tx + ty * ty + tz * tz)
+    size_rad = 2.0 * math.atan(pad_size_m / (2.0 * distance_m)) if pad_size_m > 0.0 else 0.0
+    return LandingTarget(
+        t_s=pose.t_s,
+        angle_x_rad=math.atan2(tx, tz),
+        angle_y_rad=math.atan2(ty, tz),
+        distance_m=distance_m,
+        size_x_rad=size_rad,
+        size_y_rad=size_rad,
+        pos_ned_m=pos_ned_m,
+        q_ned_pad_wxyz=q_ned_pad_wxyz,
+    )
+
+
+class CommandStream:
+    """The COMMAND_LONGs addressed to the companion, as an async iterator (``async for cmd in ...``).
+
+    Registered when :meth:`MavlinkLink.commands` returns it, so nothing received after that call is
+    missed; ``close()`` (or leaving ``with``) unregisters it. A consumer that falls
+    :data:`COMMAND_QUEUE_SIZE` commands behind has the newest answered TEMPORARILY_REJECTED.
+    """
+
+    def __init__(self, registry: list[CommandStream]) -> None:
+        self._registry = registry
+        self._queue: asyncio.Queue[IncomingCommand] = asyncio.Queue(maxsize=COMMAND_QUEUE_SIZE)
+        registry.append(self)
+
+    def offer(self, cmd: IncomingCommand) -> bool:
+        """Queue ``cmd``; False when the queue is full."""
+        try:
+            self._queue.put_nowait(cmd)
+        except asyncio.QueueFull:
+            return False
+        return True
+
+    def close(self) -> None:
+        if self in self._registry:
+            self._registry.remove(self)
+
+    def __aiter__(self) -> CommandStream:
+        return self
+
+    async def __anext__(self) -> IncomingCommand:
+        return await self._queue.get()
+
+    def __enter__(self) -> CommandStream:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
 
 
 class _Sink:
@@ -124,6 +268,14 @@ class LinkStats:
     bad_signature: int = 0
     rejected_values: int = 0
     unexpected_acks: int = 0
+    statustexts_tx: int = 0
+    named_values_tx: int = 0
+    landing_targets_tx: int = 0
+    not_sent: int = 0  # outgoing ground-station values refused (non-finite, bad name)
+    commands_rx: int = 0
+    commands_not_for_us: int = 0
+    commands_unanswered: int = 0  # answered UNSUPPORTED (no consumer) or TEMPORARILY_REJECTED (full)
+    acks_tx: int = 0
     foreign: Counter[tuple[int, int]] = field(default_factory=Counter)
     by_type: Counter[str] = field(default_factory=Counter)
 
@@ -438,6 +590,8 @@ class MavlinkLink:
         self._listeners: list[Callable[[TelemetryRecord], None]] = []
         self._ack_queues: dict[int, asyncio.Queue[CommandAck]] = {}
         self._command_lock = asyncio.Lock()
+        self._command_streams: list[CommandStream] = []
+        self._statustext_id = 0
         self._heartbeat_seen = asyncio.Event()
         self._open = False
 
@@ -471,6 +625,9 @@ class MavlinkLink:
 
     def _on_message(self, msg: Any, t_s: float) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.get_type() == "COMMAND_LONG":
+            self._on_command(msg, src, t_s)  # from the ground station too (forwarded by the autopilot)
+            return
         if src[0] != self._cfg.target_system or (
             self._cfg.target_component != 0 and src[1] != self._cfg.target_component
         ):
@@ -500,6 +657,33 @@ class MavlinkLink:
                 _log.info("autopilot says", extra={"severity": record.severity, "text": record.text})
         for callback in self._listeners:
             callback(record)
+
+    def _on_command(self, msg: Any, src: tuple[int, int], t_s: float) -> None:
+        if (msg.target_system, msg.target_component) != (self._cfg.system_id, self._cfg.component_id):
+            self.stats.commands_not_for_us += 1  # broadcasts and the autopilot's own are not ours to ack
+            return
+        self.stats.commands_rx += 1
+        try:
+            params = tuple(float(getattr(msg, f"param{i}")) for i in range(1, 8))
+            cmd = IncomingCommand(
+                t_s=t_s,
+                src_system=src[0],
+                src_component=src[1],
+                command=int(msg.command),
+                params=(params[0], params[1], params[2], params[3], params[4], params[5], params[6]),
+                confirmation=int(msg.confirmation),
+            )
+        except (AttributeError, TypeError, ValueError) as err:
+            self.stats.rejected_values += 1
+            _log.debug("COMMAND_LONG rejected", extra={"error": str(err)})
+            return
+        delivered = [stream.offer(cmd) for stream in tuple(self._command_streams)]
+        if not delivered:
+            self.stats.commands_unanswered += 1
+            self.answer_command(cmd, mavlink2.MAV_RESULT_UNSUPPORTED)
+        elif not any(delivered):
+            self.stats.commands_unanswered += 1
+            self.answer_command(cmd, mavlink2.MAV_RESULT_TEMPORARILY_REJECTED)
 
     def _on_ack(self, ack: CommandAck) -> None:
         queue = self._ack_queues.get(ack.command)
@@ -570,6 +754,108 @@ class MavlinkLink:
             )
         )
         self.stats.setpoints_tx += 1
+
+    # -- to the ground station ----------------------------------------------------------------
+    def send_statustext(self, severity: int, text: str) -> int:
+        """STATUSTEXT ``text`` at MAV_SEVERITY ``severity`` (0 EMERGENCY .. 7 DEBUG); the number of
+        packets sent (several for a text over 50 bytes, see :func:`statustext_chunks`).
+
+        Raises ValueError for a severity outside 0..7. No rate limit here: the caller decides how
+        often (PX4 forwards every STATUSTEXT to the ground station).
+        """
+        self._require_open()
+        if not 0 <= severity <= mavlink2.MAV_SEVERITY_DEBUG:
+            raise ValueError(f"STATUSTEXT severity {severity!r} outside 0..7 (MAV_SEVERITY)")
+        chunks = statustext_chunks(text)
+        text_id = 0
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % _UINT16_MAX + 1  # 1..65535, 0 means unchunked
+            text_id = self._statustext_id
+        for seq, chunk in enumerate(chunks):
+            self._codec.send(self._codec.mav.statustext_encode(severity, chunk, text_id, seq))
+        self.stats.statustexts_tx += 1
+        return len(chunks)
+
+    def send_named_value_float(self, name: str, value: float) -> bool:
+        """NAMED_VALUE_FLOAT ``name`` (ASCII, at most 10 characters) = ``value``, stamped with the
+        link's time since start. False (counted in ``not_sent``) for a non-finite value.
+
+        Raises ValueError for a name that is empty, not ASCII or longer than 10 characters.
+        """
+        self._require_open()
+        if not (0 < len(name) <= NAMED_VALUE_NAME_BYTES and name.isascii()):
+            raise ValueError(f"NAMED_VALUE_FLOAT name {name!r} must be 1..10 ASCII characters")
+        if not math.isfinite(value):
+            self.stats.not_sent += 1
+            return False
+        self._codec.send(
+            self._codec.mav.named_value_float_encode(self._time_boot_ms(), name.encode("ascii"), float(value))
+        )
+        self.stats.named_values_tx += 1
+        return True
+
+    def send_landing_target(self, target: LandingTarget) -> bool:
+        """LANDING_TARGET (type VISION_FIDUCIAL; frame MAV_FRAME_LOCAL_NED, position_valid when
+        ``target.pos_ned_m`` is set). ``time_usec`` is the capture time in the autopilot's boot
+        time (the telemetry's clock-offset estimate; the companion clock before the first
+        estimate). False (counted in ``not_sent``) for a non-finite field.
+        """
+        self._require_open()
+        if not all(math.isfinite(v) for v in target.values()):
+            self.stats.not_sent += 1
+            return False
+        t_boot_s = self.telemetry.local_to_boot_s(target.t_s)
+        t_usec = max(0, round((target.t_s if t_boot_s is None else t_boot_s) * 1e6))
+        pos = target.pos_ned_m or (0.0, 0.0, 0.0)
+        q = target.q_ned_pad_wxyz or (0.0, 0.0, 0.0, 0.0)
+        self._codec.send(
+            self._codec.mav.landing_target_encode(
+                t_usec,
+                target.target_num,
+                mavlink2.MAV_FRAME_LOCAL_NED,
+                target.angle_x_rad,
+                target.angle_y_rad,
+                target.distance_m,
+                target.size_x_rad,
+                target.size_y_rad,
+                pos[0],
+                pos[1],
+                pos[2],
+                list(q),
+                mavlink2.LANDING_TARGET_TYPE_VISION_FIDUCIAL,
+                1 if target.pos_ned_m is not None else 0,
+            )
+        )
+        self.stats.landing_targets_tx += 1
+        return True
+
+    def commands(self) -> CommandStream:
+        """The stream of COMMAND_LONGs addressed to us (``target_system``/``target_component`` equal
+        to our ``system_id``/``component_id``), from any sender the link accepts. Each must be
+        answered with :meth:`answer_command`. While no stream is open the link answers them
+        MAV_RESULT_UNSUPPORTED itself, as MAVLink's command protocol asks of a component.
+        """
+        return CommandStream(self._command_streams)
+
+    def answer_command(
+        self, cmd: IncomingCommand, result: int, *, progress: int = 0, result_param2: int = 0
+    ) -> None:
+        """COMMAND_ACK for ``cmd`` to its sender. ``result`` is a MAV_RESULT; ``progress`` (0..100)
+        matters with MAV_RESULT_IN_PROGRESS. Raises ValueError for an unknown result."""
+        self._require_open()
+        if result not in mavlink2.enums["MAV_RESULT"] or result == mavlink2.MAV_RESULT_ENUM_END:
+            raise ValueError(f"COMMAND_ACK result {result!r} is not a MAV_RESULT")
+        self._codec.send(
+            self._codec.mav.command_ack_encode(
+                cmd.command,
+                result,
+                min(max(progress, 0), 255),
+                result_param2,
+                cmd.src_system,
+                cmd.src_component,
+            )
+        )
+        self.stats.acks_tx += 1
 
     # -- commands ------------------------------------------------------------------------------
     async def command_long(
@@ -707,4 +993,10 @@ class MavlinkLink:
             "unexpected_acks": s.unexpected_acks,
             "setpoints_tx": s.setpoints_tx,
             "heartbeats_tx": s.heartbeats_tx,
+            "statustexts_tx": s.statustexts_tx,
+            "named_values_tx": s.named_values_tx,
+            "landing_targets_tx": s.landing_targets_tx,
+            "not_sent": s.not_sent,
+            "commands_rx": s.commands_rx,
+            "acks_tx": s.acks_tx,
         }

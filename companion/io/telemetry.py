@@ -35,6 +35,7 @@ __all__ = [
     "DistanceReading",
     "ExtendedSysState",
     "Heartbeat",
+    "IncomingCommand",
     "LandedState",
     "LocalPosition",
     "Odometry",
@@ -193,6 +194,22 @@ class CommandAck:
     progress: int
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class IncomingCommand:
+    """A COMMAND_LONG addressed to the companion (our system and component id), received at ``t_s``.
+
+    ``src_system``/``src_component`` name the sender (a ground station is usually 255/190); the
+    COMMAND_ACK goes back to them. ``confirmation`` counts the sender's resends (0 first).
+    """
+
+    t_s: float
+    src_system: int
+    src_component: int
+    command: int
+    params: tuple[float, float, float, float, float, float, float]
+    confirmation: int
+
+
 TelemetryRecord = (
     Heartbeat
     | Attitude
@@ -346,6 +363,11 @@ class TelemetryBuffer:
         """An autopilot boot time in the companion clock. Before any estimate: the boot time itself."""
         offset = self.clock_offset.offset_s
         return t_boot_s if offset is None else t_boot_s + offset
+
+    def local_to_boot_s(self, t_local_s: float) -> float | None:
+        """A companion-clock time in the autopilot's boot time; None before any estimate."""
+        offset = self.clock_offset.offset_s
+        return None if offset is None else t_local_s - offset
 
     def _to_local(self, state: UavState) -> UavState:
         return dataclasses.replace(state, t_s=self.boot_to_local_s(state.t_s))

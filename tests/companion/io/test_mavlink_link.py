@@ -12,15 +12,21 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.config.sections.link import LinkConfig
-from companion.core.records import VelocitySetpoint
+from companion.core.records import PadPoseInCamera, VelocitySetpoint
 from companion.io.clock import WallClock
 from companion.io.errors import CommandRejectedError, CommandTimeoutError, LinkUrlError, SigningKeyError
 from companion.io.mavlink_link import (
+    MAV_CMD_ENGAGE,
+    STATUSTEXT_CHUNK_BYTES,
+    STATUSTEXT_MAX_CHUNKS,
     TYPE_MASK_VELOCITY_YAW_RATE,
+    LandingTarget,
     MavlinkLink,
+    landing_target_from_pad_pose,
     parse_signing_key,
+    statustext_chunks,
 )
-from companion.io.telemetry import LandedState, Px4MainMode
+from companion.io.telemetry import IncomingCommand, LandedState, Px4MainMode
 from companion.io.transports import SerialUrl, UdpTransport, UdpUrl, parse_link_url
 
 KEY_HEX = "42" * 32
@@ -364,3 +370,155 @@ def test_signing_key_must_be_32_bytes_of_hex() -> None:
         parse_signing_key("abcd")
     with pytest.raises(SigningKeyError, match="not hex"):
         parse_signing_key("zz" * 32)
+
+
+# -- the ground station's side: STATUSTEXT, NAMED_VALUE_FLOAT, LANDING_TARGET, commands to us ------
+
+
+def _reassemble(packets: list[Any]) -> str:
+    return b"".join(bytes(p.text, "utf-8") if isinstance(p.text, str) else p.text for p in packets).decode()
+
+
+def test_statustext_chunks_follow_the_mavlink2_rules() -> None:
+    assert statustext_chunks("landing") == [b"landing"]
+    assert statustext_chunks("x" * 50) == [b"x" * 50]  # fits one field: id 0, no NUL needed
+    three = statustext_chunks("y" * 120)
+    assert [len(c) for c in three] == [50, 50, 20]
+    exact = statustext_chunks("z" * 100)
+    assert [len(c) for c in exact] == [50, 50, 0]  # the empty chunk carries the terminating NUL
+    assert statustext_chunks("a\x00b") == [b"ab"]
+
+
+def test_statustext_chunks_never_split_a_character_and_cut_overlong_text() -> None:
+    text = "é" * 60  # 120 bytes of two-byte characters
+    chunks = statustext_chunks(text)
+    assert all(len(c) <= STATUSTEXT_CHUNK_BYTES for c in chunks)
+    assert [c.decode("utf-8") for c in chunks]  # every chunk decodes on its own
+    assert b"".join(chunks).decode() == text
+    long = statustext_chunks("w" * 1000)
+    assert len(long) == STATUSTEXT_MAX_CHUNKS
+    assert long[-1].endswith(b"...")
+    assert len(long[-1]) < STATUSTEXT_CHUNK_BYTES
+
+
+async def test_long_statustext_goes_out_in_chunks_with_one_id(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()  # a udpin link answers the peer that spoke
+    await link.wait_heartbeat(2.0)
+    text = "abort: deck confidence 0.41 below 0.60 for 3.0 s while over the pad at 1.1 m"
+    assert link.send_statustext(mavlink2.MAV_SEVERITY_WARNING, text) == 2
+    assert link.send_statustext(mavlink2.MAV_SEVERITY_INFO, "waiting for engage") == 1
+    await _settle(fake, lambda: len(fake.of_type("STATUSTEXT")) == 3)
+    first, second, short = fake.of_type("STATUSTEXT")
+    assert first.id == second.id != 0
+    assert (first.chunk_seq, second.chunk_seq) == (0, 1)
+    assert first.severity == mavlink2.MAV_SEVERITY_WARNING
+    assert _reassemble([first, second]) == text
+    assert (short.id, short.text, short.severity) == (0, "waiting for engage", mavlink2.MAV_SEVERITY_INFO)
+    with pytest.raises(ValueError, match="severity 8"):
+        link.send_statustext(8, "no such severity")
+
+
+async def test_named_value_float_is_sent_and_nan_is_not(pair: Any) -> None:
+    link, fake = await pair()
+    fake.send_heartbeat()  # a udpin link answers the peer that spoke
+    await link.wait_heartbeat(2.0)
+    assert link.send_named_value_float("deck_tilt", 0.125)
+    assert not link.send_named_value_float("confidence", math.nan)
+    assert link.stats.not_sent == 1
+    await _settle(fake, lambda: fake.of_type("NAMED_VALUE_FLOAT"))
+    (nv,) = fake.of_type("NAMED_VALUE_FLOAT")
+    assert (nv.name, nv.value) == ("deck_tilt", pytest.approx(0.125))
+    with pytest.raises(ValueError, match=r"1\.\.10 ASCII"):
+        link.send_named_value_float("predicted_tilt", 1.0)
+
+
+def test_landing_target_from_a_pad_pose_has_the_image_angles() -> None:
+    pose = PadPoseInCamera(
+        t_s=3.0, t_cam_pad_m=(0.5, -0.25, 2.0), rvec_cam_pad=(0.0, 0.0, 0.0), n_tags=2, reproj_err_px=0.3
+    )
+    target = landing_target_from_pad_pose(pose, pos_ned_m=(4.0, 5.0, -0.2), pad_size_m=0.6)
+    assert target.angle_x_rad == pytest.approx(math.atan2(0.5, 2.0))
+    assert target.angle_y_rad == pytest.approx(math.atan2(-0.25, 2.0))
+    assert target.distance_m == pytest.approx(math.sqrt(0.25 + 0.0625 + 4.0))
+    assert target.size_x_rad == pytest.approx(2.0 * math.atan(0.3 / target.distance_m))
+    behind = dataclasses.replace(pose, t_cam_pad_m=(0.0, 0.0, -1.0))
+    with pytest.raises(ValueError, match="not in front"):
+        landing_target_from_pad_pose(behind)
+
+
+async def test_landing_target_is_local_ned_position_valid_in_autopilot_boot_time(pair: Any) -> None:
+    link, fake = await pair()
+    fake.mav.send(fake.mav.attitude_encode(250_000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))  # boot time 250 s
+    await _settle(fake, lambda: link.telemetry.clock_offset.offset_s is not None)
+    t_capture_s = WallClock().now_s() - 0.040
+    target = LandingTarget(
+        t_s=t_capture_s, angle_x_rad=0.1, angle_y_rad=-0.2, distance_m=3.0, pos_ned_m=(1.0, 2.0, -0.3)
+    )
+    assert link.send_landing_target(target)
+    assert not link.send_landing_target(dataclasses.replace(target, distance_m=math.inf))
+    await _settle(fake, lambda: fake.of_type("LANDING_TARGET"))
+    (lt,) = fake.of_type("LANDING_TARGET")
+    assert lt.frame == mavlink2.MAV_FRAME_LOCAL_NED
+    assert lt.position_valid == 1
+    assert lt.type == mavlink2.LANDING_TARGET_TYPE_VISION_FIDUCIAL
+    assert (lt.x, lt.y, lt.z) == pytest.approx((1.0, 2.0, -0.3))
+    assert (lt.angle_x, lt.angle_y, lt.distance) == pytest.approx((0.1, -0.2, 3.0))
+    # 40 ms before "now", in the autopilot's boot time (within the loopback latency)
+    assert 249.9 < lt.time_usec * 1e-6 < 250.0
+
+
+def _gcs(fake: FakeAutopilot) -> Any:
+    return mavlink2.MAVLink(fake.sink, srcSystem=255, srcComponent=190)
+
+
+async def test_a_ground_station_command_to_us_is_streamed_and_acked_to_its_sender(pair: Any) -> None:
+    link, fake = await pair()
+    gcs = _gcs(fake)
+    with link.commands() as stream:
+        gcs.send(gcs.command_long_encode(1, 191, MAV_CMD_ENGAGE, 0, 1.0, 0, 0, 0, 0, 0, 0))
+        async with asyncio.timeout(2.0):
+            cmd = await anext(stream)
+        assert (cmd.src_system, cmd.src_component, cmd.command) == (255, 190, MAV_CMD_ENGAGE)
+        assert MAV_CMD_ENGAGE == mavlink2.MAV_CMD_USER_1
+        assert cmd.params[0] == 1.0
+        link.answer_command(cmd, mavlink2.MAV_RESULT_ACCEPTED)
+        await _settle(fake, lambda: fake.of_type("COMMAND_ACK"))
+    (ack,) = fake.of_type("COMMAND_ACK")
+    assert (ack.command, ack.result, ack.target_system, ack.target_component) == (31010, 0, 255, 190)
+    assert link.stats.commands_rx == 1
+
+
+async def test_commands_without_a_consumer_are_unsupported_and_others_are_not_ours(pair: Any) -> None:
+    link, fake = await pair()
+    gcs = _gcs(fake)
+    gcs.send(gcs.command_long_encode(1, 1, 400, 0, 1.0, 0, 0, 0, 0, 0, 0))  # for the autopilot
+    gcs.send(gcs.command_long_encode(0, 0, 400, 0, 1.0, 0, 0, 0, 0, 0, 0))  # broadcast
+    gcs.send(gcs.command_long_encode(1, 191, MAV_CMD_ENGAGE, 0, 1.0, 0, 0, 0, 0, 0, 0))
+    await _settle(fake, lambda: fake.of_type("COMMAND_ACK"))
+    (ack,) = fake.of_type("COMMAND_ACK")
+    assert (ack.command, ack.result) == (MAV_CMD_ENGAGE, mavlink2.MAV_RESULT_UNSUPPORTED)
+    assert link.stats.commands_not_for_us == 2
+    with pytest.raises(ValueError, match="not a MAV_RESULT"):
+        link.answer_command(
+            IncomingCommand(
+                t_s=0.0, src_system=255, src_component=190, command=1, params=(0.0,) * 7, confirmation=0
+            ),
+            99,
+        )
+
+
+async def test_an_unsigned_command_on_a_signed_link_is_not_streamed(pair: Any) -> None:
+    link, fake = await pair(signing_key_hex=KEY_HEX, fake_key=bytes.fromhex(KEY_HEX))
+    with link.commands() as stream:
+        gcs = _gcs(fake)  # unsigned
+        gcs.send(gcs.command_long_encode(1, 191, MAV_CMD_ENGAGE, 0, 1.0, 0, 0, 0, 0, 0, 0))
+        signed = mavlink2.MAVLink(fake.sink, srcSystem=255, srcComponent=190)
+        signed.signing.secret_key = bytes.fromhex(KEY_HEX)
+        signed.signing.sign_outgoing = True
+        signed.signing.timestamp = _signing_now()
+        signed.send(signed.command_long_encode(1, 191, MAV_CMD_ENGAGE, 0, 0.0, 0, 0, 0, 0, 0, 0))
+        async with asyncio.timeout(2.0):
+            cmd = await anext(stream)
+    assert cmd.params[0] == 0.0  # the signed one, not the unsigned one sent before it
+    assert link.stats.bad_signature == 1
