@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from companion.config.sections.sim import SimConfig
+from companion.io.mavlink.px4 import ARM_FORCE_MAGIC, Px4AutoSubMode, Px4MainMode, custom_mode
 from sitl_sim.drone import GRAVITY_M_S2, AttitudeCommand, DroneState, VelocityController
 
 __all__ = [
@@ -27,31 +28,29 @@ __all__ = [
 ]
 
 _HOLD_XY_VEL_MAX_M_S = 5.0  # PX4 MPC_XY_CRUISE
-_FORCE_MAGIC = 21196.0
-_MAX_TEXTS = 1000  # PX4's force-arm/disarm magic number in param2
+_MAX_TEXTS = 1000  # STATUSTEXTs kept for the readers' cursors
 
 
 class Px4Mode(enum.Enum):
     """Flight modes, valued by PX4's (main mode, sub mode)."""
 
-    POSCTL = (3, 0)
-    HOLD = (4, 3)  # AUTO_LOITER
-    TAKEOFF = (4, 2)
-    LAND = (4, 6)
-    OFFBOARD = (6, 0)
+    POSCTL = (Px4MainMode.POSCTL, 0)
+    HOLD = (Px4MainMode.AUTO, Px4AutoSubMode.LOITER)
+    TAKEOFF = (Px4MainMode.AUTO, Px4AutoSubMode.TAKEOFF)
+    LAND = (Px4MainMode.AUTO, Px4AutoSubMode.LAND)
+    OFFBOARD = (Px4MainMode.OFFBOARD, 0)
 
 
 def custom_mode_of(mode: Px4Mode) -> int:
     """HEARTBEAT.custom_mode of a PX4 mode."""
-    main, sub = mode.value
-    return (main << 16) | (sub << 24)
+    return custom_mode(*mode.value)
 
 
 def mode_from_custom(main: int, sub: int) -> Px4Mode | None:
     """The mode a DO_SET_MODE asks for (POSCTL and OFFBOARD ignore the sub mode), or None."""
     for mode in Px4Mode:
         m, s = mode.value
-        if m == main and (s == sub or m in (3, 6)):
+        if m == main and (s == sub or m in (Px4MainMode.POSCTL, Px4MainMode.OFFBOARD)):
             return mode
     return None
 
@@ -171,7 +170,7 @@ class Autopilot:
         """The command's parameter decoding (param1 1/0, param2 21196 forces)."""
         if not (math.isfinite(param1) and param1 in (0.0, 1.0)):
             return CommandResult.DENIED
-        force = math.isfinite(param2) and param2 == _FORCE_MAGIC
+        force = math.isfinite(param2) and param2 == ARM_FORCE_MAGIC
         return self.arm(t_s, force=force) if param1 == 1.0 else self.disarm(t_s, force=force)
 
     def setpoint_fresh(self, t_s: float) -> bool:

@@ -2,9 +2,13 @@
 produce telemetry at the configured rates. Pure with respect to I/O: bytes in, packets out, time read
 from the world. The real-time driver puts these packets on UDP; tests call it directly.
 
-Robustness: malformed or truncated packets, bad CRCs, messages for another system or component,
-commands with NaN parameters and unsupported set points are counted in :class:`LinkCounters` and
-ignored or NACKed; nothing here raises on input.
+Encoding, decoding and signing are the shared :mod:`companion.io.mavlink` (the companion uses the
+same). With a signing key the link signs what it sends and, like PX4, accepts unsigned only
+HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE and COLLISION; bad signatures and replays are dropped.
+
+Robustness: malformed or truncated packets, bad CRCs, MAVLink 1 frames, messages for another system
+or component, commands with NaN parameters and unsupported set points are counted in
+:class:`LinkCounters` and ignored or NACKed; nothing here raises on input.
 """
 
 from __future__ import annotations
@@ -13,11 +17,13 @@ import math
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
-from struct import error as struct_error
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from companion.io.errors import SigningKeyError
+from companion.io.mavlink import PX4_UNSIGNED_ALLOWED, MavlinkCodec, SigningKey, parse_signing_key
 from sitl_sim.autopilot import CommandResult, Px4Mode, custom_mode_of, mode_from_custom
+from sitl_sim.errors import SitlConfigError
 from sitl_sim.world import SitlWorld
 
 __all__ = ["STREAM_MESSAGES", "LinkCounters", "Px4MavlinkLink"]
@@ -75,17 +81,13 @@ class _Sink:
         self.packets.append(bytes(data))
 
 
-def _signing_key(key_hex: str) -> bytes:
-    """The 32-byte signing key from 64 hex digits (a config error otherwise)."""
-    from sitl_sim.errors import SitlConfigError
-
+def _signing_key(key_hex: str) -> SigningKey | None:
+    """The configured signing key (``[sim] mavlink_signing_key_hex``), or None; a config error otherwise."""
     try:
-        key = bytes.fromhex(key_hex)
-    except ValueError as err:
-        raise SitlConfigError(f"sim.mavlink_signing_key_hex is not hex: {err}") from err
-    if len(key) != 32:
-        raise SitlConfigError(f"sim.mavlink_signing_key_hex must be 32 bytes (64 hex digits), got {len(key)}")
-    return key
+        secret = parse_signing_key(key_hex)
+    except SigningKeyError as err:
+        raise SitlConfigError(f"sim.mavlink_signing_key_hex: {err}") from err
+    return None if secret is None else SigningKey(secret=secret)
 
 
 def _finite(*values: float) -> bool:
@@ -101,15 +103,14 @@ class Px4MavlinkLink:
         self.system_id = c.system_id
         self.component_id = c.component_id
         self._sink = _Sink()
-        self._tx = _MAV.MAVLink(self._sink, srcSystem=self.system_id, srcComponent=self.component_id)
-        self._rx_signing = _MAV.MAVLinkSigning()
-        if c.mavlink_signing_key_hex:
-            key = _signing_key(c.mavlink_signing_key_hex)
-            self._tx.signing.secret_key = key
-            self._tx.signing.sign_outgoing = True
-            self._tx.signing.link_id = 0
-            self._tx.signing.timestamp = 1
-            self._rx_signing.secret_key = key
+        self._codec = MavlinkCodec(
+            system_id=self.system_id,
+            component_id=self.component_id,
+            write=self._sink.write,
+            signing_key=_signing_key(c.mavlink_signing_key_hex),
+            unsigned_allowed=PX4_UNSIGNED_ALLOWED,
+        )
+        self._tx = self._codec.mav
         self.counters = LinkCounters()
         self.interval_s: dict[int, float] = {}
         self._next_due_s: dict[int, float] = {}
@@ -132,7 +133,7 @@ class Px4MavlinkLink:
 
     # ------------------------------------------------------------------ output
     def _send(self, msg: mavlink2.MAVLink_message) -> None:
-        self._tx.send(msg)
+        self._codec.send(msg)
         self.counters.tx_messages += 1
 
     def _take(self) -> list[bytes]:
@@ -160,16 +161,10 @@ class Px4MavlinkLink:
         Each datagram is parsed on its own, as UDP delivers whole datagrams: a truncated packet at its
         end is counted as bad and cannot swallow the next datagram's packets.
         """
-        rx = _MAV.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
-        rx.robust_parsing = True
-        rx.signing = self._rx_signing  # replay-protection timestamps persist across datagrams
-        try:
-            msgs = rx.parse_buffer(data) or []
-        except (mavlink2.MAVError, ValueError, TypeError, IndexError, struct_error):
-            self.counters.rx_bad_packets += 1  # pymavlink gave up on this datagram
-            msgs = []
-        if len(rx.buf) - rx.buf_index > 0:
-            self.counters.rx_bad_packets += 1  # a packet cut short at the end of the datagram
+        before = (self._codec.malformed, self._codec.bad_signature)
+        msgs = self._codec.decode(data, end_of_packet=True)
+        self.counters.rx_bad_packets += self._codec.malformed - before[0]
+        self.counters.rx_bad_signature += self._codec.bad_signature - before[1]
         for msg in msgs:
             self._dispatch(msg)
         return self._take()
@@ -182,12 +177,6 @@ class Px4MavlinkLink:
 
     def _dispatch(self, msg: mavlink2.MAVLink_message) -> None:  # noqa: PLR0912  (one branch per message)
         kind = msg.get_type()
-        if kind == "BAD_DATA":
-            if "signature" in str(getattr(msg, "reason", "")):
-                self.counters.rx_bad_signature += 1
-            else:
-                self.counters.rx_bad_packets += 1
-            return
         self.counters.rx_messages += 1
         if kind == "COMMAND_LONG":
             if self._for_me(msg.target_system, msg.target_component):

@@ -1,8 +1,7 @@
 """The companion's MAVLink 2 link to the autopilot (PX4 conventions), on asyncio.
 
-pymavlink is used only to encode and decode (a ``pymavlink.dialects.v20.common.MAVLink`` instance
-writing into the transport, ``parse_buffer`` on received bytes); no ``mavutil``, no blocking
-receive loop. The link
+Encoding, decoding and signing are the shared :mod:`companion.io.mavlink` (the SITL uses the
+same); this module is the companion's role on top of it. The link
 
 - sends our HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, component 191) at ``[link] heartbeat_rate_hz``,
   timed by the injected clock (:meth:`MavlinkLink.run_heartbeat`);
@@ -14,8 +13,9 @@ receive loop. The link
   :mod:`companion.io.telemetry` and feeds the :class:`~companion.io.telemetry.TelemetryBuffer`;
 - ignores (and counts) packets from any system/component but the autopilot's, malformed bytes,
   bad signatures and non-finite values; nothing a peer sends can raise out of the receive path;
-- signs outgoing packets (MAVLink 2 signing) when ``signing_key_hex`` is set, and then rejects
-  unsigned or badly signed input unless ``accept_unsigned``;
+- signs outgoing packets (MAVLink 2 signing) with the key from ``signing_key_hex`` or
+  ``signing_key_file`` (PX4's SD-card layout; the last timestamp is written back on close), and
+  then rejects unsigned, badly signed and replayed input (unsigned only with ``accept_unsigned``);
 - talks to the ground station through the autopilot: STATUSTEXT (chunked past 50 bytes),
   NAMED_VALUE_FLOAT and LANDING_TARGET out; COMMAND_LONG addressed to our system and component in
   (:meth:`MavlinkLink.commands`, answered with :meth:`MavlinkLink.answer_command`). The engage
@@ -28,15 +28,11 @@ rate and every age the mission reads use the injected clock.
 from __future__ import annotations
 
 import asyncio
-import hashlib
-import hmac
 import logging
 import math
-import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from struct import error as struct_error
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -45,12 +41,18 @@ from companion.config.sections.link import LinkConfig
 from companion.core.clock import Clock
 from companion.core.frames import Vec3, rotation_ned_from_body
 from companion.core.records import PadPoseInCamera, VelocitySetpoint
-from companion.io.errors import (
-    CommandRejectedError,
-    CommandTimeoutError,
-    LinkClosedError,
-    SigningKeyError,
+from companion.io.errors import CommandRejectedError, CommandTimeoutError, LinkClosedError, SigningKeyError
+from companion.io.mavlink import (
+    ARM_FORCE_MAGIC,
+    MAV_CMD_ENGAGE,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    TYPE_MASK_VELOCITY_YAW_RATE,
+    MavlinkCodec,
+    load_signing_key,
+    parse_signing_key,
+    write_key_file,
 )
+from companion.io.mavlink.signing import SigningKey
 from companion.io.telemetry import (
     Attitude,
     BatteryState,
@@ -87,16 +89,10 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-# SET_POSITION_TARGET_LOCAL_NED type_mask: ignore position (1|2|4), acceleration (64|128|256), yaw (1024)
-TYPE_MASK_VELOCITY_YAW_RATE = 1479
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_NAV_TAKEOFF = 22
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-ARM_FORCE_MAGIC = 21196.0  # param2 of ARM_DISARM that overrides PX4's pre-arm/landed checks
-_SIGNING_EPOCH_UNIX_S = 1420070400.0  # 2015-01-01T00:00:00Z, the MAVLink signing epoch
 _UINT16_MAX = 65535
-MAV_CMD_ENGAGE = 31010  # MAV_CMD_USER_1, addressed to the companion: param1 1 engage, 0 release
 STATUSTEXT_CHUNK_BYTES = 50  # STATUSTEXT.text is char[50]
 STATUSTEXT_MAX_CHUNKS = 8  # longer texts are cut (with "...") rather than flooding the link
 NAMED_VALUE_NAME_BYTES = 10  # NAMED_VALUE_FLOAT.name is char[10]
@@ -105,19 +101,6 @@ COMMAND_QUEUE_SIZE = 32  # incoming commands a slow consumer may fall behind by
 
 class _DecodeRejectedError(ValueError):
     """A well-formed packet whose values we refuse (non-finite, out of range)."""
-
-
-def parse_signing_key(key_hex: str) -> bytes | None:
-    """The 32-byte secret from 64 hex digits; None for the empty string (signing off)."""
-    if not key_hex:
-        return None
-    try:
-        key = bytes.fromhex(key_hex)
-    except ValueError as err:
-        raise SigningKeyError(f"signing key is not hex: {len(key_hex)} characters given") from err
-    if len(key) != 32:
-        raise SigningKeyError(f"signing key must be 32 bytes (64 hex digits), got {len(key)} bytes")
-    return key
 
 
 def statustext_chunks(text: str) -> list[bytes]:
@@ -248,13 +231,6 @@ class CommandStream:
         self.close()
 
 
-class _Sink:
-    """The file-like object pymavlink's encoder writes packed packets into."""
-
-    def __init__(self, write: Callable[[bytes], None]) -> None:
-        self.write = write
-
-
 @dataclass(kw_only=True)
 class LinkStats:
     """Counters of one link. ``foreign`` counts packets per unexpected (system, component)."""
@@ -282,131 +258,6 @@ class LinkStats:
     @property
     def foreign_total(self) -> int:
         return sum(self.foreign.values())
-
-
-_SIGNING_NEW_STREAM_SLACK = 6_000_000  # 60 s in signing-timestamp units (10 us)
-
-
-class _MAVLink(mavlink2.MAVLink):  # type: ignore[misc]
-    """pymavlink's codec with a signature check that verifies the hash before it touches the
-    replay state, so a forged packet cannot advance a stream's timestamp and lock the real
-    sender out (the stock check records the timestamp first)."""
-
-    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
-        key = self.signing.secret_key
-        if key is None or len(msgbuf) < 13:
-            return False
-        digest = hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6]
-        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
-            return False
-        link_id = msgbuf[-13]
-        timestamp = int.from_bytes(msgbuf[-12:-6], "little")
-        stream = (link_id, srcSystem, srcComponent)
-        last = self.signing.stream_timestamps.get(stream)
-        if last is not None and timestamp <= last:
-            return False  # replayed or reordered
-        if last is None and timestamp + _SIGNING_NEW_STREAM_SLACK < self.signing.timestamp:
-            return False  # a "new" stream from more than a minute ago
-        self.signing.stream_timestamps[stream] = timestamp
-        self.signing.timestamp = max(self.signing.timestamp, timestamp)
-        return True
-
-
-class MavlinkCodec:
-    """MAVLink 2 encode/decode with pymavlink; optional signing. Decoding never raises.
-
-    ``decode(data, end_of_packet=True)`` for a datagram transport drops any incomplete tail, so a
-    corrupt datagram cannot swallow the start of the next one.
-    """
-
-    def __init__(
-        self,
-        *,
-        system_id: int,
-        component_id: int,
-        write: Callable[[bytes], None],
-        signing_key: bytes | None = None,
-        signing_link_id: int = 0,
-        accept_unsigned: bool = False,
-        unix_time_s: float | None = None,
-    ) -> None:
-        self._mav = _MAVLink(_Sink(write), srcSystem=system_id, srcComponent=component_id)
-        self._mav.robust_parsing = True
-        self.malformed = 0
-        self.bad_signature = 0
-        if signing_key is not None:
-            now = time.time() if unix_time_s is None else unix_time_s
-            signing = self._mav.signing
-            signing.secret_key = signing_key
-            signing.link_id = signing_link_id
-            signing.sign_outgoing = True
-            signing.timestamp = int((now - _SIGNING_EPOCH_UNIX_S) * 1e5)  # 10 us units
-            if accept_unsigned:
-                signing.allow_unsigned_callback = _accept_any
-
-    @property
-    def mav(self) -> Any:
-        """The pymavlink encoder (``.<message>_encode(...)`` builds messages)."""
-        return self._mav
-
-    def send(self, msg: Any) -> None:
-        self._mav.send(msg)
-
-    def decode(self, data: bytes, *, end_of_packet: bool) -> list[Any]:
-        """Every complete, valid message in ``data`` (after what earlier calls left buffered).
-
-        A frame that fails its length or CRC check costs one byte, not the frame: parsing resumes
-        at the byte after its start marker, so a stray 0xFD cannot swallow the packets behind it.
-        With ``end_of_packet`` (one UDP datagram) an incomplete tail is rescanned the same way and
-        then dropped.
-        """
-        out: list[Any] = []
-        pending = data
-        while True:
-            self._parse_into(pending, out)
-            pending = b""
-            if not (end_of_packet and self._mav.buf_len() > 0):
-                return out
-            self.malformed += 1  # an unfinished frame at the end of a datagram
-            pending = bytes(self._mav.buf[self._mav.buf_index + 1 :])
-            self._reset_parser()
-
-    def _parse_into(self, data: bytes, out: list[Any]) -> None:
-        chunk = data
-        while True:
-            try:
-                msg = self._mav.parse_char(chunk)
-            except (mavlink2.MAVError, IndexError, struct_error, ValueError, AssertionError) as err:
-                # robust_parsing turns decode errors into BAD_DATA; this is the belt to those braces
-                self.malformed += 1
-                _log.debug("mavlink parser error", extra={"error": str(err)})
-                self._reset_parser()
-                return
-            chunk = b""
-            if msg is None:
-                return
-            if msg.get_type() != "BAD_DATA":
-                out.append(msg)
-                continue
-            reason = str(getattr(msg, "reason", ""))
-            if "signature" in reason:
-                self.bad_signature += 1
-                continue
-            self.malformed += 1
-            if reason != "Bad prefix" and len(msg.data) > 1:
-                tail = bytes(self._mav.buf[self._mav.buf_index :])
-                self._reset_parser()
-                chunk = bytes(msg.data[1:]) + tail
-
-    def _reset_parser(self) -> None:
-        self._mav.buf = bytearray()
-        self._mav.buf_index = 0
-        self._mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
-        self._mav.have_prefix_error = False
-
-
-def _accept_any(_mav: Any, _msg_id: int) -> bool:
-    return True
 
 
 def _finite(*values: float) -> None:
@@ -577,7 +428,7 @@ class MavlinkLink:
             system_id=cfg.system_id,
             component_id=cfg.component_id,
             write=self._write,
-            signing_key=parse_signing_key(cfg.signing_key_hex),
+            signing_key=load_signing_key(key_hex=cfg.signing_key_hex, key_file=cfg.signing_key_file),
             signing_link_id=cfg.signing_link_id,
             accept_unsigned=cfg.accept_unsigned,
         )
@@ -606,8 +457,18 @@ class MavlinkLink:
         )
 
     def close(self) -> None:
+        """Close the transport; with a signing key file, store the next signing timestamp in it
+        (PX4 does the same), so a restart with a clock behind never reuses a timestamp."""
         self._open = False
         self._transport.close()
+        signing = self._codec.signing
+        if signing is not None and self._cfg.signing_key_file:
+            try:
+                write_key_file(
+                    self._cfg.signing_key_file, SigningKey(secret=signing.secret, timestamp=signing.timestamp)
+                )
+            except SigningKeyError as err:
+                _log.warning("signing timestamp not stored", extra={"error": str(err)})
 
     def add_listener(self, callback: Callable[[TelemetryRecord], None]) -> None:
         """Call ``callback(record)`` for every decoded record from the autopilot (in the event loop)."""
@@ -990,6 +851,9 @@ class MavlinkLink:
             "bad_signature": s.bad_signature,
             "rejected_values": s.rejected_values,
             "foreign": s.foreign_total,
+            "replayed": self._codec.counters.replayed,
+            "unsigned_rejected": self._codec.counters.unsigned,
+            "mavlink1_dropped": self._codec.counters.mavlink1,
             "unexpected_acks": s.unexpected_acks,
             "setpoints_tx": s.setpoints_tx,
             "heartbeats_tx": s.heartbeats_tx,

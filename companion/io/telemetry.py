@@ -26,6 +26,12 @@ from dataclasses import dataclass
 
 from companion.core.frames import Vec3
 from companion.core.records import UavState
+from companion.io.mavlink.px4 import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    Px4AutoSubMode,
+    Px4MainMode,
+)
 
 __all__ = [
     "Attitude",
@@ -39,14 +45,13 @@ __all__ = [
     "LandedState",
     "LocalPosition",
     "Odometry",
+    "Px4AutoSubMode",
     "Px4MainMode",
     "StatusText",
     "TelemetryBuffer",
     "TelemetryRecord",
 ]
 
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 _REBOOT_JUMP_S = 1.0  # boot time running backwards by more than this: the autopilot rebooted
 
 
@@ -58,33 +63,6 @@ class LandedState(enum.IntEnum):
     IN_AIR = 2
     TAKEOFF = 3
     LANDING = 4
-
-
-class Px4MainMode(enum.IntEnum):
-    """PX4's custom main mode (HEARTBEAT.custom_mode bits 16..23)."""
-
-    UNKNOWN = 0
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-    RATTITUDE = 8
-
-
-class Px4AutoSubMode(enum.IntEnum):
-    """PX4's custom sub mode of AUTO (bits 24..31)."""
-
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3
-    MISSION = 4
-    RTL = 5
-    LAND = 6
-    FOLLOW_TARGET = 8
-    PRECLAND = 9
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

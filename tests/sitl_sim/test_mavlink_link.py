@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from hypothesis import given, settings
@@ -11,6 +12,7 @@ from pymavlink.dialects.v20 import common as m
 
 from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
+from companion.io.mavlink import signing_timestamp
 from sitl_sim.autopilot import Px4Mode
 from sitl_sim.lockstep import LockstepSim
 
@@ -263,7 +265,7 @@ def test_with_a_signing_key_only_correctly_signed_packets_are_obeyed() -> None:
     assert peer_acks(signer(bytes(32), 1), sim) == []  # wrong key
     assert sim.link.counters.rx_bad_signature == 2
     assert not sim.armed
-    good = signer(key, 1000)  # pymavlink notes a stream's timestamp even from a bad signature
+    good = signer(key, signing_timestamp(time.time()))  # a new stream must be within a minute of now
     assert peer_acks(good, sim) == [(400, m.MAV_RESULT_ACCEPTED)]  # the reply verifies with the key
     assert sim.armed
     assert good.dec.signing.goodsig_count >= 1

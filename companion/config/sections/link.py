@@ -60,6 +60,12 @@ class LinkConfig:
         unit="-",
         description="MAVLink 2 signing secret, 64 hex digits (32 bytes); empty disables signing",
     )
+    signing_key_file: str = param(
+        "",
+        unit="-",
+        description="MAVLink 2 signing key file in PX4's SD-card layout (32-byte key + 8-byte timestamp); "
+        "the timestamp is written back on exit. Use this or signing_key_hex, not both",
+    )
     signing_link_id: int = param(0, unit="-", min=0, max=255, description="Link id in our signatures")
     accept_unsigned: bool = param(
         False,
