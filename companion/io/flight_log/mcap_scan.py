@@ -37,6 +37,8 @@ class McapChannel:
     topic: str
     schema_name: str
     message_encoding: str
+    schema_text: str = ""
+    """The schema's definition as written (``ros2msg`` text for rosbag2 logs); "" when unknown."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +84,7 @@ class McapScan:
 
     path: Path
     schemas: dict[int, str] = field(default_factory=dict)
+    schema_texts: dict[int, str] = field(default_factory=dict)
     channels: dict[int, McapChannel] = field(default_factory=dict)
     problem: str | None = None
     complete: bool = False
@@ -138,10 +141,13 @@ class McapScan:
         if op == _OP_SCHEMA:
             sid = b.u16()
             self.schemas[sid] = b.string()
+            _encoding = b.string()
+            self.schema_texts[sid] = b.take(b.u32()).decode("utf-8", errors="replace")
         elif op == _OP_CHANNEL:
             cid, sid = b.u16(), b.u16()
             topic, encoding = b.string(), b.string()
-            self.channels[cid] = McapChannel(cid, topic, self.schemas.get(sid, ""), encoding)
+            name, text = self.schemas.get(sid, ""), self.schema_texts.get(sid, "")
+            self.channels[cid] = McapChannel(cid, topic, name, encoding, text)
         elif op == _OP_MESSAGE:
             cid, _seq, log_time = b.u16(), b.u32(), b.u64()
             _publish = b.u64()

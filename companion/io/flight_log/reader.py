@@ -1,5 +1,8 @@
 """Reading a zerotilt flight log back into our records, in the order the app wrote them.
 
+Messages of our own types decode with the definitions the log itself carries (its MCAP schemas), so
+a log written before a message gained, lost or reordered fields still reads.
+
 A closed log and a log whose writer was killed read the same way: a forward scan of the MCAP file
 (:mod:`.mcap_scan`), stopping at the first damaged record. What could not be read is listed in
 ``FlightLog.problems`` (each naming the file), never silently skipped.
@@ -11,14 +14,15 @@ import logging
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
 from companion.core.records import RecordError
 from companion.io.flight_log.errors import LogReadError, NotAZerotiltLogError
 from companion.io.flight_log.mcap_scan import McapScan
-from companion.io.flight_log.messages import TOPIC_TYPES, Topic, build_typestore, decode
+from companion.io.flight_log.messages import OWN_CODECS, TOPIC_TYPES, Topic, decode
 from companion.io.flight_log.records import LogRecord, RunInfo
 
 __all__ = ["FlightLog", "find_mcap", "read_flight_log"]
@@ -60,10 +64,43 @@ def find_mcap(path: Path | str) -> Path:
     return path
 
 
+_CURRENT = {c.typename: c.msg_text for c in OWN_CODECS.values()}
+_OWN_TYPENAMES = frozenset(_CURRENT)
+
+
+class _LogTypes:
+    """A typestore holding the log's own definitions of our message types, each registered at its
+    first message (the current definition when the log carries none). A log declares each type
+    once; should one declare a type twice differently, the store is rebuilt for the newer."""
+
+    def __init__(self) -> None:
+        self._own: dict[str, str] = {}
+        self.store = get_typestore(Stores.ROS2_HUMBLE)
+
+    def use(self, typename: str, schema_text: str) -> None:
+        if typename not in _OWN_TYPENAMES:
+            return
+        text = schema_text.split("\n====", 1)[0].strip() + "\n" if schema_text else _CURRENT[typename]
+        known = self._own.get(typename)
+        if known == text:
+            return
+        if known is not None:
+            self.store = get_typestore(Stores.ROS2_HUMBLE)
+            self.store.register(
+                {k: v for t, d in self._own.items() if t != typename for k, v in _parse(d, t).items()}
+            )
+        self._own[typename] = text
+        self.store.register(_parse(text, typename))
+
+
+def _parse(text: str, typename: str) -> dict[str, Any]:
+    return dict(get_types_from_msg(text, typename))
+
+
 def _decode_all(
     mcap: Path, scan: McapScan, *, images: bool
 ) -> tuple[RunInfo | None, list[LogRecord], Counter[str], list[str]]:
-    store = build_typestore()
+    types = _LogTypes()
     records: list[LogRecord] = []
     counts: Counter[str] = Counter()
     problems: list[str] = []
@@ -79,8 +116,9 @@ def _decode_all(
         if topic == Topic.CAMERA_IMAGE and not images:
             continue
         try:
-            decoded = decode(topic, store.deserialize_cdr(msg.data, expected), offset_ns)
-        except (SerdeError, RecordError, ValueError, IndexError, KeyError) as err:
+            types.use(expected, msg.channel.schema_text)
+            decoded = decode(topic, types.store.deserialize_cdr(msg.data, expected), offset_ns)
+        except (SerdeError, TypesysError, RecordError, ValueError, TypeError, IndexError, KeyError) as err:
             if not undecodable[topic]:
                 problems.append(f"{mcap}: message on {topic} at {msg.log_time_ns} ns does not decode: {err}")
             undecodable[topic] += 1
