@@ -40,6 +40,7 @@ from companion.core.vision.geometry import pad_pose_in_camera, rpy_from_rotation
 from companion.core.vision.pipeline import TrackState, VisionContext, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
+from companion.io.calibration import camera_model_from_config
 from sitl_sim.render import PadRenderer
 
 __all__ = ["register"]
@@ -263,7 +264,7 @@ def _setup(cfg: DetectorConfig, cam: CameraConfig, vision: VisionConfig) -> tupl
         search_decimation=cfg.search_decimation,
         max_decimation=cfg.max_decimation,
     )
-    ctx = make_context(cam, vis)
+    ctx = make_context(cam, vis, camera_model_from_config(cam))
     return ctx, TagDetector(ctx.detector_settings)
 
 
@@ -272,7 +273,7 @@ def tilt_leak(
 ) -> dict[str, float]:
     """Deck tilt RMS error (deg) with the attitude at capture time vs the newest at +40 ms."""
     rng = np.random.default_rng(seed)
-    ctx = make_context(cam, vision)
+    ctx = make_context(cam, vision, camera_model_from_config(cam))
     detector = TagDetector(ctx.detector_settings)
     rate = 1.0  # rad/s roll rate of the drone
     latency = 0.04

@@ -75,6 +75,7 @@ from companion.core.vision.pipeline import FrameStep, TrackState, make_context, 
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import IdentifiedModes, ObservationWindow, WavesError
+from companion.io.calibration import camera_model_from_config
 from companion.io.clock import WallClock
 from companion.io.errors import LinkError, LinkUrlError
 from companion.io.frame_wire import FrameDecoder, WireImage
@@ -249,7 +250,7 @@ class CompanionApp:
         self._latest_frame: WireImage | PadPoseInCamera | None = None
         self._frame_ready = asyncio.Event()
         self._track = TrackState()
-        self._vision_ctx = make_context(cfg.camera, cfg.vision)
+        self._vision_ctx = make_context(cfg.camera, cfg.vision, camera_model_from_config(cfg.camera))
         self._detector = TagDetector(self._vision_ctx.detector_settings)
         # the event loop (setpoint stream, telemetry) keeps the process's priority; the CPU-heavy
         # workers run nicer, so on a busy computer the stream gets the core first

@@ -48,6 +48,7 @@ from companion.core.vision.pipeline import TrackState, make_context, process_fra
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import WavesError
+from companion.io.calibration import camera_model_from_config
 from sitl_sim.autopilot import Px4Mode
 from sitl_sim.camera import CameraFrame
 from sitl_sim.contact import Surface, Touchdown
@@ -160,7 +161,9 @@ class _Episode:
         self.vision = None
         self.track: TrackState | None = None
         if spec.fidelity == "render":
-            self.vision = make_context(self.cfg.camera, self.cfg.vision)
+            self.vision = make_context(
+                self.cfg.camera, self.cfg.vision, camera_model_from_config(self.cfg.camera)
+            )
             self.detector = TagDetector(self.vision.detector_settings)
             self.track = TrackState()
 

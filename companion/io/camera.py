@@ -27,9 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.records import PadPoseInCamera
-from companion.core.vision.camera_model import Intrinsics, parse_camera_info
 from companion.core.vision.detect import TagDetector
-from companion.core.vision.errors import CalibrationError
 from companion.core.vision.pipeline import FrameStep, TrackState, VisionContext, process_frame
 from companion.io.frame_wire import FrameDecoder, WireImage
 
@@ -42,7 +40,6 @@ __all__ = [
     "FileCameraSource",
     "SocketCameraSource",
     "VisionWorker",
-    "load_camera_info",
 ]
 
 log = logging.getLogger(__name__)
@@ -69,19 +66,6 @@ class CameraFrame:
     seq: int
     t_capture_s: float
     image: npt.NDArray[np.uint8]
-
-
-def load_camera_info(path: str | Path) -> Intrinsics:
-    """Intrinsics from an OpenCV/ROS camera_info YAML file (``[camera].camera_info_yaml``)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise CalibrationError(f"cannot read camera_info {str(p)!r}: {err.strerror}") from err
-    try:
-        return parse_camera_info(text)
-    except CalibrationError as err:
-        raise CalibrationError(f"{p}: {err}") from err
 
 
 class SocketCameraSource:

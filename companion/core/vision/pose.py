@@ -18,6 +18,7 @@ Jacobian (``cv2.projectPoints``) and sigma the residual RMS (floored at ``min_si
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,7 +29,7 @@ import numpy.typing as npt
 
 from companion.config.sections.vision import VisionConfig
 from companion.core.records import PadPoseInCamera
-from companion.core.vision.camera_model import Intrinsics
+from companion.core.vision.camera_model import DistortionModel, Intrinsics, pinhole_view, undistort_px
 from companion.core.vision.detect import TagDetection
 from companion.core.vision.errors import LayoutError, RejectReason, VisionRejection
 from companion.core.vision.tags import tag_corners_pad_m
@@ -177,9 +178,13 @@ def solve_pad_pose(
     expected R_cam_pad as a Rodrigues vector, used only to resolve an ambiguous IPPE pair.
     ``max_reproj_px``: RMS reprojection error above which the pose is rejected. Before that test,
     tags whose own RMS exceeds both twice the median tag's and ``outlier_px`` are dropped and the
-    rest re-solved once.
+    rest re-solved once. A fisheye (equidistant) camera's corners are first moved into the image
+    of its K without distortion, where the solve runs as for a pinhole camera.
     """
     known = [d for d in detections if d.tag_id in layout.corners_pad_m]
+    if intr.model is DistortionModel.EQUIDISTANT:
+        known = [dataclasses.replace(d, corners_px=undistort_px(intr, d.corners_px)) for d in known]
+        intr = pinhole_view(intr)
     if not known:
         if detections:
             ids = sorted({d.tag_id for d in detections})

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.vision.camera_model import Intrinsics
+from companion.core.vision.camera_model import Intrinsics, project_px
 from companion.core.vision.detect import Roi
 from companion.core.vision.pose import PadLayout
 
@@ -56,8 +56,7 @@ def plan_search(
     if not np.any(in_front):
         return SearchPlan(roi=None, decimation=1)
     rvec, _ = cv2.Rodrigues(np.asarray(r_cam_pad, dtype=np.float64))
-    uv, _ = cv2.projectPoints(pts, rvec, np.asarray(t_cam_pad_m, dtype=np.float64), intr.k, intr.dist)
-    uv = uv.reshape(-1, 4, 2)[in_front]
+    uv = project_px(intr, pts, rvec, np.asarray(t_cam_pad_m, dtype=np.float64)).reshape(-1, 4, 2)[in_front]
     w, h = intr.width_px, intr.height_px
     lo, hi = uv.min(axis=1), uv.max(axis=1)  # (m, 2) per tag box
     visible = (hi[:, 0] > 0) & (lo[:, 0] < w) & (hi[:, 1] > 0) & (lo[:, 1] < h)

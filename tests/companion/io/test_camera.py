@@ -14,7 +14,6 @@ import pytest
 from companion.config.sections.camera import CameraConfig
 from companion.config.sections.vision import VisionConfig
 from companion.core.records import PadPoseInCamera
-from companion.core.vision.errors import CalibrationError
 from companion.core.vision.geometry import pad_pose_in_camera
 from companion.core.vision.pipeline import TrackState, make_context
 from companion.core.vision.pose import PoseEstimate
@@ -26,7 +25,6 @@ from companion.io.camera import (
     FileCameraSource,
     SocketCameraSource,
     VisionWorker,
-    load_camera_info,
 )
 from companion.io.frame_wire import encode_image, encode_pose
 from sitl_sim.render import render_pad_image
@@ -154,15 +152,6 @@ def test_missing_or_empty_file_camera_is_an_open_error(tmp_path: Path) -> None:
         FileCameraSource(tmp_path / "nope")
     with pytest.raises(CameraOpenError, match="no images"):
         FileCameraSource(tmp_path)
-
-
-def test_camera_info_file_errors_name_the_file(tmp_path: Path) -> None:
-    with pytest.raises(CalibrationError, match="cannot read"):
-        load_camera_info(tmp_path / "missing.yaml")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("image_width: 10\n", encoding="utf-8")
-    with pytest.raises(CalibrationError, match=r"bad\.yaml"):
-        load_camera_info(bad)
 
 
 async def test_vision_worker_processes_frames_off_the_event_loop() -> None:
