@@ -43,7 +43,7 @@ from companion.core.pipeline import (
     report_compute,
     tick,
 )
-from companion.core.records import DeckObservation, DeckPrediction, UavState, VelocitySetpoint
+from companion.core.records import DeckObservation, DeckPrediction, UavState
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import TrackState, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
@@ -56,16 +56,17 @@ from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
 
-__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickTrace", "run_landing"]
+__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickProbe", "run_landing"]
 
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
 
-TickTrace = Callable[[float, VelocitySetpoint | None, UavState], None]
-"""Called after each control tick with (sim time s, the set point offered or None, the latest telemetry
-sample): what the bit-exact reference test digests. Observes only; the landing does not depend on it."""
+TickProbe = Callable[[LockstepSim, TickOutput, UavState], None]
+"""Called after every control tick with the simulator, the tick's output and the latest telemetry
+sample. It observes only (the bit-exact reference test digests it, `bench wind` reads the
+simulator's truth through it) and must not change what it is given."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -151,9 +152,8 @@ def episode_config(spec: LandingSpec, cfg: Config) -> Config:
 class _Episode:
     """The imperative loop around the pure core (kept small: everything decided is in the core)."""
 
-    def __init__(self, spec: LandingSpec, cfg: Config, trace: TickTrace | None = None) -> None:
+    def __init__(self, spec: LandingSpec, cfg: Config) -> None:
         self.spec = spec
-        self.trace = trace
         self.cfg = episode_config(spec, cfg)
         deck = make_deck_motion(spec.scenario, spec.seed)
         self.sim = LockstepSim(self.cfg, deck=deck)
@@ -250,7 +250,7 @@ class _Episode:
             battery_frac=sim.battery().remaining_frac,
         )
 
-    def run(self, max_sim_s: float) -> LandingResult:
+    def run(self, max_sim_s: float, probe: TickProbe | None = None) -> LandingResult:
         wall0 = time.perf_counter()
         sim, setup = self.sim, self.setup
         period_s = 1.0 / self.cfg.control.rate_hz
@@ -283,8 +283,8 @@ class _Episode:
                 self.state = report_compute(setup, self.state, out, 0.0)
                 self.transitions.extend(out.transitions)
                 self._carry_out(out)
-                if self.trace is not None:
-                    self.trace(sim.t_s, out.setpoint, self.samples[-1])
+                if probe is not None:
+                    probe(sim, out, self.samples[-1])
         return self._result(time.perf_counter() - wall0)
 
     def _result(self, wall_s: float) -> LandingResult:
@@ -342,8 +342,8 @@ def _outcome_name(touch: Touchdown) -> str:
 
 
 def run_landing(
-    spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0, trace: TickTrace | None = None
+    spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0, probe: TickProbe | None = None
 ) -> LandingResult:
     """Fly one landing in lockstep simulated time (deterministic for a given spec and config);
-    ``trace``, if given, sees every control tick."""
-    return _Episode(spec, cfg, trace).run(max_sim_s)
+    ``probe`` sees every tick (see :data:`TickProbe`)."""
+    return _Episode(spec, cfg).run(max_sim_s, probe)

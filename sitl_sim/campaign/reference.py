@@ -26,8 +26,10 @@ from pathlib import Path
 from typing import Any
 
 from companion.config.loader import load_config
+from companion.core.pipeline import TickOutput
 from companion.core.records import UavState, VelocitySetpoint
 from sitl_sim.episode import LandingSpec, run_landing
+from sitl_sim.lockstep import LockstepSim
 
 __all__ = [
     "CASES",
@@ -108,12 +110,12 @@ def fly_case(case: ReferenceCase) -> dict[str, Any]:
     digest = hashlib.sha256()
     ticks = [0, 0]  # control ticks, ticks with a set point
 
-    def trace(t_s: float, sp: VelocitySetpoint | None, uav: UavState) -> None:
+    def trace(sim: LockstepSim, out: TickOutput, uav: UavState) -> None:
         ticks[0] += 1
-        ticks[1] += sp is not None
-        digest.update(_tick_bytes(t_s, sp, uav))
+        ticks[1] += out.setpoint is not None
+        digest.update(_tick_bytes(sim.t_s, out.setpoint, uav))
 
-    result = run_landing(case.spec, load_config(None), max_sim_s=case.max_sim_s, trace=trace)
+    result = run_landing(case.spec, load_config(None), max_sim_s=case.max_sim_s, probe=trace)
     return {
         "case": case.name,
         "outcome": result.outcome,
