@@ -25,6 +25,7 @@ import numpy as np
 from companion.config.loader import load_config
 from companion.config.model import Config
 from companion.core.pipeline import TickOutput
+from companion.core.records import UavState
 from sitl_sim.camera import CameraPoseInputs
 from sitl_sim.drone import wind_limits
 from sitl_sim.episode import LandingResult, LandingSpec, run_landing
@@ -64,7 +65,7 @@ class WindProbe:
             self.out_runs_s.append(t_s - self._out_since_s)
             self._out_since_s = None
 
-    def __call__(self, sim: LockstepSim, out: TickOutput) -> None:
+    def __call__(self, sim: LockstepSim, out: TickOutput, _uav: UavState) -> None:
         w = sim.world
         self.pad_losses += sum("pad lost" in t.reason for t in out.transitions)
         sp = out.setpoint

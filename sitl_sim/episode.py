@@ -49,6 +49,7 @@ from companion.core.vision.pipeline import TrackState, make_context, process_fra
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import WavesError
+from companion.io.calibration import camera_model_from_config
 from sitl_sim.autopilot import Px4Mode
 from sitl_sim.camera import CameraFrame
 from sitl_sim.contact import Surface, Touchdown
@@ -62,9 +63,10 @@ METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
 
-TickProbe = Callable[[LockstepSim, TickOutput], None]
-"""Called after every control tick with the simulator and the tick's output (diagnostics only: it
-may read the simulator's truth but must not change it)."""
+TickProbe = Callable[[LockstepSim, TickOutput, UavState], None]
+"""Called after every control tick with the simulator, the tick's output and the latest telemetry
+sample. It observes only (the bit-exact reference test digests it, `bench wind` reads the
+simulator's truth through it) and must not change what it is given."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -165,7 +167,9 @@ class _Episode:
         self.vision = None
         self.track: TrackState | None = None
         if spec.fidelity == "render":
-            self.vision = make_context(self.cfg.camera, self.cfg.vision)
+            self.vision = make_context(
+                self.cfg.camera, self.cfg.vision, camera_model_from_config(self.cfg.camera)
+            )
             self.detector = TagDetector(self.vision.detector_settings)
             self.track = TrackState()
 
@@ -282,7 +286,7 @@ class _Episode:
                 self.transitions.extend(out.transitions)
                 self._carry_out(out)
                 if probe is not None:
-                    probe(sim, out)
+                    probe(sim, out, self.samples[-1])
         return self._result(time.perf_counter() - wall0)
 
     def _result(self, wall_s: float) -> LandingResult:
