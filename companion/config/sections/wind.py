@@ -25,7 +25,7 @@ class WindConfig:
         description="Time constant of the disturbance observer's low-pass filters",
     )
     feed_forward: bool = param(
-        False,
+        True,
         unit="-",
         description="Add the observed unrejected disturbance to the horizontal velocity set point, "
         "through the autopilot's velocity P gain (offset-free tracking while its integrator catches up)",
@@ -40,7 +40,7 @@ class WindConfig:
         3.0, unit="m/s^2", min=0.5, max=15.0, description="The autopilot's MPC_ACC_HOR"
     )
     yaw_into_wind: bool = param(
-        False,
+        True,
         unit="-",
         description="Turn the nose into the observed wind (the camera's long image axis along it, the "
         "axis the drone leans on) while tracking and station keeping",

@@ -206,8 +206,9 @@ def test_the_wind_observer_runs_every_tick_and_acts_only_when_switched_on() -> N
     is the plain climb and keeps the heading; on, it gets a feed-forward against the slide and a
     heading rate towards the wind."""
     on = Config(wind=replace(CFG.wind, feed_forward=True, yaw_into_wind=True))
+    off = Config(wind=replace(CFG.wind, feed_forward=False, yaw_into_wind=False))
     outs = {}
-    for name, cfg in (("off", CFG), ("on", on)):
+    for name, cfg in (("off", off), ("on", on)):
         setup = make_core(cfg)
         state = init_core(setup, 0.0)
         out = None
