@@ -322,7 +322,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def _main(args: argparse.Namespace) -> int:
     if args.n < 1:
         raise SystemExit("--n must be >= 1")
-    configs = [("baseline", load_config(args.baseline_config))]
+    base_label = Path(args.baseline_config).stem if args.baseline_config else "baseline"
+    configs = [(base_label, load_config(args.baseline_config))]
     configs += [(Path(path).stem, load_config(path)) for path in args.config]
     seeds = list(range(args.seed, args.seed + args.n))
     rows = run_wind(
