@@ -231,7 +231,8 @@ class CompanionApp:
     ) -> None:
         self.cfg = cfg
         self.clock: Clock = clock if clock is not None else WallClock()
-        self.link = MavlinkLink(cfg.link, transport or make_transport(cfg.link.url), self.clock)
+        link_transport = transport or make_transport(cfg.link.url, udp_peer=cfg.link.udp_peer)
+        self.link = MavlinkLink(cfg.link, link_transport, self.clock)
         self.frame_source = frame_source or parse_frame_url(cfg.link.frame_url)
         self.setup: CoreSetup = make_core(cfg, method=method)
         self.state: CoreState = init_core(self.setup, self.clock.now_s(), seed=cfg.sim.seed)

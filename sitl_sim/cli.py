@@ -9,6 +9,8 @@ import signal
 from companion.config.errors import ConfigError
 from companion.config.loader import config_from_mapping, config_to_mapping, load_config
 from companion.config.model import Config
+from companion.io.errors import SigningKeyError
+from companion.io.mavlink import read_key_file
 
 __all__ = ["register"]
 
@@ -30,6 +32,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--remote", help="HOST:PORT the autopilot sends to until it hears a peer (default 127.0.0.1:14540)"
     )
     p.add_argument("--frame-port", type=int, help="TCP port of the frame socket (default 5601)")
+    p.add_argument(
+        "--gcs-port", type=int, help="UDP port of the ground-station instance (default 18570, 0 = any free)"
+    )
+    p.add_argument("--no-gcs", action="store_true", help="serve no ground-station instance")
+    p.add_argument("--signing-key-file", help="sign with this key file (PX4's SD-card layout)")
     p.add_argument("--start-alt", type=float, help="start hovering at this height (0 = landed at home)")
     p.add_argument("--duration", type=float, help="stop after this many seconds (default: until a signal)")
     p.set_defaults(func=_run)
@@ -48,8 +55,12 @@ def sitl_config(args: argparse.Namespace) -> Config:
         "mavlink_bind_port": args.bind_port,
         "frame_port": args.frame_port,
         "start_alt_m": args.start_alt,
+        "mavlink_gcs_bind_port": args.gcs_port,
+        "mavlink_gcs_enabled": False if args.no_gcs else None,
     }
     sim.update({k: v for k, v in overrides.items() if v is not None})
+    if args.signing_key_file:
+        sim["mavlink_signing_key_hex"] = read_key_file(args.signing_key_file).secret.hex()
     if args.remote:
         host, _, port = args.remote.rpartition(":")
         sim["mavlink_remote_host"] = host or "127.0.0.1"
@@ -60,7 +71,7 @@ def sitl_config(args: argparse.Namespace) -> Config:
 def _run(args: argparse.Namespace) -> int:
     try:
         cfg = sitl_config(args)
-    except (ConfigError, ValueError) as err:
+    except (ConfigError, SigningKeyError, ValueError) as err:
         print(f"zerotilt sitl: {err}")
         return 2
     return asyncio.run(_serve(cfg, args.duration))
@@ -76,10 +87,11 @@ async def _serve(cfg: Config, duration_s: float | None) -> int:
     if duration_s is not None:
         loop.call_later(duration_s, stop.set)
     async with RealtimeSitl(cfg) as sitl:
-        host, port = sitl.mavlink_address
-        print(
-            f"MAVLink: udp {host}:{port} (sending to {sitl.remote[0]}:{sitl.remote[1]} until a peer speaks)"
-        )
+        for instance, label in ((sitl.onboard, "MAVLink"), (sitl.gcs, "MAVLink ground station")):
+            if instance is None:
+                continue
+            (host, port), (rhost, rport) = instance.address, instance.remote
+            print(f"{label}: udp {host}:{port} (announcing to {rhost}:{rport}; locks to the first HEARTBEAT)")
         if sitl.world.camera is not None:
             fh, fp = sitl.frame_address
             print(f"frames: tcp {fh}:{fp} ({sitl.world.camera.mode} mode)")
@@ -89,8 +101,10 @@ async def _serve(cfg: Config, duration_s: float | None) -> int:
         )
         await sitl.run(stop)
         c = sitl.link.counters
+        strays = sum(i.transport.stats.strays for i in sitl.instances)
         print(
-            f"stopped at t={sitl.world.t_s:.1f} s: rx {c.rx_messages} msgs ({c.rx_bad_packets} bad), "
+            f"stopped at t={sitl.world.t_s:.1f} s: rx {c.rx_messages} msgs ({c.rx_bad_packets} bad, "
+            f"{c.rx_bad_signature} bad signature, {strays} stray datagrams), "
             f"tx {c.tx_messages} msgs, {sitl.counters.frames_sent} frames"
         )
     return 0

@@ -68,6 +68,8 @@ class LinkCounters:
     rx_setpoints: int = 0
     rx_rejected_setpoints: int = 0
     rx_param_sets_refused: int = 0
+    rx_before_lock: int = 0  # messages from an endpoint before its peer's HEARTBEAT
+    rx_foreign_source: int = 0  # messages from another system than the locked peer's
     tx_messages: int = 0
 
 
@@ -95,10 +97,21 @@ def _finite(*values: float) -> bool:
 
 
 class Px4MavlinkLink:
-    """MAVLink 2 endpoint of the simulated autopilot over one :class:`SitlWorld`."""
+    """MAVLink 2 endpoint of the simulated autopilot over one :class:`SitlWorld` (one PX4 MAVLink
+    instance; the real-time driver runs one per UDP port).
 
-    def __init__(self, world: SitlWorld) -> None:
+    With ``lock_peer`` the endpoint acts on nothing until a HEARTBEAT (signed, when signing is on)
+    names its peer system; from then on only that system's messages are used (others counted in
+    ``rx_foreign_source``), as the transport under it hears only that peer's address. Every
+    received message not addressed to this autopilot alone is also kept, byte for byte, in
+    :attr:`forward` for the driver to pass to the other instances (PX4's MAVLink forwarding).
+    """
+
+    def __init__(self, world: SitlWorld, *, lock_peer: bool = False, signing_link_id: int = 0) -> None:
         self.world = world
+        self.lock_peer = lock_peer
+        self.peer_system: int | None = None
+        self.forward: list[bytes] = []
         c = world.cfg.sim
         self.system_id = c.system_id
         self.component_id = c.component_id
@@ -108,6 +121,7 @@ class Px4MavlinkLink:
             component_id=self.component_id,
             write=self._sink.write,
             signing_key=_signing_key(c.mavlink_signing_key_hex),
+            signing_link_id=signing_link_id,
             unsigned_allowed=PX4_UNSIGNED_ALLOWED,
         )
         self._tx = self._codec.mav
@@ -165,9 +179,35 @@ class Px4MavlinkLink:
         msgs = self._codec.decode(data, end_of_packet=True)
         self.counters.rx_bad_packets += self._codec.malformed - before[0]
         self.counters.rx_bad_signature += self._codec.bad_signature - before[1]
+        if self.lock_peer and self.peer_system is None:
+            hello = next((m for m in msgs if m.get_type() == "HEARTBEAT" and self._trusted(m)), None)
+            if hello is None:
+                self.counters.rx_before_lock += len(msgs)
+                return self._take()
+            self.peer_system = int(hello.get_srcSystem())
         for msg in msgs:
+            if self.peer_system is not None and msg.get_srcSystem() != self.peer_system:
+                self.counters.rx_foreign_source += 1
+                continue
+            if not self._only_for_me(msg):
+                self.forward.append(self._codec.forward(msg))
             self._dispatch(msg)
         return self._take()
+
+    def take_forward(self) -> list[bytes]:
+        """The received frames for the other instances since the last call."""
+        out, self.forward = self.forward, []
+        return out
+
+    def _trusted(self, msg: mavlink2.MAVLink_message) -> bool:
+        """A message that may name the peer: signed when signing is on (an allowed unsigned
+        HEARTBEAT is heard, but it does not get to choose who commands the vehicle)."""
+        return self._codec.signing is None or bool(msg.get_signed())
+
+    def _only_for_me(self, msg: mavlink2.MAVLink_message) -> bool:
+        target = getattr(msg, "target_system", None)
+        comp = getattr(msg, "target_component", None)
+        return target == self.system_id and comp == self.component_id
 
     def _for_me(self, target_system: int, target_component: int) -> bool:
         ok = target_system in (0, self.system_id) and target_component in (0, self.component_id)

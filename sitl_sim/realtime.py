@@ -1,8 +1,19 @@
 """Real-time driver: the same world and MAVLink link as the lockstep API, paced by the wall clock.
 
-UDP MAVLink 2 like PX4 SITL's onboard link: bound to ``mavlink_bind_host:mavlink_bind_port`` (PX4:
-14580), sending to ``mavlink_remote_host:mavlink_remote_port`` (the companion, PX4: 14540) until a
-datagram arrives; from then on it replies to the address it last heard from. Camera outputs go to
+UDP MAVLink 2 like PX4 SITL's MAVLink instances, one locked endpoint each (:class:`MavlinkInstance`):
+
+- onboard: bound to ``mavlink_bind_host:mavlink_bind_port`` (PX4: 14580), announcing itself to
+  ``mavlink_remote_host:mavlink_remote_port`` (the companion, PX4: 14540);
+- ground station (``mavlink_gcs_enabled``): bound to ``mavlink_gcs_bind_port`` (PX4: 18570; any free
+  port when that one is taken), announcing itself to ``mavlink_gcs_remote_host:mavlink_gcs_remote_port``
+  (QGroundControl listens on 14550).
+
+Each endpoint locks to the first address whose HEARTBEAT (signed, with signing on) arrives and
+never follows another sender: strays are counted, not read, not answered. Each has its own
+telemetry streams at the configured rates. A message one instance receives that is not addressed
+to the autopilot alone is forwarded unchanged to the other instances (PX4's MAVLink forwarding), so
+a ground station's command to the companion reaches it, and the companion's STATUSTEXT reaches
+the ground station. Camera outputs go to
 every client of a TCP frame socket (``frame_host:frame_port``) in the :mod:`companion.io.frame_wire`
 format, at their delivery time, with their capture times in the boot-time base of time_boot_ms.
 
@@ -29,13 +40,15 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.config.model import Config
+from companion.io.errors import TransportError
 from companion.io.frame_wire import encode_image, encode_pose
+from companion.io.transports import UdpTransport, UdpUrl
 from sitl_sim.boat import DeckMotionLike
 from sitl_sim.camera import CameraFrame
 from sitl_sim.mavlink_link import Px4MavlinkLink
 from sitl_sim.world import SitlWorld
 
-__all__ = ["RealtimeCounters", "RealtimeSitl"]
+__all__ = ["MavlinkInstance", "RealtimeCounters", "RealtimeSitl"]
 
 _LOG = logging.getLogger(__name__)
 _FRAME_BUFFER_LIMIT_BYTES = 16 * 1024 * 1024
@@ -47,21 +60,68 @@ class RealtimeCounters:
     ticks: int = 0
     late_steps: int = 0
     tx_datagrams: int = 0
+    forwarded: int = 0
     frames_sent: int = 0
     frames_dropped_slow_client: int = 0
     frames_dropped_render_backlog: int = 0
     render_errors: int = 0
 
 
-class _MavlinkProtocol(asyncio.DatagramProtocol):
-    def __init__(self, owner: RealtimeSitl) -> None:
+class MavlinkInstance:
+    """One MAVLink endpoint of the SITL: a locked UDP transport and its own :class:`Px4MavlinkLink`."""
+
+    def __init__(
+        self,
+        owner: RealtimeSitl,
+        *,
+        name: str,
+        bind: tuple[str, int],
+        remote: tuple[str, int],
+        link_id: int,
+    ) -> None:
+        self.name = name
         self._owner = owner
+        self.bind = bind
+        self.remote = remote
+        self.link = Px4MavlinkLink(owner.world, lock_peer=True, signing_link_id=link_id)
+        self.transport = UdpTransport(UdpUrl(listen=True, host=bind[0], port=bind[1]), default_remote=remote)
+        self.address: tuple[str, int] = bind
 
-    def datagram_received(self, data: bytes, addr: tuple[str | object, int]) -> None:
-        self._owner.on_datagram(data, (str(addr[0]), int(addr[1])))
+    async def open(self, *, any_port_if_taken: bool = False) -> None:
+        try:
+            await self.transport.open(self._on_bytes)
+        except TransportError:
+            if not any_port_if_taken:
+                raise
+            _LOG.warning(
+                "mavlink port taken, using any free port", extra={"instance": self.name, "port": self.bind[1]}
+            )
+            self.transport = UdpTransport(
+                UdpUrl(listen=True, host=self.bind[0], port=0), default_remote=self.remote
+            )
+            await self.transport.open(self._on_bytes)
+        self.address = self.transport.local_address
 
-    def error_received(self, exc: Exception) -> None:  # ICMP port unreachable while nobody listens
-        _LOG.debug("udp error", extra={"error": str(exc)})
+    @property
+    def peer(self) -> tuple[str, int] | None:
+        return self.transport.peer
+
+    def _on_bytes(self, data: bytes) -> None:
+        replies = self.link.receive(data)
+        if self.link.peer_system is not None:
+            self.transport.lock_peer()  # no-op once locked
+        self.send(replies)
+        forward = self.link.take_forward()
+        if forward:
+            self._owner.forward_from(self, forward)
+
+    def send(self, packets: list[bytes]) -> None:
+        for pkt in packets:
+            self.transport.send(pkt)
+        self._owner.counters.tx_datagrams += len(packets)
+
+    def close(self) -> None:
+        self.transport.close()
 
 
 class RealtimeSitl:
@@ -72,16 +132,33 @@ class RealtimeSitl:
     ) -> None:
         self.cfg = cfg
         self.world = SitlWorld(cfg, deck=deck, camera_mode=camera_mode)
-        self.link = Px4MavlinkLink(self.world)
         self.counters = RealtimeCounters()
         c = cfg.sim
-        self.remote: tuple[str, int] = (c.mavlink_remote_host, c.mavlink_remote_port)
-        self._transport: asyncio.DatagramTransport | None = None
+        self.onboard = MavlinkInstance(
+            self,
+            name="onboard",
+            bind=(c.mavlink_bind_host, c.mavlink_bind_port),
+            remote=(c.mavlink_remote_host, c.mavlink_remote_port),
+            link_id=0,
+        )
+        self.instances = [self.onboard]
+        if c.mavlink_gcs_enabled:
+            self.gcs: MavlinkInstance | None = MavlinkInstance(
+                self,
+                name="gcs",
+                bind=(c.mavlink_bind_host, c.mavlink_gcs_bind_port),
+                remote=(c.mavlink_gcs_remote_host, c.mavlink_gcs_remote_port),
+                link_id=1,
+            )
+            self.instances.append(self.gcs)
+        else:
+            self.gcs = None
+        self.link = self.onboard.link
+        self._started = False
         self._server: asyncio.Server | None = None
         self._clients: list[asyncio.StreamWriter] = []
         self._client_tasks: set[asyncio.Task[None]] = set()
         self._t0: float = 0.0
-        self.mavlink_address: tuple[str, int] = (c.mavlink_bind_host, c.mavlink_bind_port)
         self.frame_address: tuple[str, int] = (c.frame_host, c.frame_port)
         cam = self.world.camera
         self._render_pool = (
@@ -98,14 +175,12 @@ class RealtimeSitl:
 
     # ------------------------------------------------------------------ set-up
     async def start(self) -> None:
-        """Bind the UDP endpoint and the frame server (port 0 = any free port; see the addresses)."""
+        """Bind the UDP endpoints and the frame server (port 0 = any free port; see the addresses)."""
         loop = asyncio.get_running_loop()
-        transport, _ = await loop.create_datagram_endpoint(
-            lambda: _MavlinkProtocol(self), local_addr=self.mavlink_address
-        )
-        self._transport = transport
-        sock = transport.get_extra_info("sockname")
-        self.mavlink_address = (str(sock[0]), int(sock[1]))
+        await self.onboard.open()
+        if self.gcs is not None:
+            await self.gcs.open(any_port_if_taken=True)
+        self._started = True
         if self.world.camera is not None:
             self._server = await asyncio.start_server(self._on_client, *self.frame_address)
             fsock = self._server.sockets[0].getsockname()
@@ -121,8 +196,8 @@ class RealtimeSitl:
                 await self._publisher
         if self._render_pool is not None:
             self._render_pool.shutdown(wait=False, cancel_futures=True)
-        if self._transport is not None:
-            self._transport.close()
+        for instance in self.instances:
+            instance.close()
         if self._server is not None:
             self._server.close()
         for w in self._clients:
@@ -154,17 +229,22 @@ class RealtimeSitl:
         writer.close()
 
     # ------------------------------------------------------------------ I/O
-    def on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        """A datagram from a peer: remember where to reply, decode, answer."""
-        self.remote = addr
-        self._send(self.link.receive(data))
+    @property
+    def mavlink_address(self) -> tuple[str, int]:
+        """The onboard (companion) endpoint's bound address."""
+        return self.onboard.address
 
-    def _send(self, packets: list[bytes]) -> None:
-        if self._transport is None or self._transport.is_closing():
-            return
-        for pkt in packets:
-            self._transport.sendto(pkt, self.remote)
-            self.counters.tx_datagrams += 1
+    @property
+    def remote(self) -> tuple[str, int]:
+        """Where the onboard endpoint sends: its locked peer, or the configured remote before."""
+        return self.onboard.peer or self.onboard.remote
+
+    def forward_from(self, source: MavlinkInstance, frames: list[bytes]) -> None:
+        """Pass frames ``source`` received to every other instance's peer, unchanged."""
+        for instance in self.instances:
+            if instance is not source:
+                instance.send(frames)
+                self.counters.forwarded += len(frames)
 
     def _write(self, data: bytes) -> None:
         for w in list(self._clients):
@@ -228,7 +308,8 @@ class RealtimeSitl:
         n = 0
         while self.world.t_s + dt <= target + 1e-9:
             self.world.advance(dt)
-            self._send(self.link.poll())
+            for instance in self.instances:
+                instance.send(instance.link.poll())
             self._submit_renders()
             self._publish(self.world.delivered_frames(render=False))
             n += 1
@@ -238,7 +319,7 @@ class RealtimeSitl:
 
     async def run(self, stop: asyncio.Event) -> None:
         """Run until ``stop`` is set."""
-        if self._transport is None:
+        if not self._started:
             await self.start()
         dt = self.cfg.sim.physics_dt_s
         loop = asyncio.get_running_loop()

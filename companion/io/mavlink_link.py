@@ -13,6 +13,9 @@ same); this module is the companion's role on top of it. The link
   :mod:`companion.io.telemetry` and feeds the :class:`~companion.io.telemetry.TelemetryBuffer`;
 - ignores (and counts) packets from any system/component but the autopilot's, malformed bytes,
   bad signatures and non-finite values; nothing a peer sends can raise out of the receive path;
+- on UDP, acts on nothing before the autopilot's HEARTBEAT (``target_system``/``target_component``)
+  has locked the transport to its sender; other senders are then dropped unread
+  (:mod:`companion.io.transports`);
 - signs outgoing packets (MAVLink 2 signing) with the key from ``signing_key_hex`` or
   ``signing_key_file`` (PX4's SD-card layout; the last timestamp is written back on close), and
   then rejects unsigned, badly signed and replayed input (unsigned only with ``accept_unsigned``);
@@ -244,6 +247,7 @@ class LinkStats:
     bad_signature: int = 0
     rejected_values: int = 0
     unexpected_acks: int = 0
+    before_lock: int = 0  # messages seen before the autopilot's HEARTBEAT locked a UDP peer
     statustexts_tx: int = 0
     named_values_tx: int = 0
     landing_targets_tx: int = 0
@@ -470,6 +474,10 @@ class MavlinkLink:
             except SigningKeyError as err:
                 _log.warning("signing timestamp not stored", extra={"error": str(err)})
 
+    @property
+    def transport(self) -> Transport:
+        return self._transport
+
     def add_listener(self, callback: Callable[[TelemetryRecord], None]) -> None:
         """Call ``callback(record)`` for every decoded record from the autopilot (in the event loop)."""
         self._listeners.append(callback)
@@ -481,17 +489,27 @@ class MavlinkLink:
         messages = self._codec.decode(data, end_of_packet=self._transport.packetised)
         self.stats.malformed += self._codec.malformed - before_bad[0]
         self.stats.bad_signature += self._codec.bad_signature - before_bad[1]
+        if not self._transport.peer_locked:
+            if not any(self._from_autopilot(m) and m.get_type() == "HEARTBEAT" for m in messages):
+                self.stats.before_lock += len(messages)  # not our autopilot (yet): look, do not act
+                return
+            self._transport.lock_peer()
         for msg in messages:
             self._on_message(msg, t_s)
+
+    def _from_autopilot(self, msg: Any) -> bool:
+        cfg = self._cfg
+        return bool(
+            msg.get_srcSystem() == cfg.target_system
+            and (cfg.target_component == 0 or msg.get_srcComponent() == cfg.target_component)
+        )
 
     def _on_message(self, msg: Any, t_s: float) -> None:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if msg.get_type() == "COMMAND_LONG":
             self._on_command(msg, src, t_s)  # from the ground station too (forwarded by the autopilot)
             return
-        if src[0] != self._cfg.target_system or (
-            self._cfg.target_component != 0 and src[1] != self._cfg.target_component
-        ):
+        if not self._from_autopilot(msg):
             self.stats.foreign[src] += 1
             return
         self.stats.packets_rx += 1
@@ -852,6 +870,8 @@ class MavlinkLink:
             "rejected_values": s.rejected_values,
             "foreign": s.foreign_total,
             "replayed": self._codec.counters.replayed,
+            "strays": self._transport.stats.strays,
+            "before_lock": s.before_lock,
             "unsigned_rejected": self._codec.counters.unsigned,
             "mavlink1_dropped": self._codec.counters.mavlink1,
             "unexpected_acks": s.unexpected_acks,

@@ -6,16 +6,25 @@ would block are queued (bounded) and flushed from ``loop.add_writer``.
 
 URLs (``[link] url``):
 
-- ``udpin:HOST:PORT``  — bind HOST:PORT and answer whoever sent the last datagram (PX4 SITL's
-  offboard link sends to 14540, as MAVSDK's ``udp://:14540`` listens);
+- ``udpin:HOST:PORT``  — bind HOST:PORT and wait to be spoken to (PX4 SITL's offboard link sends
+  to 14540, as MAVSDK's ``udp://:14540`` listens);
 - ``udpout:HOST:PORT`` — send to HOST:PORT from an ephemeral port (a MAVLink router's UDP server);
 - ``serial:DEVICE:BAUD`` — e.g. ``serial:/dev/ttyACM0:921600`` (the Pixhawk's USB or TELEM port).
+
+Peer locking: a UDP endpoint talks to one peer and never follows other senders. ``udpout`` is
+locked to its remote from the start (a connected socket; the OS drops other senders); ``udpin``
+is locked to a configured peer address, or else to the sender of the datagram during whose
+delivery the MAVLink layer calls :meth:`UdpTransport.lock_peer` (the first HEARTBEAT from the
+expected system and component). Until then nothing is sent, or, with ``default_remote``, sent
+there (the SITL, as PX4, announces itself to 14540). Datagrams from anyone else once locked are
+counted in ``stats.strays`` and dropped unread.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import ipaddress
 import logging
 import os
 import termios
@@ -34,6 +43,7 @@ __all__ = [
     "UdpUrl",
     "make_transport",
     "parse_link_url",
+    "parse_udp_address",
 ]
 
 _log = logging.getLogger(__name__)
@@ -82,6 +92,20 @@ def parse_link_url(url: str) -> UdpUrl | SerialUrl:
     raise LinkUrlError(f"link url {url!r}: unknown scheme {scheme!r}; expected udpin, udpout or serial")
 
 
+def parse_udp_address(text: str) -> tuple[str, int]:
+    """A numeric ``HOST:PORT`` (IPv4 or IPv6 in brackets); raises :class:`LinkUrlError`."""
+    host, sep, port_text = text.rpartition(":")
+    host = host.removeprefix("[").removesuffix("]")
+    try:
+        port = int(port_text)
+        ipaddress.ip_address(host)
+    except ValueError as err:
+        raise LinkUrlError(f"udp peer {text!r} is not a numeric HOST:PORT") from err
+    if not sep or not 1 <= port < 65536:
+        raise LinkUrlError(f"udp peer {text!r}: port outside [1, 65535]")
+    return host, port
+
+
 @dataclass(kw_only=True)
 class TransportStats:
     """Counters of one transport (owned by it, read by the link's report)."""
@@ -91,6 +115,7 @@ class TransportStats:
     chunks_rx: int = 0
     dropped_tx: int = 0  # writes dropped: no peer yet, queue full, or OS error
     errors: int = 0
+    strays: int = 0  # datagrams from other senders than the locked peer (dropped unread)
 
 
 class Transport(Protocol):
@@ -100,6 +125,15 @@ class Transport(Protocol):
 
     @property
     def packetised(self) -> bool: ...
+
+    @property
+    def peer_locked(self) -> bool:
+        """True once the transport talks to one peer only (always for serial and udpout)."""
+        ...
+
+    def lock_peer(self) -> None:
+        """Lock to the sender of the bytes being delivered (called from inside ``on_bytes``)."""
+        ...
 
     async def open(self, on_bytes: BytesHandler) -> None:
         """Start delivering received bytes to ``on_bytes`` (called in the event loop)."""
@@ -126,14 +160,23 @@ class _UdpProtocol(asyncio.DatagramProtocol):
 
 
 class UdpTransport:
-    """MAVLink over UDP. In listen mode the peer is the source of the latest datagram."""
+    """MAVLink over UDP, locked to one peer (see the module docstring)."""
 
     packetised = True
 
-    def __init__(self, url: UdpUrl) -> None:
+    def __init__(
+        self,
+        url: UdpUrl,
+        *,
+        peer: tuple[str, int] | None = None,
+        default_remote: tuple[str, int] | None = None,
+    ) -> None:
         self._url = url
         self._transport: asyncio.DatagramTransport | None = None
-        self._peer: tuple[str | object, ...] | None = None if url.listen else (url.host, url.port)
+        self._peer: tuple[str, int] | None = peer if url.listen else (url.host, url.port)
+        self._locked = self._peer is not None
+        self._default_remote = default_remote
+        self._sender: tuple[str, int] | None = None
         self._on_bytes: BytesHandler | None = None
         self.stats = TransportStats()
 
@@ -144,6 +187,22 @@ class UdpTransport:
             raise TransportError("udp transport is not open")
         host, port = self._transport.get_extra_info("sockname")[:2]
         return str(host), int(port)
+
+    @property
+    def peer(self) -> tuple[str, int] | None:
+        """The locked peer's (host, port), or None before the lock."""
+        return self._peer if self._locked else None
+
+    @property
+    def peer_locked(self) -> bool:
+        return self._locked
+
+    def lock_peer(self) -> None:
+        if self._locked or self._sender is None:
+            return
+        self._peer = self._sender
+        self._locked = True
+        _log.info("udp peer locked", extra={"peer": f"{self._peer[0]}:{self._peer[1]}"})
 
     async def open(self, on_bytes: BytesHandler) -> None:
         self._on_bytes = on_bytes
@@ -163,19 +222,27 @@ class UdpTransport:
         self._transport = transport
 
     def _on_datagram(self, data: bytes, addr: tuple[str | object, ...]) -> None:
-        if self._url.listen:
-            self._peer = addr
+        port = addr[1]
+        sender = (str(addr[0]), port if isinstance(port, int) else -1)
+        if self._locked and self._url.listen and sender != self._peer:
+            self.stats.strays += 1
+            return
         self.stats.bytes_rx += len(data)
         self.stats.chunks_rx += 1
         if self._on_bytes is not None:
-            self._on_bytes(data)
+            self._sender = sender
+            try:
+                self._on_bytes(data)
+            finally:
+                self._sender = None
 
     def send(self, data: bytes) -> None:
-        if self._transport is None or self._transport.is_closing() or self._peer is None:
+        target = self._peer if self._locked else self._default_remote
+        if self._transport is None or self._transport.is_closing() or target is None:
             self.stats.dropped_tx += 1
             return
         if self._url.listen:
-            self._transport.sendto(data, self._peer)
+            self._transport.sendto(data, target)
         else:
             self._transport.sendto(data)
         self.stats.bytes_tx += len(data)
@@ -190,6 +257,7 @@ class SerialTransport:
     """MAVLink over a serial device: raw 8N1, no flow control, non-blocking fd on the event loop."""
 
     packetised = False
+    peer_locked = True  # point to point
 
     def __init__(self, url: SerialUrl) -> None:
         self._url = url
@@ -214,6 +282,9 @@ class SerialTransport:
             ) from err
         self._fd = fd
         asyncio.get_running_loop().add_reader(fd, self._on_readable)
+
+    def lock_peer(self) -> None:
+        """A serial line has one peer already."""
 
     def _on_readable(self) -> None:
         if self._fd is None:
@@ -311,9 +382,10 @@ def _configure_raw(fd: int, baud: int) -> None:
     termios.tcsetattr(fd, termios.TCSANOW, attrs)
 
 
-def make_transport(url: str) -> UdpTransport | SerialTransport:
-    """The transport for a ``[link] url`` (not yet opened)."""
+def make_transport(url: str, *, udp_peer: str = "") -> UdpTransport | SerialTransport:
+    """The transport for a ``[link] url`` (not yet opened); ``udp_peer`` (numeric ``HOST:PORT``)
+    locks a ``udpin`` endpoint to that sender from the start."""
     parsed = parse_link_url(url)
     if isinstance(parsed, UdpUrl):
-        return UdpTransport(parsed)
+        return UdpTransport(parsed, peer=parse_udp_address(udp_peer) if udp_peer else None)
     return SerialTransport(parsed)

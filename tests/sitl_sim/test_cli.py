@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as m
 
 
 @pytest.mark.timeout(60)
-def test_sitl_process_answers_the_peer_it_hears_and_stops_on_sigterm() -> None:
+def test_sitl_process_answers_the_peer_whose_heartbeat_it_hears_and_stops_on_sigterm() -> None:
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -38,10 +38,12 @@ def test_sitl_process_answers_the_peer_it_hears_and_stops_on_sigterm() -> None:
         match = re.match(r"MAVLink: udp ([\d.]+):(\d+)", line)
         assert match, f"unexpected first line {line!r}"
         endpoint = (match.group(1), int(match.group(2)))
+        assert proc.stdout.readline().startswith("MAVLink ground station: udp 127.0.0.1:")
         assert proc.stdout.readline().startswith("frames: tcp 127.0.0.1:")
         peer = m.MAVLink(None, srcSystem=1, srcComponent=191)
         parser = m.MAVLink(None)
-        req = peer.command_long_encode(1, 1, m.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+        hello = peer.heartbeat_encode(m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID, 0, 0, 4)
+        cmd = peer.command_long_encode(1, 1, m.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
         seen: set[str] = set()
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             sock.bind(("127.0.0.1", 0))
@@ -50,7 +52,8 @@ def test_sitl_process_answers_the_peer_it_hears_and_stops_on_sigterm() -> None:
             while not {"COMMAND_ACK", "AUTOPILOT_VERSION", "ATTITUDE"} <= seen:
                 if time.monotonic() > deadline:
                     raise AssertionError(f"only {sorted(seen)} from the SITL process within 20 s")
-                sock.sendto(bytes(req.pack(peer)), endpoint)
+                # the HEARTBEAT locks the endpoint to this socket; the command is then answered
+                sock.sendto(bytes(hello.pack(peer)) + bytes(cmd.pack(peer)), endpoint)
                 try:
                     data, _ = sock.recvfrom(65535)
                 except TimeoutError:

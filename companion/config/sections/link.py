@@ -16,6 +16,12 @@ class LinkConfig:
         unit="-",
         description="MAVLink endpoint: udpin:HOST:PORT, udpout:HOST:PORT or serial:/dev/DEVICE:BAUD",
     )
+    udp_peer: str = param(
+        "",
+        unit="-",
+        description="udpin only: the autopilot's numeric HOST:PORT, the only sender accepted; empty: lock to "
+        "the first sender of a HEARTBEAT from target_system/component",
+    )
     frame_url: str = param(
         "tcp:127.0.0.1:5601",
         unit="-",

@@ -170,6 +170,42 @@ class SimConfig:
     rate_battery_status_hz: float = param(
         1.0, unit="Hz", min=0.0, max=10.0, description="BATTERY_STATUS rate"
     )
+    rate_global_position_int_hz: float = param(
+        10.0, unit="Hz", min=0.0, max=100.0, description="GLOBAL_POSITION_INT rate (from the home lat/lon)"
+    )
+    rate_gps_raw_int_hz: float = param(5.0, unit="Hz", min=0.0, max=50.0, description="GPS_RAW_INT rate")
+    rate_home_position_hz: float = param(0.5, unit="Hz", min=0.0, max=10.0, description="HOME_POSITION rate")
+    mavlink_gcs_enabled: bool = param(
+        True,
+        unit="-",
+        description="Serve a ground-station MAVLink instance beside the onboard one (as PX4 SITL)",
+    )
+    mavlink_gcs_bind_port: int = param(
+        18570,
+        unit="-",
+        min=0,
+        max=65535,
+        description="UDP port of the ground-station instance (PX4 SITL: 18570; any free port if taken)",
+    )
+    mavlink_gcs_remote_host: str = param(
+        "127.0.0.1", unit="-", description="Where the ground-station instance announces itself"
+    )
+    mavlink_gcs_remote_port: int = param(
+        14550,
+        unit="-",
+        min=1,
+        max=65535,
+        description="UDP port of the ground station (QGroundControl: 14550)",
+    )
+    home_lat_deg: float = param(
+        47.397742, unit="deg", min=-90.0, max=90.0, description="Latitude of the local origin (home)"
+    )
+    home_lon_deg: float = param(
+        8.545594, unit="deg", min=-180.0, max=180.0, description="Longitude of the local origin (home)"
+    )
+    home_alt_amsl_m: float = param(
+        488.0, unit="m", min=-500.0, max=9000.0, description="Altitude above mean sea level of home"
+    )
     # --- boat and deck --------------------------------------------------------------------------
     boat_pos_ned_m: tuple[float, ...] = param(
         (8.0, 0.0, 0.0),

@@ -27,7 +27,7 @@ from companion.io.mavlink_link import (
     statustext_chunks,
 )
 from companion.io.telemetry import IncomingCommand, LandedState, Px4MainMode
-from companion.io.transports import SerialUrl, UdpTransport, UdpUrl, parse_link_url
+from companion.io.transports import SerialUrl, UdpTransport, UdpUrl, make_transport, parse_link_url
 
 KEY_HEX = "42" * 32
 
@@ -113,11 +113,11 @@ async def _settle(fake: FakeAutopilot, predicate: Any, timeout_s: float = 2.0) -
 
 @pytest.fixture
 async def pair() -> Any:
-    """A started link on udpin:127.0.0.1:<free> and a fake autopilot that has said hello."""
+    """A started link on udpin:127.0.0.1:<free> and a fake autopilot that has said hello (``hello``)."""
     links: list[MavlinkLink] = []
     fakes: list[FakeAutopilot] = []
 
-    async def make(**cfg_kw: Any) -> tuple[MavlinkLink, FakeAutopilot]:
+    async def make(*, hello: bool = True, **cfg_kw: Any) -> tuple[MavlinkLink, FakeAutopilot]:
         fake_key = cfg_kw.pop("fake_key", None)
         cfg = dataclasses.replace(
             LinkConfig(), url="udpin:127.0.0.1:0", command_timeout_s=0.1, command_retries=2, **cfg_kw
@@ -131,6 +131,9 @@ async def pair() -> Any:
         await loop.create_datagram_endpoint(lambda: fake, remote_addr=transport.local_address)
         links.append(link)
         fakes.append(fake)
+        if hello:  # the autopilot's HEARTBEAT locks the udpin link to its address
+            fake.send_heartbeat()
+            await link.wait_heartbeat(2.0)
         return link, fake
 
     yield make
@@ -230,7 +233,7 @@ async def test_setpoint_packet_is_velocity_and_yaw_rate_in_local_ned(pair: Any) 
 
 
 async def test_heartbeat_decodes_px4_mode_and_armed(pair: Any) -> None:
-    link, fake = await pair()
+    link, fake = await pair(hello=False)
     fake.send_heartbeat(armed=True, main_mode=Px4MainMode.OFFBOARD)
     hb = await link.wait_heartbeat(2.0)
     assert hb.armed
@@ -272,13 +275,15 @@ async def test_messages_from_other_systems_or_components_are_ignored_and_counted
         stranger.send(stranger.heartbeat_encode(2, 12, 0, 0, 4))
     fake.mav.send(fake.mav.statustext_encode(6, b"ready"))
     await _settle(fake, lambda: link.telemetry.status_texts)
-    assert link.telemetry.heartbeat is None
+    hb = link.telemetry.heartbeat
+    assert hb is not None
+    assert hb.mav_type == mavlink2.MAV_TYPE_QUADROTOR  # still the autopilot's, not a stranger's
     assert link.stats.foreign_total == 3
     assert link.stats.foreign[(1, 100)] == 1
 
 
 async def test_garbage_datagram_is_counted_and_the_next_packet_still_decodes(pair: Any) -> None:
-    link, fake = await pair()
+    link, fake = await pair(hello=False)
     assert fake.transport is not None
     fake.transport.sendto(b"\xfd\xff" + bytes(range(40)))  # a v2 start claiming 255 bytes, then junk
     fake.send_heartbeat()
@@ -287,7 +292,7 @@ async def test_garbage_datagram_is_counted_and_the_next_packet_still_decodes(pai
 
 
 async def test_signed_link_accepts_signed_and_rejects_unsigned_and_wrong_key(pair: Any) -> None:
-    link, fake = await pair(signing_key_hex=KEY_HEX, fake_key=bytes.fromhex(KEY_HEX))
+    link, fake = await pair(hello=False, signing_key_hex=KEY_HEX, fake_key=bytes.fromhex(KEY_HEX))
     other = mavlink2.MAVLink(fake.sink, srcSystem=1, srcComponent=1)  # unsigned
     other.send(other.heartbeat_encode(2, 12, 0, 0, 4))
     wrong = mavlink2.MAVLink(fake.sink, srcSystem=1, srcComponent=1)
@@ -403,8 +408,6 @@ def test_statustext_chunks_never_split_a_character_and_cut_overlong_text() -> No
 
 async def test_long_statustext_goes_out_in_chunks_with_one_id(pair: Any) -> None:
     link, fake = await pair()
-    fake.send_heartbeat()  # a udpin link answers the peer that spoke
-    await link.wait_heartbeat(2.0)
     text = "abort: deck confidence 0.41 below 0.60 for 3.0 s while over the pad at 1.1 m"
     assert link.send_statustext(mavlink2.MAV_SEVERITY_WARNING, text) == 2
     assert link.send_statustext(mavlink2.MAV_SEVERITY_INFO, "waiting for engage") == 1
@@ -421,8 +424,6 @@ async def test_long_statustext_goes_out_in_chunks_with_one_id(pair: Any) -> None
 
 async def test_named_value_float_is_sent_and_nan_is_not(pair: Any) -> None:
     link, fake = await pair()
-    fake.send_heartbeat()  # a udpin link answers the peer that spoke
-    await link.wait_heartbeat(2.0)
     assert link.send_named_value_float("deck_tilt", 0.125)
     assert not link.send_named_value_float("confidence", math.nan)
     assert link.stats.not_sent == 1
@@ -522,3 +523,75 @@ async def test_an_unsigned_command_on_a_signed_link_is_not_streamed(pair: Any) -
             cmd = await anext(stream)
     assert cmd.params[0] == 0.0  # the signed one, not the unsigned one sent before it
     assert link.stats.bad_signature == 1
+
+
+# -- peer locking -------------------------------------------------------------------------------
+
+
+async def _stray(link: MavlinkLink) -> FakeAutopilot:
+    """Another sender on its own port, speaking as the autopilot (sysid 1, compid 1)."""
+    stray = FakeAutopilot()
+    transport = link.transport
+    assert isinstance(transport, UdpTransport)
+    address = transport.local_address
+    await asyncio.get_running_loop().create_datagram_endpoint(lambda: stray, remote_addr=address)
+    return stray
+
+
+async def test_udpin_link_locks_to_the_autopilot_and_never_follows_a_stray(pair: Any) -> None:
+    link, fake = await pair()
+    stray = await _stray(link)
+    stray.send_heartbeat(main_mode=Px4MainMode.AUTO)  # "AUTO" would end a mission
+    stray.mav.send(stray.mav.statustext_encode(2, b"spoofed"))
+    for k in range(5):
+        link.send_velocity_setpoint(VelocitySetpoint(t_s=0.0, vel_ned_m_s=(k, 0.0, 0.0), yaw_rate_rad_s=0.0))
+    await _settle(fake, lambda: len(fake.of_type("SET_POSITION_TARGET_LOCAL_NED")) == 5)
+    await _settle(fake, lambda: link.report()["strays"] >= 2)
+    assert stray.received == []  # not one setpoint diverted
+    hb = link.telemetry.heartbeat
+    assert hb is not None
+    assert hb.px4_main_mode == Px4MainMode.POSCTL
+    assert not link.telemetry.status_texts
+    if stray.transport is not None:
+        stray.transport.close()
+
+
+async def test_before_the_lock_only_the_expected_heartbeat_counts(pair: Any) -> None:
+    link, fake = await pair(hello=False)
+    stray = await _stray(link)
+    other = mavlink2.MAVLink(stray.sink, srcSystem=2, srcComponent=1)  # not our autopilot's ids
+    other.send(other.heartbeat_encode(2, 12, 0, 0, 4))
+    other.send(other.statustext_encode(2, b"hello"))
+    await asyncio.sleep(0.2)  # loopback delivery; nothing the link does is visible to wait on
+    assert link.stats.before_lock == 2
+    assert link.telemetry.heartbeat is None
+    fake.send_heartbeat()
+    await link.wait_heartbeat(2.0)
+    link.send_heartbeat()
+    await _settle(fake, lambda: fake.of_type("HEARTBEAT"))
+    assert stray.received == []
+    if stray.transport is not None:
+        stray.transport.close()
+
+
+async def test_a_configured_udp_peer_is_the_only_sender_heard() -> None:
+    fake = FakeAutopilot()
+    loop = asyncio.get_running_loop()
+    await loop.create_datagram_endpoint(lambda: fake, local_addr=("127.0.0.1", 0))
+    assert fake.transport is not None
+    fake_port = fake.transport.get_extra_info("sockname")[1]
+    transport = make_transport("udpin:127.0.0.1:0", udp_peer=f"127.0.0.1:{fake_port}")
+    link = MavlinkLink(LinkConfig(), transport, WallClock())
+    await link.start()
+    stray = await _stray(link)
+    stray.send_heartbeat()  # the right ids from the wrong address
+    link.send_heartbeat()  # goes to the configured peer before it has spoken
+    await _settle(fake, lambda: fake.of_type("HEARTBEAT"))
+    assert link.telemetry.heartbeat is None
+    assert link.report()["strays"] >= 1
+    with pytest.raises(LinkUrlError, match="numeric HOST:PORT"):
+        make_transport("udpin:127.0.0.1:0", udp_peer="localhost:14580")
+    link.close()
+    for t in (fake.transport, stray.transport):
+        if t is not None:
+            t.close()

@@ -31,6 +31,11 @@ class MemoryTransport:
     def packetised(self) -> bool:
         return self._packetised
 
+    peer_locked = True  # one peer, like a serial line
+
+    def lock_peer(self) -> None:
+        """Already locked."""
+
     async def open(self, on_bytes: Any) -> None:
         self._handler = on_bytes
 
