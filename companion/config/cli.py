@@ -44,11 +44,18 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from companion.io.mavlink_link import link_config_problems
+
     try:
-        load_config(args.file)
+        cfg = load_config(args.file)
     except ConfigError as err:
         for problem in err.problems:
             print(problem, file=sys.stderr)
+        return 1
+    link_problems = link_config_problems(cfg.link)
+    for line in link_problems:
+        print(f"{args.file}: {line}", file=sys.stderr)
+    if link_problems:
         return 1
     print(f"{args.file}: ok")
     return 0

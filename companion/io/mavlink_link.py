@@ -44,7 +44,13 @@ from companion.config.sections.link import LinkConfig
 from companion.core.clock import Clock
 from companion.core.frames import Vec3, rotation_ned_from_body
 from companion.core.records import PadPoseInCamera, VelocitySetpoint
-from companion.io.errors import CommandRejectedError, CommandTimeoutError, LinkClosedError, SigningKeyError
+from companion.io.errors import (
+    CommandRejectedError,
+    CommandTimeoutError,
+    LinkClosedError,
+    LinkError,
+    SigningKeyError,
+)
 from companion.io.mavlink import (
     ARM_FORCE_MAGIC,
     MAV_CMD_ENGAGE,
@@ -86,6 +92,7 @@ __all__ = [
     "MavlinkLink",
     "decode_message",
     "landing_target_from_pad_pose",
+    "link_config_problems",
     "parse_signing_key",
     "statustext_chunks",
 ]
@@ -417,6 +424,23 @@ _DECODERS: dict[str, Callable[[Any, float], TelemetryRecord]] = {
     "STATUSTEXT": _decode_statustext,
     "COMMAND_ACK": _decode_command_ack,
 }
+
+
+def link_config_problems(cfg: LinkConfig) -> list[str]:
+    """What ``zerotilt run`` would refuse in ``[link]``, one line per problem naming the key: the
+    URL, the UDP peer, the signing key (hex or file). Opens nothing but the key file."""
+    from companion.io.transports import make_transport
+
+    problems: list[str] = []
+    try:
+        make_transport(cfg.url, udp_peer=cfg.udp_peer)
+    except LinkError as err:
+        problems.append(f"link.url / link.udp_peer: {err}")
+    try:
+        load_signing_key(key_hex=cfg.signing_key_hex, key_file=cfg.signing_key_file)
+    except SigningKeyError as err:
+        problems.append(f"link.signing_key_hex / link.signing_key_file: {err}")
+    return problems
 
 
 class MavlinkLink:

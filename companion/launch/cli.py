@@ -53,6 +53,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sim.add_argument("--max-time", type=float, default=170.0, help="give up after this many seconds")
     sim.add_argument("--json", help="also write the report as JSON to this file")
     sim.add_argument("--keep", metavar="DIR", help="keep both configs and both children's reports in DIR")
+    sim.add_argument(
+        "--signing",
+        action="store_true",
+        help="MAVLink 2 signing both ways: the [link] key if configured, else a fresh random key",
+    )
     sim.set_defaults(func=_sim)
 
 
@@ -101,8 +106,13 @@ def _sim(args: argparse.Namespace) -> int:
         method=args.method,
         camera=args.camera,
         max_time_s=args.max_time,
+        signing=args.signing,
     )
-    report = asyncio.run(run_sim(cfg, opts, workdir=Path(args.keep) if args.keep else None))
+    try:
+        report = asyncio.run(run_sim(cfg, opts, workdir=Path(args.keep) if args.keep else None))
+    except LinkError as err:  # a signing key file that cannot be read
+        print(f"zerotilt sim: {err}")
+        return 2
     print(format_report(report))
     if args.json:
         Path(args.json).write_text(json.dumps(report.to_json(), indent=2))

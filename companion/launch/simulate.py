@@ -23,6 +23,7 @@ import dataclasses
 import json
 import logging
 import math
+import os
 import signal
 import socket
 import sys
@@ -52,6 +53,7 @@ class SimOptions:
     camera: str | None = None  # pose | image
     max_time_s: float = 170.0
     linger_s: float = 2.0
+    signing: bool = False  # MAVLink 2 signing both ways (see sim_signing_key)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,9 +110,23 @@ def _free_tcp_port() -> int:
         return int(s.getsockname()[1])
 
 
+def sim_signing_key(cfg: Config, opts: SimOptions) -> str:
+    """The hex key both processes sign with, or "" for none: the [link] key (hex or key file) when
+    one is configured, else the [sim] one, else with ``opts.signing`` a fresh random key."""
+    from companion.io.mavlink import load_signing_key
+
+    link_key = load_signing_key(key_hex=cfg.link.signing_key_hex, key_file=cfg.link.signing_key_file)
+    if link_key is not None:
+        return link_key.secret.hex()
+    if cfg.sim.mavlink_signing_key_hex:
+        return cfg.sim.mavlink_signing_key_hex
+    return os.urandom(32).hex() if opts.signing else ""
+
+
 def sim_configs(cfg: Config, opts: SimOptions) -> tuple[Config, Config]:
     """(SITL config, companion config) for one run on fresh loopback ports."""
     ap_port, companion_port, frame_port = _free_udp_port(), _free_udp_port(), _free_tcp_port()
+    key_hex = sim_signing_key(cfg, opts)
     sim = cfg.sim
     seed = sim.seed if opts.seed is None else opts.seed
     rng = np.random.default_rng([seed, 0x515])
@@ -131,10 +147,13 @@ def sim_configs(cfg: Config, opts: SimOptions) -> tuple[Config, Config]:
         mavlink_remote_port=companion_port,
         frame_host="127.0.0.1",
         frame_port=frame_port,
+        mavlink_signing_key_hex=key_hex,
     )
     link = dataclasses.replace(
         cfg.link, url=f"udpin:127.0.0.1:{companion_port}", frame_url=f"tcp:127.0.0.1:{frame_port}"
     )
+    if key_hex and not cfg.link.signing_key_file:
+        link = dataclasses.replace(link, signing_key_hex=key_hex)
     both = dataclasses.replace(cfg, sim=sim, link=link)
     return both, both
 
