@@ -3,7 +3,10 @@ landing and the land detector. No MAVLink here: :mod:`sitl_sim.mavlink_link` tra
 these calls, and the lockstep API calls them directly, so both drivers share one behaviour.
 
 PX4 custom mode (HEARTBEAT.custom_mode): main mode in bits 16-23, sub mode in bits 24-31.
-Main modes used: POSCTL 3, AUTO 4 (sub LOITER 3, TAKEOFF 2, LAND 6), OFFBOARD 6.
+Main modes used: POSCTL 3, AUTO 4 (sub LOITER 3, TAKEOFF 2, RTL 5, LAND 6), OFFBOARD 6.
+
+Return to launch: climb (or stay) at least ``_RTL_ALT_M`` above home (the local origin), fly there at
+the hold controller's speed, then land (PX4's RTL with RTL_RETURN_ALT = 10 m, no loiter).
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ __all__ = [
 
 _HOLD_XY_VEL_MAX_M_S = 5.0  # PX4 MPC_XY_CRUISE
 _MAX_TEXTS = 1000  # STATUSTEXTs kept for the readers' cursors
+_RTL_ALT_M = 10.0  # PX4 RTL_RETURN_ALT (its default is 60 m; a short return keeps tests short)
+_RTL_ARRIVED_M = 1.0  # horizontal distance to home at which RTL starts to land
 
 
 class Px4Mode(enum.Enum):
@@ -38,6 +43,7 @@ class Px4Mode(enum.Enum):
     HOLD = (Px4MainMode.AUTO, Px4AutoSubMode.LOITER)
     TAKEOFF = (Px4MainMode.AUTO, Px4AutoSubMode.TAKEOFF)
     LAND = (Px4MainMode.AUTO, Px4AutoSubMode.LAND)
+    RTL = (Px4MainMode.AUTO, Px4AutoSubMode.RTL)
     OFFBOARD = (Px4MainMode.OFFBOARD, 0)
 
 
@@ -109,6 +115,7 @@ class Autopilot:
         self._hold_ned: tuple[float, float, float] | None = None
         self._hold_yaw_rad: float | None = None
         self._takeoff_target_d_m = 0.0
+        self._rtl_cruising = False
         self._contact_since_s: float | None = None if airborne else t_s
         self._landed_since_s: float | None = None if airborne else t_s
         self._flew_since_arming = airborne
@@ -189,6 +196,8 @@ class Autopilot:
             return self.takeoff(t_s, drone, alt_m=None)
         if mode == Px4Mode.LAND:
             return self.land(t_s, drone)
+        if mode == Px4Mode.RTL:
+            return self.return_to_launch(t_s, drone)
         self._enter(mode, drone)
         return CommandResult.ACCEPTED
 
@@ -211,6 +220,16 @@ class Autopilot:
             return CommandResult.DENIED
         self._enter(Px4Mode.LAND, drone)
         self._say(t_s, 6, "Landing at current position")
+        return CommandResult.ACCEPTED
+
+    def return_to_launch(self, t_s: float, drone: DroneState) -> CommandResult:
+        """MAV_CMD_NAV_RETURN_TO_LAUNCH / AUTO.RTL: home at no less than RTL_RETURN_ALT, then land."""
+        if not self.armed or self.landed:
+            self._say(t_s, 4, "RTL denied: not flying")
+            return CommandResult.DENIED
+        self._enter(Px4Mode.RTL, drone)
+        self._rtl_cruising = False
+        self._say(t_s, 6, "RTL: returning to launch")
         return CommandResult.ACCEPTED
 
     def _enter(self, mode: Px4Mode, drone: DroneState) -> None:
@@ -268,7 +287,7 @@ class Autopilot:
                 self.landed_state = LandedState.ON_GROUND
                 self._landed_since_s = t_s
                 self._say(t_s, 6, "Landing detected")
-                if self.mode in (Px4Mode.LAND, Px4Mode.TAKEOFF):
+                if self.mode in (Px4Mode.LAND, Px4Mode.TAKEOFF, Px4Mode.RTL):
                     self.mode = Px4Mode.HOLD
                     self._hold_ned = None
             return
@@ -303,6 +322,21 @@ class Autopilot:
         err = (yaw_rad - drone.yaw_rad + math.pi) % (2.0 * math.pi) - math.pi
         return 2.0 * err
 
+    def _rtl_velocity(self, t_s: float, drone: DroneState) -> tuple[float, float, float, float]:
+        hold = self._hold_ned if self._hold_ned is not None else (drone.n_m, drone.e_m, drone.d_m)
+        return_d_m = min(hold[2], -_RTL_ALT_M)
+        away_m = math.hypot(drone.n_m, drone.e_m)
+        if not self._rtl_cruising and drone.d_m > return_d_m + 0.5 and away_m > _RTL_ARRIVED_M:
+            target = (hold[0], hold[1], return_d_m)  # climb where it is first
+        else:
+            self._rtl_cruising = True
+            target = (0.0, 0.0, return_d_m)
+        if away_m <= _RTL_ARRIVED_M:
+            self._enter(Px4Mode.LAND, drone)
+            self._say(t_s, 6, "RTL: landing at home")
+        vn, ve, vd = self._hold_velocity(drone, target)
+        return vn, ve, vd, self._yaw_rate_to(drone, self._hold_yaw_rad)
+
     def _mode_velocity(self, t_s: float, drone: DroneState) -> tuple[float, float, float, float]:
         c = self._cfg
         if self._hold_ned is None:
@@ -335,5 +369,7 @@ class Autopilot:
         if self.mode == Px4Mode.LAND:
             vn, ve, _ = self._hold_velocity(drone, self._hold_ned)
             return vn, ve, c.mpc_land_speed_m_s, self._yaw_rate_to(drone, self._hold_yaw_rad)
+        if self.mode == Px4Mode.RTL:
+            return self._rtl_velocity(t_s, drone)
         vn, ve, vd = self._hold_velocity(drone, self._hold_ned)
         return vn, ve, vd, self._yaw_rate_to(drone, self._hold_yaw_rad)

@@ -52,6 +52,16 @@ STREAM_MESSAGES: dict[int, tuple[str, str]] = {
     _MAV.MAVLINK_MSG_ID_DISTANCE_SENSOR: ("DISTANCE_SENSOR", "rate_distance_sensor_hz"),
     _MAV.MAVLINK_MSG_ID_SYS_STATUS: ("SYS_STATUS", "rate_sys_status_hz"),
     _MAV.MAVLINK_MSG_ID_BATTERY_STATUS: ("BATTERY_STATUS", "rate_battery_status_hz"),
+    _MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: ("GLOBAL_POSITION_INT", "rate_global_position_int_hz"),
+    _MAV.MAVLINK_MSG_ID_GPS_RAW_INT: ("GPS_RAW_INT", "rate_gps_raw_int_hz"),
+    _MAV.MAVLINK_MSG_ID_HOME_POSITION: ("HOME_POSITION", "rate_home_position_hz"),
+}
+_EARTH_RADIUS_M = 6_371_000.0
+# commands answered with a message after their ACK: the message id (REQUEST_MESSAGE: its param1)
+_REQUESTS = {
+    _MAV.MAV_CMD_REQUEST_MESSAGE: -1,
+    _MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    _MAV.MAV_CMD_GET_HOME_POSITION: _MAV.MAVLINK_MSG_ID_HOME_POSITION,
 }
 
 
@@ -107,8 +117,16 @@ class Px4MavlinkLink:
     :attr:`forward` for the driver to pass to the other instances (PX4's MAVLink forwarding).
     """
 
-    def __init__(self, world: SitlWorld, *, lock_peer: bool = False, signing_link_id: int = 0) -> None:
+    def __init__(
+        self,
+        world: SitlWorld,
+        *,
+        lock_peer: bool = False,
+        signing_link_id: int = 0,
+        params: dict[str, float] | None = None,
+    ) -> None:
         self.world = world
+        self.params: dict[str, float] = {} if params is None else params  # PARAM_SET values, shared
         self.lock_peer = lock_peer
         self.peer_system: int | None = None
         self.forward: list[bytes] = []
@@ -143,6 +161,9 @@ class Px4MavlinkLink:
             _MAV.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
             _MAV.MAVLINK_MSG_ID_BATTERY_STATUS: self._battery_status,
             _MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
+            _MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._global_position_int,
+            _MAV.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps_raw_int,
+            _MAV.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
         }
 
     # ------------------------------------------------------------------ output
@@ -232,6 +253,9 @@ class Px4MavlinkLink:
         elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if self._for_me(msg.target_system, msg.target_component):
                 self._param_request(kind, msg)
+        elif kind in ("MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"):
+            if self._for_me(msg.target_system, msg.target_component):
+                self._mission(kind, msg)
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:
                 now_ns = int(self.world.t_s * 1e9)
@@ -245,12 +269,26 @@ class Px4MavlinkLink:
             else:
                 self.counters.rx_wrong_target += 1
 
-    # ------------------------------------------------------------------ parameters (read-only)
+    # ------------------------------------------------------------------ missions (none)
+    def _mission(self, kind: str, msg: mavlink2.MAVLink_message) -> None:
+        """The mission protocol of an autopilot with no mission: every list is empty; an upload
+        of nothing or a clear is accepted, any other upload refused."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        mission_type = int(getattr(msg, "mission_type", 0))
+        if kind == "MISSION_REQUEST_LIST":
+            self._send(self._tx.mission_count_encode(*src, 0, mission_type))
+            return
+        ok = kind == "MISSION_CLEAR_ALL" or int(msg.count) == 0
+        result = _MAV.MAV_MISSION_ACCEPTED if ok else _MAV.MAV_MISSION_UNSUPPORTED
+        self._send(self._tx.mission_ack_encode(*src, result, mission_type))
+
+    # ------------------------------------------------------------------ parameters
     def _param_table(self) -> list[tuple[str, float, int]]:
-        """(PX4 name, value in PX4's unit, MAV_PARAM_TYPE) of the parameters the SITL reports."""
+        """(PX4 name, value in PX4's unit, MAV_PARAM_TYPE) of the parameters the SITL reports, with
+        this session's PARAM_SET values. Of those only MIS_TAKEOFF_ALT changes the simulation."""
         c = self.world.cfg.sim
         real, int32 = _MAV.MAV_PARAM_TYPE_REAL32, _MAV.MAV_PARAM_TYPE_INT32
-        return [
+        table = [
             ("COM_OF_LOSS_T", c.com_of_loss_t_s, real),
             ("COM_OBL_RC_ACT", 5.0 if c.com_obl_rc_act == "hold" else 4.0, int32),
             ("COM_DISARM_LAND", c.com_disarm_land_s, real),
@@ -272,6 +310,7 @@ class Px4MavlinkLink:
             ("MIS_TAKEOFF_ALT", c.mis_takeoff_alt_m, real),
             ("MAV_SYS_ID", float(c.system_id), int32),
         ]
+        return [(name, self.params.get(name, value), ptype) for name, value, ptype in table]
 
     def _send_param(self, index: int, table: list[tuple[str, float, int]]) -> None:
         name, value, ptype = table[index]
@@ -290,8 +329,15 @@ class Px4MavlinkLink:
         index = next((i for i, row in enumerate(table) if row[0] == name), -1)
         if kind == "PARAM_REQUEST_READ" and msg.param_index >= 0:
             index = msg.param_index if msg.param_index < len(table) else -1
-        if kind == "PARAM_SET":
-            self.counters.rx_param_sets_refused += 1  # read-only: the reply carries the unchanged value
+        if kind == "PARAM_SET" and index >= 0:
+            value = float(msg.param_value)
+            if table[index][2] == _MAV.MAV_PARAM_TYPE_INT32:  # sent byte-wise, as PX4 expects
+                value = float(struct.unpack("<i", struct.pack("<f", value))[0])
+            if math.isfinite(value):
+                self.params[name] = value
+                table = self._param_table()
+            else:
+                self.counters.rx_param_sets_refused += 1  # the reply carries the unchanged value
         if index >= 0:
             self._send_param(index, table)
 
@@ -304,15 +350,8 @@ class Px4MavlinkLink:
         if result == CommandResult.UNSUPPORTED:
             self.counters.rx_unsupported_commands += 1
         self._ack(command, result, src_sys, src_comp)
-        if result == CommandResult.ACCEPTED and command in (
-            _MAV.MAV_CMD_REQUEST_MESSAGE,
-            _MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-        ):
-            msg_id = (
-                _MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-                if command != _MAV.MAV_CMD_REQUEST_MESSAGE
-                else int(p[0])
-            )
+        if result == CommandResult.ACCEPTED and command in _REQUESTS:
+            msg_id = int(p[0]) if command == _MAV.MAV_CMD_REQUEST_MESSAGE else _REQUESTS[command]
             self._send(self._builders[msg_id]())
         elif result == CommandResult.ACCEPTED and command == _MAV.MAV_CMD_GET_MESSAGE_INTERVAL:
             msg_id = int(p[0])
@@ -343,8 +382,12 @@ class Px4MavlinkLink:
             return ap.set_mode(mode, t, drone)
         if command == _MAV.MAV_CMD_NAV_TAKEOFF:
             # param7: altitude above the current point (the SITL has no AMSL datum); NaN = MIS_TAKEOFF_ALT
-            alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else None
+            alt = p[6] if math.isfinite(p[6]) and p[6] > 0.0 else self.params.get("MIS_TAKEOFF_ALT")
             return ap.takeoff(t, drone, alt_m=alt)
+        if command == _MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return ap.return_to_launch(t, drone)
+        if command == _MAV.MAV_CMD_GET_HOME_POSITION:
+            return CommandResult.ACCEPTED
         if command == _MAV.MAV_CMD_NAV_LAND:
             return ap.land(t, drone)
         if command in (_MAV.MAV_CMD_REQUEST_MESSAGE, _MAV.MAV_CMD_GET_MESSAGE_INTERVAL):
@@ -571,6 +614,55 @@ class Px4MavlinkLink:
             int(b.consumed_mah),
             -1,
             round(b.remaining_frac * 100.0),
+        )
+
+    def _lat_lon_e7(self, n_m: float, e_m: float) -> tuple[int, int]:
+        """Latitude and longitude (1e-7 deg) of a local NED point (flat earth around home)."""
+        c = self.world.cfg.sim
+        lat = c.home_lat_deg + math.degrees(n_m / _EARTH_RADIUS_M)
+        lon = c.home_lon_deg + math.degrees(e_m / (_EARTH_RADIUS_M * math.cos(math.radians(c.home_lat_deg))))
+        return round(lat * 1e7), round(lon * 1e7)
+
+    def _global_position_int(self) -> mavlink2.MAVLink_message:
+        d = self.world.drone
+        lat, lon = self._lat_lon_e7(d.n_m, d.e_m)
+        alt_mm = round((self.world.cfg.sim.home_alt_amsl_m - d.d_m) * 1000.0)
+        hdg = round(math.degrees(d.yaw_rad) % 360.0 * 100.0) % 36000
+        return self._tx.global_position_int_encode(
+            self._boot_ms(),
+            lat,
+            lon,
+            alt_mm,
+            round(-d.d_m * 1000.0),
+            round(d.vn_m_s * 100.0),
+            round(d.ve_m_s * 100.0),
+            round(d.vd_m_s * 100.0),
+            hdg,
+        )
+
+    def _gps_raw_int(self) -> mavlink2.MAVLink_message:
+        d = self.world.drone
+        lat, lon = self._lat_lon_e7(d.n_m, d.e_m)
+        ground_m_s = math.hypot(d.vn_m_s, d.ve_m_s)
+        cog = round(math.degrees(math.atan2(d.ve_m_s, d.vn_m_s)) % 360.0 * 100.0) % 36000
+        return self._tx.gps_raw_int_encode(
+            int(self.world.t_s * 1e6),
+            _MAV.GPS_FIX_TYPE_3D_FIX,
+            lat,
+            lon,
+            round((self.world.cfg.sim.home_alt_amsl_m - d.d_m) * 1000.0),
+            80,  # HDOP 0.8
+            120,  # VDOP 1.2
+            round(ground_m_s * 100.0),
+            cog if ground_m_s > 0.1 else 65535,
+            14,
+        )
+
+    def _home_position(self) -> mavlink2.MAVLink_message:
+        lat, lon = self._lat_lon_e7(0.0, 0.0)
+        alt_mm = round(self.world.cfg.sim.home_alt_amsl_m * 1000.0)
+        return self._tx.home_position_encode(
+            lat, lon, alt_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.world.t_s * 1e6)
         )
 
     def _autopilot_version(self) -> mavlink2.MAVLink_message:

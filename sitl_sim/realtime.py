@@ -8,8 +8,9 @@ UDP MAVLink 2 like PX4 SITL's MAVLink instances, one locked endpoint each (:clas
   port when that one is taken), announcing itself to ``mavlink_gcs_remote_host:mavlink_gcs_remote_port``
   (QGroundControl listens on 14550).
 
-Each endpoint locks to the first address whose HEARTBEAT (signed, with signing on) arrives and
-never follows another sender: strays are counted, not read, not answered. Each has its own
+Each endpoint locks to the first address whose HEARTBEAT (signed, with signing on) arrives (the
+onboard one, with ``mavlink_lock_remote``, to its remote from the start) and never follows another
+sender: strays are counted, not read, not answered. Each has its own
 telemetry streams at the configured rates. A message one instance receives that is not addressed
 to the autopilot alone is forwarded unchanged to the other instances (PX4's MAVLink forwarding), so
 a ground station's command to the companion reaches it, and the companion's STATUSTEXT reaches
@@ -78,13 +79,18 @@ class MavlinkInstance:
         bind: tuple[str, int],
         remote: tuple[str, int],
         link_id: int,
+        lock_remote: bool = False,
     ) -> None:
         self.name = name
         self._owner = owner
         self.bind = bind
         self.remote = remote
-        self.link = Px4MavlinkLink(owner.world, lock_peer=True, signing_link_id=link_id)
-        self.transport = UdpTransport(UdpUrl(listen=True, host=bind[0], port=bind[1]), default_remote=remote)
+        self.link = Px4MavlinkLink(owner.world, lock_peer=True, signing_link_id=link_id, params=owner.params)
+        self.transport = UdpTransport(
+            UdpUrl(listen=True, host=bind[0], port=bind[1]),
+            peer=remote if lock_remote else None,
+            default_remote=remote,
+        )
         self.address: tuple[str, int] = bind
 
     async def open(self, *, any_port_if_taken: bool = False) -> None:
@@ -133,6 +139,7 @@ class RealtimeSitl:
         self.cfg = cfg
         self.world = SitlWorld(cfg, deck=deck, camera_mode=camera_mode)
         self.counters = RealtimeCounters()
+        self.params: dict[str, float] = {}  # PARAM_SET values of this session, one set for every instance
         c = cfg.sim
         self.onboard = MavlinkInstance(
             self,
@@ -140,6 +147,7 @@ class RealtimeSitl:
             bind=(c.mavlink_bind_host, c.mavlink_bind_port),
             remote=(c.mavlink_remote_host, c.mavlink_remote_port),
             link_id=0,
+            lock_remote=c.mavlink_lock_remote,
         )
         self.instances = [self.onboard]
         if c.mavlink_gcs_enabled:

@@ -145,12 +145,16 @@ def sim_configs(cfg: Config, opts: SimOptions) -> tuple[Config, Config]:
         mavlink_bind_port=ap_port,
         mavlink_remote_host="127.0.0.1",
         mavlink_remote_port=companion_port,
+        mavlink_lock_remote=True,  # both ends know each other: neither can be taken by a stray
         frame_host="127.0.0.1",
         frame_port=frame_port,
         mavlink_signing_key_hex=key_hex,
     )
     link = dataclasses.replace(
-        cfg.link, url=f"udpin:127.0.0.1:{companion_port}", frame_url=f"tcp:127.0.0.1:{frame_port}"
+        cfg.link,
+        url=f"udpin:127.0.0.1:{companion_port}",
+        udp_peer=f"127.0.0.1:{ap_port}",
+        frame_url=f"tcp:127.0.0.1:{frame_port}",
     )
     if key_hex and not cfg.link.signing_key_file:
         link = dataclasses.replace(link, signing_key_hex=key_hex)

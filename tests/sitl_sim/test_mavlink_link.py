@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 import time
 
 import pytest
@@ -194,11 +195,91 @@ def test_parameters_are_listed_read_by_name_and_read_only() -> None:
     assert [(x.param_id, round(x.param_value, 3)) for x in one] == [("MPC_LAND_SPEED", 0.7)]
     refused = peer.decode(
         sim.mavlink_exchange(
-            peer.pack(peer.enc.param_set_encode(1, 1, b"COM_OF_LOSS_T", 5.0, m.MAV_PARAM_TYPE_REAL32))
+            peer.pack(peer.enc.param_set_encode(1, 1, b"COM_OF_LOSS_T", math.nan, m.MAV_PARAM_TYPE_REAL32))
         )
     )
     assert [round(x.param_value, 3) for x in refused] == [0.8]
     assert sim.link.counters.rx_param_sets_refused == 1
+
+
+def _one(msgs: list[m.MAVLink_message], kind: str) -> m.MAVLink_message:
+    """The first ``kind`` (the reply; streamed telemetry due at the same time follows it)."""
+    found = [x for x in msgs if x.get_type() == kind]
+    assert found, f"no {kind} in {[x.get_type() for x in msgs]}"
+    return found[0]
+
+
+def test_param_set_changes_echoes_and_keeps_the_value_and_takeoff_uses_mis_takeoff_alt() -> None:
+    sim, peer = make_sim(), Peer()
+
+    def param_set(name: bytes, value: float, ptype: int) -> m.MAVLink_message:
+        msg = peer.enc.param_set_encode(1, 1, name, value, ptype)
+        return _one(peer.decode(sim.mavlink_exchange(peer.pack(msg))), "PARAM_VALUE")
+
+    echo = param_set(b"MIS_TAKEOFF_ALT", 7.5, m.MAV_PARAM_TYPE_REAL32)
+    assert (echo.param_id, echo.param_value) == ("MIS_TAKEOFF_ALT", 7.5)
+    read = peer.enc.param_request_read_encode(1, 1, b"MIS_TAKEOFF_ALT", -1)
+    assert _one(peer.decode(sim.mavlink_exchange(peer.pack(read))), "PARAM_VALUE").param_value == 7.5
+    as_float = struct.unpack("<f", struct.pack("<i", 2))[0]  # integers travel byte-wise
+    echo = param_set(b"COM_OBL_RC_ACT", as_float, m.MAV_PARAM_TYPE_INT32)
+    assert struct.unpack("<i", struct.pack("<f", echo.param_value))[0] == 2
+    peer.command(sim, m.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+    nan = math.nan
+    assert acks(peer.command(sim, m.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, nan, nan, nan, nan)) == [(22, 0)]
+    sim.run_for(12.0)
+    assert -sim.world.drone.d_m == pytest.approx(7.5, abs=0.4)
+
+
+def test_position_gps_and_home_come_from_the_configured_home() -> None:
+    sim = make_sim(start_alt_m=4.0, home_lat_deg=-33.5, home_lon_deg=151.25, home_alt_amsl_m=12.0)
+    peer = Peer()
+    out = peer.command(sim, m.MAV_CMD_GET_HOME_POSITION)
+    assert acks(out) == [(m.MAV_CMD_GET_HOME_POSITION, m.MAV_RESULT_ACCEPTED)]
+    home = _one(out, "HOME_POSITION")
+    assert (home.latitude, home.longitude, home.altitude) == (-335_000_000, 1_512_500_000, 12_000)
+    for msg_id, kind in ((33, "GLOBAL_POSITION_INT"), (24, "GPS_RAW_INT"), (242, "HOME_POSITION")):
+        _one(peer.command(sim, m.MAV_CMD_REQUEST_MESSAGE, float(msg_id)), kind)
+    pos = _one(peer.command(sim, m.MAV_CMD_REQUEST_MESSAGE, 33.0), "GLOBAL_POSITION_INT")
+    d = sim.world.drone
+    assert pos.lat * 1e-7 == pytest.approx(-33.5 + math.degrees(d.n_m / 6_371_000.0), abs=1e-7)
+    assert pos.relative_alt == pytest.approx(4000, abs=100)
+    assert pos.alt == pytest.approx(16_000, abs=100)
+    gps = _one(peer.command(sim, m.MAV_CMD_REQUEST_MESSAGE, 24.0), "GPS_RAW_INT")
+    assert gps.fix_type == m.GPS_FIX_TYPE_3D_FIX
+
+
+def test_mission_download_is_empty_and_an_empty_upload_or_clear_is_accepted() -> None:
+    sim, peer = make_sim(), Peer()
+
+    def exchange(msg: m.MAVLink_message) -> list[m.MAVLink_message]:
+        return peer.decode(sim.mavlink_exchange(peer.pack(msg)))
+
+    for mission_type in (m.MAV_MISSION_TYPE_MISSION, m.MAV_MISSION_TYPE_FENCE, m.MAV_MISSION_TYPE_RALLY):
+        count = _one(exchange(peer.enc.mission_request_list_encode(1, 1, mission_type)), "MISSION_COUNT")
+        assert (count.count, count.mission_type, count.target_system) == (0, mission_type, 1)
+    assert _one(exchange(peer.enc.mission_clear_all_encode(1, 1)), "MISSION_ACK").type == 0
+    assert _one(exchange(peer.enc.mission_count_encode(1, 1, 0)), "MISSION_ACK").type == 0
+    refused = _one(exchange(peer.enc.mission_count_encode(1, 1, 3)), "MISSION_ACK")
+    assert refused.type == m.MAV_MISSION_UNSUPPORTED
+
+
+def test_return_to_launch_flies_home_at_rtl_altitude_and_lands() -> None:
+    sim, peer = make_sim(start_alt_m=4.0, com_disarm_land_s=2.0), Peer()
+    sim.world.drone.n_m, sim.world.drone.e_m = 25.0, -10.0  # 27 m from home, hovering at 4 m
+    assert acks(peer.command(sim, m.MAV_CMD_NAV_RETURN_TO_LAUNCH)) == [(20, m.MAV_RESULT_ACCEPTED)]
+    assert sim.mode == Px4Mode.RTL
+    peak_m = 0.0
+    for _ in range(120):
+        sim.run_for(0.5)
+        peak_m = max(peak_m, -sim.world.drone.d_m)
+        if not sim.armed:
+            break
+    d = sim.world.drone
+    assert peak_m >= 9.5, f"returned at {peak_m:.1f} m, RTL altitude 10 m"
+    assert math.hypot(d.n_m, d.e_m) < 1.5
+    assert not sim.armed  # landed and auto-disarmed
+    main, sub = 4, 5
+    assert acks(peer.command(sim, m.MAV_CMD_DO_SET_MODE, 1.0, main, sub)) == [(176, m.MAV_RESULT_DENIED)]
 
 
 def test_position_setpoint_in_local_ned_is_flown_to() -> None:

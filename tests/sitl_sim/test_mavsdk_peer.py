@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 import socket
 from collections.abc import AsyncIterator
 
@@ -131,6 +132,60 @@ async def test_mavsdk_arms_flies_offboard_and_sees_the_failsafe() -> None:
                 return (await telemetry.flight_mode()) == FlightMode.HOLD
 
             await _wait_for(hold_mode, 5.0, "MAVSDK to report HOLD")
+        finally:
+            for plugin in plugins:
+                plugin.destroy()
+            plugins.clear()
+            mav.destroy()
+
+
+@pytest.mark.timeout(90)
+async def test_mavsdk_on_the_ground_station_link_reads_position_and_home_and_sets_params() -> None:
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.param import ParamAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    port = _free_udp_port()
+    data = config_to_mapping(_config(9))  # the onboard link announces to the discard port
+    data["sim"].update({"mavlink_gcs_bind_port": 0, "mavlink_gcs_remote_port": port, "start_alt_m": 3.0})
+    cfg = config_from_mapping(data)
+    async with _running_sitl(cfg) as sitl:
+        mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        plugins: list = []  # type: ignore[type-arg]
+        try:
+            await mav.add_any_connection(f"udpin://127.0.0.1:{port}")
+            system = await mav.first_autopilot(timeout_s=15.0)
+            assert system is not None, "MAVSDK did not discover the SITL on its ground-station link"
+            telemetry, param, action = TelemetryAsync(system), ParamAsync(system), ActionAsync(system)
+            plugins.extend([telemetry, param, action])
+
+            async def position():  # type: ignore[no-untyped-def]
+                pos = await telemetry.position()
+                return pos if math.isfinite(pos.latitude_deg) and pos.latitude_deg != 0.0 else None
+
+            pos = await _wait_for(position, 10.0, "telemetry.position")
+            c = cfg.sim
+            assert pos.latitude_deg == pytest.approx(c.home_lat_deg, abs=1e-4)
+            assert pos.longitude_deg == pytest.approx(c.home_lon_deg, abs=1e-4)
+            assert pos.relative_altitude_m == pytest.approx(3.0, abs=0.5)
+
+            async def home():  # type: ignore[no-untyped-def]
+                h = await telemetry.home()
+                return h if math.isfinite(h.latitude_deg) and h.latitude_deg != 0.0 else None
+
+            h = await _wait_for(home, 10.0, "telemetry.home")
+            assert (h.latitude_deg, h.longitude_deg) == pytest.approx(
+                (c.home_lat_deg, c.home_lon_deg), abs=1e-6
+            )
+            assert h.absolute_altitude_m == pytest.approx(c.home_alt_amsl_m, abs=0.01)
+
+            await param.set_param_float("MPC_XY_VEL_MAX", 8.5)
+            assert await param.get_param_float("MPC_XY_VEL_MAX") == pytest.approx(8.5)
+            await action.set_takeoff_altitude(6.5)
+            assert await action.get_takeoff_altitude() == pytest.approx(6.5)
+            assert sitl.params["MIS_TAKEOFF_ALT"] == pytest.approx(6.5)
+            assert sitl.onboard.peer is None  # nobody on the onboard link: the GCS link stands alone
         finally:
             for plugin in plugins:
                 plugin.destroy()

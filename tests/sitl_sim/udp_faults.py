@@ -12,6 +12,7 @@ import argparse
 import asyncio
 import contextlib
 import random
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -204,8 +205,13 @@ def _address(text: str) -> tuple[str, int]:
 
 async def _stray_main(args: argparse.Namespace) -> None:
     stray = StraySender([_address(t) for t in args.targets], hostile_packets(), rate_hz=args.rate)
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
     await stray.start()
-    await asyncio.sleep(args.seconds)
+    with contextlib.suppress(TimeoutError):
+        await asyncio.wait_for(stop.wait(), timeout=args.seconds)
     await stray.stop()
     sys.stdout.write(
         f"stray: sent {stray.sent} datagrams to {len(stray.targets)} targets, {stray.replies} replies\n"

@@ -175,6 +175,12 @@ class SimConfig:
     )
     rate_gps_raw_int_hz: float = param(5.0, unit="Hz", min=0.0, max=50.0, description="GPS_RAW_INT rate")
     rate_home_position_hz: float = param(0.5, unit="Hz", min=0.0, max=10.0, description="HOME_POSITION rate")
+    mavlink_lock_remote: bool = param(
+        False,
+        unit="-",
+        description="Lock the onboard link to mavlink_remote_host:port from the start (a known companion); "
+        "otherwise to the sender of the first HEARTBEAT",
+    )
     mavlink_gcs_enabled: bool = param(
         True,
         unit="-",
