@@ -4,6 +4,7 @@ datagrams in either direction, and a stray sender. Seeded randomness only.
 Also a command line for measurements against running processes::
 
     python tests/sitl_sim/udp_faults.py stray --rate 200 --seconds 60 127.0.0.1:14540 127.0.0.1:14580
+    python tests/sitl_sim/udp_faults.py listen --port 14550 --seconds 60   # a ground station stand-in
 """
 
 from __future__ import annotations
@@ -218,6 +219,56 @@ async def _stray_main(args: argparse.Namespace) -> None:
     )
 
 
+class _Listener(asyncio.DatagramProtocol):
+    """Counts what a ground station would get; answers with a 1 Hz HEARTBEAT like QGroundControl."""
+
+    def __init__(self) -> None:
+        self.parser = m.MAVLink(None)
+        self.counts: dict[str, int] = {}
+        self.texts: list[str] = []
+        self.first_s: dict[str, float] = {}
+        self.last_s: dict[str, float] = {}
+        self.sender: tuple[str, int] | None = None
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self.sender = (str(addr[0]), int(addr[1]))
+        now = time.monotonic()
+        for msg in self.parser.parse_buffer(data) or []:
+            kind = msg.get_type()
+            self.counts[kind] = self.counts.get(kind, 0) + 1
+            self.first_s.setdefault(kind, now)
+            self.last_s[kind] = now
+            if kind == "STATUSTEXT":
+                self.texts.append(
+                    f"{msg.get_srcSystem()}/{msg.get_srcComponent()} [{msg.severity}] {msg.text}"
+                )
+
+
+async def _listen_main(args: argparse.Namespace) -> None:
+    listener = _Listener()
+    loop = asyncio.get_running_loop()
+    transport, _ = await loop.create_datagram_endpoint(lambda: listener, local_addr=("127.0.0.1", args.port))
+    gcs = m.MAVLink(None, srcSystem=255, srcComponent=190)
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    deadline = loop.time() + args.seconds
+    while not stop.is_set() and loop.time() < deadline:
+        if listener.sender is not None:
+            hb = gcs.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)
+            transport.sendto(bytes(hb.pack(gcs)), listener.sender)
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), timeout=1.0)
+    transport.close()
+    out = sys.stdout
+    for kind in sorted(listener.counts):
+        span_s = listener.last_s[kind] - listener.first_s[kind]
+        rate = (listener.counts[kind] - 1) / span_s if span_s > 0 else 0.0
+        out.write(f"{kind:24s} {listener.counts[kind]:7d}  {rate:7.1f} Hz over {span_s:6.1f} s\n")
+    for text in listener.texts:
+        out.write(f"STATUSTEXT {text}\n")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
     sub = p.add_subparsers(required=True)
@@ -226,6 +277,10 @@ def main() -> None:
     s.add_argument("--rate", type=float, default=200.0, help="datagrams per second per target")
     s.add_argument("--seconds", type=float, default=10.0)
     s.set_defaults(func=_stray_main)
+    g = sub.add_parser("listen", help="count the messages a ground station on PORT receives")
+    g.add_argument("--port", type=int, default=14550)
+    g.add_argument("--seconds", type=float, default=60.0)
+    g.set_defaults(func=_listen_main)
     args = p.parse_args()
     asyncio.run(args.func(args))
 
