@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from companion.config.model import Config
-from companion.launch.simulate import SimOptions, format_report, merge_report, run_sim
+from companion.launch.simulate import SimOptions, format_report, merge_report, run_sim, sim_configs
 
 REPORT_KEYS = {
     "outcome", "tilt_deg", "rel_vz_m_s", "offset_m", "gate_to_touchdown_s", "attempts",
@@ -74,3 +74,24 @@ def test_only_a_safe_touchdown_on_the_pad_counts_as_landed() -> None:
     assert (aborted.outcome, aborted.safe, aborted.tilt_deg) == ("aborted", False, None)
     assert merge_report({"touchdowns": []}, _app(mission_state="gather"), 1.0).outcome == "timeout"
     assert merge_report({"touchdowns": [], "error": "no truth"}, None, 1.0).outcome == "error"
+
+
+def test_sim_configs_lock_both_ends_to_each_other_and_share_one_signing_key(tmp_path: Path) -> None:
+    from companion.io.mavlink import SigningKey, write_key_file
+
+    sitl, companion = sim_configs(Config(), SimOptions(seed=1, signing=True))
+    assert sitl.sim.mavlink_lock_remote
+    assert companion.link.udp_peer == f"127.0.0.1:{sitl.sim.mavlink_bind_port}"
+    assert companion.link.url == f"udpin:127.0.0.1:{sitl.sim.mavlink_remote_port}"
+    assert len(sitl.sim.mavlink_signing_key_hex) == 64
+    assert companion.link.signing_key_hex == sitl.sim.mavlink_signing_key_hex
+    unsigned, _ = sim_configs(Config(), SimOptions(seed=1))
+    assert unsigned.sim.mavlink_signing_key_hex == ""
+    key_file = tmp_path / "key.bin"
+    write_key_file(key_file, SigningKey(secret=bytes(range(32))))
+    with_file = dataclasses.replace(
+        Config(), link=dataclasses.replace(Config().link, signing_key_file=str(key_file))
+    )
+    sitl, companion = sim_configs(with_file, SimOptions(seed=1))
+    assert sitl.sim.mavlink_signing_key_hex == bytes(range(32)).hex()
+    assert companion.link.signing_key_file == str(key_file)  # the companion reads its own file
