@@ -33,7 +33,28 @@ __all__ = ["register"]
 TARGET_POSE_RTF = 200.0
 TARGET_IMAGE_RTF = 2.0
 TARGET_RATE_ERR = 0.05
-PARTS: tuple[str, ...] = ("lockstep", "realtime", "landing")
+PARTS: tuple[str, ...] = ("lockstep", "realtime", "landing", "throughput")
+THROUGHPUT_METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
+
+# Flies the landings named in the JSON argument with whatever ``sitl_sim`` is first on sys.path (this
+# tree, or a baseline tree put first by PYTHONPATH) and prints one JSON line per landing: the process
+# CPU it took (all threads: OpenCV's too) and its outcome to the last bit. Uses only the API of the
+# oldest tree compared (9397723): LandingSpec, run_landing(spec, cfg, max_sim_s=...).
+_THROUGHPUT_SCRIPT = """
+import json, sys, time
+from companion.config.model import Config
+from sitl_sim.episode import LandingSpec, run_landing
+cfg = Config()
+for job in json.loads(sys.argv[1]):
+    spec = LandingSpec(scenario=job["scenario"], wind_m_s=7.0, method=job["method"],
+                       fidelity=job["fidelity"], seed=job["seed"])
+    c0 = time.process_time()
+    r = run_landing(spec, cfg, max_sim_s=job["max_sim_s"])
+    cpu = time.process_time() - c0
+    figures = [r.tilt_deg, r.rel_vz_m_s, r.offset_m, r.gate_to_touchdown_s, r.sim_time_s]
+    print(json.dumps({"job": job, "cpu_s": cpu, "outcome": r.outcome, "aborts": r.aborts,
+                      "figures": [None if v is None else float(v).hex() for v in figures]}), flush=True)
+"""
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -53,6 +74,25 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--landing-seed", type=int, default=1, help="seed of the component-timed landing")
     p.add_argument("--landing-scenario", default="harsh", help="sea of the component-timed landing")
     p.add_argument("--landing-max-sim-s", type=float, default=240.0, help="give-up time of that landing")
+    p.add_argument(
+        "--throughput-seeds",
+        type=int,
+        default=2,
+        help="throughput: fast landings per method (4 methods; seeds 10000, 10001, ...)",
+    )
+    p.add_argument("--throughput-render", type=int, default=1, help="throughput: render landings (mpc-ne)")
+    p.add_argument(
+        "--throughput-render-max-sim-s",
+        type=float,
+        default=240.0,
+        help="throughput: give-up time of the render landings (shorter = a cheaper, partial measure)",
+    )
+    p.add_argument(
+        "--baseline-tree",
+        metavar="DIR",
+        help="throughput: also fly the same landings with the code of this source tree (e.g. a git "
+        "worktree of the base commit), alternating with this tree's, and report the ratio",
+    )
     p.add_argument(
         "--landing-fidelity",
         choices=("fast", "render"),
@@ -299,6 +339,101 @@ def _print_landing(r: dict[str, Any]) -> None:
     )
 
 
+def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dict[str, Any]]:
+    """Run :data:`_THROUGHPUT_SCRIPT` on ``jobs`` in a fresh interpreter, ``tree`` first on its path."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(Path(tree).resolve()), env.get("PYTHONPATH", "")]).rstrip(
+            os.pathsep
+        )
+    done = subprocess.run(
+        [sys.executable, "-c", _THROUGHPUT_SCRIPT, json.dumps(jobs)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"landings in {tree or 'this tree'} failed: {done.stderr.strip()[-2000:]}")
+    return [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
+
+
+def throughput(
+    fast_seeds: int, render_landings: int, render_max_sim_s: float, baseline_tree: str | None
+) -> dict[str, Any]:
+    """Landings per CPU-minute at fast fidelity (every method, ``fast_seeds`` seeds each, harsh sea,
+    7 m/s wind) and at render fidelity (mpc-ne), each landing in a fresh process per tree; with
+    ``baseline_tree`` the same landings also with that tree's code, the two trees alternating landing
+    by landing (so machine load falls on both alike), and whether every outcome is identical."""
+    jobs: list[dict[str, Any]] = [
+        {"scenario": "harsh", "method": m, "fidelity": "fast", "seed": 10_000 + k, "max_sim_s": 240.0}
+        for k in range(fast_seeds)
+        for m in THROUGHPUT_METHODS
+    ]
+    jobs += [
+        {"scenario": "harsh", "method": "mpc-ne", "fidelity": "render", "seed": 10_000 + k, "max_sim_s": m_s}
+        for k, m_s in enumerate([render_max_sim_s] * render_landings)
+    ]
+    trees: list[tuple[str, str | None]] = [("this tree", None)]
+    if baseline_tree is not None:
+        trees.append(("baseline", baseline_tree))
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in trees}
+    for job in jobs:  # alternate the trees landing by landing
+        for name, tree in trees:
+            runs[name].extend(_fly_in_subprocess([job], tree))
+    out: dict[str, Any] = {"trees": {}, "landings": len(jobs), "baseline_tree": baseline_tree}
+    for name, landed in runs.items():
+        per: dict[str, Any] = {}
+        for fidelity in ("fast", "render"):
+            rows = [r for r in landed if r["job"]["fidelity"] == fidelity]
+            cpu = sum(r["cpu_s"] for r in rows)
+            per[fidelity] = {
+                "landings": len(rows),
+                "cpu_s": cpu,
+                "landings_per_cpu_min": 60.0 * len(rows) / cpu if cpu > 0.0 else math.nan,
+                "sim_s": sum(float.fromhex(r["figures"][4]) for r in rows),
+            }
+        out["trees"][name] = {"by_fidelity": per, "landings": landed}
+    if baseline_tree is not None:
+        new, old = runs["this tree"], runs["baseline"]
+        key = ("outcome", "aborts", "figures")
+        out["identical"] = [
+            tuple(a[k] for k in key) == tuple(b[k] for k in key) for a, b in zip(new, old, strict=True)
+        ]
+        out["speedup"] = {
+            f: out["trees"]["this tree"]["by_fidelity"][f]["landings_per_cpu_min"]
+            / out["trees"]["baseline"]["by_fidelity"][f]["landings_per_cpu_min"]
+            for f in ("fast", "render")
+            if out["trees"]["baseline"]["by_fidelity"][f]["landings"]
+        }
+    return out
+
+
+def _print_throughput(r: dict[str, Any]) -> None:
+    print(
+        f"throughput: {r['landings']} landings per tree (harsh, 7 m/s; fast: "
+        f"{', '.join(THROUGHPUT_METHODS)}; render: mpc-ne), process CPU of a fresh interpreter per landing"
+    )
+    print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
+    for name, tree in r["trees"].items():
+        for fidelity, f in tree["by_fidelity"].items():
+            if f["landings"]:
+                print(
+                    f"{name:<12}{fidelity:<10}{f['landings']:>9}{f['cpu_s']:>9.1f}{f['sim_s']:>9.1f}"
+                    f"{f['landings_per_cpu_min']:>18.1f}"
+                )
+    if "speedup" in r:
+        ratios = ", ".join(f"{f} {v:.2f}x" for f, v in r["speedup"].items())
+        same = sum(r["identical"])
+        print(
+            f"this tree / baseline ({r['baseline_tree']}): {ratios}; "
+            f"{same} of {len(r['identical'])} landings identical to the last bit"
+        )
+
+
 async def _drain(reader: asyncio.StreamReader) -> None:
     while await reader.read(1 << 20):
         pass
@@ -324,6 +459,15 @@ def _run(args: argparse.Namespace) -> int:
         )
         results["landing_components"] = landing
         _print_landing(landing)
+    if "throughput" in parts:
+        print()
+        results["throughput"] = throughput(
+            args.throughput_seeds,
+            args.throughput_render,
+            args.throughput_render_max_sim_s,
+            args.baseline_tree,
+        )
+        _print_throughput(results["throughput"])
     results["targets"] = targets
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2, default=float))

@@ -21,22 +21,29 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
   proportion to the worker time each took. Errors count in the time, not in the landings. Records
   written before runs were timed (no ``run``) count their wall_time / workers instead (an estimate
   that leaves out start-up and idle workers).
+* every share ``X`` comes with ``X_ci``: its 95 % Wilson interval [low, high] over the same ``n``
+  (:func:`sitl_sim.campaign.stats.wilson_interval`; null when n is 0);
+* ``paired``: for every two methods of a (scenario, wind, fidelity), on the seeds both flew, how many
+  met each criterion of :data:`PAIRED_CRITERIA` for both, for one only, for neither, and the exact
+  McNemar p-value (:mod:`sitl_sim.campaign.stats`).
 Percentiles are numpy's linear interpolation; a statistic over no values is null.
 """
 
 from __future__ import annotations
 
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
 from sitl_sim.campaign.grid import FIDELITIES, METHODS, SCENARIOS
 from sitl_sim.campaign.paper import paper_figures_for
 from sitl_sim.campaign.records import LANDING_OUTCOMES, LandingRecord
+from sitl_sim.campaign.stats import all_pairs, wilson_interval
 
 __all__ = [
     "FAILURE_TILT_DEG",
+    "PAIRED_CRITERIA",
     "TIME_TARGETS_S",
     "WITHIN_DEG",
     "render_markdown",
@@ -48,6 +55,34 @@ FAILURE_TILT_DEG = 20.0
 TIME_TARGETS_S: tuple[int, ...] = (30, 50)
 
 Cell = tuple[str, float, str, str]
+
+
+def _within(limit_deg: float) -> Callable[[object], bool]:
+    def met(r: object) -> bool:
+        return (
+            isinstance(r, LandingRecord) and r.on_pad and r.tilt_deg is not None and r.tilt_deg <= limit_deg
+        )
+
+    return met
+
+
+def _in_time(limit_s: float) -> Callable[[object], bool]:
+    def met(r: object) -> bool:
+        return (
+            isinstance(r, LandingRecord)
+            and r.on_pad
+            and r.gate_to_touchdown_s is not None
+            and r.gate_to_touchdown_s <= limit_s
+        )
+
+    return met
+
+
+PAIRED_CRITERIA: dict[str, Callable[[object], bool]] = {
+    "within 10°": _within(10.0),
+    "within 20°": _within(FAILURE_TILT_DEG),
+    f"touched down within {TIME_TARGETS_S[0]} s of the gate": _in_time(float(TIME_TARGETS_S[0])),
+}
 
 
 def _percentile(values: Sequence[float], q: float) -> float | None:
@@ -79,6 +114,8 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
     def share(count: int) -> float | None:
         return count / n if n else None
 
+    within_counts = {str(x): sum(1 for t in tilts if t <= x) for x in WITHIN_DEG}
+    time_counts = {str(t): sum(1 for g in gate if g <= t) for t in TIME_TARGETS_S}
     return {
         "scenario": scenario,
         "wind_m_s": wind,
@@ -87,14 +124,17 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
         "n": n,
         "errors": outcomes.get("error", 0),
         "outcomes": {o: outcomes.get(o, 0) for o in LANDING_OUTCOMES},
-        "within_deg": {str(x): share(sum(1 for t in tilts if t <= x)) for x in WITHIN_DEG},
+        "within_deg": {k: share(c) for k, c in within_counts.items()},
+        "within_deg_ci": {k: wilson_interval(c, n) for k, c in within_counts.items()},
         "median_tilt_deg": _percentile(tilts, 50.0),
         "p80_tilt_deg": _percentile(tilts, 80.0),
         "failures": failures,
         "failure_share": share(failures),
+        "failure_share_ci": wilson_interval(failures, n),
         "p95_rel_vz_m_s": _percentile(rel_vz, 95.0),
         "gate_to_touchdown_s": {"median": _percentile(gate, 50.0), "p90": _percentile(gate, 90.0)},
-        "touched_down_within_s": {str(t): share(sum(1 for g in gate if g <= t)) for t in TIME_TARGETS_S},
+        "touched_down_within_s": {k: share(c) for k, c in time_counts.items()},
+        "touched_down_within_s_ci": {k: wilson_interval(c, n) for k, c in time_counts.items()},
         "aborts_per_landing": (sum(r.aborts for r in flown) / n) if n else None,
         "mean_sim_time_s": (sum(r.sim_time_s for r in flown) / n) if n else None,
         "mpc_p99_ms": {"median": _percentile(mpc_p99, 50.0), "max": max(mpc_p99, default=None)},
@@ -128,8 +168,28 @@ def landings_per_minute(records: Iterable[LandingRecord]) -> dict[str, float]:
     }
 
 
+def paired_comparisons(records: Iterable[LandingRecord]) -> list[dict[str, object]]:
+    """``summary.json``'s ``paired``: every two methods of each (scenario, wind, fidelity) on the seeds
+    both flew (worker errors left out), per criterion of :data:`PAIRED_CRITERIA`."""
+    groups: dict[tuple[str, float, str], dict[str, dict[int, object]]] = defaultdict(
+        lambda: defaultdict(dict)
+    )
+    for r in records:
+        if not r.is_error:
+            groups[(r.key.scenario, r.key.wind_m_s, r.key.fidelity)][r.key.method][r.key.seed] = r
+    out: list[dict[str, object]] = []
+    order = sorted(groups, key=lambda g: (SCENARIOS.index(g[0]), g[1], FIDELITIES.index(g[2])))
+    for scenario, wind, fidelity in order:
+        by_method = groups[(scenario, wind, fidelity)]
+        methods = sorted(by_method, key=METHODS.index)
+        for comparison in all_pairs(methods, PAIRED_CRITERIA, by_method):
+            out.append({"scenario": scenario, "wind_m_s": wind, "fidelity": fidelity, **comparison.to_json()})
+    return out
+
+
 def summarize(records: Iterable[LandingRecord]) -> dict[str, object]:
-    """summary.json's content: ``{"cells": [...], "landings_per_minute": {...}, "landings", "errors"}``.
+    """summary.json's content: ``{"cells": [...], "paired": [...], "landings_per_minute": {...},
+    "landings", "errors"}``.
 
     ``records`` are the latest record of each landing (:func:`latest_by_key`).
     """
@@ -140,6 +200,7 @@ def summarize(records: Iterable[LandingRecord]) -> dict[str, object]:
     cells = [summarize_cell(cell, by_cell[cell]) for cell in sorted(by_cell, key=_cell_order)]
     return {
         "cells": cells,
+        "paired": paired_comparisons(records),
         "landings_per_minute": landings_per_minute(records),
         "landings": sum(1 for r in records if not r.is_error),
         "errors": sum(1 for r in records if r.is_error),
@@ -157,6 +218,19 @@ def _float(value: object) -> float:
 
 def _pct(value: object) -> str:
     return "-" if value is None else f"{100.0 * _float(value):.0f} %"
+
+
+def _pct_ci(value: object, ci: object) -> str:
+    """A share with its interval: ``99 % [95-100]``."""
+    if value is None:
+        return "-"
+    if not isinstance(ci, list | tuple) or len(ci) != 2:
+        return _pct(value)
+    return f"{_pct(value)} [{100.0 * _float(ci[0]):.0f}-{100.0 * _float(ci[1]):.0f}]"
+
+
+def _p_value(p: object) -> str:
+    return f"{_float(p):.2g}"
 
 
 def _num(value: object, unit: str, digits: int = 1) -> str:
@@ -181,17 +255,22 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     in_time = _as_dict(cell["touched_down_within_s"])
     outcomes = _as_dict(cell["outcomes"])
     mpc = _as_dict(cell["mpc_p99_ms"])
-    rows = [(f"within {x}°", _pct(within[str(x)])) for x in WITHIN_DEG]
+    within_ci = _as_dict(cell.get("within_deg_ci", {}))
+    in_time_ci = _as_dict(cell.get("touched_down_within_s_ci", {}))
+    rows = [(f"within {x}°", _pct_ci(within[str(x)], within_ci.get(str(x)))) for x in WITHIN_DEG]
     rows += [
         ("median tilt", _num(cell["median_tilt_deg"], "°")),
         ("p80 tilt", _num(cell["p80_tilt_deg"], "°")),
-        ("failures", f"{cell['failures']} ({_pct(cell['failure_share'])})"),
+        ("failures", f"{cell['failures']} ({_pct_ci(cell['failure_share'], cell.get('failure_share_ci'))})"),
         ("no touchdown (timeout or given up)", str(_no_touchdown(cell))),
         ("p95 relative vertical speed", _num(cell["p95_rel_vz_m_s"], "m/s", 2)),
         ("gate to touchdown, median", _num(gate["median"], "s")),
         ("gate to touchdown, p90", _num(gate["p90"], "s")),
     ]
-    rows += [(f"touched down within {t} s of the gate", _pct(in_time[str(t)])) for t in TIME_TARGETS_S]
+    rows += [
+        (f"touched down within {t} s of the gate", _pct_ci(in_time[str(t)], in_time_ci.get(str(t))))
+        for t in TIME_TARGETS_S
+    ]
     rows += [
         ("aborts per landing", _num(cell["aborts_per_landing"], "", 2)),
         (
@@ -203,6 +282,32 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     return rows
 
 
+def _paired_lines(paired: object) -> list[str]:
+    """The paired-comparison table of summary.md (nothing when no cell has two methods)."""
+    if not isinstance(paired, list) or not paired:
+        return []
+    lines = [
+        "## Paired comparisons (same seeds)",
+        "",
+        (
+            "Exact McNemar test on the seeds both methods flew: only the seeds where exactly one of the "
+            "two met the criterion count."
+        ),
+        "",
+        "| scenario | wind | fidelity | A | B | criterion | pairs | both | A only | B only | neither | p |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for raw in paired:
+        c = _as_dict(raw)
+        lines.append(
+            f"| {c['scenario']} | {_float(c['wind_m_s']):g} m/s | {c['fidelity']} | {c['a']} | {c['b']} "
+            f"| {c['criterion']} | {c['pairs']} | {c['both']} | {c['a_only']} | {c['b_only']} "
+            f"| {c['neither']} | {_p_value(c['p_value'])} |"
+        )
+    lines.append("")
+    return lines
+
+
 def render_markdown(summary: dict[str, object], *, title: str = "Campaign summary") -> str:
     """summary.md: an overview table, then one table per cell with the paper's figures beside ours."""
     cells = [_as_dict(c) for c in summary["cells"]] if isinstance(summary["cells"], list) else []
@@ -210,7 +315,8 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
     lines = [f"# {title}", ""]
     lines.append(
         f"{summary['landings']} landings flown, {summary['errors']} worker errors. Landing i of every "
-        "cell has the same seed (same seas, wind and noise), so methods are compared pairwise."
+        "cell has the same seed (same seas, wind and noise), so methods are compared pairwise. "
+        "Shares show their 95 % Wilson interval in brackets."
     )
     lines.append("")
     if rates:
@@ -227,17 +333,19 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
     ]
     for c in cells:
         within = _as_dict(c["within_deg"])
+        within_ci = _as_dict(c.get("within_deg_ci", {}))
         gate = _as_dict(c["gate_to_touchdown_s"])
         lines.append(
             f"| {c['scenario']} | {_float(c['wind_m_s']):g} m/s | {c['fidelity']} | {c['method']} "
             f"| {c['n']} | "
-            + " | ".join(_pct(within[str(x)]) for x in WITHIN_DEG)
+            + " | ".join(_pct_ci(within[str(x)], within_ci.get(str(x))) for x in WITHIN_DEG)
             + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} | {_no_touchdown(c)} "
             f"| {_num(c['p95_rel_vz_m_s'], 'm/s', 2)} "
             f"| {_num(gate['median'], 's')} / {_num(gate['p90'], 's')} "
             f"| {_num(c['aborts_per_landing'], '', 2)} |"
         )
     lines.append("")
+    lines += _paired_lines(summary.get("paired"))
     for c in cells:
         method, fidelity = str(c["method"]), str(c["fidelity"])
         paper = paper_figures_for(method, fidelity)

@@ -74,10 +74,10 @@ def test_throughput_divides_wall_time_by_the_workers_sharing_the_machine() -> No
 def test_markdown_puts_the_papers_figures_beside_ours() -> None:
     md = render_markdown(summarize(_hand_cell()))
     row = next(line for line in md.splitlines() if line.startswith("| within 15° |"))
-    assert row == "| within 15° | 43 % | 72 % |"
-    assert "| failures | 2 (29 %) | 3 (of an unstated N) |" in md
+    assert row == "| within 15° | 43 % [16-75] | 72 % |"  # 3 of 7, its 95 % Wilson interval
+    assert "| failures | 2 (29 % [8-64]) | 3 (of an unstated N) |" in md
     numeric = render_markdown(summarize([_rec(1, method="shrinking-horizon", fidelity="numeric", tilt=4.0)]))
-    assert "| within 10° | 100 % | ≈71 % |" in numeric
+    assert "| within 10° | 100 % [21-100] | ≈71 % |" in numeric  # 1 of 1 says little
 
 
 def _by_hand_from_jsonl(path: Path) -> dict[tuple[str, str], dict[str, object]]:
@@ -166,3 +166,26 @@ def test_throughput_of_timed_runs_is_landings_over_the_runs_wall_time() -> None:
     ]
     rates = summarize(run_a + run_b)["landings_per_minute"]
     assert rates == {"fast": pytest.approx(60.0 * 5 / (3.0 + 2.0)), "render": pytest.approx(60.0 * 1 / 8.0)}
+
+
+def test_every_share_carries_its_wilson_interval() -> None:
+    (cell,) = summarize(_hand_cell())["cells"]  # type: ignore[misc]
+    low, high = cell["within_deg_ci"]["15"]
+    assert low == pytest.approx(0.158, abs=1e-3)  # 3 of 7, score interval by hand
+    assert high == pytest.approx(0.750, abs=1e-3)
+    assert set(cell["touched_down_within_s_ci"]) == set(cell["touched_down_within_s"])
+    assert cell["failure_share_ci"][0] < 2 / 7 < cell["failure_share_ci"][1]
+
+
+def test_paired_comparison_counts_discordant_seeds_and_its_exact_p() -> None:
+    # mpc-ne within 10 deg on seeds 0..7; standard only on seed 0; seed 9 flown by mpc-ne alone
+    ne = [_rec(s, fidelity="fast", tilt=3.0) for s in range(8)] + [_rec(9, fidelity="fast", tilt=3.0)]
+    std = [_rec(0, method="standard", fidelity="fast", tilt=4.0)]
+    std += [_rec(s, method="standard", fidelity="fast", outcome="tipped", tilt=30.0) for s in range(1, 8)]
+    paired = summarize(ne + std)["paired"]
+    row = next(p for p in paired if p["criterion"] == "within 10°")  # type: ignore[union-attr]
+    assert (row["a"], row["b"], row["pairs"]) == ("mpc-ne", "standard", 8)
+    assert (row["both"], row["a_only"], row["b_only"], row["neither"]) == (1, 7, 0, 0)
+    assert row["p_value"] == pytest.approx(2 * 0.5**7)  # two-sided exact McNemar, 7 discordant pairs
+    md = render_markdown(summarize(ne + std))
+    assert "| harsh | 7 m/s | fast | mpc-ne | standard | within 10° | 8 | 1 | 7 | 0 | 0 | 0.016 |" in md
