@@ -11,7 +11,10 @@ Failure handling:
 * a worker *process* that dies (segfault, out of memory) breaks a local pool. The pool is rebuilt and
   the landings that were in flight are re-run one at a time, so the landing that kills its worker is
   found exactly and recorded as an error, and the others are not blamed;
-* on Dask, a task whose workers keep dying ends as ``KilledWorker``, recorded as an error.
+* on Dask, a worker lost mid-landing (killed, its host gone) makes the scheduler re-run that task on
+  another worker: each landing's record arrives exactly once (one future per landing, resolved once);
+  a task whose workers keep dying (``distributed.scheduler.allowed-failures``, 3 by default) ends as
+  ``KilledWorker``, recorded as an error.
 """
 
 from __future__ import annotations
@@ -170,6 +173,10 @@ class LocalPoolBackend:
             solo = solo and bool(in_flight)
 
 
+def _threads(info: dict[str, Any]) -> int:
+    return max(1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values()))
+
+
 class DaskBackend:
     """The landings as tasks on a Dask cluster (``dask.distributed``).
 
@@ -181,7 +188,7 @@ class DaskBackend:
     def __init__(self, client: Any) -> None:
         self._client = client
         info = client.scheduler_info()
-        self._workers = max(1, sum(int(w.get("nthreads", 1)) for w in info.get("workers", {}).values()))
+        self._workers = _threads(info)
         self._address = str(info.get("address", "?"))
 
     @classmethod
@@ -199,7 +206,12 @@ class DaskBackend:
 
     @property
     def workers(self) -> int:
-        return self._workers
+        """Worker threads on the cluster now (the client's view, refreshed every few seconds), at
+        least 1; what the progress line shows while workers come and go."""
+        try:
+            return _threads(self._client.scheduler_info())
+        except (OSError, RuntimeError):  # client closed or scheduler gone: the last count seen
+            return self._workers
 
     @property
     def name(self) -> str:
@@ -233,7 +245,7 @@ class DaskBackend:
             in_flight[future] = (key, time.perf_counter())
             completed.add(future)
 
-        while pending and len(in_flight) < 2 * self._workers:
+        while pending and len(in_flight) < 2 * self.workers:
             submit()
         try:
             for future in completed:
@@ -250,7 +262,7 @@ class DaskBackend:
                     yield LandingRecord.from_error(
                         key, message, wall_time_s=wall_time_s, workers=self._workers
                     )
-                if pending:
+                while pending and len(in_flight) < 2 * self.workers:  # workers may have joined
                     submit()
         finally:
             for future in in_flight:

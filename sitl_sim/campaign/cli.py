@@ -55,6 +55,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--report-only", action="store_true", help="only recompute the summary and plots from results.jsonl"
     )
+    p.add_argument(
+        "--merge",
+        nargs="+",
+        metavar="DIR",
+        help="merge these campaign folders (shards of one campaign: same config and version) into --out, "
+        "each landing once, and write its summary; flies nothing",
+    )
     p.set_defaults(func=_run)
 
 
@@ -69,6 +76,15 @@ def _run(args: argparse.Namespace) -> int:
 
     out_dir = Path(args.out)
     try:
+        if args.merge:
+            from sitl_sim.campaign.merge import merge_campaigns
+
+            count = merge_campaigns([Path(d) for d in args.merge], out_dir)
+            write_outputs(out_dir)
+            print(
+                f"merged {count} landings from {len(args.merge)} folders; summary: {out_dir / 'summary.md'}"
+            )
+            return 0
         if args.report_only:
             write_outputs(out_dir)
             print(f"summary: {out_dir / 'summary.md'}")

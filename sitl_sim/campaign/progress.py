@@ -17,12 +17,15 @@ def _clock_text(seconds: float) -> str:
     return f"{hours:d}:{minutes:02d}:{secs:02d}"
 
 
-def format_progress(*, done: int, total: int, skipped: int, errors: int, elapsed_s: float) -> str:
-    """``[#####.....] 37/400 (+12 resumed)  9.3/min  ETA 0:39:02  1 error``.
+def format_progress(
+    *, done: int, total: int, skipped: int, errors: int, elapsed_s: float, workers: int | None = None
+) -> str:
+    """``[#####.....] 37/400 (+12 resumed)  9.3/min  ETA 0:39:02  4 workers  1 error``.
 
     ``done`` counts landings finished in this run; ``skipped`` the ones resumed from results.jsonl
     (they are part of ``total`` but not of the rate). The ETA is unknown ("--:--:--") until one
-    landing has finished.
+    landing has finished. ``workers``: how many landings the backend runs at once now (on a cluster
+    it falls when a worker is lost and rises when one joins); left out when None.
     """
     finished = skipped + done
     fraction = finished / total if total else 1.0
@@ -37,6 +40,8 @@ def format_progress(*, done: int, total: int, skipped: int, errors: int, elapsed
         parts += [f"{per_min:.1f}/min", f"ETA {_clock_text(eta_s)}"]
     else:
         parts += ["-/min", "ETA --:--:--"]
+    if workers is not None:
+        parts.append(f"{workers} worker{'s' if workers != 1 else ''}")
     if errors:
         parts.append(f"{errors} error{'s' if errors != 1 else ''}")
     return "  ".join(parts)
@@ -56,6 +61,7 @@ class Progress:
         clock: Callable[[], float],
         interactive: bool,
         quiet_s: float = 60.0,
+        workers: Callable[[], int] | None = None,
     ) -> None:
         self._total = total
         self._skipped = skipped
@@ -68,6 +74,7 @@ class Progress:
         self._every = max(1, (total - skipped) // 20)
         self._quiet_s = quiet_s
         self._last_write_s = self._t0_s
+        self._workers = workers
 
     def update(self, *, error: bool) -> None:
         self._done += 1
@@ -88,6 +95,7 @@ class Progress:
             skipped=self._skipped,
             errors=self._errors,
             elapsed_s=self._clock() - self._t0_s,
+            workers=None if self._workers is None else self._workers(),
         )
         end = "" if self._interactive else "\n"
         prefix = "\r\x1b[K" if self._interactive else ""

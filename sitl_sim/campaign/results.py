@@ -32,6 +32,7 @@ __all__ = [
     "last_command",
     "latest_by_key",
     "note_run",
+    "read_manifest",
     "read_results",
 ]
 
@@ -128,7 +129,7 @@ def check_manifest(out_dir: Path, cfg: Config) -> None:
     path = out_dir / MANIFEST_NAME
     fingerprint = config_fingerprint(cfg)
     if path.exists():
-        found = _read_manifest(out_dir).get("config_sha256")
+        found = read_manifest(out_dir).get("config_sha256")
         if found != fingerprint:
             raise ResultsFileError(
                 f"{out_dir} holds landings flown with another configuration (config_sha256 {found!r}, "
@@ -147,7 +148,8 @@ def check_manifest(out_dir: Path, cfg: Config) -> None:
         raise ResultsFileError(f"cannot write {path}: {err}") from err
 
 
-def _read_manifest(out_dir: Path) -> dict[str, object]:
+def read_manifest(out_dir: Path) -> dict[str, object]:
+    """``campaign.json`` of ``out_dir`` as a mapping; :class:`ResultsFileError` if unreadable."""
     path = out_dir / MANIFEST_NAME
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
@@ -160,7 +162,7 @@ def _read_manifest(out_dir: Path) -> dict[str, object]:
 
 def note_run(out_dir: Path, *, command: str | None, backend: str, started_utc: str, to_fly: int) -> None:
     """Append this invocation to ``campaign.json``'s ``runs`` (after :func:`check_manifest`)."""
-    manifest = _read_manifest(out_dir)
+    manifest = read_manifest(out_dir)
     runs = manifest.get("runs")
     runs = runs if isinstance(runs, list) else []
     runs.append({"command": command, "backend": backend, "started_utc": started_utc, "to_fly": to_fly})
@@ -176,7 +178,7 @@ def last_command(out_dir: Path) -> str | None:
     """The command line of the latest run noted in ``campaign.json`` (None if none was)."""
     if not (out_dir / MANIFEST_NAME).exists():
         return None
-    runs = _read_manifest(out_dir).get("runs")
+    runs = read_manifest(out_dir).get("runs")
     commands = [r.get("command") for r in runs if isinstance(r, dict)] if isinstance(runs, list) else []
     named = [c for c in commands if isinstance(c, str)]
     return named[-1] if named else None

@@ -117,7 +117,12 @@ def run_campaign(
     t0_s = clock()
     progress = (
         Progress(
-            total=len(keys), skipped=skipped, stream=progress_stream, clock=clock, interactive=interactive
+            total=len(keys),
+            skipped=skipped,
+            stream=progress_stream,
+            clock=clock,
+            interactive=interactive,
+            workers=lambda: backend.workers,
         )
         if progress_stream is not None
         else None

@@ -38,3 +38,11 @@ def test_a_slow_campaign_still_reports_after_a_quiet_minute() -> None:
         t_s[0] = 60.0 * minutes
         progress.update(error=False)
     assert [line.split("]")[1].split()[0] for line in stream.getvalue().splitlines()] == ["2/400", "4/400"]
+
+
+def test_progress_shows_the_workers_count() -> None:
+    assert "  3 workers" in format_progress(done=1, total=5, skipped=0, errors=0, elapsed_s=3.0, workers=3)
+    assert "worker" not in format_progress(done=1, total=5, skipped=0, errors=0, elapsed_s=3.0)
+    assert format_progress(done=1, total=5, skipped=0, errors=1, elapsed_s=3.0, workers=1).endswith(
+        "1 worker  1 error"
+    )

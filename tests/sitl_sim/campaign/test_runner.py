@@ -280,3 +280,36 @@ def test_slow_methods_start_first_within_each_landing_and_records_carry_their_ru
     assert run.elapsed_s == 7.0
     summary = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
     assert summary["landings_per_minute"] == {"fast": pytest.approx(60.0 * 6 / 6.0)}
+
+
+def dying_landing(key: LandingKey, cfg: Config) -> FakeResult:
+    """Kills the worker process flying it, the first time only (a marker file remembers)."""
+    if key.seed == BAD_SEED and key.method == "standard":
+        marker = Path(os.environ["ZEROTILT_TEST_MARKER_DIR"]) / "killed-once"
+        if not marker.exists():
+            marker.write_text("x", encoding="utf-8")
+            os._exit(9)  # the worker process is gone mid-landing, as when its host dies
+    return fake_landing(key, cfg)
+
+
+def test_a_dask_worker_lost_mid_campaign_loses_nothing_and_counts_nothing_twice(
+    tmp_path: Path, spawnable: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    distributed = pytest.importorskip("distributed")
+    from sitl_sim.campaign.backends import DaskBackend
+
+    monkeypatch.setenv("ZEROTILT_TEST_MARKER_DIR", str(tmp_path))
+    _run(tmp_path / "local", InlineBackend())
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        backend = DaskBackend.connect(cluster.scheduler_address)
+        try:
+            run = _run(tmp_path / "dask", backend, landing=dying_landing)
+        finally:
+            backend.close()
+    assert (tmp_path / "killed-once").exists()  # a worker really died during the campaign
+    assert (run.flown, run.errors) == (8, 0)
+    records = read_results(tmp_path / "dask" / "results.jsonl")
+    assert len(records) == 8 == len({r.key for r in records})  # every landing once, none twice
+    assert _comparable(tmp_path / "dask") == _comparable(tmp_path / "local")
