@@ -1,0 +1,24 @@
+"""`bench sitl --parts throughput`: the subprocess that flies landings with a given tree's code."""
+
+from pathlib import Path
+
+import pytest
+
+from benchmarks.bench_sitl import _fly_in_subprocess
+
+REPO = Path(__file__).resolve().parents[2]
+JOB = {"scenario": "calm", "method": "mpc-ne", "fidelity": "numeric", "seed": 10_000, "max_sim_s": 1.0}
+
+
+def test_a_tree_given_by_path_flies_the_same_landing_as_this_one() -> None:
+    (here,) = _fly_in_subprocess([JOB], None)
+    (there,) = _fly_in_subprocess([JOB], str(REPO))
+    assert here["job"] == JOB
+    assert here["cpu_s"] > 0.0
+    assert (here["outcome"], here["figures"]) == (there["outcome"], there["figures"])
+    assert float.fromhex(here["figures"][4]) == pytest.approx(1.0, abs=0.02)  # the simulated time
+
+
+def test_a_failing_landing_is_an_error_naming_the_tree() -> None:
+    with pytest.raises(RuntimeError, match=r"(?s)landings in this tree failed: .*fidelity must be one of"):
+        _fly_in_subprocess([{**JOB, "fidelity": "hologram"}], None)
