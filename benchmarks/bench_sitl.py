@@ -95,9 +95,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument(
         "--landing-fidelity",
+        nargs="+",
         choices=("fast", "render"),
-        default="fast",
-        help="fidelity of that landing (render: also the frame rendering and the detector)",
+        default=["fast"],
+        help="fidelity of that landing, one table each (render: also the frame rendering and the detector)",
     )
     p.set_defaults(func=_run)
 
@@ -217,6 +218,7 @@ def _component_targets(fidelity: str) -> list[tuple[str, str, object, str]]:
     """(label, owner of the code, object, attribute) of each timed component; a label starting with
     spaces is part of the row above it (times are inclusive)."""
     from companion.core.control import methods, mpc
+    from companion.core.mission import machine
     from companion.core.waves.estimator import WaveEstimator
     from sitl_sim import episode
     from sitl_sim.camera import SimCamera
@@ -233,6 +235,7 @@ def _component_targets(fidelity: str) -> list[tuple[str, str, object, str]]:
         ("physics step (world.advance)", "sitl", LockstepSim, "step"),
         ("  touchdown check", "sitl", SitlWorld, "_check_touchdown"),
         ("  camera capture", "sitl", SitlWorld, "_capture"),
+        *([("    pose noise", "sitl", SimCamera, "_noisy_pose")] if fidelity == "fast" else []),
         ("telemetry sample (uav_state)", "sitl", LockstepSim, "uav_state"),
         *(render if fidelity == "render" else []),
         ("capture-time interpolation", "vision", episode, "interpolate_uav_state"),
@@ -241,6 +244,7 @@ def _component_targets(fidelity: str) -> list[tuple[str, str, object, str]]:
         ("waves identify", "waves", WaveEstimator, "identify"),
         ("waves predict", "waves", WaveEstimator, "predict"),
         ("waves health", "waves", WaveEstimator, "health"),
+        ("mission step", "mission", machine, "step"),
         ("controller step (MPC)", "control", methods.LandingMethod, "step"),
         ("  z solve (solve_z)", "control", mpc, "solve_z"),
     ]
@@ -284,6 +288,7 @@ def landing_components(scenario: str, seed: int, max_sim_s: float, fidelity: str
         {
             "component": label.strip(),
             "part_of_above": label.startswith(" "),
+            "depth": (len(label) - len(label.lstrip())) // 2,
             "owner": owner,
             "calls": slots[label][0],
             "cpu_ms_per_sim_s": slots[label][1] / 1e6 / sim_s,
@@ -323,7 +328,7 @@ def _print_landing(r: dict[str, Any]) -> None:
         f"{'component (inclusive CPU)':<34}{'code':<9}{'calls':>7}{'ms/sim-s':>10}{'us/call':>9}{'share':>8}"
     )
     for c in r["components"]:
-        name = ("  " if c["part_of_above"] else "") + c["component"]
+        name = "  " * c["depth"] + c["component"]
         print(
             f"{name:<34}{c['owner']:<9}{c['calls']:>7}{c['cpu_ms_per_sim_s']:>10.2f}"
             f"{c['us_per_call']:>9.1f}{100.0 * c['cpu_ms_per_sim_s'] / total:>7.1f}%"
@@ -454,11 +459,15 @@ def _run(args: argparse.Namespace) -> int:
         targets.update(_realtime_part(args, results))
     if "landing" in parts:
         print()
-        landing = landing_components(
-            args.landing_scenario, args.landing_seed, args.landing_max_sim_s, args.landing_fidelity
-        )
-        results["landing_components"] = landing
-        _print_landing(landing)
+        tables = []
+        for fidelity in args.landing_fidelity:
+            landing = landing_components(
+                args.landing_scenario, args.landing_seed, args.landing_max_sim_s, fidelity
+            )
+            tables.append(landing)
+            _print_landing(landing)
+            print()
+        results["landing_components"] = tables[0] if len(tables) == 1 else tables
     if "throughput" in parts:
         print()
         results["throughput"] = throughput(
