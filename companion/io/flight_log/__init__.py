@@ -30,7 +30,8 @@ What it logs so that replay re-runs the mission and the controller (:func:`compa
 
 UavState, VelocitySetpoint, PadPoseInCamera, MpcSolution, MissionTransition, HealthReport
 (``wave_health_record(est.health(...))`` at ~1 Hz) and camera frames (``log_image``) are for the
-plots and for viewers (Foxglove, PlotJuggler).
+plots and for viewers (Foxglove, PlotJuggler). The writer adds the camera model (CameraInfo), the
+/tf frames of the drone and the deck, and :class:`FlightLogger` the process's text log (/rosout).
 """
 
 from companion.io.flight_log.convert import identification_record, wave_health_record
@@ -47,7 +48,9 @@ from companion.io.flight_log.reader import FlightLog, find_mcap, read_flight_log
 from companion.io.flight_log.records import (
     FRAME_EVENTS,
     HEALTH_LEVELS,
+    TEXT_LOG_LEVELS,
     CameraFrame,
+    CameraModel,
     ControlTick,
     CoreStart,
     FrameEvent,
@@ -60,6 +63,7 @@ from companion.io.flight_log.records import (
     MpcSolution,
     PredictionRecord,
     RunInfo,
+    TextLog,
     core_code_digest,
 )
 from companion.io.flight_log.writer import (
@@ -73,7 +77,9 @@ from companion.io.flight_log.writer import (
 __all__ = [
     "FRAME_EVENTS",
     "HEALTH_LEVELS",
+    "TEXT_LOG_LEVELS",
     "CameraFrame",
+    "CameraModel",
     "ControlTick",
     "CoreStart",
     "FlightLog",
@@ -96,6 +102,7 @@ __all__ = [
     "NotAZerotiltLogError",
     "PredictionRecord",
     "RunInfo",
+    "TextLog",
     "Topic",
     "build_typestore",
     "core_code_digest",

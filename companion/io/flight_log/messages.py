@@ -9,7 +9,8 @@ definitions and codec are derived from the record dataclasses (:mod:`.derive`, o
 :class:`~companion.io.flight_log.derive.MessageSpec` each in ``_SPECS``), the standard views are
 written by hand below.
 
-Topics (all stamps: ``round(t_s * 1e9) + epoch_offset_ns``):
+Topics (all stamps: ``round(t_s * 1e9) + epoch_offset_ns``; the run information is stamped at the
+run's start, so the log's timeline begins there):
 
 ======================================  ==========================================  ==================
 topic                                   type                                        frame
@@ -31,7 +32,10 @@ topic                                   type                                    
 /uav/pose                               geometry_msgs/msg/PoseStamped               ENU ("map") / FLU
 /setpoint/velocity                      geometry_msgs/msg/TwistStamped              ENU ("map")
 /camera/image/compressed                sensor_msgs/msg/CompressedImage (JPEG)      camera_optical
+/camera/camera_info                     sensor_msgs/msg/CameraInfo (start, images)  camera_optical
 /diagnostics                            diagnostic_msgs/msg/DiagnosticArray         -
+/tf                                     tf2_msgs/msg/TFMessage                      map -> base_link, deck
+/rosout                                 rcl_interfaces/msg/Log (the text log)       -
 ======================================  ==========================================  ==================
 
 The last three carry what :func:`companion.core.pipeline.tick` needs (the vehicle status, the
@@ -60,7 +64,9 @@ from companion.core.records import (
 from companion.io.flight_log.derive import MessageSpec, OwnCodec
 from companion.io.flight_log.records import (
     HEALTH_LEVELS,
+    TEXT_LOG_LEVELS,
     CameraFrame,
+    CameraModel,
     ControlTick,
     CoreStart,
     FrameEvent,
@@ -72,6 +78,7 @@ from companion.io.flight_log.records import (
     MpcSolution,
     PredictionRecord,
     RunInfo,
+    TextLog,
 )
 
 __all__ = [
@@ -106,16 +113,26 @@ class Topic:
     UAV_POSE = "/uav/pose"
     SETPOINT_VELOCITY = "/setpoint/velocity"
     CAMERA_IMAGE = "/camera/image/compressed"
+    CAMERA_INFO = "/camera/camera_info"
     DIAGNOSTICS = "/diagnostics"
+    TF = "/tf"
+    ROSOUT = "/rosout"
 
 
 FRAME_NED = "ned"
 FRAME_ENU = "map"
 FRAME_CAMERA = "camera_optical"
+FRAME_BODY = "base_link"
+FRAME_DECK = "deck"
 
 # One line per logged record with its own message: everything else about it is derived.
 _SPECS: tuple[MessageSpec, ...] = (
-    MessageSpec(record=RunInfo, name="RunInfo", topic=Topic.RUN_INFO, stamp=lambda r: 0.0),
+    MessageSpec(
+        record=RunInfo,
+        name="RunInfo",
+        topic=Topic.RUN_INFO,
+        stamp=lambda r: 0.0 if r.t_start_s is None else r.t_start_s,
+    ),
     MessageSpec(
         record=DeckObservation, name="DeckObservation", topic=Topic.DECK_OBSERVATION, frame_id=FRAME_NED
     ),
@@ -157,7 +174,10 @@ TOPIC_TYPES: dict[str, str] = {
     Topic.UAV_POSE: "geometry_msgs/msg/PoseStamped",
     Topic.SETPOINT_VELOCITY: "geometry_msgs/msg/TwistStamped",
     Topic.CAMERA_IMAGE: "sensor_msgs/msg/CompressedImage",
+    Topic.CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
     Topic.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    Topic.TF: "tf2_msgs/msg/TFMessage",
+    Topic.ROSOUT: "rcl_interfaces/msg/Log",
 }
 
 
@@ -262,6 +282,7 @@ class _Codec:
         return self.store.types[typename](**fields)
 
     def pose_stamped(self, t_s: float, pos_ned_m: Vec3, roll: float, pitch: float, yaw: float) -> Any:
+        """A PoseStamped in "map" (ENU/FLU) of a NED position and FRD attitude."""
         t = self.store.types
         px, py, pz = enu_from_ned(pos_ned_m)
         qx, qy, qz, qw = quat_enu_flu_from_euler_ned_frd(roll, pitch, yaw)
@@ -270,6 +291,20 @@ class _Codec:
             orientation=t["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
         )
         return t["geometry_msgs/msg/PoseStamped"](header=self.header(t_s, FRAME_ENU), pose=pose)
+
+    def tf(self, t_s: float, child: str, pos_ned_m: Vec3, roll: float, pitch: float, yaw: float) -> Any:
+        """A TFMessage with the one transform map -> ``child`` (ENU/FLU) of a NED/FRD pose."""
+        t = self.store.types
+        px, py, pz = enu_from_ned(pos_ned_m)
+        qx, qy, qz, qw = quat_enu_flu_from_euler_ned_frd(roll, pitch, yaw)
+        tr = t["geometry_msgs/msg/Transform"](
+            translation=t["geometry_msgs/msg/Vector3"](x=px, y=py, z=pz),
+            rotation=t["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+        )
+        stamped = t["geometry_msgs/msg/TransformStamped"](
+            header=self.header(t_s, FRAME_ENU), child_frame_id=child, transform=tr
+        )
+        return t["tf2_msgs/msg/TFMessage"](transforms=[stamped])
 
 
 Encoded = list[tuple[str, Any]]
@@ -292,14 +327,14 @@ def encode(codec: _Codec, record: LogRecord) -> Encoded:
 
 def _view_deck(c: _Codec, r: Any) -> Encoded:
     obs: DeckObservation = r
-    return [
-        (Topic.DECK_POSE, c.pose_stamped(obs.t_s, obs.pos_ned_m, obs.roll_rad, obs.pitch_rad, obs.yaw_rad))
-    ]
+    pose = (obs.t_s, obs.pos_ned_m, obs.roll_rad, obs.pitch_rad, obs.yaw_rad)
+    return [(Topic.DECK_POSE, c.pose_stamped(*pose)), (Topic.TF, c.tf(pose[0], FRAME_DECK, *pose[1:]))]
 
 
 def _view_uav(c: _Codec, r: Any) -> Encoded:
     s: UavState = r
-    return [(Topic.UAV_POSE, c.pose_stamped(s.t_s, s.pos_ned_m, s.roll_rad, s.pitch_rad, s.yaw_rad))]
+    pose = (s.t_s, s.pos_ned_m, s.roll_rad, s.pitch_rad, s.yaw_rad)
+    return [(Topic.UAV_POSE, c.pose_stamped(*pose)), (Topic.TF, c.tf(pose[0], FRAME_BODY, *pose[1:]))]
 
 
 def _view_setpoint(c: _Codec, r: Any) -> Encoded:
@@ -345,6 +380,51 @@ def _view_image(c: _Codec, r: Any) -> Encoded:
     return [(Topic.CAMERA_IMAGE, msg)]
 
 
+def _view_text(c: _Codec, r: Any) -> Encoded:
+    m: TextLog = r
+    ns = stamp_ns(m.t_s, c.epoch_offset_ns)
+    msg = c.msg(
+        "rcl_interfaces/msg/Log",
+        stamp=c.store.types["builtin_interfaces/msg/Time"](
+            sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000
+        ),
+        level=10 * (TEXT_LOG_LEVELS.index(m.level) + 1),
+        name=m.name,
+        msg=m.message,
+        file=m.file,
+        function=m.function,
+        line=max(0, min(m.line, 2**32 - 1)),
+    )
+    return [(Topic.ROSOUT, msg)]
+
+
+def _arr(values: Any) -> npt.NDArray[np.float64]:
+    return np.asarray(values, dtype=np.float64)
+
+
+def _view_camera(c: _Codec, r: Any) -> Encoded:
+    m: CameraModel = r
+    k = [m.fx_px, 0.0, m.cx_px, 0.0, m.fy_px, m.cy_px, 0.0, 0.0, 1.0]
+    p = [m.fx_px, 0.0, m.cx_px, 0.0, 0.0, m.fy_px, m.cy_px, 0.0, 0.0, 0.0, 1.0, 0.0]
+    t = c.store.types
+    msg = t["sensor_msgs/msg/CameraInfo"](
+        header=c.header(m.t_s, FRAME_CAMERA),
+        height=m.height_px,
+        width=m.width_px,
+        distortion_model="plumb_bob",
+        d=_arr(m.distortion),
+        k=_arr(k),
+        r=_arr([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
+        p=_arr(p),
+        binning_x=0,
+        binning_y=0,
+        roi=t["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+    )
+    return [(Topic.CAMERA_INFO, msg)]
+
+
 # The standard-type views, written by hand (frames converted NED/FRD -> ENU/FLU here).
 _VIEWS: dict[type, Callable[[_Codec, Any], Encoded]] = {
     DeckObservation: _view_deck,
@@ -352,12 +432,15 @@ _VIEWS: dict[type, Callable[[_Codec, Any], Encoded]] = {
     VelocitySetpoint: _view_setpoint,
     HealthReport: _view_health,
     CameraFrame: _view_image,
+    TextLog: _view_text,
+    CameraModel: _view_camera,
 }
 
 
 def decode(topic: str, msg: Any, epoch_offset_ns: int) -> list[LogRecord]:
-    """Our records from one message of a zerotilt log (standard view topics other than health and
-    images decode to nothing: their exact twins carry the same record)."""
+    """Our records from one message of a zerotilt log. Standard views other than health, images and
+    the text log decode to nothing: their exact twins (or, for CameraInfo and /tf, the run's config
+    and the pose records) carry the same."""
     own = _OWN_BY_TOPIC.get(topic)
     if own is not None:
         return [own.record(msg)]
@@ -392,7 +475,24 @@ def _dec_image(m: Any, epoch_offset_ns: int) -> list[LogRecord]:
     return [CameraFrame(t_s=_stamp_t(m.header, epoch_offset_ns), jpeg=data)]
 
 
+def _dec_text(m: Any, epoch_offset_ns: int) -> list[LogRecord]:
+    ns = int(m.stamp.sec) * 1_000_000_000 + int(m.stamp.nanosec)
+    index = min(len(TEXT_LOG_LEVELS) - 1, max(0, int(m.level) // 10 - 1))
+    return [
+        TextLog(
+            t_s=t_from_stamp_ns(ns, epoch_offset_ns),
+            level=TEXT_LOG_LEVELS[index],
+            name=str(m.name),
+            message=str(m.msg),
+            file=str(m.file),
+            function=str(m.function),
+            line=int(m.line),
+        )
+    ]
+
+
 _VIEW_DECODERS: dict[str, Callable[[Any, int], list[LogRecord]]] = {
     Topic.DIAGNOSTICS: _dec_health,
     Topic.CAMERA_IMAGE: _dec_image,
+    Topic.ROSOUT: _dec_text,
 }

@@ -24,7 +24,9 @@ from companion.core.records import (
 __all__ = [
     "FRAME_EVENTS",
     "HEALTH_LEVELS",
+    "TEXT_LOG_LEVELS",
     "CameraFrame",
+    "CameraModel",
     "ControlTick",
     "CoreStart",
     "FrameEvent",
@@ -37,6 +39,7 @@ __all__ = [
     "MpcSolution",
     "PredictionRecord",
     "RunInfo",
+    "TextLog",
     "core_code_digest",
 ]
 
@@ -231,13 +234,22 @@ class RunInfo:
     """What ran: software version, the effective config as TOML text, the command, the time base.
 
     Message stamps are ``round(t_s * 1e9) + epoch_offset_ns`` nanoseconds, so ``t_s`` (the process
-    clock) is recovered exactly enough and viewers still show wall dates.
+    clock) is recovered exactly enough and viewers still show wall dates. Plots, replay and the
+    landing report show seconds since ``t_start_s``.
     """
 
     software_version: str
     config_toml: str
     command: str
     epoch_offset_ns: int = 0
+    t_start_s: float | None = None
+    """The run's start on the process clock: the log's timeline begins here (its UNIX time is
+    ``round(t_start_s * 1e9) + epoch_offset_ns``). None: the writer takes the first record's time."""
+
+    @property
+    def start_unix_ns(self) -> int | None:
+        """The run's start in UNIX nanoseconds (None before it is known)."""
+        return None if self.t_start_s is None else round(self.t_start_s * 1e9) + self.epoch_offset_ns
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -324,6 +336,60 @@ class ControlTick:
         return (self.n_frames, self.n_observations, self.n_ident_started, self.n_ident_applied)
 
 
+# rcl_interfaces/Log severities (DEBUG=10 ... FATAL=50, as Python's logging levels).
+TEXT_LOG_LEVELS: tuple[str, ...] = ("debug", "info", "warn", "error", "fatal")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class TextLog:
+    """One line of the app's text log at ``t_s``: ``level`` in :data:`TEXT_LOG_LEVELS`, the logger's
+    ``name``, the message with its key=value fields, and where it was emitted."""
+
+    t_s: float
+    level: str
+    name: str
+    message: str
+    file: str = ""
+    function: str = ""
+    line: int = 0
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s")
+        if self.level not in TEXT_LOG_LEVELS:
+            raise RecordError(f"TextLog.level must be one of {TEXT_LOG_LEVELS}, got {self.level!r}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class CameraModel:
+    """The camera's pinhole model for the logged images at ``t_s`` (plumb-bob distortion)."""
+
+    t_s: float
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+    distortion: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        _finite(self, "t_s", "fx_px", "fy_px", "cx_px", "cy_px", "distortion")
+
+    def scaled(self, width_px: int, height_px: int) -> CameraModel:
+        """The same camera for images resized to ``width_px`` x ``height_px``."""
+        sx, sy = width_px / self.width_px, height_px / self.height_px
+        return CameraModel(
+            t_s=self.t_s,
+            width_px=width_px,
+            height_px=height_px,
+            fx_px=self.fx_px * sx,
+            fy_px=self.fy_px * sy,
+            cx_px=self.cx_px * sx,
+            cy_px=self.cy_px * sy,
+            distortion=self.distortion,
+        )
+
+
 LogRecord = (
     DeckObservation
     | UavState
@@ -340,4 +406,6 @@ LogRecord = (
     | CoreStart
     | FrameEvent
     | ControlTick
+    | TextLog
+    | CameraModel
 )

@@ -20,7 +20,7 @@ import struct
 import threading
 import time
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from types import MappingProxyType, TracebackType
@@ -44,13 +44,21 @@ from companion.io.flight_log.messages import (
     encode,
     stamp_ns,
 )
-from companion.io.flight_log.records import CameraFrame, LogRecord, RunInfo
+from companion.io.flight_log.records import (
+    TEXT_LOG_LEVELS,
+    CameraFrame,
+    CameraModel,
+    LogRecord,
+    RunInfo,
+    TextLog,
+)
 
 __all__ = ["FlightLogWriter", "FlightLogger", "LoggerStats", "epoch_offset_ns_now", "new_log_path"]
 
 _log = logging.getLogger(__name__)
 
 
+_EARLY_TEXT_MAX = 200  # text lines kept while waiting for the run to start
 _CHUNK_MAX_BYTES = 128 * 1024  # rosbags' own bound is 1 MiB; a smaller one bounds a crash's loss by size too
 
 
@@ -95,6 +103,41 @@ class _Rosbag2Writer(Writer):
         storage.flush_chunk(fsync=fsync)
 
 
+def _camera_of(info: RunInfo) -> CameraModel | None:
+    """The camera model of the run's config (None when the config does not parse: no CameraInfo)."""
+    from companion.config import ConfigError, loads_config
+
+    try:
+        cam = loads_config(info.config_toml).camera
+    except (ConfigError, ValueError, TypeError) as err:
+        _log.warning("flight log: no camera model from the run's config", extra={"error": str(err)})
+        return None
+    return CameraModel(
+        t_s=0.0,
+        width_px=cam.width_px,
+        height_px=cam.height_px,
+        fx_px=cam.fx_px,
+        fy_px=cam.fy_px,
+        cx_px=cam.cx_px,
+        cy_px=cam.cy_px,
+        distortion=tuple(cam.distortion),
+    )
+
+
+def _jpeg_size(jpeg: bytes) -> tuple[int, int] | None:
+    """(width, height) from a JPEG's start-of-frame header, None if there is none."""
+    i = 2
+    while i + 9 < len(jpeg):
+        if jpeg[i] != 0xFF:
+            return None
+        marker, length = jpeg[i + 1], struct.unpack(">H", jpeg[i + 2 : i + 4])[0]
+        if marker in (0xC0, 0xC1, 0xC2):
+            height, width = struct.unpack(">HH", jpeg[i + 5 : i + 9])
+            return (width, height) if width and height else None
+        i += 2 + length
+    return None
+
+
 def epoch_offset_ns_now(clock_now_s: float) -> int:
     """The offset that maps process time ``clock_now_s`` (read now) to wall-clock nanoseconds."""
     return time.time_ns() - round(clock_now_s * 1e9)
@@ -114,7 +157,9 @@ def new_log_path(directory: Path | str, command: str, *, now: datetime | None = 
 class FlightLogWriter:
     """Writes our records to one new rosbag2/MCAP log directory. One thread owns an instance.
 
-    The run information (version, effective config) is the first message and is flushed at once.
+    The run information (version, effective config, the run's start) is the first message,
+    stamped at the run's start (``run_info.t_start_s``, else the first record's time) and flushed at
+    once, with the camera model of the config (CameraInfo) beside it.
     """
 
     def __init__(
@@ -144,19 +189,57 @@ class FlightLogWriter:
         except (OSError, WriterError) as err:
             raise LogWriteError(f"{self.path}: cannot create flight log: {err}") from err
         self._open = True
-        self.write(run_info)
-        self.flush()
+        self._camera = _camera_of(run_info)
+        self._pending: RunInfo | None = run_info
+        self._early_text: list[TextLog] = []
+        self.run_info = run_info
+        if run_info.t_start_s is not None:
+            self._start(run_info.t_start_s)
 
     @property
     def mcap_path(self) -> Path:
         """The MCAP file inside the log directory."""
         return self.path / f"{self.path.name}.mcap"
 
+    def _start(self, t_start_s: float) -> None:
+        """Write the run information stamped at the run's start (and the camera model), flush."""
+        info = self._pending
+        if info is None:
+            return
+        self._pending = None
+        self.run_info = replace(info, t_start_s=t_start_s)
+        start_ns = self.run_info.start_unix_ns
+        self._bag.set_custom_data("zerotilt.start_unix_ns", str(start_ns))
+        self._write(self.run_info, t_start_s)
+        if self._camera is not None:
+            self._write(replace(self._camera, t_s=t_start_s), t_start_s)
+        self.flush()
+
     def write(self, record: LogRecord) -> None:
-        """Encode and append ``record`` (its exact topic and its standard-type view, if any)."""
+        """Encode and append ``record`` (its exact topic and its standard-type view, if any).
+
+        The first record also starts the run (the run information is written first, stamped at
+        its time) when the run information did not say when the run started."""
         if not self._open:
             raise LogWriteError(f"{self.path}: log is closed")
-        t_s = 0.0 if isinstance(record, RunInfo) else record.t_s
+        if isinstance(record, RunInfo):
+            raise LogWriteError(f"{self.path}: the run information is given once, when the log is opened")
+        if self._pending is not None:
+            if isinstance(record, TextLog):  # text lines do not start the run: they wait for it
+                if len(self._early_text) < _EARLY_TEXT_MAX:
+                    self._early_text.append(record)
+                return
+            self._start(record.t_s)
+            for line in self._early_text:
+                self._write(line, line.t_s)
+            self._early_text.clear()
+        self._write(record, record.t_s)
+        if isinstance(record, CameraFrame) and self._camera is not None:
+            size = _jpeg_size(record.jpeg)
+            if size is not None:
+                self._write(replace(self._camera.scaled(*size), t_s=record.t_s), record.t_s)
+
+    def _write(self, record: LogRecord, t_s: float) -> None:
         ts_ns = stamp_ns(t_s, self._codec.epoch_offset_ns)
         try:
             for topic, msg in encode(self._codec, record):
@@ -181,6 +264,8 @@ class FlightLogWriter:
         """Write the MCAP summary and footer and ``metadata.yaml``. Idempotent."""
         if not self._open:
             return
+        if self._pending is not None:  # no record at all: the run information alone
+            self._start(0.0)
         self._open = False
         try:
             self._bag.close()
@@ -217,6 +302,41 @@ class _Image:
 
 _STOP = object()
 
+# LogRecord attributes that are not a call's key=value fields (``extra=``).
+_STANDARD_ATTRS = frozenset(vars(logging.LogRecord("", 0, "", 0, "", None, None))) | {"message", "asctime"}
+
+
+class _TextLogHandler(logging.Handler):
+    """Puts the process's text log into the flight log (``/rosout``): each line with its key=value
+    fields, timed on the process clock through the log's epoch offset. Never blocks (the logger's
+    queue); the flight log's own lines stay out (they would feed back while it drains)."""
+
+    def __init__(self, logger: FlightLogger, epoch_offset_ns: int, level: int) -> None:
+        super().__init__(level)
+        self._logger = logger
+        self._offset_ns = epoch_offset_ns
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.name.startswith(__package__ or "companion.io.flight_log"):
+            return
+        try:
+            fields = " ".join(f"{k}={v}" for k, v in vars(record).items() if k not in _STANDARD_ATTRS)
+            text = record.getMessage() + (f" {fields}" if fields else "")
+            index = min(len(TEXT_LOG_LEVELS) - 1, max(0, record.levelno // 10 - 1))
+            self._logger.log(
+                TextLog(
+                    t_s=(round(record.created * 1e9) - self._offset_ns) / 1e9,
+                    level=TEXT_LOG_LEVELS[index],
+                    name=record.name,
+                    message=text,
+                    file=record.pathname,
+                    function=record.funcName or "",
+                    line=record.lineno,
+                )
+            )
+        except Exception:  # a logging handler must never raise into the code that logged
+            self.handleError(record)
+
 
 class FlightLogger:
     """Non-blocking flight logging for the asyncio app: a bounded queue and one writer thread.
@@ -227,7 +347,14 @@ class FlightLogger:
     A write error is logged once; the logger then drops further records and counts them.
     """
 
-    def __init__(self, path: Path | str, *, run_info: RunInfo, cfg: LogsConfig) -> None:
+    def __init__(
+        self,
+        path: Path | str,
+        *,
+        run_info: RunInfo,
+        cfg: LogsConfig,
+        text_log_level: int | None = logging.INFO,
+    ) -> None:
         self._cfg = cfg
         self._writer = FlightLogWriter(path, run_info=run_info, compression=cfg.compression, fsync=cfg.fsync)
         self.path = self._writer.path
@@ -240,6 +367,10 @@ class FlightLogger:
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="flight-log-writer", daemon=True)
         self._thread.start()
+        self._text: _TextLogHandler | None = None
+        if text_log_level is not None:
+            self._text = _TextLogHandler(self, run_info.epoch_offset_ns, text_log_level)
+            logging.getLogger().addHandler(self._text)
         _log.info("flight log opened", extra={"path": str(self.path)})
 
     def log(self, record: LogRecord) -> bool:
@@ -330,6 +461,8 @@ class FlightLogger:
 
     def close(self, timeout_s: float = 10.0) -> LoggerStats:
         """Drain the queue, finalise the log, stop the thread. Blocking: in async code use :meth:`aclose`."""
+        if self._text is not None:
+            logging.getLogger().removeHandler(self._text)
         with self._lock:
             if not self._closed:
                 self._closed = True

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -241,7 +242,7 @@ def test_round_trip_every_record_kind(tmp_path: Path) -> None:
     log = read_flight_log(tmp_path / "log")
     assert log.complete
     assert log.problems == ()
-    assert log.run_info == run_info()
+    assert log.run_info == replace(run_info(), t_start_s=12.5)  # the first record's time
     assert len(log.records) == len(records)
     mismatched = [(a, b) for a, b in zip(records, log.records, strict=True) if not same(a, b)]
     assert mismatched == []
