@@ -43,6 +43,7 @@ from companion.core.pipeline import (
     tick,
 )
 from companion.core.records import DeckObservation, DeckPrediction, UavState
+from companion.core.touchdown import landing_gate_s
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import TrackState, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
@@ -315,9 +316,8 @@ class _Episode:
 
 
 def _first_gate_s(transitions: list[Transition]) -> float | None:
-    """When the landing gate first opened (the first entry into LAND): the paper's "time from the
-    FFT threshold" counts from there, whatever aborts and retries followed."""
-    return next((t.t_s for t in transitions if t.to_state is MissionState.LAND), None)
+    """The landing gate as :mod:`companion.core.touchdown` defines it (the first entry into LAND)."""
+    return landing_gate_s((t.t_s, t.to_state.value) for t in transitions)
 
 
 def _trail(transitions: list[Transition], last: int = 4) -> str:

@@ -36,8 +36,18 @@ import numpy as np
 
 from companion.config.loader import dump_toml, load_config
 from companion.config.model import Config
+from companion.core.touchdown import Touchdown, TouchdownSource
 
-__all__ = ["LandingReport", "SimOptions", "format_report", "run_sim", "sim_configs"]
+__all__ = [
+    "LandingReport",
+    "SimOptions",
+    "format_report",
+    "keep_truth_with_log",
+    "merge_report",
+    "run_sim",
+    "sim_configs",
+    "sitl_truth",
+]
 
 _log = logging.getLogger(__name__)
 _SITL_STOP_TIMEOUT_S = 10.0
@@ -69,6 +79,8 @@ class LandingReport:
     mpc_ms: dict[str, float | None]
     log: str | None
     mpc_cpu_ms: dict[str, float | None] = dataclasses.field(default_factory=dict)
+    touchdown_source: str | None = None
+    """Where the touchdown figures come from (:class:`~companion.core.touchdown.TouchdownSource`)."""
     mission_state: str
     wall_time_s: float
     detail: str
@@ -84,6 +96,7 @@ class LandingReport:
             "rel_vz_m_s": self.rel_vz_m_s,
             "offset_m": self.offset_m,
             "gate_to_touchdown_s": self.gate_to_touchdown_s,
+            "touchdown_source": self.touchdown_source,
             "attempts": self.attempts,
             "aborts": self.aborts,
             "setpoint_interval_ms": self.setpoint_interval_ms,
@@ -186,12 +199,19 @@ def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: floa
     td = touches[0]
     outcome = "missed" if td["surface"] != "pad" else str(td["outcome"])
     gate = app.get("land_gate_boot_s")
+    touch = Touchdown(
+        t_s=float(td["t_s"]),
+        deck_tilt_rad=float(td["deck_tilt_rad"]),
+        source=TouchdownSource.SIMULATOR,
+        gate_t_s=None if gate is None else float(gate),
+    )
     return LandingReport(
         outcome=outcome,
-        tilt_deg=math.degrees(float(td["deck_tilt_rad"])),
+        tilt_deg=touch.tilt_deg,
         rel_vz_m_s=float(td["rel_normal_speed_m_s"]),
         offset_m=float(td["lateral_offset_m"]),
-        gate_to_touchdown_s=None if gate is None else float(td["t_s"]) - float(gate),
+        gate_to_touchdown_s=touch.gate_to_touchdown_s,
+        touchdown_source=touch.source.value,
         detail=f"touched {td['surface']} at t={float(td['t_s']):.1f} s; mission ended in {mission_state}",
         **common,
     )
@@ -206,7 +226,8 @@ def format_report(r: LandingReport) -> str:
     iv, mpc, cpu = r.setpoint_interval_ms, r.mpc_ms, r.mpc_cpu_ms
     lines = [
         f"outcome                {r.outcome}{'' if r.safe else '  (NOT a safe landing)'}",
-        f"deck tilt at touchdown {num(r.tilt_deg, '.2f')} deg",
+        f"deck tilt at touchdown {num(r.tilt_deg, '.2f')} deg"
+        + (f"  ({r.touchdown_source})" if r.touchdown_source else ""),
         f"relative vz            {num(r.rel_vz_m_s, '.2f')} m/s",
         f"lateral offset         {num(r.offset_m, '.2f')} m",
         f"gate to touchdown      {num(r.gate_to_touchdown_s, '.1f')} s",
@@ -274,7 +295,28 @@ async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None)
             await _stop_process(companion, "companion")
             await _stop_process(sitl, "sitl")
         wall_s = time.monotonic() - t0
-        return merge_report(_truth_of(truth_json), _report_of(app_json), wall_s)
+        truth, app = _truth_of(truth_json), _report_of(app_json)
+        keep_truth_with_log(truth, app)
+        return merge_report(truth, app, wall_s)
+
+
+def _boot_offset_s(app: dict[str, Any]) -> float | None:
+    """``t_companion - t_boot`` as the companion's report used it (from its landing gate's two times)."""
+    gate, gate_boot = app.get("land_gate_s"), app.get("land_gate_boot_s")
+    return None if gate is None or gate_boot is None else float(gate) - float(gate_boot)
+
+
+def keep_truth_with_log(truth: dict[str, Any], app: dict[str, Any] | None) -> None:
+    """The SITL's touchdowns into the companion's log directory, for replay (one touchdown)."""
+    log = (app or {}).get("log")
+    if not log or not Path(log).is_dir():
+        return
+    from companion.io.flight_log.sim_truth import write_sim_truth
+
+    try:
+        write_sim_truth(Path(log), truth.get("touchdowns", []), _boot_offset_s(app or {}))
+    except OSError as err:
+        _log.warning("could not keep the simulator truth with the log", extra={"log": log, "error": str(err)})
 
 
 # -- the SITL child -------------------------------------------------------------------------------
@@ -287,21 +329,25 @@ async def _sitl_child(cfg: Config) -> dict[str, Any]:
         loop.add_signal_handler(sig, stop.set)
     async with RealtimeSitl(cfg) as sitl:
         await sitl.run(stop)
-        world = sitl.world
-        return {
-            "t_s": world.t_s,
-            "touchdowns": [
-                {
-                    "t_s": td.t_s,
-                    "surface": td.surface.value,
-                    "outcome": td.outcome.value,
-                    "deck_tilt_rad": td.deck_tilt_rad,
-                    "rel_normal_speed_m_s": td.rel_normal_speed_m_s,
-                    "lateral_offset_m": td.lateral_offset_m,
-                }
-                for td in world.touchdowns
-            ],
-        }
+        return sitl_truth(sitl.world)
+
+
+def sitl_truth(world: Any) -> dict[str, Any]:
+    """The SITL world's truth as the SITL child writes it (``--truth-json``): time and touchdowns."""
+    return {
+        "t_s": world.t_s,
+        "touchdowns": [
+            {
+                "t_s": td.t_s,
+                "surface": td.surface.value,
+                "outcome": td.outcome.value,
+                "deck_tilt_rad": td.deck_tilt_rad,
+                "rel_normal_speed_m_s": td.rel_normal_speed_m_s,
+                "lateral_offset_m": td.lateral_offset_m,
+            }
+            for td in world.touchdowns
+        ],
+    }
 
 
 def _child_main(argv: list[str]) -> int:

@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.records import DeckObservation, DeckPrediction
+from companion.core.touchdown import TOUCHDOWN_STATE, deck_tilt_rad, landing_gate_s
 from companion.io.flight_log import MissionTransition
 
 __all__ = [
@@ -68,8 +69,8 @@ def observed_series(observations: Sequence[DeckObservation]) -> ObservedSeries:
 
 
 def tilt_rad(roll_rad: FloatArray, pitch_rad: FloatArray) -> FloatArray:
-    """Angle between the deck normal and the vertical: arccos(cos roll * cos pitch)."""
-    return np.asarray(np.arccos(np.clip(np.cos(roll_rad) * np.cos(pitch_rad), -1.0, 1.0)), dtype=np.float64)
+    """Angle between the deck normal and the vertical (:func:`companion.core.touchdown.deck_tilt_rad`)."""
+    return deck_tilt_rad(roll_rad, pitch_rad)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -168,11 +169,8 @@ def gate_times(transitions: Sequence[MissionTransition]) -> list[float]:
 
 
 def mission_times(transitions: Sequence[MissionTransition]) -> tuple[float | None, float | None]:
-    """(gate, touchdown): the first entry into a :data:`TOUCHDOWN_STATES` state, and the landing gate
-    that led to it (the last gate entry before touchdown; without touchdown, the first gate)."""
-    touchdown = next((tr.t_s for tr in transitions if tr.to_state.lower() in TOUCHDOWN_STATES), None)
-    gates = gate_times(transitions)
-    if touchdown is not None:
-        before = [g for g in gates if g <= touchdown]
-        return (before[-1] if before else None), touchdown
-    return (gates[0] if gates else None), None
+    """(landing gate, touchdown) as :mod:`companion.core.touchdown` defines them: the first entry
+    into LAND and the first entry into TOUCHDOWN."""
+    pairs = [(tr.t_s, tr.to_state) for tr in transitions]
+    touchdown = next((t for t, state in pairs if state.lower() == TOUCHDOWN_STATE), None)
+    return landing_gate_s(pairs), touchdown

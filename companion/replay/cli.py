@@ -126,6 +126,13 @@ def _main(args: argparse.Namespace) -> int:
             f"recorded predictions: {rec['n_compared']}/{rec['n_recorded']} compared, "
             f"max |diff| {rec['max_abs_diff']}, {verdict}"
         )
+    m = s["mission"]
+    if m["tilt_at_touchdown_deg"] is not None:
+        gate = m["gate_to_touchdown_s"]
+        print(
+            f"deck tilt at touchdown {m['tilt_at_touchdown_deg']:.2f} deg, gate to touchdown "
+            f"{'-' if gate is None else format(gate, '.1f')} s  ({m['touchdown_source']})"
+        )
     _print_decisions(s["decisions"])
     print(f"wrote {', '.join(str(f) for f in outcome.files)}")
     return 0

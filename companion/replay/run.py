@@ -12,22 +12,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from companion import __version__
 from companion.config import Config, ConfigError, load_config, loads_config
 from companion.core.control.errors import ControlError
 from companion.core.control.methods import METHOD_NAMES
 from companion.core.pipeline import make_core
+from companion.core.touchdown import Touchdown, landing_gate_s, touchdown_from_estimator
 from companion.core.waves import ESTIMATOR_METHODS, WavesError, make_estimator
 from companion.io.flight_log import IdentificationStarted, core_code_digest
+from companion.io.flight_log.sim_truth import read_sim_touchdown
 from companion.replay.analysis import (
     FIG_HORIZONS_S,
     gate_times,
     horizon_scores,
     mission_times,
     observed_series,
-    tilt_rad,
 )
 from companion.replay.decisions import (
     DecisionReplay,
@@ -305,23 +304,27 @@ def _changed_core_sections(cfg: Config, recorded: Config | None) -> list[str]:
     return [name for name in _CORE_SECTIONS if getattr(cfg, name) != getattr(recorded, name)]
 
 
-def _first_entry(pairs: list[tuple[float, str]], state: str) -> float | None:
-    return next((t for t, to in pairs if to == state), None)
-
-
 def _landing(pairs: list[tuple[float, str]], observed: Any) -> dict[str, Any]:
-    """Landing gate (the first entry into LAND) and touchdown (the first entry into TOUCHDOWN)."""
-    gate, touch = _first_entry(pairs, "land"), _first_entry(pairs, "touchdown")
-    tilt = None
-    if touch is not None and observed.t_s.size:
-        series = tilt_rad(observed.roll_rad, observed.pitch_rad)
-        tilt = float(np.degrees(np.interp(touch, observed.t_s, series)))
+    """Landing gate and touchdown of one mission run, from the estimator's view
+    (:func:`companion.core.touchdown.touchdown_from_estimator`)."""
+    td = touchdown_from_estimator(pairs, observed.t_s, observed.roll_rad, observed.pitch_rad)
     return {
-        "gate_t_s": gate,
-        "touchdown_t_s": touch,
-        "gate_to_touchdown_s": None if gate is None or touch is None else touch - gate,
-        "tilt_at_touchdown_deg": tilt,
+        "gate_t_s": landing_gate_s(pairs),
+        "touchdown_t_s": None if td is None else td.t_s,
+        "gate_to_touchdown_s": None if td is None else td.gate_to_touchdown_s,
+        "tilt_at_touchdown_deg": None if td is None else td.tilt_deg,
+        "touchdown_source": None if td is None else td.source.value,
     }
+
+
+def _touchdown(inp: ReplayInput, observed: Any, problems: list[str]) -> Touchdown | None:
+    """The log's touchdown: the simulator's truth kept beside the log when there is one, else the
+    estimator's view (one definition with the landing report: :mod:`companion.core.touchdown`)."""
+    pairs = [(t.t_s, t.to_state) for t in inp.transitions]
+    truth, why = read_sim_touchdown(Path(inp.path), landing_gate_s(pairs))
+    if why is not None:
+        problems.append(why)
+    return truth or touchdown_from_estimator(pairs, observed.t_s, observed.roll_rad, observed.pitch_rad)
 
 
 def _decisions_figures(inp: ReplayInput, res: DecisionReplay, observed: Any) -> dict[str, Any]:
@@ -419,11 +422,8 @@ def _summary(
     fig = [s.figures() for s in horizon_scores(replayed, observed, FIG_HORIZONS_S)]
     fig_rec = [s.figures() for s in horizon_scores(recorded, observed, FIG_HORIZONS_S)] if recorded else None
     n_cmp, worst = max_recorded_difference(result)
-    gate, touchdown = mission_times(inp.transitions)
-    tilt_td = None
-    if touchdown is not None and observed.t_s.size:
-        tilt = tilt_rad(observed.roll_rad, observed.pitch_rad)
-        tilt_td = float(np.degrees(np.interp(touchdown, observed.t_s, tilt)))
+    gate, _ = mission_times(inp.transitions)
+    td = _touchdown(inp, observed, problems)
     h = result.final_health
     return {
         "log": str(inp.path),
@@ -468,9 +468,10 @@ def _summary(
         "mission": {
             "gate_t_s": gate,
             "gate_times_s": gate_times(inp.transitions),
-            "touchdown_t_s": touchdown,
-            "gate_to_touchdown_s": None if gate is None or touchdown is None else touchdown - gate,
-            "tilt_at_touchdown_deg": tilt_td,
+            "touchdown_t_s": None if td is None else td.t_s,
+            "gate_to_touchdown_s": None if td is None else td.gate_to_touchdown_s,
+            "tilt_at_touchdown_deg": None if td is None else td.tilt_deg,
+            "touchdown_source": None if td is None else td.source.value,
             "transitions": [
                 {"t_s": t.t_s, "from": t.from_state, "to": t.to_state, "reason": t.reason}
                 for t in inp.transitions

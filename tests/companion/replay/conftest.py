@@ -160,13 +160,14 @@ class AppFlight:
 
     log: Path
     report: Any
+    truth: dict[str, Any]
 
 
 async def _fly_app(log_dir: Path, max_wall_s: float) -> AppFlight:
     import asyncio
 
     from companion.app import CompanionApp
-    from companion.launch.simulate import SimOptions, sim_configs
+    from companion.launch.simulate import SimOptions, keep_truth_with_log, sim_configs, sitl_truth
     from sitl_sim.realtime import RealtimeSitl
 
     cfg, _ = sim_configs(Config(), SimOptions(scenario="calm", wind_m_s=1.0, seed=3, camera="pose"))
@@ -190,7 +191,9 @@ async def _fly_app(log_dir: Path, max_wall_s: float) -> AppFlight:
         await sitl.close()
     if report.log is None:
         raise RuntimeError(f"the app wrote no flight log: {report}")
-    return AppFlight(log=Path(report.log), report=report)
+    truth = sitl_truth(sitl.world)
+    keep_truth_with_log(truth, report.to_json())  # as `zerotilt sim` does
+    return AppFlight(log=Path(report.log), report=report, truth=truth)
 
 
 @pytest.fixture(scope="session")

@@ -93,5 +93,5 @@ def test_tilt_and_mission_times() -> None:
         MissionTransition(t_s=20.0, from_state="gather", to_state="land"),
         MissionTransition(t_s=26.0, from_state="land", to_state="touchdown"),
     ]
-    assert mission_times(transitions) == (20.0, 26.0)
+    assert mission_times(transitions) == (10.0, 26.0)  # the gate's first opening, as the report counts
     assert mission_times(transitions[:2]) == (10.0, None)

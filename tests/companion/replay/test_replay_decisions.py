@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -375,3 +376,28 @@ def test_another_estimator_tuning_identifies_on_its_own_schedule(app_flight: Any
     # identifying every 2.5 s instead of 5 s: more identifications over the same flight
     recorded = sum(isinstance(r, Identification) for r in read_flight_log(app_flight.log).records)
     assert d["n_identifications"] > recorded
+
+
+def test_report_and_replay_give_the_same_touchdown_on_the_same_log(app_flight: Any, tmp_path: Path) -> None:
+    """One definition (companion.core.touchdown): the landing report of `zerotilt sim` and replay of
+    its log agree, from the simulator's truth kept beside the log; without it replay says it used
+    the estimator's view instead."""
+    from companion.launch.simulate import merge_report
+
+    report = merge_report(app_flight.truth, app_flight.report.to_json(), wall_s=0.0)
+    assert report.tilt_deg is not None
+    assert report.gate_to_touchdown_s is not None
+    m = replay(ReplayOptions(log=app_flight.log, out_dir=tmp_path / "a", plots=False)).summary["mission"]
+    assert m["touchdown_source"] == report.touchdown_source == "simulator truth"
+    assert abs(m["tilt_at_touchdown_deg"] - report.tilt_deg) < 0.1
+    assert abs(m["gate_to_touchdown_s"] - report.gate_to_touchdown_s) < 0.1
+
+    bare = tmp_path / "bare"
+    shutil.copytree(app_flight.log, bare)
+    (bare / "sim_truth.json").unlink()
+    m = replay(ReplayOptions(log=bare, out_dir=tmp_path / "b", plots=False)).summary["mission"]
+    assert m["touchdown_source"].startswith("estimator")
+    contact_s = (
+        app_flight.report.land_gate_s + report.gate_to_touchdown_s
+    )  # the truth, on the companion clock
+    assert contact_s <= m["touchdown_t_s"] < contact_s + 3.0  # the autopilot reports contact after it happens
