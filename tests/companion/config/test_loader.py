@@ -45,7 +45,7 @@ def test_default_toml_is_exactly_the_schema_defaults() -> None:
 
 def test_nuc_config_overrides_only_what_it_names() -> None:
     cfg = load_config(CONFIGS / "nuc.toml")
-    assert cfg.link.url == "serial:/dev/ttyACM0:921600"
+    assert cfg.link.url.startswith("serial:/dev/serial/by-id/")  # a stable name, not ttyACM0/ttyUSB0
     assert cfg.logging.json_lines is True
     assert cfg.waves == Config().waves
 
