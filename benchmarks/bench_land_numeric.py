@@ -39,7 +39,7 @@ from companion.core.control.anchor import plan_anchored_state
 from companion.core.control.methods import METHOD_NAMES, LandingMethod, make_method
 from companion.core.control.records import ControlReference, PredictedTrajectory
 from companion.core.records import DeckPrediction, UavState
-from sitl_sim.seas import DeckMotion, make_deck_motion
+from sitl_sim.seas import AnyDeck, make_deck_motion
 
 __all__ = ["LandingResult", "fly_landing", "register"]
 
@@ -66,7 +66,7 @@ class LandingResult:
     step_times_s: tuple[float, ...]
 
 
-def _prediction(deck: DeckMotion, t_s: float, horizon_s: float) -> DeckPrediction:
+def _prediction(deck: AnyDeck, t_s: float, horizon_s: float) -> DeckPrediction:
     dt = SHORT_PREDICTION_DT_S if horizon_s <= 5.0 else LONG_PREDICTION_DT_S
     n = math.ceil(horizon_s / dt) + 2
     times = t_s + dt * np.arange(n)
@@ -75,7 +75,7 @@ def _prediction(deck: DeckMotion, t_s: float, horizon_s: float) -> DeckPredictio
 
 
 def fly_landing(
-    method: LandingMethod, deck: DeckMotion, seed: int, timeout_s: float, cfg: ControlConfig
+    method: LandingMethod, deck: AnyDeck, seed: int, timeout_s: float, cfg: ControlConfig
 ) -> LandingResult:
     """Fly one landing of ``method`` onto ``deck`` from 3 m above the pad; lockstep simulated time."""
     rng = np.random.default_rng([seed, 4242])

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.records import DeckObservation
-from sitl_sim.seas import DeckMotion, SeaError
+from sitl_sim.seas import AnyDeck, SeaError
 
 __all__ = [
     "OBSERVATION_MODELS",
@@ -112,7 +112,7 @@ class ObservationStream:
 
 
 def observe(
-    motion: DeckMotion,
+    motion: AnyDeck,
     model: ObservationModel,
     *,
     t_start_s: float,

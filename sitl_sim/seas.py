@@ -1,9 +1,9 @@
 """Truth-side deck motion: roll, pitch and heave of the landing deck as functions of time.
 
-Every scenario is a sum of sinusoidal components per axis (paper eq. 1 is the model the companion
-assumes; ``irregular`` breaks it on purpose with hundreds of components drawn from a continuous
-spectrum). Scenarios are seeded and reproducible: the same ``(scenario, seed)`` gives the same
-motion on every machine.
+Every generated scenario is a sum of sinusoidal components per axis (paper eq. 1 is the model the
+companion assumes; ``irregular``, ``rough`` and ``swell`` break it on purpose with hundreds of
+components drawn from a continuous spectrum). Scenarios are seeded and reproducible: the same
+``(scenario, seed)`` gives the same motion on every machine.
 
 Scenarios
 ---------
@@ -24,6 +24,34 @@ Scenarios
     sampled with 240 components at random frequencies, filtered through a second-order roll, pitch
     and heave response of a small boat at a random heading. No finite set of a few sinusoids
     describes it.
+``rough``
+    Sea state 6 (:mod:`sitl_sim.spectra`): a directional JONSWAP sea (Hs 5-6 m, Tp 6-8 s,
+    gamma 1-3.3, i.e. Pierson-Moskowitz to JONSWAP, cos-2s spreading with s 2-6), 1040 components,
+    met by an 8-12 m boat at 1-4 m/s in bow-quartering seas (25-60 deg off head seas): encounter
+    frequencies, roll/pitch/heave through the closed-form RAOs (roll resonance 5-8 s, pitch 4-6 s),
+    the pad 0.3 L aft. A continuous spectrum, as rough as ``harsh``.
+``swell``
+    Two wave systems from different directions: a swell (Hs 3-4.5 m, Tp 10-13 s, gamma 5-7,
+    narrow spreading) and a wind sea (Hs 3-4.5 m, Tp 5-6.5 s), through the same boat model: an
+    encounter spectrum with two peaks (plain in heave, 37-58 % of it below 0.11 Hz; in roll and
+    pitch, which follow the wave slope, the swell is the smaller peak).
+``trace:FILE``
+    A recorded deck (:mod:`sitl_sim.trace`): a CSV or a pose topic of an MCAP / ROS bag, resampled
+    smoothly; see :func:`make_deck_motion`.
+
+Tilt statistics (30 seeds x 600 s each, sampled every 0.2 s; tilt = arccos(cos roll cos pitch);
+``tests/sitl_sim/test_seas.py`` checks ``harsh`` and ``rough``):
+
+============  ========  =========  =========  =======  ========  ========  ===================
+scenario      roll std  pitch std  heave std  <= 5 deg  <= 10 deg  <= 15 deg  <= 10 deg per seed
+============  ========  =========  =========  =======  ========  ========  ===================
+calm          0.029     0.017      0.04 m     100 %    100 %     100 %     100 %
+paper-gazebo  0.278     0.200      0.12 m     6.0 %    21.1 %    41.4 %    13-27 %
+harsh         0.283     0.283      0.40 m     3.8 %    14.6 %    30.8 %    11-18 %
+irregular     0.094     0.050      0.50 m     55.5 %   90.7 %    98.7 %    78-99 %
+rough         0.273     0.235      1.40 m     6.5 %    22.8 %    43.2 %    14-47 %
+swell         0.185     0.169      1.32 m     13.7 %   42.4 %    67.5 %    19-73 %
+============  ========  =========  =========  =======  ========  ========  ===================
 
 Heave is ``z_ned_m`` (down positive), the deck's vertical displacement about ``z_mean_ned_m``.
 """
@@ -36,8 +64,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from sitl_sim.spectra import BoatResponse, WaveSystem, deck_components, jonswap_spectrum, wave_components
+from sitl_sim.trace import TraceDeck, TraceError, load_trace
+
 __all__ = [
     "SCENARIOS",
+    "TRACE_PREFIX",
+    "AnyDeck",
     "DeckMotion",
     "SeaError",
     "SineModes",
@@ -46,8 +79,9 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-SCENARIOS: tuple[str, ...] = ("calm", "paper-gazebo", "harsh", "irregular")
+SCENARIOS: tuple[str, ...] = ("calm", "paper-gazebo", "harsh", "irregular", "rough", "swell")
 
+TRACE_PREFIX = "trace:"
 _GRAVITY_M_S2 = 9.81
 _TWO_PI = 2.0 * math.pi
 
@@ -259,20 +293,6 @@ def _harsh(seed: int) -> DeckMotion:
     return DeckMotion(scenario="harsh", seed=seed, roll=roll, pitch=pitch, heave=heave)
 
 
-def jonswap_spectrum(omega_rad_s: FloatArray, hs_m: float, tp_s: float, gamma: float = 3.3) -> FloatArray:
-    """JONSWAP wave-elevation spectrum S(omega) in m^2 s/rad (DNV-RP-C205 form).
-
-    ``S = A_g * 5/16 Hs^2 wp^4 w^-5 exp(-5/4 (w/wp)^-4) gamma^exp(-(w-wp)^2 / (2 s^2 wp^2))``,
-    with ``s = 0.07`` below the peak, ``0.09`` above and ``A_g = 1 - 0.287 ln(gamma)``.
-    """
-    w = np.asarray(omega_rad_s, dtype=np.float64)
-    wp = _TWO_PI / tp_s
-    sigma = np.where(w <= wp, 0.07, 0.09)
-    pm = 5.0 / 16.0 * hs_m**2 * wp**4 * w**-5.0 * np.exp(-1.25 * (w / wp) ** -4.0)
-    peak = gamma ** np.exp(-((w - wp) ** 2) / (2.0 * sigma**2 * wp**2))
-    return np.asarray((1.0 - 0.287 * math.log(gamma)) * pm * peak, dtype=np.float64)
-
-
 def _second_order(omega: FloatArray, omega_n: float, zeta: float) -> npt.NDArray[np.complex128]:
     r = omega / omega_n
     return np.asarray(1.0 / (1.0 - r**2 + 2j * zeta * r), dtype=np.complex128)
@@ -312,16 +332,108 @@ def _irregular(seed: int) -> DeckMotion:
     )
 
 
-def make_deck_motion(scenario: str, seed: int) -> DeckMotion:
-    """The seeded deck motion of ``scenario`` (one of :data:`SCENARIOS`).
+def _boat(rng: np.random.Generator, heading_rad: float) -> BoatResponse:
+    """A small patrol or work boat (10-16 m) at 1-4 m/s; the pad aft of the centre of motion."""
+    length = float(rng.uniform(8.0, 12.0))
+    return BoatResponse(
+        length_m=length,
+        beam_m=length * float(rng.uniform(0.3, 0.36)),
+        draught_m=float(rng.uniform(0.6, 1.0)),
+        speed_m_s=float(rng.uniform(1.0, 4.0)),
+        heading_rad=heading_rad,
+        roll_period_s=float(rng.uniform(ROUGH_ROLL_PERIOD_S[0], ROUGH_ROLL_PERIOD_S[1])),
+        roll_damping=float(rng.uniform(0.05, 0.1)),
+        pitch_period_s=float(rng.uniform(4.0, 6.0)),
+        pitch_damping=float(rng.uniform(0.08, 0.15)),
+        heave_period_s=float(rng.uniform(3.0, 4.5)),
+        heave_damping=float(rng.uniform(0.3, 0.5)),
+        pad_x_m=-0.3 * length,
+    )
 
-    Raises :class:`SeaError` for an unknown scenario name.
+
+def _spectral_deck(
+    scenario: str, seed: int, systems: tuple[WaveSystem, ...], boat: BoatResponse, rng: np.random.Generator
+) -> DeckMotion:
+    sea = wave_components(systems, rng)
+    freq_hz, amp, phase = deck_components(sea, boat)
+    return DeckMotion(
+        scenario=scenario,
+        seed=seed,
+        roll=SineModes(freq_hz=freq_hz, amplitude=amp[0], phase_rad=phase[0]),
+        pitch=SineModes(freq_hz=freq_hz, amplitude=amp[1], phase_rad=phase[1]),
+        # The RAO's heave is up-positive; NED z is down-positive: a half-period shift.
+        heave=SineModes(freq_hz=freq_hz, amplitude=amp[2], phase_rad=np.mod(phase[2] + math.pi, _TWO_PI)),
+    )
+
+
+def _quartering(rng: np.random.Generator) -> float:
+    """A course in bow-quartering seas (25-60 deg off head seas, either side): the course that
+    excites roll and pitch together and raises the encounter frequency, the hard case for a landing."""
+    off = float(rng.uniform(math.radians(25.0), math.radians(60.0)))
+    side = 1.0 if rng.uniform() < 0.5 else -1.0
+    return side * (math.pi - off)
+
+
+ROUGH_HS_M = (5.0, 6.0)
+ROUGH_TP_S = (6.0, 8.0)
+ROUGH_ROLL_PERIOD_S = (5.0, 8.0)
+
+
+def _rough(seed: int) -> DeckMotion:
+    rng = _rng("rough", seed)
+    wind_sea = WaveSystem(
+        hs_m=float(rng.uniform(*ROUGH_HS_M)),
+        tp_s=float(rng.uniform(*ROUGH_TP_S)),
+        gamma=float(rng.uniform(1.0, 3.3)),
+        spreading_s=float(rng.uniform(2.0, 6.0)),
+        direction_rad=0.0,
+    )
+    heading = _quartering(rng)
+    return _spectral_deck("rough", seed, (wind_sea,), _boat(rng, heading), rng)
+
+
+def _swell(seed: int) -> DeckMotion:
+    rng = _rng("swell", seed)
+    swell = WaveSystem(
+        hs_m=float(rng.uniform(3.0, 4.5)),
+        tp_s=float(rng.uniform(10.0, 13.0)),
+        gamma=float(rng.uniform(5.0, 7.0)),
+        spreading_s=float(rng.uniform(15.0, 30.0)),
+        direction_rad=float(rng.uniform(-math.pi, math.pi)),
+    )
+    wind_sea = WaveSystem(
+        hs_m=float(rng.uniform(3.0, 4.5)),
+        tp_s=float(rng.uniform(5.0, 6.5)),
+        gamma=float(rng.uniform(1.0, 3.3)),
+        spreading_s=float(rng.uniform(2.0, 6.0)),
+        direction_rad=0.0,
+    )
+    heading = _quartering(rng)
+    return _spectral_deck("swell", seed, (swell, wind_sea), _boat(rng, heading), rng)
+
+
+AnyDeck = DeckMotion | TraceDeck
+
+
+def make_deck_motion(scenario: str, seed: int) -> AnyDeck:
+    """The seeded deck motion of ``scenario``: one of :data:`SCENARIOS`, or ``trace:FILE`` (or
+    ``trace:FILE@/topic``) for a recorded deck (:func:`sitl_sim.trace.load_trace`; the seed is
+    only recorded).
+
+    Raises :class:`SeaError` for an unknown scenario name or a recording that cannot be played.
     """
+    if scenario.startswith(TRACE_PREFIX):
+        try:
+            return load_trace(scenario[len(TRACE_PREFIX) :], seed=int(seed))
+        except TraceError as err:
+            raise SeaError(str(err)) from err
     builders = {
         "calm": _calm,
         "paper-gazebo": _paper_gazebo,
         "harsh": _harsh,
         "irregular": _irregular,
+        "rough": _rough,
+        "swell": _swell,
     }
     builder = builders.get(scenario)
     if builder is None:

@@ -158,6 +158,13 @@ def _coerce(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, proble
     return tuple(items)
 
 
+def _prefix_choice(choices: tuple[str, ...], raw: object) -> bool:
+    """A choice ending in ':' (``trace:``) admits any value that starts with it and names something."""
+    return isinstance(raw, str) and any(
+        c.endswith(":") and raw.startswith(c) and len(raw) > len(c) for c in choices
+    )
+
+
 def _scalar(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, problems: list[ConfigError]) -> Any:
     ok = isinstance(raw, tp) and not (tp is not bool and isinstance(raw, bool))
     if tp is float and isinstance(raw, int) and not isinstance(raw, bool):
@@ -170,7 +177,7 @@ def _scalar(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, proble
             )
         )
         return _INVALID
-    if spec.choices is not None and raw not in spec.choices:
+    if spec.choices is not None and raw not in spec.choices and not _prefix_choice(spec.choices, raw):
         problems.append(ConfigRangeError(f"{source}: {key} = {raw!r} must be {spec.range_text()}"))
         return _INVALID
     if isinstance(raw, (int, float)) and not isinstance(raw, bool):

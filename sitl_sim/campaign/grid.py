@@ -27,7 +27,7 @@ __all__ = [
     "landing_seed",
 ]
 
-SCENARIOS: tuple[str, ...] = ("calm", "paper-gazebo", "harsh", "irregular")
+SCENARIOS: tuple[str, ...] = ("calm", "paper-gazebo", "harsh", "irregular", "rough", "swell")
 METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 MAX_WIND_M_S = 20.0  # [sim] wind_mean_m_s's upper bound
@@ -83,8 +83,15 @@ def landing_seed(campaign_seed: int, index: int) -> int:
     return int(state[0]) & MAX_SEED
 
 
-def _check_choices(kind: str, values: tuple[str, ...], allowed: tuple[str, ...]) -> None:
-    if not values:
+def scenario_rank(scenario: str) -> int:
+    """Sort key of a scenario: the order of :data:`SCENARIOS`, recorded decks (``trace:``) last."""
+    return SCENARIOS.index(scenario) if scenario in SCENARIOS else len(SCENARIOS)
+
+
+def _check_choices(
+    kind: str, values: tuple[str, ...], allowed: tuple[str, ...], *, allow_empty: bool = False
+) -> None:
+    if not values and not allow_empty:
         raise GridError(f"the grid needs at least one {kind}")
     for value in values:
         if value not in allowed:
@@ -105,7 +112,12 @@ class CampaignGrid:
     seed: int
 
     def __post_init__(self) -> None:
-        _check_choices("scenario", self.scenarios, SCENARIOS)
+        if not self.scenarios:
+            raise GridError("the grid needs at least one scenario")
+        generated = tuple(s for s in self.scenarios if not s.startswith("trace:"))
+        _check_choices("scenario", generated, SCENARIOS, allow_empty=True)
+        if len(set(self.scenarios)) != len(self.scenarios):
+            raise GridError(f"scenario listed twice in {self.scenarios!r}")
         _check_choices("method", self.methods, METHODS)
         _check_choices("fidelity", self.fidelities, FIDELITIES)
         if not self.winds_m_s:

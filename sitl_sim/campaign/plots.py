@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from sitl_sim.campaign.grid import FIDELITIES, METHODS, SCENARIOS
+from sitl_sim.campaign.grid import FIDELITIES, METHODS, scenario_rank
 from sitl_sim.campaign.records import LandingRecord
 from sitl_sim.campaign.summary import FAILURE_TILT_DEG, TIME_TARGETS_S
 
@@ -45,7 +45,7 @@ def _groups(records: Sequence[LandingRecord]) -> dict[str, dict[tuple[str, float
         m: dict(
             sorted(
                 out[m].items(),
-                key=lambda kv: (SCENARIOS.index(kv[0][0]), kv[0][1], FIDELITIES.index(kv[0][2])),
+                key=lambda kv: (scenario_rank(kv[0][0]), kv[0][1], FIDELITIES.index(kv[0][2])),
             )
         )
         for m in METHODS

@@ -31,7 +31,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from sitl_sim.campaign.grid import FIDELITIES, METHODS, SCENARIOS
+from sitl_sim.campaign.grid import FIDELITIES, METHODS, scenario_rank
 from sitl_sim.campaign.paper import paper_figures_for
 from sitl_sim.campaign.records import LANDING_OUTCOMES, LandingRecord
 
@@ -56,7 +56,7 @@ def _percentile(values: Sequence[float], q: float) -> float | None:
 
 def _cell_order(cell: Cell) -> tuple[int, float, int, int]:
     scenario, wind, method, fidelity = cell
-    return (SCENARIOS.index(scenario), wind, FIDELITIES.index(fidelity), METHODS.index(method))
+    return (scenario_rank(scenario), wind, FIDELITIES.index(fidelity), METHODS.index(method))
 
 
 def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, object]:

@@ -79,3 +79,35 @@ def test_vision_stream_is_uneven_with_drops_and_bounded_noise() -> None:
     recs = s.records()
     assert recs[5].t_s == s.t_s[5]
     assert recs[5].roll_rad == s.roll_rad[5]
+
+
+def test_rough_is_as_rough_as_harsh_with_a_continuous_spectrum() -> None:
+    """Over 20 seeds x 600 s: within 10 deg 15-30 % of the time (measured 22.8 % on 30 seeds), and no
+    handful of lines carries the motion (the ten largest of 1040 roll components hold < 40 % of its
+    variance; the lightly damped roll resonance makes it narrow-band, as real roll is)."""
+    t = np.arange(0.0, 600.0, 0.2)
+    tilts = np.concatenate([make_deck_motion("rough", s).tilt_rad(t) for s in range(20)])
+    within10 = float(np.mean(tilts < math.radians(10.0)))
+    assert 0.15 <= within10 <= 0.30, f"within 10 deg {within10:.3f}"
+    m = make_deck_motion("rough", 3)
+    var = np.sort(m.roll.amplitude**2)[::-1]
+    assert m.roll.n > 500
+    assert float(var[:10].sum() / var.sum()) < 0.4
+
+
+def test_swell_has_two_peaks() -> None:
+    """Heave carries both systems: 30-70 % of its variance below 0.11 Hz (the swell met by the boat;
+    measured 37-58 % on seeds 0-7), the rest from the wind sea."""
+    for seed in range(5):
+        m = make_deck_motion("swell", seed)
+        f, e = m.heave.freq_hz, m.heave.amplitude**2
+        low = float(e[f < 0.11].sum() / e.sum())
+        assert 0.3 < low < 0.7, f"seed {seed}: heave share below 0.11 Hz {low:.2f}"
+
+
+def test_spectral_seas_are_reproducible_and_heave_is_ned() -> None:
+    a = make_deck_motion("rough", 10001)
+    b = make_deck_motion("rough", 10001)
+    np.testing.assert_array_equal(a.heave.amplitude, b.heave.amplitude)
+    _, _, z = a.sample(np.arange(0.0, 300.0, 0.1))
+    assert 0.3 < float(z.std()) < 3.0

@@ -19,8 +19,9 @@ class SimConfig:
     scenario: str = param(
         "paper-gazebo",
         unit="-",
-        choices=("calm", "paper-gazebo", "harsh", "irregular"),
-        description="Deck-motion scenario",
+        choices=("calm", "paper-gazebo", "harsh", "irregular", "rough", "swell", "trace:"),
+        description="Deck-motion scenario (sitl_sim.seas); trace:FILE plays a recorded deck (CSV, MCAP, "
+        "ROS bag; FILE@/topic picks a pose topic)",
     )
     seed: int = param(0, unit="-", min=0, max=2**31 - 1, description="Seed of every random process")
     physics_dt_s: float = param(
