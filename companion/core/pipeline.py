@@ -322,8 +322,10 @@ def _with_wind(
     setup: CoreSetup, state: CoreState, sp: VelocitySetpoint | None, ref: Reference
 ) -> tuple[CoreState, VelocitySetpoint | None]:
     """``sp`` with the disturbance observer's feed-forward added horizontally (``wind.feed_forward``;
-    not to hold fallbacks nor on the deck), and the state remembering what was sent."""
-    if sp is not None and not sp.hold and setup.cfg.wind.feed_forward and ref is not Reference.PRESS_DOWN:
+    not to hold fallbacks, not in the mission's HOLD, whose contract is zero velocity, nor on the
+    deck), and the state remembering what was sent."""
+    active = ref is not Reference.PRESS_DOWN and state.mission.state is not MissionState.HOLD
+    if sp is not None and not sp.hold and setup.cfg.wind.feed_forward and active:
         fn, fe = feed_forward_m_s(state.wind, setup.cfg.wind)
         v = sp.vel_ned_m_s
         sp = replace(sp, vel_ned_m_s=(v[0] + fn, v[1] + fe, v[2]))
