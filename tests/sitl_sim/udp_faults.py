@@ -229,9 +229,15 @@ class _Listener(asyncio.DatagramProtocol):
         self.first_s: dict[str, float] = {}
         self.last_s: dict[str, float] = {}
         self.sender: tuple[str, int] | None = None
+        self.others = 0  # datagrams from other senders (other SITLs announcing to the same port)
 
     def datagram_received(self, data: bytes, addr: Any) -> None:
-        self.sender = (str(addr[0]), int(addr[1]))
+        sender = (str(addr[0]), int(addr[1]))
+        if self.sender is None:
+            self.sender = sender  # like a ground station: the first vehicle it hears
+        if sender != self.sender:
+            self.others += 1
+            return
         now = time.monotonic()
         for msg in self.parser.parse_buffer(data) or []:
             kind = msg.get_type()
@@ -267,6 +273,7 @@ async def _listen_main(args: argparse.Namespace) -> None:
         out.write(f"{kind:24s} {listener.counts[kind]:7d}  {rate:7.1f} Hz over {span_s:6.1f} s\n")
     for text in listener.texts:
         out.write(f"STATUSTEXT {text}\n")
+    out.write(f"from {listener.sender}; {listener.others} datagrams from other senders ignored\n")
 
 
 def main() -> None:
