@@ -27,6 +27,7 @@ from companion.config.model import Config
 from companion.core.pipeline import TickOutput
 from companion.core.records import UavState
 from sitl_sim.camera import CameraPoseInputs
+from sitl_sim.drone import wind_limits
 from sitl_sim.episode import LandingResult, LandingSpec, run_landing
 from sitl_sim.lockstep import LockstepSim
 
@@ -53,7 +54,16 @@ class WindProbe:
     sat_speed: int = 0
     pad_losses: int = 0
     ticks: int = 0
+    out_runs_s: list[float] = field(default_factory=list)  # how long each spell out of view lasted
     _last_sp: tuple[float, float] | None = None
+    _out_since_s: float | None = None
+
+    def _out_of_view(self, t_s: float, out: bool) -> None:
+        if out and self._out_since_s is None:
+            self._out_since_s = t_s
+        elif not out and self._out_since_s is not None:
+            self.out_runs_s.append(t_s - self._out_since_s)
+            self._out_since_s = None
 
     def __call__(self, sim: LockstepSim, out: TickOutput, _uav: UavState) -> None:
         w = sim.world
@@ -101,6 +111,7 @@ class WindProbe:
                     self.out_long += 1
                 elif ev > 1.0:
                     self.out_short += 1
+            self._out_of_view(sim.t_s, self.image_edge[-1] > 1.0)
         if prev is not None:
             dn, de = s.vn_m_s - prev[0], s.ve_m_s - prev[1]
             self.vel_err_m_s.append(math.hypot(dn, de))
@@ -141,6 +152,9 @@ class WindRow:
     sat_thrust_pct: float
     sat_speed_pct: float
     pad_losses_per_landing: float
+    out_run_p50_s: float
+    out_run_p95_s: float
+    out_run_max_s: float
     wall_s: float
     outcomes: dict[str, int]
 
@@ -159,6 +173,7 @@ def summarise(
         for k in ("tilt_deg", "tilt_into_wind_deg", "offset_m", "image_edge", "vel_err_m_s")
     }
     down = [x for p in probes for x in p.vel_err_downwind_m_s]
+    runs = [x for p in probes for x in p.out_runs_s]
     ticks = max(1, sum(p.ticks for p in probes))
     outs = sum(p.out_long + p.out_short for p in probes)
     outcomes: dict[str, int] = {}
@@ -190,6 +205,9 @@ def summarise(
         sat_thrust_pct=100.0 * sum(p.sat_thrust for p in probes) / ticks,
         sat_speed_pct=100.0 * sum(p.sat_speed for p in probes) / ticks,
         pad_losses_per_landing=sum(p.pad_losses for p in probes) / max(n, 1),
+        out_run_p50_s=_pct(runs, 50),
+        out_run_p95_s=_pct(runs, 95),
+        out_run_max_s=max(runs) if runs else math.nan,
         wall_s=wall_s,
         outcomes=outcomes,
     )
@@ -231,15 +249,16 @@ def format_tables(rows: list[WindRow]) -> str:
     out = [
         (
             "| wind m/s | config | n | safe | <= 10 deg | aborts/landing | <= 30 s of gate "
-            "| pad losses/landing | outcomes |"
+            "| pad losses/landing | out of view p50/p95/max s | outcomes |"
         ),
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         oc = ", ".join(f"{k} {v}" for k, v in sorted(r.outcomes.items()))
         out.append(
             f"| {r.wind_m_s:g} | {r.label} | {r.n} | {r.safe} | {r.within_10deg} | "
-            f"{r.aborts_per_landing:.2f} | {r.within_30s_of_gate} | {r.pad_losses_per_landing:.2f} | {oc} |"
+            f"{r.aborts_per_landing:.2f} | {r.within_30s_of_gate} | {r.pad_losses_per_landing:.2f} | "
+            f"{_f(r.out_run_p50_s, 2)}/{_f(r.out_run_p95_s, 2)}/{_f(r.out_run_max_s, 2)} | {oc} |"
         )
     out += [
         "",
@@ -261,6 +280,29 @@ def format_tables(rows: list[WindRow]) -> str:
     return "\n".join(out)
 
 
+def format_limits(cfg: Config, winds_m_s: list[float]) -> str:
+    """What each wind asks of the drone: drag, trim lean and thrust, the margin left (the limits)."""
+    c = cfg.sim
+    out = [
+        (
+            f"drone: {c.mass_kg:g} kg, thrust/weight {c.thrust_to_weight:g}, MPC_TILTMAX_AIR "
+            f"{math.degrees(c.mpc_tiltmax_air_rad):.0f} deg, MPC_ACC_HOR {c.mpc_acc_hor_m_s2:g} m/s^2, "
+            f"MPC_XY_VEL_MAX {c.mpc_xy_vel_max_m_s:g} m/s, drag {c.drag_quadratic_n_s2_m2:g} v^2 + "
+            f"{c.drag_linear_n_s_m:g} v N; the MPC's soft limit a_max_xy {cfg.control.a_max_xy_m_s2:g} m/s^2"
+        ),
+        "",
+        "| wind m/s | drag m/s^2 | trim lean deg | trim thrust/max | margin m/s^2 | strongest holdable m/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for w in winds_m_s:
+        lim = wind_limits(c, w)
+        out.append(
+            f"| {w:g} | {lim.drag_m_s2:.2f} | {math.degrees(lim.trim_tilt_rad):.1f} | "
+            f"{lim.trim_thrust_ratio:.2f} | {lim.margin_m_s2:.2f} | {lim.max_wind_m_s:.1f} |"
+        )
+    return "\n".join(out)
+
+
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser("wind", help="windy-landing diagnostics: tilt, offset, field of view, limits")
     p.add_argument("--winds", type=float, nargs="+", default=[7.0, 10.0, 12.0, 15.0], help="mean winds, m/s")
@@ -268,7 +310,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--seed", type=int, default=10000, help="first seed (seeds seed .. seed+n-1)")
     p.add_argument("--scenario", default="harsh")
     p.add_argument("--method", default="mpc-ne")
-    p.add_argument("--config", help="a candidate configuration TOML flown beside the baseline")
+    p.add_argument(
+        "--config", nargs="+", default=[], help="candidate configuration TOMLs flown beside the baseline"
+    )
     p.add_argument("--baseline-config", help="the baseline's TOML (default: the built-in defaults)")
     p.add_argument("--max-sim-s", type=float, default=240.0, help="give-up time of each landing")
     p.add_argument("--json", help="write the rows to this JSON file")
@@ -279,8 +323,7 @@ def _main(args: argparse.Namespace) -> int:
     if args.n < 1:
         raise SystemExit("--n must be >= 1")
     configs = [("baseline", load_config(args.baseline_config))]
-    if args.config:
-        configs.append((Path(args.config).stem, load_config(args.config)))
+    configs += [(Path(path).stem, load_config(path)) for path in args.config]
     seeds = list(range(args.seed, args.seed + args.n))
     rows = run_wind(
         configs, list(args.winds), seeds, scenario=args.scenario, method=args.method, max_sim_s=args.max_sim_s
@@ -289,6 +332,8 @@ def _main(args: argparse.Namespace) -> int:
         f"bench wind: {args.scenario}, {args.method}, fast fidelity, seeds {seeds[0]}..{seeds[-1]}, "
         f"per-tick truth while airborne"
     )
+    print(format_limits(configs[0][1], list(args.winds)))
+    print()
     print(format_tables(rows))
     if args.json:
         doc: list[dict[str, Any]] = [dataclasses.asdict(r) for r in rows]
