@@ -36,7 +36,7 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
-from sitl_sim.campaign.grid import FIDELITIES, METHODS, SCENARIOS
+from sitl_sim.campaign.grid import FIDELITIES, METHODS, scenario_rank
 from sitl_sim.campaign.paper import paper_figures_for
 from sitl_sim.campaign.records import LANDING_OUTCOMES, LandingRecord
 from sitl_sim.campaign.stats import all_pairs, wilson_interval
@@ -91,7 +91,7 @@ def _percentile(values: Sequence[float], q: float) -> float | None:
 
 def _cell_order(cell: Cell) -> tuple[int, float, int, int]:
     scenario, wind, method, fidelity = cell
-    return (SCENARIOS.index(scenario), wind, FIDELITIES.index(fidelity), METHODS.index(method))
+    return (scenario_rank(scenario), wind, FIDELITIES.index(fidelity), METHODS.index(method))
 
 
 def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, object]:
@@ -178,7 +178,7 @@ def paired_comparisons(records: Iterable[LandingRecord]) -> list[dict[str, objec
         if not r.is_error:
             groups[(r.key.scenario, r.key.wind_m_s, r.key.fidelity)][r.key.method][r.key.seed] = r
     out: list[dict[str, object]] = []
-    order = sorted(groups, key=lambda g: (SCENARIOS.index(g[0]), g[1], FIDELITIES.index(g[2])))
+    order = sorted(groups, key=lambda g: (scenario_rank(g[0]), g[1], FIDELITIES.index(g[2])))
     for scenario, wind, fidelity in order:
         by_method = groups[(scenario, wind, fidelity)]
         methods = sorted(by_method, key=METHODS.index)
