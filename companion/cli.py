@@ -8,9 +8,11 @@ import sys
 from collections.abc import Sequence
 
 from companion import __version__
+from companion.config.errors import ConfigError
+from companion.config.loader import load_config
 from companion.io.log_setup import configure_logging
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "logging_settings", "main"]
 
 # Modules that provide `register(subparsers)`; each adds one top-level sub-command.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -43,11 +45,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def logging_settings(args: argparse.Namespace) -> tuple[str, bool]:
+    """(level, json_lines): the command line's flags over ``[logging]`` of the sub-command's
+    ``--config`` file over the defaults. A file that does not load gives the defaults here; the
+    sub-command reports its problems."""
+    level, json_lines = "INFO", False
+    path = getattr(args, "config", None)
+    if path:
+        try:
+            section = load_config(path).logging
+        except ConfigError:
+            section = None
+        if section is not None:
+            level, json_lines = section.level, section.json_lines
+    return args.log_level or level, bool(args.log_json) or json_lines
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    configure_logging(args.log_level or "INFO", json_lines=args.log_json)
+    level, json_lines = logging_settings(args)
+    configure_logging(level, json_lines=json_lines)
     status: int = args.func(args)
     return status
 

@@ -7,6 +7,7 @@ import dataclasses
 import sys
 from typing import Any
 
+from companion.config.checks import load_flight_config
 from companion.config.errors import ConfigError
 from companion.config.loader import dump_toml, load_config
 from companion.config.model import Config
@@ -28,8 +29,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     show.add_argument("file", nargs="?", help="TOML file (default: the schema's defaults)")
     show.add_argument("--toml", action="store_true", help="print plain TOML (regenerates default.toml)")
     show.set_defaults(func=_show)
-    check = sub.add_parser("check", help="validate a file; exit status 1 and every problem if invalid")
+    check = sub.add_parser(
+        "check",
+        help="validate a file as `zerotilt run` does; exit status 1 and one line per problem if invalid",
+    )
     check.add_argument("file")
+    check.add_argument("--method", default="mpc-ne", help="landing method `run` will fly (default mpc-ne)")
     check.set_defaults(func=_check)
 
 
@@ -45,7 +50,7 @@ def _show(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     try:
-        load_config(args.file)
+        load_flight_config(args.file, method=args.method)
     except ConfigError as err:
         for problem in err.problems:
             print(problem, file=sys.stderr)

@@ -1,14 +1,22 @@
 """Load TOML files into the typed, frozen :class:`~companion.config.model.Config` — the one place.
 
-Every problem in a file is collected and reported together; each message names the file, the key,
-the offending value and the allowed range with its unit. Values absent from a file take the
-schema's default.
+Every problem in a file is collected and reported together; each message is one line naming the
+file, the key, the offending value (shortened) and the allowed range with its unit. Values absent
+from a file take the schema's default. No input raises anything but :class:`ConfigError`: bytes
+that are not UTF-8, TOML nested too deep to parse, and numbers too large for a float are reported
+like any other problem.
+
+This is the schema check only; the checks that need several sections, other parsers or the
+file system (URLs, keys, the pad layout, the logs directory, the calibration file) are
+:func:`companion.config.checks.config_problems`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
+import reprlib
 import tomllib
 import typing
 from collections.abc import Mapping
@@ -27,9 +35,25 @@ from companion.config.errors import (
 from companion.config.model import Config
 from companion.config.schema import ParamSpec, is_section, section_fields, tuple_item_type
 
-__all__ = ["config_from_mapping", "config_to_mapping", "dump_toml", "load_config", "loads_config"]
+__all__ = [
+    "config_from_mapping",
+    "config_to_mapping",
+    "dump_toml",
+    "load_config",
+    "loads_config",
+    "raise_problems",
+    "short_repr",
+]
 
 _TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+
+
+def short_repr(value: Any) -> str:
+    """``repr(value)`` cut to one short line (values in messages can be whole nested tables)."""
+    short = reprlib.Repr()
+    short.maxlevel, short.maxlist, short.maxdict = 2, 3, 3
+    short.maxstring, short.maxother, short.maxlong = 40, 40, 40
+    return short.repr(value)
 
 
 def load_config(path: Path | str | None = None) -> Config:
@@ -38,9 +62,16 @@ def load_config(path: Path | str | None = None) -> Config:
         return Config()
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as err:
         raise ConfigFileError(f"{path}: cannot read config file: {err.strerror or err}") from err
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise ConfigFileError(
+            f"{path}: not UTF-8 text: byte 0x{raw[err.start]:02x} at offset {err.start} (line {line})"
+        ) from err
     return loads_config(text, source=str(path))
 
 
@@ -50,6 +81,8 @@ def loads_config(text: str, *, source: str = "<string>") -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigFileError(f"{source}: not valid TOML: {err}") from err
+    except RecursionError as err:
+        raise ConfigFileError(f"{source}: not valid TOML: arrays or tables nested too deep") from err
     return config_from_mapping(data, source=source)
 
 
@@ -62,17 +95,17 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "<mapping>") -
         if name not in root_fields:
             problems.append(
                 UnknownKeyError(
-                    f"{source}: unknown section [{name}]; known sections: {', '.join(root_fields)}"
+                    f"{source}: unknown section [{_name(name)}]; known sections: {', '.join(root_fields)}"
                 )
             )
             continue
         if not isinstance(value, Mapping):
-            problems.append(ConfigTypeError(f"{source}: [{name}] must be a table, got {value!r}"))
+            problems.append(ConfigTypeError(f"{source}: [{name}] must be a table, got {short_repr(value)}"))
             continue
         section_cls = _section_type(name)
         sections[name] = _build_section(section_cls, value, f"{name}", source, problems)
     if problems:
-        _raise(problems, source)
+        raise_problems(problems, source)
     return Config(**sections)
 
 
@@ -95,6 +128,20 @@ def dump_toml(cfg: Config) -> str:
     return tomli_w.dumps(config_to_mapping(cfg))
 
 
+def _name(key: str) -> str:
+    """A key as written in messages: bare when printable without spaces, else quoted and shortened."""
+    return key if key and key.isprintable() and " " not in key and len(key) <= 40 else short_repr(key)
+
+
+def _known(key: str, names: list[str]) -> str:
+    """The schema's names closest to a misspelt ``key`` (all of them when there are few)."""
+    if len(names) <= 8:
+        return f"known: {', '.join(names)}"
+    close = difflib.get_close_matches(key, names, n=3, cutoff=0.6)
+    hint = f"did you mean {' or '.join(close)}? " if close else ""
+    return f"{hint}`zerotilt config show` lists the {len(names)} known keys"
+
+
 def _section_type(name: str) -> type[Any]:
     section_cls: type[Any] = typing.get_type_hints(Config)[name]
     return section_cls
@@ -109,8 +156,8 @@ def _build_section(
         if key not in fields:
             problems.append(
                 UnknownKeyError(
-                    f"{source}: unknown key {where}.{key} = {raw!r}; "
-                    f"known keys in [{where}]: {', '.join(fields)}"
+                    f"{source}: unknown key {where}.{_name(key)} = {short_repr(raw)}; "
+                    f"{_known(key, list(fields))}"
                 )
             )
             continue
@@ -120,12 +167,13 @@ def _build_section(
             kwargs[key] = value
     try:
         return cls(**kwargs)
-    except (TypeError, ValueError) as err:  # a __post_init__ cross-field check
+    except (TypeError, ValueError, ArithmeticError) as err:  # a __post_init__ cross-field check
         problems.append(ConfigRangeError(f"{source}: [{where}] {err}"))
         return cls()
 
 
 _INVALID = object()
+_FLOAT_MAX = 1.7976931348623157e308  # an int beyond this has no float
 
 
 def _coerce(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, problems: list[ConfigError]) -> Any:
@@ -133,12 +181,12 @@ def _coerce(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, proble
     if item_tp is None:
         return _scalar(tp, spec, raw, key=key, source=source, problems=problems)
     if not isinstance(raw, list):
-        problems.append(ConfigTypeError(f"{source}: {key} = {raw!r} must be an array"))
+        problems.append(ConfigTypeError(f"{source}: {key} = {short_repr(raw)} must be an array"))
         return _INVALID
     if spec.length is not None and len(raw) != spec.length:
         problems.append(
             ConfigRangeError(
-                f"{source}: {key} = {raw!r} must have exactly {spec.length} entries, got {len(raw)}"
+                f"{source}: {key} = {short_repr(raw)} must have exactly {spec.length} entries, got {len(raw)}"
             )
         )
         return _INVALID
@@ -147,7 +195,7 @@ def _coerce(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, proble
         where = f"{key}[{i}]"
         if is_section(item_tp):
             if not isinstance(item, Mapping):
-                problems.append(ConfigTypeError(f"{source}: {where} = {item!r} must be a table"))
+                problems.append(ConfigTypeError(f"{source}: {where} = {short_repr(item)} must be a table"))
                 return _INVALID
             items.append(_build_section(item_tp, item, where, source, problems))
         else:
@@ -165,29 +213,33 @@ def _scalar(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, proble
     if not ok:
         problems.append(
             ConfigTypeError(
-                f"{source}: {key} = {raw!r} must be {_TYPE_NAMES.get(tp, str(tp))}, "
+                f"{source}: {key} = {short_repr(raw)} must be {_TYPE_NAMES.get(tp, str(tp))}, "
                 f"allowed {spec.range_text()}"
             )
         )
         return _INVALID
     if spec.choices is not None and raw not in spec.choices:
-        problems.append(ConfigRangeError(f"{source}: {key} = {raw!r} must be {spec.range_text()}"))
+        problems.append(ConfigRangeError(f"{source}: {key} = {short_repr(raw)} must be {spec.range_text()}"))
         return _INVALID
     if isinstance(raw, (int, float)) and not isinstance(raw, bool):
         bad = (
             (isinstance(raw, float) and not math.isfinite(raw))
+            or (tp is float and abs(raw) > _FLOAT_MAX)
             or (spec.min is not None and raw < spec.min)
             or (spec.max is not None and raw > spec.max)
         )
         if bad:
             problems.append(
-                ConfigRangeError(f"{source}: {key} = {raw!r} is out of range; allowed {spec.range_text()}")
+                ConfigRangeError(
+                    f"{source}: {key} = {short_repr(raw)} is out of range; allowed {spec.range_text()}"
+                )
             )
             return _INVALID
     return float(raw) if tp is float else raw
 
 
-def _raise(problems: list[ConfigError], source: str) -> None:
+def raise_problems(problems: list[ConfigError], source: str) -> None:
+    """Raise the one problem, or a :class:`ConfigError` listing them all (one line each)."""
     if len(problems) == 1:
         raise problems[0]
     lines = "\n".join(f"  - {p}" for p in problems)

@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 
 from companion.config.sections.camera import CameraConfig
 from companion.config.sections.control import ControlConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.config.sections.link import LinkConfig
-from companion.config.sections.log import LoggingConfig
-from companion.config.sections.logs import LogsConfig
 from companion.config.sections.mission import MissionConfig
 from companion.config.sections.sim import SimConfig
+from companion.config.sections.text_log import TextLogConfig
 from companion.config.sections.vision import VisionConfig
 from companion.config.sections.waves import WavesConfig
 
@@ -24,9 +24,11 @@ __all__ = ["Config"]
 
 @dataclass(frozen=True, kw_only=True)
 class Config:
-    """The effective configuration of one process. Sections are TOML tables of the same name."""
+    """The effective configuration of one process. Sections are TOML tables of the same name:
+    ``[logging]`` is the process's text log (:class:`TextLogConfig`), ``[logs]`` the flight log
+    (:class:`FlightLogConfig`)."""
 
-    logging: LoggingConfig = field(default_factory=LoggingConfig)
+    logging: TextLogConfig = field(default_factory=TextLogConfig)
     link: LinkConfig = field(default_factory=LinkConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     vision: VisionConfig = field(default_factory=VisionConfig)
@@ -34,4 +36,4 @@ class Config:
     control: ControlConfig = field(default_factory=ControlConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     sim: SimConfig = field(default_factory=SimConfig)
-    logs: LogsConfig = field(default_factory=LogsConfig)
+    logs: FlightLogConfig = field(default_factory=FlightLogConfig)

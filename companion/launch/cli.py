@@ -10,8 +10,8 @@ import signal
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from companion.config.checks import load_flight_config
 from companion.config.errors import ConfigError
-from companion.config.loader import load_config
 from companion.config.model import Config
 from companion.io.errors import LinkError
 
@@ -59,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def _run(args: argparse.Namespace) -> int:
     faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1 PID`: every thread's stack
     try:
-        cfg = load_config(args.config)
+        cfg = load_flight_config(args.config, method=args.method)
     except ConfigError as err:
         print(f"zerotilt run: {err}")
         return 2
@@ -90,7 +90,7 @@ def _sim(args: argparse.Namespace) -> int:
     from companion.launch.simulate import SimOptions, format_report, run_sim
 
     try:
-        cfg = load_config(args.config)
+        cfg = load_flight_config(args.config, method=args.method or "mpc-ne")
     except ConfigError as err:
         print(f"zerotilt sim: {err}")
         return 2

@@ -67,7 +67,8 @@ class CameraConfig:
         "",
         unit="-",
         description=(
-            "Path of an optional OpenCV or ROS camera_info YAML; when set, its size, K and "
-            "plumb-bob distortion replace the values above"
+            "Path of an optional ROS camera_info YAML (or OpenCV calibration YAML), relative to the "
+            "working directory; when set, its size, K and distortion (distortion_model plumb_bob or "
+            "equidistant) replace the values above, and a missing or unreadable file stops the run"
         ),
     )

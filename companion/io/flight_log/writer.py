@@ -34,7 +34,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter
 
-from companion.config.sections.logs import LogsConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.core.records import RecordError
 from companion.io.flight_log.errors import LogWriteError
 from companion.io.flight_log.messages import (
@@ -227,7 +227,7 @@ class FlightLogger:
     A write error is logged once; the logger then drops further records and counts them.
     """
 
-    def __init__(self, path: Path | str, *, run_info: RunInfo, cfg: LogsConfig) -> None:
+    def __init__(self, path: Path | str, *, run_info: RunInfo, cfg: FlightLogConfig) -> None:
         self._cfg = cfg
         self._writer = FlightLogWriter(path, run_info=run_info, compression=cfg.compression, fsync=cfg.fsync)
         self.path = self._writer.path

@@ -15,7 +15,7 @@ from rosbags.rosbag2 import Reader as Rosbag2Reader
 
 from companion import __version__
 from companion.config import Config, dump_toml, loads_config
-from companion.config.sections.logs import LogsConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.core.mission.records import Landed, MissionCommand, ModeRequest, Reference
 from companion.core.pipeline import VehicleStatus
 from companion.core.records import (
@@ -435,7 +435,7 @@ def test_reader_never_crashes_on_damage(
 
 
 async def test_logger_queues_without_blocking_and_writes_everything(tmp_path: Path) -> None:
-    cfg = LogsConfig(image_rate_hz=2.0, image_max_width_px=320)
+    cfg = FlightLogConfig(image_rate_hz=2.0, image_max_width_px=320)
     logger = FlightLogger(tmp_path / "run", run_info=run_info("sim"), cfg=cfg)
     frame = np.zeros((480, 640, 3), dtype=np.uint8)
     frame[100:200, 100:300] = 255
@@ -478,7 +478,7 @@ def test_full_queue_drops_and_counts_instead_of_blocking(
         release.wait(30.0)  # a disk that has stopped answering
         real_write(self, record)  # type: ignore[arg-type]
 
-    logger = FlightLogger(tmp_path / "run", run_info=run_info(), cfg=LogsConfig(queue_max_messages=100))
+    logger = FlightLogger(tmp_path / "run", run_info=run_info(), cfg=FlightLogConfig(queue_max_messages=100))
     monkeypatch.setattr(FlightLogWriter, "write", stalled_write)
     accepted = sum(logger.log(deck(0.01 * k)) for k in range(150))
     stats = logger.stats()
@@ -497,7 +497,7 @@ def test_write_failure_is_counted_not_raised(tmp_path: Path, monkeypatch: pytest
     def broken_write(self: FlightLogWriter, record: object) -> None:
         raise LogWriteError(f"{self.path}: No space left on device")
 
-    logger = FlightLogger(tmp_path / "run", run_info=run_info(), cfg=LogsConfig())
+    logger = FlightLogger(tmp_path / "run", run_info=run_info(), cfg=FlightLogConfig())
     monkeypatch.setattr(FlightLogWriter, "write", broken_write)
     for k in range(20):
         assert logger.log(deck(0.1 * k))  # the caller never sees the failure

@@ -17,14 +17,14 @@ FLUSH_INTERVAL_S = 1.0
 CHILD = textwrap.dedent(
     """
     import sys, time
-    from companion.config.sections.logs import LogsConfig
+    from companion.config.sections.flight_log import FlightLogConfig
     from companion.core.records import DeckObservation
     from companion.io.flight_log import FlightLogger, RunInfo
 
     logger = FlightLogger(
         sys.argv[1],
         run_info=RunInfo(software_version="test", config_toml="", command="crash"),
-        cfg=LogsConfig(flush_interval_s=float(sys.argv[2])),
+        cfg=FlightLogConfig(flush_interval_s=float(sys.argv[2])),
     )
     t0 = time.monotonic()
     while True:  # a 100 Hz producer until killed; prints each record's time once it is queued

@@ -18,7 +18,7 @@ import pytest
 
 from companion import __version__
 from companion.config import Config, dump_toml
-from companion.config.sections.logs import LogsConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.core.records import DeckObservation, DeckPrediction, UavState
 from companion.core.waves import IdentifiedModes, make_estimator
 from companion.io.flight_log import (
@@ -61,7 +61,7 @@ def fly(path: Path, cfg: Config, *, keyed: bool = True, duration_s: float = DURA
     logger = FlightLogger(
         path,
         run_info=RunInfo(software_version=__version__, config_toml=dump_toml(cfg), command="test"),
-        cfg=LogsConfig(),
+        cfg=FlightLogConfig(),
     )
     made: list[tuple[float, DeckPrediction]] = []
     pending: list[tuple[int, float, IdentifiedModes]] = []

@@ -1,4 +1,8 @@
-"""[logging]: how the process logs."""
+"""[logging]: the process's text log on stderr (levels, key=value or JSON lines).
+
+Not the flight log: that is ``[logs]`` (:mod:`companion.config.sections.flight_log`). The
+command line's ``--log-level`` and ``--log-json`` override these for one run.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +10,11 @@ from dataclasses import dataclass
 
 from companion.config.schema import param
 
-__all__ = ["LoggingConfig"]
+__all__ = ["TextLogConfig"]
 
 
 @dataclass(frozen=True, kw_only=True)
-class LoggingConfig:
+class TextLogConfig:
     level: str = param(
         "INFO",
         unit="-",

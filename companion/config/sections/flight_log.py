@@ -1,4 +1,7 @@
-"""[logs]: the flight log every `zerotilt run` and `zerotilt sim` writes (rosbag2, MCAP storage)."""
+"""[logs]: the flight log every `zerotilt run` and `zerotilt sim` writes (rosbag2, MCAP storage).
+
+Not the process's text log on stderr: that is ``[logging]`` (:mod:`companion.config.sections.text_log`).
+"""
 
 from __future__ import annotations
 
@@ -6,11 +9,11 @@ from dataclasses import dataclass
 
 from companion.config.schema import param
 
-__all__ = ["LogsConfig"]
+__all__ = ["FlightLogConfig"]
 
 
 @dataclass(frozen=True, kw_only=True)
-class LogsConfig:
+class FlightLogConfig:
     enabled: bool = param(True, unit="-", description="Write a flight log for this run")
     directory: str = param(
         "logs", unit="-", description="Directory the run's log directory is created in (relative to cwd)"
