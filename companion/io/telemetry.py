@@ -26,6 +26,12 @@ from dataclasses import dataclass
 
 from companion.core.frames import Vec3
 from companion.core.records import UavState
+from companion.io.mavlink.px4 import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    Px4AutoSubMode,
+    Px4MainMode,
+)
 
 __all__ = [
     "Attitude",
@@ -35,17 +41,17 @@ __all__ = [
     "DistanceReading",
     "ExtendedSysState",
     "Heartbeat",
+    "IncomingCommand",
     "LandedState",
     "LocalPosition",
     "Odometry",
+    "Px4AutoSubMode",
     "Px4MainMode",
     "StatusText",
     "TelemetryBuffer",
     "TelemetryRecord",
 ]
 
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 _REBOOT_JUMP_S = 1.0  # boot time running backwards by more than this: the autopilot rebooted
 
 
@@ -57,33 +63,6 @@ class LandedState(enum.IntEnum):
     IN_AIR = 2
     TAKEOFF = 3
     LANDING = 4
-
-
-class Px4MainMode(enum.IntEnum):
-    """PX4's custom main mode (HEARTBEAT.custom_mode bits 16..23)."""
-
-    UNKNOWN = 0
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-    RATTITUDE = 8
-
-
-class Px4AutoSubMode(enum.IntEnum):
-    """PX4's custom sub mode of AUTO (bits 24..31)."""
-
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3
-    MISSION = 4
-    RTL = 5
-    LAND = 6
-    FOLLOW_TARGET = 8
-    PRECLAND = 9
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -191,6 +170,22 @@ class CommandAck:
     command: int
     result: int
     progress: int
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class IncomingCommand:
+    """A COMMAND_LONG addressed to the companion (our system and component id), received at ``t_s``.
+
+    ``src_system``/``src_component`` name the sender (a ground station is usually 255/190); the
+    COMMAND_ACK goes back to them. ``confirmation`` counts the sender's resends (0 first).
+    """
+
+    t_s: float
+    src_system: int
+    src_component: int
+    command: int
+    params: tuple[float, float, float, float, float, float, float]
+    confirmation: int
 
 
 TelemetryRecord = (
@@ -346,6 +341,11 @@ class TelemetryBuffer:
         """An autopilot boot time in the companion clock. Before any estimate: the boot time itself."""
         offset = self.clock_offset.offset_s
         return t_boot_s if offset is None else t_boot_s + offset
+
+    def local_to_boot_s(self, t_local_s: float) -> float | None:
+        """A companion-clock time in the autopilot's boot time; None before any estimate."""
+        offset = self.clock_offset.offset_s
+        return None if offset is None else t_local_s - offset
 
     def _to_local(self, state: UavState) -> UavState:
         return dataclasses.replace(state, t_s=self.boot_to_local_s(state.t_s))
