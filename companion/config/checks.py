@@ -67,7 +67,7 @@ def _pad_tags(cfg: Config, source: str, _method: str) -> list[ConfigError]:
 def _link(cfg: Config, source: str, _method: str) -> list[ConfigError]:
     from companion.app import parse_frame_url
     from companion.io.errors import LinkError
-    from companion.io.mavlink_link import parse_signing_key
+    from companion.io.mavlink.signing import load_signing_key
     from companion.io.transports import parse_link_url
 
     out: list[ConfigError] = []
@@ -80,10 +80,11 @@ def _link(cfg: Config, source: str, _method: str) -> list[ConfigError]:
             parse(value)
         except LinkError as err:
             out.append(_problem(source, f"{key}: {err}"))
+    key = "link.signing_key_file" if cfg.link.signing_key_file else "link.signing_key_hex"
     try:
-        parse_signing_key(cfg.link.signing_key_hex)
-    except LinkError as err:  # the message gives the length, never the secret
-        out.append(_problem(source, f"link.signing_key_hex: {err}"))
+        load_signing_key(key_hex=cfg.link.signing_key_hex, key_file=cfg.link.signing_key_file)
+    except LinkError as err:  # the message gives lengths and paths, never the secret
+        out.append(_problem(source, f"{key}: {err}"))
     return out
 
 

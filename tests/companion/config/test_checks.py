@@ -27,6 +27,10 @@ BAD = {
         "[link]\nsigning_key_hex = '" + "ab" * 16 + "'\n",
         ["link.signing_key_hex: signing key must"],
     ),
+    "key_file": (
+        "[link]\nsigning_key_file = 'nokey'\n",
+        ["link.signing_key_file: cannot read signing key file"],
+    ),
     "logs_file": ("[logs]\ndirectory = 'afile'\n", ["logs.directory = 'afile' is a file"]),
     "logs_under_file": (
         "[logs]\ndirectory = 'afile/sub'\n",
