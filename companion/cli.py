@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "companion.launch.cli",
     "sitl_sim.campaign.cli",
     "benchmarks.results_readme",
+    "companion.kit.cli",
 )
 
 
