@@ -63,6 +63,16 @@ class CameraConfig:
             "in a headwind"
         ),
     )
+    latency_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=1.0,
+        description=(
+            "Sensor-to-driver delay of a device camera (frame_url device:...): a frame's capture "
+            "time is its arrival time minus this; measure it once per camera and mode (docs/field-tools.md)"
+        ),
+    )
     camera_info_yaml: str = param(
         "",
         unit="-",
