@@ -19,6 +19,7 @@ import math
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -29,7 +30,7 @@ from companion.core.vision.pose import layout_from_config
 from companion.core.vision.tags import official_tag_image
 from companion.kit.errors import PadLayoutError
 
-__all__ = ["MM_PER_INCH", "PadSheet", "PrintedTag", "pad_sheet", "write_pad"]
+__all__ = ["MM_PER_INCH", "PadSheet", "PrintedTag", "pad_sheet", "write_image_sheet", "write_pad"]
 
 MM_PER_INCH = 25.4
 _PDF_MAX_PAGE_MM = 200.0 * MM_PER_INCH  # a PDF page edge may not exceed 200 in (PDF 1.x, Acrobat)
@@ -219,23 +220,11 @@ def _summary(sheet: PadSheet) -> str:
 def write_pad(sheet: PadSheet, path: str | Path, *, dpi: float = 150.0) -> float:
     """Draw ``sheet`` into ``path`` (format from the suffix: .pdf, .svg or .png); returns the dpi
     of a PNG (lowered so its longest edge stays within 12000 px), 72 for vector formats."""
-    from matplotlib.figure import Figure
     from matplotlib.patches import Polygon, Rectangle
 
     out = Path(path)
-    fmt = out.suffix.lower().lstrip(".")
-    if fmt not in ("pdf", "png", "svg"):
-        raise PadLayoutError(
-            f"{out}: the pad is written as .pdf, .png or .svg, not {out.suffix or 'no suffix'!r}"
-        )
-    w_in, h_in = sheet.page_w_mm / MM_PER_INCH, sheet.page_h_mm / MM_PER_INCH
-    if fmt == "png":
-        dpi = min(dpi, _MAX_RASTER_PX / max(w_in, h_in))
-    fig = Figure(figsize=(w_in, h_in), dpi=72.0)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
-    ax.set_xlim(0.0, sheet.page_w_mm)
-    ax.set_ylim(0.0, sheet.page_h_mm)
-    ax.set_axis_off()
+    fmt = _sheet_format(out)
+    fig, ax = _page(sheet.page_w_mm, sheet.page_h_mm)
     x0, y0, e = sheet.pad_left_mm, sheet.pad_bottom_mm, sheet.pad_mm
     ax.add_patch(Rectangle((x0, y0), e, e, fill=False, edgecolor="0.85", linewidth=_pt(0.1)))
     for xs, ys in _crop_marks(sheet):
@@ -285,10 +274,76 @@ def write_pad(sheet: PadSheet, path: str | Path, *, dpi: float = 150.0) -> float
     chars = max(20, int(e / (0.6 * f)))
     lines = [*textwrap.wrap(title, width=chars), *textwrap.wrap(_summary(sheet), width=chars)]
     ax.text(x0, y0 - 6.0, "\n".join(lines), ha="left", va="top", fontsize=_pt(f), linespacing=1.3)
-    bar_y = 10.0
-    ax.plot((x0, x0 + 100.0), (bar_y, bar_y), color="black", linewidth=_pt(0.5), solid_capstyle="butt")
-    for x in (x0, x0 + 100.0):
-        ax.plot((x, x), (bar_y - 2.0, bar_y + 2.0), color="black", linewidth=_pt(0.3))
-    ax.text(x0 + 104.0, bar_y, "100 mm: measure to check the print scale", va="center", fontsize=_pt(f))
+    _scale_bar(ax, x0, 10.0, f)
+    return _save(fig, out, fmt, dpi)
+
+
+def _scale_bar(ax: Any, x0_mm: float, y_mm: float, font_mm: float) -> None:
+    """A 100 mm bar with end ticks and its caption, from (x0_mm, y_mm) to the right."""
+    ax.plot((x0_mm, x0_mm + 100.0), (y_mm, y_mm), color="black", linewidth=_pt(0.5), solid_capstyle="butt")
+    for x in (x0_mm, x0_mm + 100.0):
+        ax.plot((x, x), (y_mm - 2.0, y_mm + 2.0), color="black", linewidth=_pt(0.3))
+    ax.text(
+        x0_mm + 104.0, y_mm, "100 mm: measure to check the print scale", va="center", fontsize=_pt(font_mm)
+    )
+
+
+def _sheet_format(path: Path) -> str:
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in ("pdf", "png", "svg"):
+        raise PadLayoutError(
+            f"{path}: sheets are written as .pdf, .png or .svg, not {path.suffix or 'no suffix'!r}"
+        )
+    return fmt
+
+
+def _page(w_mm: float, h_mm: float) -> tuple[Any, Any]:
+    """A figure of exactly ``w_mm`` x ``h_mm`` whose one axes is in millimetres from bottom-left."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w_mm / MM_PER_INCH, h_mm / MM_PER_INCH), dpi=72.0)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax.set_xlim(0.0, w_mm)
+    ax.set_ylim(0.0, h_mm)
+    ax.set_axis_off()
+    return fig, ax
+
+
+def _save(fig: Any, out: Path, fmt: str, dpi: float) -> float:
+    w_in, h_in = fig.get_size_inches()
+    if fmt == "png":
+        dpi = min(dpi, _MAX_RASTER_PX / max(w_in, h_in))
     fig.savefig(out, format=fmt, dpi=dpi if fmt == "png" else 72.0, facecolor="white")
-    return dpi if fmt == "png" else 72.0
+    return float(dpi) if fmt == "png" else 72.0
+
+
+def write_image_sheet(
+    image: npt.NDArray[np.uint8],
+    w_mm: float,
+    h_mm: float,
+    caption: str,
+    path: str | Path,
+    *,
+    dpi: float = 300.0,
+) -> float:
+    """``image`` printed exactly ``w_mm`` x ``h_mm`` (a calibration board), with a 20 mm margin,
+    ``caption`` and the 100 mm scale bar below; returns the dpi as :func:`write_pad` does."""
+    out = Path(path)
+    fmt = _sheet_format(out)
+    margin, text = 20.0, 25.0
+    fig, ax = _page(w_mm + 2 * margin, h_mm + 2 * margin + text)
+    bottom = margin + text
+    ax.imshow(
+        image,
+        cmap="gray",
+        vmin=0,
+        vmax=255,
+        interpolation="none",
+        origin="upper",
+        extent=(margin, margin + w_mm, bottom, bottom + h_mm),
+        aspect="auto",
+    )
+    chars = max(30, int((w_mm + margin) / 1.8))
+    ax.text(margin, bottom - 4.0, "\n".join(textwrap.wrap(caption, chars)), va="top", fontsize=_pt(3.0))
+    _scale_bar(ax, margin, 8.0, 3.0)
+    return _save(fig, out, fmt, dpi)

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from companion.cli import main
 from companion.core.vision.camera_model import DistortionModel, Intrinsics, project_px, undistort_px
 from companion.io.calibration import read_camera_info, write_camera_info
 from companion.kit.calibrate import BoardKind, BoardSpec, board_image, calibrate, detect_board
@@ -117,3 +118,28 @@ def test_a_blank_image_has_no_board() -> None:
 def test_impossible_boards_are_refused(kwargs: dict[str, float]) -> None:
     with pytest.raises(CalibrationFailedError):
         BoardSpec(**kwargs)  # type: ignore[arg-type]
+
+
+def test_cli_calibrates_a_folder_of_images_into_a_camera_info(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    board = BoardSpec()
+    truth = Intrinsics(width_px=W, height_px=H, k=K, dist=LENSES[DistortionModel.PLUMB_BOB])
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for i, img in enumerate(_views(board, truth)):
+        cv2.imwrite(str(shots / f"{i:02d}.png"), img)
+    out = tmp_path / "down.yaml"
+    argv = ["camera", "calibrate", "--url", f"file:{shots}", "--out", str(out), "--square-mm", "40"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "from 14 views" in text
+    assert "RMS reprojection error 0.0" in text
+    got = read_camera_info(out)
+    np.testing.assert_allclose(got.k[0, 0], K[0, 0], rtol=0.003)
+    # a folder without the board is refused, naming the problem
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    cv2.imwrite(str(empty / "a.png"), np.full((H, W), 128, np.uint8))
+    assert main(["camera", "calibrate", "--url", f"file:{empty}", "--out", str(tmp_path / "x.yaml")]) == 2
+    assert "0 usable board views" in capsys.readouterr().err

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
+from companion.cli import main
 from companion.config.sections.camera import CameraConfig
 from companion.config.sections.vision import VisionConfig
 from companion.core.vision.geometry import pad_pose_in_camera
@@ -105,3 +106,26 @@ def test_a_camera_that_never_delivers_reports_nothing_seen() -> None:
     assert math.isnan(s.detection_rate)
     assert "video9" in s.stopped
     assert "pad not seen" in format_summary(s)
+
+
+def test_cli_checks_a_recorded_video(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "flight.avi"
+    writer = cv2.VideoWriter(
+        str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (CAM.width_px, CAM.height_px), False
+    )
+    for img in _frames(8):
+        writer.write(img)
+    writer.release()
+    cfg = tmp_path / "cam.toml"
+    cfg.write_text(
+        "[camera]\nwidth_px = 640\nheight_px = 480\n"
+        "fx_px = 500.0\nfy_px = 500.0\ncx_px = 320.0\ncy_px = 240.0\n"
+    )
+    assert main(["camera", "check", "--config", str(cfg), "--url", f"file:{path}"]) == 0
+    out = capfd.readouterr().out
+    assert "8 frames" in out
+    assert "detected 100.0 % of 8" in out
+    assert "delivery->detection" in out
+    assert "end of video" in out
+    assert main(["camera", "check", "--config", str(cfg), "--url", "http://camera"]) == 2
+    assert "use device:/dev/videoN" in capfd.readouterr().err

@@ -113,4 +113,26 @@ def test_cli_writes_the_pad_and_refuses_a_bad_suffix(
     assert out.stat().st_size > 1000
     assert "id   3:   200.0 mm" in capsys.readouterr().out
     assert main(["pad", "--config", str(cfg), "--out", str(tmp_path / "pad.txt")]) == 2
-    assert "written as .pdf, .png or .svg" in capsys.readouterr().err
+    assert "sheets are written as .pdf, .png or .svg" in capsys.readouterr().err
+
+
+def test_calibration_board_is_printed_at_its_size(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "board.pdf"
+    argv = [
+        "camera",
+        "board",
+        "--out",
+        str(out),
+        "--squares",
+        "6x4",
+        "--square-mm",
+        "35",
+        "--marker-mm",
+        "25",
+    ]
+    assert main(argv) == 0
+    assert "210.0 x 140.0 mm board" in capsys.readouterr().out
+    _page, images = _placements_mm(out.read_bytes())
+    ((_x, _y, w, h),) = images
+    assert (w, h) == pytest.approx((210.0, 140.0), abs=0.1)
+    assert main(["camera", "board", "--out", str(out), "--squares", "6by4"]) == 2
