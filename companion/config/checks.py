@@ -67,24 +67,13 @@ def _pad_tags(cfg: Config, source: str, _method: str) -> list[ConfigError]:
 def _link(cfg: Config, source: str, _method: str) -> list[ConfigError]:
     from companion.app import parse_frame_url
     from companion.io.errors import LinkError
-    from companion.io.mavlink.signing import load_signing_key
-    from companion.io.transports import parse_link_url
+    from companion.io.mavlink_link import link_config_problems
 
-    out: list[ConfigError] = []
-    checks: tuple[tuple[str, Callable[[str], object], str], ...] = (
-        ("link.url", parse_link_url, cfg.link.url),
-        ("link.frame_url", parse_frame_url, cfg.link.frame_url),
-    )
-    for key, parse, value in checks:
-        try:
-            parse(value)
-        except LinkError as err:
-            out.append(_problem(source, f"{key}: {err}"))
-    key = "link.signing_key_file" if cfg.link.signing_key_file else "link.signing_key_hex"
+    out = [_problem(source, line) for line in link_config_problems(cfg.link)]
     try:
-        load_signing_key(key_hex=cfg.link.signing_key_hex, key_file=cfg.link.signing_key_file)
-    except LinkError as err:  # the message gives lengths and paths, never the secret
-        out.append(_problem(source, f"{key}: {err}"))
+        parse_frame_url(cfg.link.frame_url)
+    except LinkError as err:
+        out.append(_problem(source, f"link.frame_url: {err}"))
     return out
 
 

@@ -18,6 +18,7 @@ from companion.config.sections.sim import SimConfig
 from companion.config.sections.text_log import TextLogConfig
 from companion.config.sections.vision import VisionConfig
 from companion.config.sections.waves import WavesConfig
+from companion.config.sections.wind import WindConfig
 
 __all__ = ["Config"]
 
@@ -37,3 +38,4 @@ class Config:
     mission: MissionConfig = field(default_factory=MissionConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     logs: FlightLogConfig = field(default_factory=FlightLogConfig)
+    wind: WindConfig = field(default_factory=WindConfig)

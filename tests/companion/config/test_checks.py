@@ -21,15 +21,19 @@ BAD = {
     ),
     "link": (
         "[link]\nurl = 'udp:foo'\nframe_url = 'http://x'\nsigning_key_hex = 'zz'\n",
-        ["link.url: link url 'udp:foo'", "link.frame_url: frame url 'http://x'", "link.signing_key_hex:"],
+        [
+            "link.url / link.udp_peer: link url 'udp:foo'",
+            "link.signing_key_hex / link.signing_key_file: signing key is not hex",
+            "link.frame_url: frame url 'http://x'",
+        ],
     ),
     "short_key": (
         "[link]\nsigning_key_hex = '" + "ab" * 16 + "'\n",
-        ["link.signing_key_hex: signing key must"],
+        ["link.signing_key_hex / link.signing_key_file: signing key must"],
     ),
     "key_file": (
         "[link]\nsigning_key_file = 'nokey'\n",
-        ["link.signing_key_file: cannot read signing key file"],
+        ["link.signing_key_hex / link.signing_key_file: cannot read signing key file"],
     ),
     "logs_file": ("[logs]\ndirectory = 'afile'\n", ["logs.directory = 'afile' is a file"]),
     "logs_under_file": (
