@@ -342,6 +342,7 @@ class CompanionApp:
                 clock=self.clock.now_s,
                 width_px=cam.width_px,
                 height_px=cam.height_px,
+                latency_s=cam.latency_s,
                 frame_timeout_s=self.cfg.mission.frame_timeout_s,
             )
             try:
