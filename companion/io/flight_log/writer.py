@@ -34,7 +34,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.storage_mcap import McapWriter
 
-from companion.config.sections.logs import LogsConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.core.records import RecordError
 from companion.io.flight_log.errors import LogWriteError
 from companion.io.flight_log.messages import (
@@ -352,7 +352,7 @@ class FlightLogger:
         path: Path | str,
         *,
         run_info: RunInfo,
-        cfg: LogsConfig,
+        cfg: FlightLogConfig,
         text_log_level: int | None = logging.INFO,
     ) -> None:
         self._cfg = cfg

@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 
 from companion import __version__
 from companion.config import Config, dump_toml
-from companion.config.sections.logs import LogsConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.core.records import DeckObservation, UavState
 from companion.io.flight_log import (
     FlightLogger,
@@ -56,7 +56,7 @@ def test_a_log_starts_at_the_run_and_carries_tf_camera_info_and_the_text_log(tmp
             command="test",
             epoch_offset_ns=epoch_offset_ns_now(t0),
         ),
-        cfg=LogsConfig(),
+        cfg=FlightLogConfig(),
     )
     for k in range(3):
         t = t0 + 0.1 * k
@@ -96,7 +96,7 @@ def test_tf_names_the_drone_and_the_deck_frames(tmp_path: Path) -> None:
     logger = FlightLogger(
         tmp_path / "run",
         run_info=RunInfo(software_version="x", config_toml="", command="t"),
-        cfg=LogsConfig(),
+        cfg=FlightLogConfig(),
     )
     logger.log(uav(1.0))
     logger.log(deck(1.0))
