@@ -1,8 +1,12 @@
 """`zerotilt bench predict`: deck-motion prediction error, confidence time and compute, per method.
 
 Methods (all measured in the same run, on the same observation streams): the default estimator
-(``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``. Scenarios: ``paper-gazebo``, ``harsh``
-(>= 20 seeds), ``irregular`` with the vision-like stream, and ``harsh-imu`` (the IMU-like stream).
+(``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``, and ``limit``: the best linear predictor
+given the true process and the same noise (:mod:`benchmarks.predict_limit`; generated seas only,
+evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``, ``harsh`` (>= 20 seeds),
+``irregular``, ``rough``, ``swell`` with the vision-like stream, ``harsh-imu`` (the IMU-like stream),
+or those of ``--scenarios`` (``trace:FILE`` included). Seeds start at ``--seed-start``: figures
+reported as results use seeds >= 10000, never used for tuning.
 Error: roll and pitch pooled, prediction made at an observation time vs the *truth* at that time
 plus the horizon, sampled every ``--eval-every`` seconds after ``--warmup`` seconds of observation.
 Identification runs synchronously here but is timed on its own (the app runs it in an executor).
@@ -20,11 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.predict_limit import LimitPredictor
 from companion.config.sections.waves import WavesConfig
 from companion.core.records import DeckPrediction
 from companion.core.waves import make_estimator
 from sitl_sim.observe import make_observation_model, observe
-from sitl_sim.seas import make_deck_motion
+from sitl_sim.seas import DeckMotion, make_deck_motion
 
 __all__ = ["register", "run"]
 
@@ -100,6 +105,37 @@ def _run_one(
     acc.confident_s.append(confident_at)
 
 
+def _run_limit(
+    scenario: str, seed: int, stream_name: str, duration_s: float, warmup_s: float, every_s: float, acc: _Acc
+) -> bool:
+    """The limit's errors on the same stream as the methods; False when the deck's process is not
+    known (a recording)."""
+    motion = make_deck_motion(scenario, seed)
+    if not isinstance(motion, DeckMotion):
+        return False
+    model = make_observation_model(stream_name)
+    stream = observe(motion, model, t_start_s=0.0, duration_s=duration_s, seed=seed)
+    lim = LimitPredictor(
+        roll=motion.roll,
+        pitch=motion.pitch,
+        noise_var_rad2=model.angle_sigma_rad**2,
+        max_horizon_s=max(HORIZONS_S),
+    )
+    y = np.vstack([stream.roll_rad, stream.pitch_rad])
+    h = np.array(HORIZONS_S)
+    next_eval = float(stream.t_s[0]) + warmup_s
+    for t in stream.t_s:
+        if t < next_eval:
+            continue
+        next_eval = float(t) + every_s
+        acc.evals += 1
+        mean, _ = lim.predict(stream.t_s, y, float(t), h)
+        r, p, _ = motion.sample(t + h)
+        for k, hk in enumerate(HORIZONS_S):
+            acc.err[hk].extend((float(mean[0, k] - r[k]), float(mean[1, k] - p[k])))
+    return True
+
+
 def _rms(x: list[float]) -> float:
     return math.sqrt(float(np.mean(np.square(x)))) if x else math.nan
 
@@ -115,16 +151,27 @@ def run(
     duration_s: float,
     warmup_s: float,
     eval_every_s: float,
+    seed_start: int = 0,
+    only: tuple[str, ...] = (),
+    limit_every_s: float = 1.0,
 ) -> dict[str, object]:
     """Run the benchmark and return the JSON-ready result (see benchmarks/README.md)."""
     cfg = WavesConfig()
     methods = (cfg.method, *[b for b in BASELINES if b != cfg.method])
-    scenarios = (
+    scenarios: tuple[tuple[str, str, str, int], ...] = (
         ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
         ("harsh", "harsh", "vision", harsh_seeds),
         ("irregular", "irregular", "vision", other_seeds),
+        ("rough", "rough", "vision", other_seeds),
+        ("swell", "swell", "vision", other_seeds),
         ("harsh-imu", "harsh", "imu", max(other_seeds // 2, 1)),
     )
+    if only:
+        known = {s[0]: s for s in scenarios}
+        scenarios = tuple(
+            known.get(name, (name, name, "vision", harsh_seeds if name == "harsh" else other_seeds))
+            for name in only
+        )
     results: list[dict[str, object]] = []
     confidence: list[dict[str, object]] = []
     compute: list[dict[str, object]] = []
@@ -135,7 +182,7 @@ def run(
         ident_cpu_ms: list[float] = []
         for label, scenario, stream, n_seeds in scenarios:
             acc = _Acc()
-            for seed in range(n_seeds):
+            for seed in range(seed_start, seed_start + n_seeds):
                 _run_one(
                     method,
                     cfg,
@@ -186,6 +233,27 @@ def run(
                 "identify_cpu_p99_ms": float(np.percentile(ident_cpu_ms, 99)) if ident_cpu_ms else 0.0,
             }
         )
+    for label, scenario, stream, n_seeds in scenarios:
+        acc = _Acc()
+        have_truth = all(
+            _run_limit(scenario, seed, stream, duration_s, warmup_s, limit_every_s, acc)
+            for seed in range(seed_start, seed_start + n_seeds)
+        )
+        if not have_truth:
+            continue
+        for h in HORIZONS_S:
+            results.append(
+                {
+                    "method": "limit",
+                    "scenario": label,
+                    "horizon_s": h,
+                    "rms_rad": _rms(acc.err[h]),
+                    "p95_rad": _p95(acc.err[h]),
+                    "heave_rms_m": None,
+                    "n_seeds": n_seeds,
+                    "not_ready_fraction": 0.0,
+                }
+            )
     return {
         "default_method": cfg.method,
         "machine": f"{platform.node()} {platform.processor() or platform.machine()} (shared, loaded)",
@@ -195,11 +263,36 @@ def run(
             "eval_every_s": eval_every_s,
             "harsh_seeds": harsh_seeds,
             "other_seeds": other_seeds,
+            "seed_start": seed_start,
+            "limit_every_s": limit_every_s,
         },
         "results": results,
         "compute": compute,
         "confidence": confidence,
     }
+
+
+def _find(results: list[dict[str, object]], m: str, s: str, h: float) -> dict[str, object] | None:
+    return next((x for x in results if x["method"] == m and x["scenario"] == s and x["horizon_s"] == h), None)
+
+
+def _ratio_rows(
+    results: list[dict[str, object]], methods: list[str], scen: list[str], base: str, lines: list[str]
+) -> None:
+    for s in scen:
+        for h in HORIZONS_S:
+            rb = _find(results, base, s, h)
+            row = f"{s:<13}{h:>6.2f}  "
+            for m in methods:
+                r = _find(results, m, s, h)
+                ok = r is not None and rb is not None and float(str(rb["rms_rad"])) > 0.0
+                text = (
+                    f"{float(str(r['rms_rad'])) / float(str(rb['rms_rad'])):.2f}"
+                    if ok and r and rb
+                    else "n/a"
+                )
+                row += f"{text:>26}"
+            lines.append(row)
 
 
 def _table(out: dict[str, object]) -> str:
@@ -218,32 +311,29 @@ def _table(out: dict[str, object]) -> str:
         for h in HORIZONS_S:
             row = f"{s:<13}{h:>6.2f}  "
             for m in methods:
-                r = next(
-                    x for x in results if x["method"] == m and x["scenario"] == s and x["horizon_s"] == h
-                )
-                row += f"{r['rms_rad']:>9.4f} /{r['p95_rad']:>7.4f} ({r['heave_rms_m']:>5.3f})"
+                r = _find(results, m, s, h)
+                if r is None:
+                    row += f"{'n/a':>26}"
+                    continue
+                hv = r["heave_rms_m"]
+                heave = f"{float(str(hv)):>5.3f}" if hv is not None else "  -  "
+                row += f"{float(str(r['rms_rad'])):>9.4f} /{float(str(r['p95_rad'])):>7.4f} ({heave})"
             lines.append(row)
-    base = next(m for m in methods if m == "paper-fft-kf")
     lines.append("")
-    lines.append(f"ratio RMS vs {base} (lower is better):")
-    for s in scen:
-        for h in HORIZONS_S:
-            rb = next(
-                x for x in results if x["method"] == base and x["scenario"] == s and x["horizon_s"] == h
-            )
-            row = f"{s:<13}{h:>6.2f}  "
-            for m in methods:
-                r = next(
-                    x for x in results if x["method"] == m and x["scenario"] == s and x["horizon_s"] == h
-                )
-                row += f"{r['rms_rad'] / rb['rms_rad']:>26.2f}"
-            lines.append(row)
+    lines.append("ratio RMS vs paper-fft-kf (lower is better):")
+    _ratio_rows(results, methods, scen, "paper-fft-kf", lines)
+    if "limit" in methods:
+        lines.append("")
+        lines.append("ratio RMS vs the limit (the best linear predictor given the true process; >= 1):")
+        _ratio_rows(results, methods, scen, "limit", lines)
     lines.append("")
     lines.append("time to confident, median over seeds [s] (fraction of seeds confident within the run)")
     for s in scen:
         row = f"{s:<19}"
         for m in methods:
-            c = next(x for x in confidence if x["method"] == m and x["scenario"] == s)
+            c = next((x for x in confidence if x["method"] == m and x["scenario"] == s), None)
+            if c is None:
+                continue
             ttc = c["time_to_confident_s"]
             ttc_text = "never" if ttc is None else f"{ttc:.1f}"
             row += f"{ttc_text:>18} ({c['confident_fraction']:.2f})  "
@@ -269,6 +359,9 @@ def _main(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         warmup_s=args.warmup,
         eval_every_s=args.eval_every,
+        seed_start=args.seed_start,
+        only=tuple(x for x in args.scenarios.split(",") if x) if args.scenarios else (),
+        limit_every_s=args.limit_every,
     )
     print(_table(out))
     if args.json is not None:
@@ -287,4 +380,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--duration", type=float, default=120.0, help="observation per seed [s]")
     p.add_argument("--warmup", type=float, default=60.0, help="observation before errors count [s]")
     p.add_argument("--eval-every", type=float, default=0.5, help="time between evaluated predictions [s]")
+    p.add_argument("--seed-start", type=int, default=0, help="first seed (>= 10000 for reported figures)")
+    p.add_argument(
+        "--scenarios",
+        default="",
+        help="comma-separated subset (paper-gazebo, harsh, irregular, rough, swell, harsh-imu, trace:FILE)",
+    )
+    p.add_argument("--limit-every", type=float, default=1.0, help="time between the limit's predictions [s]")
     p.set_defaults(func=_main)
