@@ -8,7 +8,7 @@ import numpy as np
 
 from benchmarks.predict_limit import LimitPredictor
 from sitl_sim.observe import make_observation_model, observe
-from sitl_sim.seas import SineModes, make_deck_motion
+from sitl_sim.seas import DeckMotion, SineModes, make_deck_motion
 
 
 def test_a_single_known_sine_is_predicted_to_the_noise_floor() -> None:
@@ -26,13 +26,16 @@ def test_a_single_known_sine_is_predicted_to_the_noise_floor() -> None:
 
 def test_rough_limit_is_calibrated_and_below_the_noise_free_hold() -> None:
     m = make_deck_motion("rough", 5)
+    assert isinstance(m, DeckMotion)
     model = make_observation_model("vision")
     s = observe(m, model, t_start_s=0.0, duration_s=52.0, seed=5)
     lim = LimitPredictor(
         roll=m.roll, pitch=m.pitch, noise_var_rad2=model.angle_sigma_rad**2, window_s=12.0, max_horizon_s=1.0
     )
     y = np.vstack([s.roll_rad, s.pitch_rad])
-    z, err, hold = [], [], []
+    z: list[float] = []
+    err: list[float] = []
+    hold: list[float] = []
     for k in range(int(np.searchsorted(s.t_s, 40.0)), s.t_s.size, 30):
         t0 = float(s.t_s[k])
         mean, std = lim.predict(s.t_s, y, t0, np.array([1.0]))
