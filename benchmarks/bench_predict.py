@@ -34,13 +34,15 @@ from sitl_sim.seas import DeckMotion, make_deck_motion
 __all__ = ["register", "run"]
 
 HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
-BASELINES: tuple[str, ...] = ("paper-fft-kf", "ar", "hold")
+_Z90 = 1.6448536269514722  # the two-sided 90 % interval of a Gaussian: mean +- 1.645 sigma
+BASELINES: tuple[str, ...] = ("ar-kf", "paper-fft-kf", "ar", "hold")
 
 
 @dataclass
 class _Acc:
     err: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
     heave: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
+    covered: dict[float, list[bool]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
     not_ready: int = 0
     evals: int = 0
     confident_s: list[float] = field(default_factory=list)
@@ -99,9 +101,14 @@ def _run_one(
             t_h = obs.t_s + np.array(HORIZONS_S)
             r, p, z = motion.sample(t_h)
             pr, pp, pz = pred.sample(t_h)
+            sd = pred.std_at(t_h)
             for k, h in enumerate(HORIZONS_S):
                 acc.err[h].extend((float(pr[k] - r[k]), float(pp[k] - p[k])))
                 acc.heave[h].append(float(pz[k] - z[k]))
+                if sd is not None:
+                    acc.covered[h].extend(
+                        (abs(pr[k] - r[k]) <= _Z90 * sd[0][k], abs(pp[k] - p[k]) <= _Z90 * sd[1][k])
+                    )
     acc.confident_s.append(confident_at)
 
 
@@ -129,10 +136,12 @@ def _run_limit(
             continue
         next_eval = float(t) + every_s
         acc.evals += 1
-        mean, _ = lim.predict(stream.t_s, y, float(t), h)
+        mean, sd = lim.predict(stream.t_s, y, float(t), h)
         r, p, _ = motion.sample(t + h)
         for k, hk in enumerate(HORIZONS_S):
-            acc.err[hk].extend((float(mean[0, k] - r[k]), float(mean[1, k] - p[k])))
+            e = (float(mean[0, k] - r[k]), float(mean[1, k] - p[k]))
+            acc.err[hk].extend(e)
+            acc.covered[hk].extend((abs(e[0]) <= _Z90 * sd[0, k], abs(e[1]) <= _Z90 * sd[1, k]))
     return True
 
 
@@ -209,6 +218,7 @@ def run(
                         "heave_rms_m": _rms(acc.heave[h]),
                         "n_seeds": n_seeds,
                         "not_ready_fraction": acc.not_ready / max(acc.evals, 1),
+                        "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
                     }
                 )
             finite = [c for c in acc.confident_s if math.isfinite(c)]
@@ -252,6 +262,7 @@ def run(
                     "heave_rms_m": None,
                     "n_seeds": n_seeds,
                     "not_ready_fraction": 0.0,
+                    "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
                 }
             )
     return {
@@ -295,6 +306,20 @@ def _ratio_rows(
             lines.append(row)
 
 
+def _coverage_rows(
+    results: list[dict[str, object]], methods: list[str], scen: list[str], lines: list[str]
+) -> None:
+    lines.append("coverage of the 90 % interval (mean +- 1.645 std), roll+pitch pooled (target 0.88-0.92):")
+    for s in scen:
+        for h in HORIZONS_S:
+            row = f"{s:<13}{h:>6.2f}  "
+            for m in methods:
+                r = _find(results, m, s, h)
+                cov = r.get("coverage_90") if r is not None else None
+                row += f"{'-' if cov is None else format(float(str(cov)), '.3f'):>26}"
+            lines.append(row)
+
+
 def _table(out: dict[str, object]) -> str:
     results = out["results"]
     compute = out["compute"]
@@ -326,6 +351,8 @@ def _table(out: dict[str, object]) -> str:
         lines.append("")
         lines.append("ratio RMS vs the limit (the best linear predictor given the true process; >= 1):")
         _ratio_rows(results, methods, scen, "limit", lines)
+    lines.append("")
+    _coverage_rows(results, methods, scen, lines)
     lines.append("")
     lines.append("time to confident, median over seeds [s] (fraction of seeds confident within the run)")
     for s in scen:

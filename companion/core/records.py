@@ -166,7 +166,8 @@ class DeckPrediction:
     """Predicted deck motion on a uniform grid ``t0_s + k * dt_s``, k = 0 .. n-1.
 
     Arrays have shape (n,) and are made read-only. ``z_ned_m`` is the pad's down coordinate
-    (heave; negative is up).
+    (heave; negative is up). ``*_std_*``: the estimator's 1-sigma uncertainty of each sample, when
+    it has one (None otherwise: the prediction is taken as exact).
     """
 
     t0_s: float
@@ -174,6 +175,9 @@ class DeckPrediction:
     roll_rad: FloatArray
     pitch_rad: FloatArray
     z_ned_m: FloatArray
+    roll_std_rad: FloatArray | None = None
+    pitch_std_rad: FloatArray | None = None
+    z_std_m: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.t0_s) and math.isfinite(self.dt_s) and self.dt_s > 0.0):
@@ -181,7 +185,10 @@ class DeckPrediction:
                 f"DeckPrediction needs finite t0_s and dt_s > 0, got {self.t0_s!r}, {self.dt_s!r}"
             )
         arrays = {}
-        for name in ("roll_rad", "pitch_rad", "z_ned_m"):
+        names = ("roll_rad", "pitch_rad", "z_ned_m", "roll_std_rad", "pitch_std_rad", "z_std_m")
+        for name in names:
+            if getattr(self, name) is None:
+                continue
             arr = np.array(getattr(self, name), dtype=np.float64)
             if arr.ndim != 1 or arr.size == 0:
                 raise RecordError(
@@ -206,6 +213,22 @@ class DeckPrediction:
     def t_end_s(self) -> float:
         """Time of the last sample."""
         return self.t0_s + (self.n - 1) * self.dt_s
+
+    @property
+    def has_std(self) -> bool:
+        """True when every axis carries its standard deviation."""
+        return self.roll_std_rad is not None and self.pitch_std_rad is not None and self.z_std_m is not None
+
+    def std_at(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """Roll, pitch and z standard deviations interpolated at ``t_s``; None without them."""
+        if self.roll_std_rad is None or self.pitch_std_rad is None or self.z_std_m is None:
+            return None
+        grid = self.times_s()
+        return (
+            np.asarray(np.interp(t_s, grid, self.roll_std_rad), dtype=np.float64),
+            np.asarray(np.interp(t_s, grid, self.pitch_std_rad), dtype=np.float64),
+            np.asarray(np.interp(t_s, grid, self.z_std_m), dtype=np.float64),
+        )
 
     def times_s(self) -> FloatArray:
         """The grid times, shape (n,)."""

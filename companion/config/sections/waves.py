@@ -8,7 +8,7 @@ from companion.config.schema import param
 
 __all__ = ["WAVE_METHODS", "WavesConfig"]
 
-WAVE_METHODS: tuple[str, ...] = ("lsq-kf", "paper-fft-kf", "ar", "hold")
+WAVE_METHODS: tuple[str, ...] = ("lsq-kf", "paper-fft-kf", "ar", "hold", "ar-kf")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -18,7 +18,8 @@ class WavesConfig:
         unit="-",
         choices=WAVE_METHODS,
         description="Deck-motion estimator: lsq-kf (least squares on real timestamps + Kalman), "
-        "paper-fft-kf (the paper's FFT + Kalman baseline), ar (AR(p) least squares), hold (last value)",
+        "paper-fft-kf (the paper's FFT + Kalman baseline), ar (AR(p) least squares), hold (last value), "
+        "ar-kf (AR model of the signal in a Kalman filter, for continuous spectra; predicts its std)",
     )
     fft_interval_s: float = param(
         5.0, unit="s", min=0.5, max=120.0, description="Period between mode identifications (dT_FFT)"
@@ -119,6 +120,16 @@ class WavesConfig:
     )
     ar_dt_s: float = param(
         0.1, unit="s", min=0.005, max=1.0, description="ar: sample time of the resampled AR grid"
+    )
+    ar_kf_order: int = param(
+        32, unit="-", min=2, max=200, description="ar-kf: autoregression order p of the signal model"
+    )
+    ar_kf_dt_s: float = param(
+        0.25,
+        unit="s",
+        min=0.02,
+        max=1.0,
+        description="ar-kf: grid step of the signal model (memory = order x step)",
     )
     skill_interval_s: float = param(
         0.1,

@@ -21,6 +21,8 @@ Methods (:data:`ESTIMATOR_METHODS`):
   (r = 0.05, q = 0.01, P0 = 10), roll and pitch; heave is held at its last observation (sec. III-A).
 * ``ar`` - AR(p) least squares per axis on a uniformly resampled grid.
 * ``hold`` - the last observation held.
+* ``ar-kf`` - an AR model of the noise-free signal observed through a Kalman filter on the real
+  timestamps (:mod:`companion.core.waves.ar_kf`); its forecast carries a standard deviation.
 
 Online skill (issue 3 "Confidence"): every ``skill_interval_s`` the estimator stores its own
 predictions for 0.5 s and 1.0 s ahead; each is checked against the first observation near its
@@ -41,11 +43,12 @@ import numpy.typing as npt
 
 from companion.config.sections.waves import WAVE_METHODS, WavesConfig
 from companion.core.records import DeckObservation, DeckPrediction
-from companion.core.waves import kalman
+from companion.core.waves import ar_kf, kalman
 from companion.core.waves.errors import UnknownMethodError, WindowError
 from companion.core.waves.identify import ar_extend, ar_gain, identify_ar, identify_fft, identify_lsq
 from companion.core.waves.kalman import ModeFilter, NoiseModel
 from companion.core.waves.records import (
+    AxisModes,
     IdentifiedModes,
     NotReady,
     ObservationWindow,
@@ -120,6 +123,8 @@ class WavesState:
     choice: tuple[int, int, int] = (0, 0, 0)  # lsq-kf: 0 = modes (+ residual AR), 1 = AR fallback
     ar_gains: tuple[FloatArray | None, FloatArray | None] = (None, None)  # of ar_coeffs, raw_ar_coeffs
     next_choice_t_s: float = -math.inf
+    arkf_model: ar_kf.ArKfModel | None = None  # ar-kf: the signal model and its filter
+    arkf: ar_kf.ArKfState | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -141,6 +146,7 @@ _METHODS: dict[str, _MethodSpec] = {
     "paper-fft-kf": _MethodSpec(identify=identify_fft, filtered_axes=(0, 1), gates_on_fft_accuracy=True),
     "ar": _MethodSpec(identify=identify_ar, filtered_axes=(), gates_on_fft_accuracy=False),
     "hold": _MethodSpec(identify=None, filtered_axes=(), gates_on_fft_accuracy=False),
+    "ar-kf": _MethodSpec(identify=None, filtered_axes=(), gates_on_fft_accuracy=False),
 }
 
 
@@ -223,8 +229,12 @@ class WaveEstimator:
             filt = kalman.propagate(filt, t, self._noise_model(state))
             idx = spec.filtered_index
             filt, _ = kalman.update(filt, vals[idx], idx, self._r_var_of(noise))
+        arkf = state.arkf
+        if arkf is not None and state.arkf_model is not None:
+            arkf = ar_kf.update(arkf, state.arkf_model, t, vals, self._arkf_noise(noise))
         state = replace(
             state,
+            arkf=arkf,
             log=state.log.append(t, roll, pitch, z),
             filt=filt,
             first_obs_t_s=t if state.n_obs == 0 else state.first_obs_t_s,
@@ -243,10 +253,14 @@ class WaveEstimator:
 
     # -- identification ---------------------------------------------------------------------
 
+    @staticmethod
+    def _arkf_noise(noise: tuple[float, float, float]) -> FloatArray:
+        return np.maximum(np.asarray(noise, dtype=np.float64), 1e-4) ** 2
+
     def identify_due(self, state: WavesState, t_s: float) -> bool:
         """True when an identification should start at ``t_s`` (every ``fft_interval_s`` once
         ``min_window_s`` of observations exist). Always False for ``hold``."""
-        if self._spec.identify is None or state.n_obs < 8:
+        if (self._spec.identify is None and self.method != "ar-kf") or state.n_obs < 8:
             return False
         if state.log.last_t_s - state.first_obs_t_s < self.cfg.min_window_s:
             return False
@@ -262,6 +276,8 @@ class WaveEstimator:
         """The heavy part (pure; thread-safe): identify modes on ``window``. Raises
         :class:`~companion.core.waves.errors.WindowError` for a window too short to use."""
         fn = self._spec.identify
+        if self.method == "ar-kf":
+            fn = self._identify_arkf
         if fn is None:
             raise UnknownMethodError(f"method {self.method!r} has no identification")
         try:
@@ -272,9 +288,46 @@ class WaveEstimator:
                 f"{window.duration_s:.2f} s: {err}"
             ) from err
 
+    def _identify_arkf(self, window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
+        """ar-kf: the signal model's fit (:func:`ar_kf.fit`), carried as ``ar_coeffs``/``ar_mean`` with
+        the driving noise's std per grid step in ``residual_rms``."""
+        model = ar_kf.fit(
+            window.t_s, window.values, self._arkf_noise(window.noise), cfg.ar_kf_order, cfg.ar_kf_dt_s
+        )
+        q = np.sqrt(model.q)
+        return IdentifiedModes(
+            method="ar-kf",
+            t_ref_s=float(window.t_s[-1]),
+            window_s=window.duration_s,
+            fft_accuracy_hz=1.0 / max(window.duration_s, 1e-9),
+            axes=(AxisModes.empty(), AxisModes.empty(), AxisModes.empty()),
+            residual_rms=(float(q[0]), float(q[1]), float(q[2])),
+            ar_coeffs=model.coeffs,
+            ar_mean=model.mean,
+        )
+
+    def _apply_arkf(self, state: WavesState, modes: IdentifiedModes) -> WavesState:
+        if modes.ar_coeffs is None or modes.ar_mean is None:
+            raise UnknownMethodError("ar-kf identification without its AR model")
+        model = ar_kf.ArKfModel(
+            coeffs=np.asarray(modes.ar_coeffs, dtype=np.float64),
+            mean=np.asarray(modes.ar_mean, dtype=np.float64),
+            q=np.asarray(modes.residual_rms, dtype=np.float64) ** 2,
+            dt_s=self.cfg.ar_kf_dt_s,
+        )
+        noise = self._arkf_noise(state.noise)
+        if state.arkf is None or state.arkf_model is None or state.arkf_model.order != model.order:
+            t, v = state.log.window(state.log.last_t_s - 2.0 * model.order * model.dt_s)
+            filt = ar_kf.start(model, t, v, noise)
+        else:
+            filt = ar_kf.rebase(state.arkf, state.arkf_model, model)
+        return replace(state, modes=modes, n_ident=state.n_ident + 1, arkf_model=model, arkf=filt)
+
     def apply_identification(self, state: WavesState, modes: IdentifiedModes) -> WavesState:
         """Take an identification's result (cheap): new modes start, vanished modes are dropped,
         surviving modes keep their state and covariance (sec. III-A-2)."""
+        if self.method == "ar-kf":
+            return self._apply_arkf(state, modes) if state.n_obs else state
         axes = self._spec.filtered_axes
         steps = math.ceil(_AR_GAIN_HORIZON_S / self.cfg.ar_dt_s)
         gains = (
@@ -314,13 +367,15 @@ class WaveEstimator:
             return True
         if self.method == "ar":
             return state.modes is not None and state.modes.ar_coeffs is not None
+        if self.method == "ar-kf":
+            return state.arkf is not None
         return state.filt is not None and state.filt.n_modes > 0
 
     def _n_candidates(self, state: WavesState) -> int:
         """C, the number of candidate forecasts: ``lsq-kf`` has two once its identification gave
         an AR of the observations, the other methods one."""
         modes = state.modes
-        if self.method in ("hold", "ar") or modes is None:
+        if self.method in ("hold", "ar", "ar-kf") or modes is None:
             return 1
         return 2 if modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None else 1
 
@@ -330,6 +385,8 @@ class WaveEstimator:
             return np.repeat(state.log.last_values()[:, None], t_s.size, axis=1)
         if self.method == "ar":
             return self._ar_values(state, t_s)
+        if self.method == "ar-kf":
+            return self._arkf_forecast(state, t_s)[0]
         modes = state.modes
         if k == 1 and modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None:
             return self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None, state.ar_gains[1])
@@ -356,6 +413,11 @@ class WaveEstimator:
         pick = [min(c, n_cands - 1) for c in state.choice]
         cands = {k: self._candidate(state, t_s, k) for k in sorted(set(pick))}
         return np.array([cands[pick[j]][j] for j in range(3)])
+
+    def _arkf_forecast(self, state: WavesState, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        if state.arkf is None or state.arkf_model is None:
+            raise UnknownMethodError("ar-kf filter missing on a ready state")
+        return ar_kf.forecast(state.arkf, state.arkf_model, t_s)
 
     def _ar_values(self, state: WavesState, t_s: FloatArray) -> FloatArray:
         modes = state.modes
@@ -406,10 +468,25 @@ class WaveEstimator:
             reason = "no observations yet" if state.n_obs == 0 else "no modes identified yet"
             return NotReady(t_s=t0_s, reason=reason)
         t = t0_s + dt_s * np.arange(n, dtype=np.float64)
-        v = self._values(state, t)
-        if not np.all(np.isfinite(v)):
+        std: FloatArray | None = None
+        if self.method == "ar-kf":
+            v, std = self._arkf_forecast(state, t)
+        else:
+            v = self._values(state, t)
+        if not np.all(np.isfinite(v)) or (std is not None and not np.all(np.isfinite(std))):
             return NotReady(t_s=t0_s, reason="numerical fault in the prediction")
-        return DeckPrediction(t0_s=t0_s, dt_s=dt_s, roll_rad=v[0], pitch_rad=v[1], z_ned_m=v[2])
+        if std is None:
+            return DeckPrediction(t0_s=t0_s, dt_s=dt_s, roll_rad=v[0], pitch_rad=v[1], z_ned_m=v[2])
+        return DeckPrediction(
+            t0_s=t0_s,
+            dt_s=dt_s,
+            roll_rad=v[0],
+            pitch_rad=v[1],
+            z_ned_m=v[2],
+            roll_std_rad=std[0],
+            pitch_std_rad=std[1],
+            z_std_m=std[2],
+        )
 
     # -- online skill -----------------------------------------------------------------------
 
