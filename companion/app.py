@@ -75,6 +75,7 @@ from companion.core.vision.pipeline import FrameStep, TrackState, make_context, 
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import IdentifiedModes, ObservationWindow, WavesError
+from companion.io.calibration import camera_model_from_config
 from companion.io.clock import WallClock
 from companion.io.errors import LinkError, LinkUrlError
 from companion.io.frame_wire import FrameDecoder, WireImage
@@ -231,7 +232,8 @@ class CompanionApp:
     ) -> None:
         self.cfg = cfg
         self.clock: Clock = clock if clock is not None else WallClock()
-        self.link = MavlinkLink(cfg.link, transport or make_transport(cfg.link.url), self.clock)
+        link_transport = transport or make_transport(cfg.link.url, udp_peer=cfg.link.udp_peer)
+        self.link = MavlinkLink(cfg.link, link_transport, self.clock)
         self.frame_source = frame_source or parse_frame_url(cfg.link.frame_url)
         self.setup: CoreSetup = make_core(cfg, method=method)
         self.state: CoreState = init_core(self.setup, self.clock.now_s(), seed=cfg.sim.seed)
@@ -249,7 +251,7 @@ class CompanionApp:
         self._latest_frame: WireImage | PadPoseInCamera | None = None
         self._frame_ready = asyncio.Event()
         self._track = TrackState()
-        self._vision_ctx = make_context(cfg.camera, cfg.vision)
+        self._vision_ctx = make_context(cfg.camera, cfg.vision, camera_model_from_config(cfg.camera))
         self._detector = TagDetector(self._vision_ctx.detector_settings)
         # the event loop (setpoint stream, telemetry) keeps the process's priority; the CPU-heavy
         # workers run nicer, so on a busy computer the stream gets the core first

@@ -20,6 +20,7 @@ import dataclasses
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,23 +44,30 @@ from companion.core.pipeline import (
     tick,
 )
 from companion.core.records import DeckObservation, DeckPrediction, UavState
+from companion.core.touchdown import landing_gate_s
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import TrackState, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import WavesError
+from companion.io.calibration import camera_model_from_config
 from sitl_sim.autopilot import Px4Mode
 from sitl_sim.camera import CameraFrame
 from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
 
-__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "run_landing"]
+__all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickProbe", "run_landing"]
 
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
+
+TickProbe = Callable[[LockstepSim, TickOutput, UavState], None]
+"""Called after every control tick with the simulator, the tick's output and the latest telemetry
+sample. It observes only (the bit-exact reference test digests it, `bench wind` reads the
+simulator's truth through it) and must not change what it is given."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -160,7 +168,9 @@ class _Episode:
         self.vision = None
         self.track: TrackState | None = None
         if spec.fidelity == "render":
-            self.vision = make_context(self.cfg.camera, self.cfg.vision)
+            self.vision = make_context(
+                self.cfg.camera, self.cfg.vision, camera_model_from_config(self.cfg.camera)
+            )
             self.detector = TagDetector(self.vision.detector_settings)
             self.track = TrackState()
 
@@ -191,7 +201,9 @@ class _Episode:
         uav = interpolate_uav_state(list(self.samples), pose.t_s)
         if not isinstance(uav, UavState):
             return None
-        return deck_observation(pose, uav, self.cfg.camera, cov_rvec_tvec=cov)
+        return deck_observation(
+            pose, uav, self.cfg.camera, cov_rvec_tvec=cov, camera_tilt_rad=frame.camera_tilt_rad
+        )
 
     # -- truth -----------------------------------------------------------------------------
     def _true_future(self, t_s: float) -> DeckPrediction:
@@ -241,7 +253,7 @@ class _Episode:
             battery_frac=sim.battery().remaining_frac,
         )
 
-    def run(self, max_sim_s: float) -> LandingResult:
+    def run(self, max_sim_s: float, probe: TickProbe | None = None) -> LandingResult:
         wall0 = time.perf_counter()
         sim, setup = self.sim, self.setup
         period_s = 1.0 / self.cfg.control.rate_hz
@@ -274,6 +286,8 @@ class _Episode:
                 self.state = report_compute(setup, self.state, out, 0.0)
                 self.transitions.extend(out.transitions)
                 self._carry_out(out)
+                if probe is not None:
+                    probe(sim, out, self.samples[-1])
         return self._result(time.perf_counter() - wall0)
 
     def _result(self, wall_s: float) -> LandingResult:
@@ -315,9 +329,8 @@ class _Episode:
 
 
 def _first_gate_s(transitions: list[Transition]) -> float | None:
-    """When the landing gate first opened (the first entry into LAND): the paper's "time from the
-    FFT threshold" counts from there, whatever aborts and retries followed."""
-    return next((t.t_s for t in transitions if t.to_state is MissionState.LAND), None)
+    """The landing gate as :mod:`companion.core.touchdown` defines it (the first entry into LAND)."""
+    return landing_gate_s((t.t_s, t.to_state.value) for t in transitions)
 
 
 def _trail(transitions: list[Transition], last: int = 4) -> str:
@@ -330,6 +343,9 @@ def _outcome_name(touch: Touchdown) -> str:
     return "missed" if touch.surface is not Surface.PAD else touch.outcome.value
 
 
-def run_landing(spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0) -> LandingResult:
-    """Fly one landing in lockstep simulated time (deterministic for a given spec and config)."""
-    return _Episode(spec, cfg).run(max_sim_s)
+def run_landing(
+    spec: LandingSpec, cfg: Config, *, max_sim_s: float = 240.0, probe: TickProbe | None = None
+) -> LandingResult:
+    """Fly one landing in lockstep simulated time (deterministic for a given spec and config);
+    ``probe`` sees every tick (see :data:`TickProbe`)."""
+    return _Episode(spec, cfg).run(max_sim_s, probe)

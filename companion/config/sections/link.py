@@ -16,6 +16,12 @@ class LinkConfig:
         unit="-",
         description="MAVLink endpoint: udpin:HOST:PORT, udpout:HOST:PORT or serial:/dev/DEVICE:BAUD",
     )
+    udp_peer: str = param(
+        "",
+        unit="-",
+        description="udpin only: the autopilot's numeric HOST:PORT, the only sender accepted; empty: lock to "
+        "the first sender of a HEARTBEAT from target_system/component",
+    )
     frame_url: str = param(
         "tcp:127.0.0.1:5601",
         unit="-",
@@ -59,6 +65,12 @@ class LinkConfig:
         "",
         unit="-",
         description="MAVLink 2 signing secret, 64 hex digits (32 bytes); empty disables signing",
+    )
+    signing_key_file: str = param(
+        "",
+        unit="-",
+        description="MAVLink 2 signing key file in PX4's SD-card layout (32-byte key + 8-byte timestamp); "
+        "the timestamp is written back on exit. Use this or signing_key_hex, not both",
     )
     signing_link_id: int = param(0, unit="-", min=0, max=255, description="Link id in our signatures")
     accept_unsigned: bool = param(
