@@ -168,8 +168,12 @@ def _report_of(path: Path) -> dict[str, Any] | None:
     return doc
 
 
-def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: float) -> LandingReport:
-    """The landing report from the SITL's truth and the companion's own report."""
+def merge_report(
+    truth: dict[str, Any], app: dict[str, Any] | None, wall_s: float, *, t_start_s: float | None = None
+) -> LandingReport:
+    """The landing report from the SITL's truth and the companion's own report. ``t_start_s``: the
+    run's start on the companion clock (its log's run information), so the touchdown is told in
+    seconds since the run's start, the time base of replay and the log viewers."""
     touches = truth.get("touchdowns", [])
     app = app or {}
     mission_state = str(app.get("mission_state", "unknown"))
@@ -205,6 +209,7 @@ def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: floa
         source=TouchdownSource.SIMULATOR,
         gate_t_s=None if gate is None else float(gate),
     )
+    when = _when(touch.t_s, app, t_start_s)
     return LandingReport(
         outcome=outcome,
         tilt_deg=touch.tilt_deg,
@@ -212,7 +217,7 @@ def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: floa
         offset_m=float(td["lateral_offset_m"]),
         gate_to_touchdown_s=touch.gate_to_touchdown_s,
         touchdown_source=touch.source.value,
-        detail=f"touched {td['surface']} at t={float(td['t_s']):.1f} s; mission ended in {mission_state}",
+        detail=f"touched {td['surface']} {when}; mission ended in {mission_state}",
         **common,
     )
 
@@ -297,7 +302,24 @@ async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None)
         wall_s = time.monotonic() - t0
         truth, app = _truth_of(truth_json), _report_of(app_json)
         keep_truth_with_log(truth, app)
-        return merge_report(truth, app, wall_s)
+        return merge_report(truth, app, wall_s, t_start_s=_run_start_s(app))
+
+
+def _run_start_s(app: dict[str, Any] | None) -> float | None:
+    """The run's start on the companion clock, from its log (None without a log)."""
+    from companion.io.flight_log import read_run_info
+
+    log = (app or {}).get("log")
+    info = read_run_info(log) if log else None
+    return None if info is None else info.t_start_s
+
+
+def _when(t_boot_s: float, app: dict[str, Any], t_start_s: float | None) -> str:
+    """A SITL time told as seconds since the run's start when the clocks can be tied, else as is."""
+    offset = _boot_offset_s(app)
+    if offset is None or t_start_s is None:
+        return f"at t={t_boot_s:.1f} s (autopilot boot time)"
+    return f"{t_boot_s + offset - t_start_s:.1f} s after the run's start"
 
 
 def _boot_offset_s(app: dict[str, Any]) -> float | None:

@@ -133,14 +133,23 @@ def _main(args: argparse.Namespace) -> int:
             f"deck tilt at touchdown {m['tilt_at_touchdown_deg']:.2f} deg, gate to touchdown "
             f"{'-' if gate is None else format(gate, '.1f')} s  ({m['touchdown_source']})"
         )
-    _print_decisions(s["decisions"])
+    tb = s["time_base"]
+    print(
+        f"times: seconds since {tb['origin']}"
+        + (f" (UNIX {tb['start_unix_ns'] / 1e9:.3f})" if tb["start_unix_ns"] else "")
+    )
+    _print_decisions(s["decisions"], tb["t0_s"])
     print(f"wrote {', '.join(str(f) for f in outcome.files)}")
     return 0
 
 
-def _print_decisions(d: dict[str, Any]) -> None:
+def _print_decisions(d: dict[str, Any], t0_s: float | None) -> None:
     if not d.get("replayed"):
         return
+
+    def since(t_s: float | None) -> str:
+        return "-" if t_s is None or t0_s is None else f"{t_s - t0_s:.2f} s"
+
     sp, tr, land = d["setpoints"], d["transitions"], d["landing"]
     loop = "open loop" if d["open_loop"] else "closed"
     print(f"decisions: {d['method']} (recorded {d['recorded_method']}), {d['n_ticks']} ticks, {loop}")
@@ -153,4 +162,4 @@ def _print_decisions(d: dict[str, Any]) -> None:
     print(f"mission transitions: {len(tr['recorded'])} recorded, {len(tr['replayed'])} replayed, {same}")
     for name in ("recorded", "replayed"):
         x = land[name]
-        print(f"  {name:8}: landing gate {x['gate_t_s']}  touchdown {x['touchdown_t_s']}")
+        print(f"  {name:8}: landing gate {since(x['gate_t_s'])}  touchdown state {since(x['touchdown_t_s'])}")

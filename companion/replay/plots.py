@@ -13,22 +13,32 @@ from matplotlib.figure import Figure
 
 from companion.core.mission.records import MissionState, Transition
 from companion.core.records import UavState, VelocitySetpoint
+from companion.core.touchdown import Touchdown, landing_gate_s
 from companion.io.flight_log import MissionTransition, MpcSolution
-from companion.replay.analysis import GATE_STATES, TOUCHDOWN_STATES, HorizonScores, ObservedSeries, tilt_rad
+from companion.replay.analysis import HorizonScores, ObservedSeries, tilt_rad
 from companion.replay.decisions import ReplayedTick, setpoint_difference
 
 __all__ = ["plot_altitude_tilt", "plot_decisions", "plot_error_by_horizon", "plot_predictions"]
 
 _COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple")
+T_LABEL = "time since the run's start (s)"
 
 
-def _figure(rows: int, height_in: float) -> tuple[Figure, list[Axes]]:
+def _figure(rows: int, height_in: float, *, legend_right: bool = False) -> tuple[Figure, list[Axes]]:
+    """Rows of axes sharing one time axis; ``legend_right`` leaves room for legends beside them."""
     # A bare Figure draws with the Agg canvas: no pyplot, no global backend state, no display.
-    fig = Figure(figsize=(11.0, height_in))
-    axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
+    fig = Figure(figsize=(13.0 if legend_right else 11.0, height_in))
+    first = fig.add_subplot(rows, 1, 1)
+    axes = [first] + [fig.add_subplot(rows, 1, i + 1, sharex=first) for i in range(1, rows)]
     # fixed margins instead of a layout engine: one draw per figure instead of two
-    fig.subplots_adjust(left=0.07, right=0.985, top=0.94, bottom=0.08 if rows > 1 else 0.11, hspace=0.22)
+    right = 0.79 if legend_right else 0.985
+    fig.subplots_adjust(left=0.07, right=right, top=0.94, bottom=0.08 if rows > 1 else 0.11, hspace=0.22)
     return fig, axes
+
+
+def _legend_beside(ax: Axes) -> None:
+    """The axis's legend to its right, where it hides no data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
 
 
 def _gapped(
@@ -45,12 +55,18 @@ def _gapped(
 
 
 def plot_predictions(
-    path: Path, observed: ObservedSeries, scores: Sequence[HorizonScores], title: str, *, t0_s: float
+    path: Path,
+    observed: ObservedSeries,
+    scores: Sequence[HorizonScores],
+    title: str,
+    *,
+    t0_s: float,
+    t_label: str = T_LABEL,
 ) -> Path:
     """Observed roll and pitch against the values predicted 0.25/0.5/1.0 s earlier (paper Fig. 4/6).
 
-    Times are seconds since ``t0_s``."""
-    fig, (ax_r, ax_p) = _figure(2, 6.5)
+    Times are seconds since ``t0_s`` (``t_label`` names it on the axis)."""
+    fig, (ax_r, ax_p) = _figure(2, 6.5, legend_right=True)
     for ax, obs, attr, name in (
         (ax_r, observed.roll_rad, "pred_roll_rad", "roll"),
         (ax_p, observed.pitch_rad, "pred_pitch_rad", "pitch"),
@@ -66,8 +82,8 @@ def plot_predictions(
             )
         ax.set_ylabel(f"{name} (deg)")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    ax_p.set_xlabel("time since the first observation (s)")
+        _legend_beside(ax)
+    ax_p.set_xlabel(t_label)
     ax_r.set_title(title)
     fig.savefig(path, dpi=110)
     return path
@@ -92,33 +108,73 @@ def _plot_setpoints(ax_v: Axes, setpoints: Sequence[VelocitySetpoint], t0_s: flo
     ax_v.set_ylabel("climb (m/s)")
 
 
-def _mark_transitions(axes: Sequence[Axes], transitions: Sequence[MissionTransition], t0_s: float) -> None:
-    """A vertical line per transition on every axis; named at the top of the first."""
-    ax_z = axes[0]
-    seen: set[str] = set()
-    for tr in transitions:
-        state = tr.to_state.lower()
-        style: dict[str, Any]
-        if state in GATE_STATES:
-            style, label = {"color": "tab:orange", "ls": "--", "lw": 1.2}, "landing gate"
-        elif state in TOUCHDOWN_STATES:
-            style, label = {"color": "tab:red", "ls": "-", "lw": 1.2}, "touchdown"
-        else:
-            style, label = {"color": "0.6", "ls": ":", "lw": 0.8}, ""
+def _mark_transitions(
+    fig: Figure,
+    axes: Sequence[Axes],
+    transitions: Sequence[MissionTransition],
+    t0_s: float,
+    touchdown: Touchdown | None,
+) -> int:
+    """Every mission transition as a grey dotted line on every axis, named in rows above the first
+    axis so that no two names overlap; the landing gate (first entry into LAND) dashed orange and the
+    touchdown (:mod:`companion.core.touchdown`, its source in the legend) red. Returns the rows used."""
+    pairs = [(tr.t_s, tr.to_state) for tr in transitions]
+    gate = landing_gate_s(pairs)
+    for k, (t, _) in enumerate(pairs):
         for ax in axes:
-            ax.axvline(tr.t_s - t0_s, label=label if label and label not in seen else None, **style)
-        if label:
-            seen.add(label)
-        ax_z.annotate(
-            tr.to_state,
-            (tr.t_s - t0_s, 1.0),
-            xycoords=("data", "axes fraction"),
-            rotation=90,
-            fontsize=7,
-            va="top",
-            ha="right",
-            color="0.3",
+            ax.axvline(t - t0_s, color="0.6", ls=":", lw=0.8, label="mission transition" if k == 0 else None)
+    marks: list[tuple[float | None, dict[str, Any], str]] = [
+        (gate, {"color": "tab:orange", "ls": "--", "lw": 1.2}, "landing gate")
+    ]
+    if touchdown is not None:
+        marks.append(
+            (
+                touchdown.t_s,
+                {"color": "tab:red", "ls": "-", "lw": 1.2},
+                f"touchdown ({touchdown.source.value})",
+            )
         )
+    for when, style, label in marks:
+        if when is not None:
+            for ax in axes:
+                ax.axvline(when - t0_s, label=label, **style)
+    return _label_rows(fig, axes[0], [(t - t0_s, state) for t, state in pairs])
+
+
+_LABEL_FONT_PT = 7.0
+_LABEL_ROW = 0.075  # axes fraction between label rows
+_LABEL_ROWS_MAX = 4
+
+
+def _label_rows(fig: Figure, ax: Axes, labels: Sequence[tuple[float, str]]) -> int:
+    """Names at data times ``labels`` placed above ``ax`` left to right, each in the lowest row
+    where it does not run into the name before it (estimated text widths); returns the rows used."""
+    if not labels:
+        return 0
+    lo, hi = ax.get_xlim()
+    width_pt = ax.get_position().width * fig.get_size_inches()[0] * 72.0
+    char_frac = 0.6 * _LABEL_FONT_PT / width_pt  # a character's width in axes fraction
+    row_end: list[float] = []
+    for t, text in sorted(labels):
+        x = (t - lo) / (hi - lo) if hi > lo else 0.0
+        row = next((r for r, end in enumerate(row_end) if x > end), len(row_end))
+        row = min(row, _LABEL_ROWS_MAX - 1)
+        end = x + (len(text) + 1) * char_frac
+        if row == len(row_end):
+            row_end.append(end)
+        else:
+            row_end[row] = max(row_end[row], end)
+        ax.annotate(
+            text,
+            (x, 1.0 + 0.01 + row * _LABEL_ROW),
+            xycoords="axes fraction",
+            fontsize=_LABEL_FONT_PT,
+            va="bottom",
+            ha="left",
+            color="0.3",
+            annotation_clip=False,
+        )
+    return len(row_end)
 
 
 def plot_altitude_tilt(
@@ -132,12 +188,14 @@ def plot_altitude_tilt(
     t0_s: float,
     level_deg: float,
     title: str,
+    touchdown: Touchdown | None = None,
+    t_label: str = T_LABEL,
 ) -> Path:
     """Drone altitude and deck height (up, m), deck tilt (deg) and, when logged, the commanded climb
     rate (m/s, holds marked) against time since ``t0_s``, with every mission transition (landing
     gates dashed orange, touchdown red, others grey and named), J2-on spans and level windows
     (tilt < ``level_deg``) shaded."""
-    fig, axes = _figure(3 if setpoints else 2, 8.5 if setpoints else 6.5)
+    fig, axes = _figure(3 if setpoints else 2, 8.5 if setpoints else 6.5, legend_right=True)
     ax_z, ax_t = axes[0], axes[1]
     if setpoints:
         _plot_setpoints(axes[2], setpoints, t0_s)
@@ -150,7 +208,7 @@ def plot_altitude_tilt(
     ax_z.set_ylabel("up (m)")
     tilt_deg = np.degrees(tilt_rad(observed.roll_rad, observed.pitch_rad))
     ax_t.plot(*_gapped(t_o, tilt_deg), color="black", lw=1.0, label="deck tilt")
-    ax_t.axhline(level_deg, color="tab:green", lw=0.8, ls=":")
+    ax_t.axhline(level_deg, color="tab:green", lw=0.8, ls=":", label=f"level: {level_deg:g} deg")
     for k, (a, b) in enumerate(_spans(t_o, tilt_deg < level_deg)):
         ax_t.axvspan(
             a, b, color="tab:green", alpha=0.15, lw=0, label=f"tilt < {level_deg:g} deg" if k == 0 else None
@@ -160,15 +218,24 @@ def plot_altitude_tilt(
         j2 = np.array([m.j2_enabled for m in mpc])
         for k, (a, b) in enumerate(_spans(t_m, j2)):
             ax_z.axvspan(a, b, color="tab:orange", alpha=0.15, lw=0, label="J2 on" if k == 0 else None)
-    _mark_transitions(axes, transitions, t0_s)
+    rows = _mark_transitions(fig, axes, transitions, t0_s, touchdown)
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        _legend_beside(ax)
     ax_t.set_ylabel("deck tilt (deg)")
-    axes[-1].set_xlabel("time since the first observation (s)")
-    ax_z.set_title(title)
+    axes[-1].set_xlabel(t_label)
+    _title_above(fig, ax_z, title, rows)
     fig.savefig(path, dpi=110)
     return path
+
+
+def _title_above(fig: Figure, ax: Axes, title: str, label_rows: int) -> None:
+    """The title above the rows of transition names (room made at the figure's top)."""
+    height_pt = ax.get_position().height * fig.get_size_inches()[1] * 72.0
+    pad_pt = 4.0 + label_rows * _LABEL_ROW * height_pt
+    ax.set_title(title, pad=pad_pt)
+    top = 1.0 - (pad_pt + 22.0) / (fig.get_size_inches()[1] * 72.0)
+    fig.subplots_adjust(top=min(0.94, top))
 
 
 def plot_error_by_horizon(
@@ -241,12 +308,13 @@ def plot_decisions(
     *,
     t0_s: float,
     title: str,
+    t_label: str = T_LABEL,
 ) -> Path:
     """Recorded (solid) against replayed (dashed) decisions over time since ``t0_s``: horizontal
     velocity setpoints north/east (m/s), the commanded climb rate (m/s, up positive), their
     largest absolute difference per tick (log scale; exact agreement drawn at the floor), and the
     mission state, with the first landing gate (orange) and touchdown (red) of each marked."""
-    fig, (ax_h, ax_v, ax_d, ax_s) = _figure(4, 11.0)
+    fig, (ax_h, ax_v, ax_d, ax_s) = _figure(4, 11.0, legend_right=True)
     t_rec, v_rec = _setpoint_series(ticks, True, t0_s)
     t_rep, v_rep = _setpoint_series(ticks, False, t0_s)
     for k, (name, colour) in enumerate((("north", "tab:blue"), ("east", "tab:green"))):
@@ -259,7 +327,7 @@ def plot_decisions(
         [setpoint_difference(tk.recorded.setpoint, tk.setpoint) for tk in ticks], dtype=np.float64
     )
     shown = np.where(np.isfinite(diff), np.maximum(diff, floor), np.nan)
-    ax_d.semilogy(t_rec, shown, color="tab:purple", lw=0.9, label="|recorded - replayed| (floor: identical)")
+    ax_d.semilogy(t_rec, shown, color="tab:purple", lw=0.9, label="|recorded - replayed|\n(floor: identical)")
     ax_d.set_ylim(floor / 3.0, max(1.0, float(np.nanmax(shown)) * 3.0) if np.isfinite(shown).any() else 1.0)
     t_start, t_end = (ticks[0].t_s, ticks[-1].t_s) if ticks else (t0_s, t0_s)
     rec_pairs = [(tr.t_s, tr.to_state.lower()) for tr in recorded_transitions]
@@ -271,22 +339,27 @@ def plot_decisions(
     for pairs, style, name in lines:
         st, sy = _state_steps(pairs, t_start, t_end, t0_s)
         ax_s.step(st, sy, where="post", label=f"{name} mission state", **style)
-        gate = next((w for w, to in pairs if to in GATE_STATES), None)
-        touch = next((w for w, to in pairs if to in TOUCHDOWN_STATES), None)
-        for when, colour in ((gate, "tab:orange"), (touch, "tab:red")):
+        gate = landing_gate_s(pairs)
+        touch = next((w for w, to in pairs if to == "touchdown"), None)
+        for when, colour, what in (
+            (gate, "tab:orange", "landing gate"),
+            (touch, "tab:red", "touchdown state"),
+        ):
             if when is not None:
                 for ax in (ax_h, ax_v, ax_d, ax_s):
-                    ax.axvline(when - t0_s, color=colour, lw=0.8, ls=style.get("ls", "-"))
+                    ax.axvline(
+                        when - t0_s, color=colour, lw=0.8, ls=style.get("ls", "-"), label=f"{name} {what}"
+                    )
     states = [s.value for s in MissionState]
     ax_s.set_yticks(range(len(states)), states, fontsize=7)
     ax_h.set_ylabel("velocity (m/s)")
     ax_v.set_ylabel("climb (m/s)")
-    ax_d.set_ylabel("difference")
+    ax_d.set_ylabel("|difference| (m/s)")
     ax_s.set_ylabel("mission state")
     for ax in (ax_h, ax_v, ax_d, ax_s):
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-    ax_s.set_xlabel("time since the first observation (s)")
+        _legend_beside(ax)
+    ax_s.set_xlabel(t_label)
     ax_h.set_title(title)
     fig.savefig(path, dpi=110)
     return path

@@ -197,7 +197,8 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
     if opts.plots and observed.t_s.size >= 2:
         files += _plots(inp, opts, result, observed, summary)
     if opts.plots and decisions is not None and decisions.ticks:
-        t0_s = float(observed.t_s[0]) if observed.t_s.size else decisions.ticks[0].t_s
+        tb = summary["time_base"]
+        t0_s = decisions.ticks[0].t_s if tb["t0_s"] is None else tb["t0_s"]
         files.append(
             plot_decisions(
                 opts.out_dir / "decisions.png",
@@ -205,6 +206,7 @@ def replay(opts: ReplayOptions, *, progress: Callable[[int, int], None] | None =
                 inp.transitions,
                 decisions.transitions,
                 t0_s=t0_s,
+                t_label=f"time since {tb['origin']} (s)",
                 title=f"{inp.path.name}: recorded vs replayed {decisions.method}"
                 + (" (open loop)" if doc["open_loop"] else ""),
             )
@@ -302,6 +304,25 @@ def _changed_core_sections(cfg: Config, recorded: Config | None) -> list[str]:
     if recorded is None:
         return list(_CORE_SECTIONS)
     return [name for name in _CORE_SECTIONS if getattr(cfg, name) != getattr(recorded, name)]
+
+
+def time_base(inp: ReplayInput, observed: Any) -> dict[str, Any]:
+    """The origin of the times in plots and ``*_since_start_s`` figures: the run's start (the log's
+    run information; in logs written before it was recorded, the core's start), else the first
+    observation (a foreign bag). ``*_t_s`` figures stay on the log's own clock."""
+    info = inp.run_info
+    if info is not None and info.t_start_s is not None:
+        return {"t0_s": info.t_start_s, "origin": "the run's start", "start_unix_ns": info.start_unix_ns}
+    if inp.core_start is not None:
+        t_core = inp.core_start.t_s
+        unix = None if info is None else round(t_core * 1e9) + info.epoch_offset_ns
+        return {"t0_s": t_core, "origin": "the run's start", "start_unix_ns": unix}
+    t_first = float(observed.t_s[0]) if observed.t_s.size else None
+    return {"t0_s": t_first, "origin": "the first observation", "start_unix_ns": None}
+
+
+def _since(t_s: float | None, t0_s: float | None) -> float | None:
+    return None if t_s is None or t0_s is None else t_s - t0_s
 
 
 def _landing(pairs: list[tuple[float, str]], observed: Any) -> dict[str, Any]:
@@ -424,6 +445,7 @@ def _summary(
     n_cmp, worst = max_recorded_difference(result)
     gate, _ = mission_times(inp.transitions)
     td = _touchdown(inp, observed, problems)
+    tb = time_base(inp, observed)
     h = result.final_health
     return {
         "log": str(inp.path),
@@ -472,11 +494,14 @@ def _summary(
             "gate_to_touchdown_s": None if td is None else td.gate_to_touchdown_s,
             "tilt_at_touchdown_deg": None if td is None else td.tilt_deg,
             "touchdown_source": None if td is None else td.source.value,
+            "gate_since_start_s": _since(gate, tb["t0_s"]),
+            "touchdown_since_start_s": None if td is None else _since(td.t_s, tb["t0_s"]),
             "transitions": [
                 {"t_s": t.t_s, "from": t.from_state, "to": t.to_state, "reason": t.reason}
                 for t in inp.transitions
             ],
         },
+        "time_base": tb,
         "level_window_deg": opts.level_deg,
         "problems": problems,
     }
@@ -489,7 +514,9 @@ def _plots(
     name = inp.path.name
     replayed = [(p.t_s, p.prediction) for p in result.predictions]
     scores = horizon_scores(replayed, observed, FIG_HORIZONS_S)
-    t0_s = float(observed.t_s[0])
+    tb = summary["time_base"]
+    t0_s = float(observed.t_s[0]) if tb["t0_s"] is None else float(tb["t0_s"])
+    t_label = f"time since {tb['origin']} (s)"
     files = [
         plot_predictions(
             out / "predictions_roll_pitch.png",
@@ -497,6 +524,7 @@ def _plots(
             scores,
             f"{name}: {result.method} ({result.schedule})",
             t0_s=t0_s,
+            t_label=t_label,
         ),
         plot_altitude_tilt(
             out / "altitude_tilt.png",
@@ -508,6 +536,8 @@ def _plots(
             t0_s=t0_s,
             level_deg=opts.level_deg,
             title=f"{name}: altitude and deck tilt",
+            touchdown=_touchdown(inp, observed, []),
+            t_label=t_label,
         ),
     ]
     grid = _horizon_grid(result, opts.horizon_step_s)

@@ -44,7 +44,7 @@ from companion.io.flight_log.errors import (
 )
 from companion.io.flight_log.foreign import ForeignDeck, read_foreign_deck
 from companion.io.flight_log.messages import Topic, build_typestore
-from companion.io.flight_log.reader import FlightLog, find_mcap, read_flight_log
+from companion.io.flight_log.reader import FlightLog, find_mcap, read_flight_log, read_run_info
 from companion.io.flight_log.records import (
     FRAME_EVENTS,
     HEALTH_LEVELS,
@@ -112,5 +112,6 @@ __all__ = [
     "new_log_path",
     "read_flight_log",
     "read_foreign_deck",
+    "read_run_info",
     "wave_health_record",
 ]

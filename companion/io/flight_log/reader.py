@@ -25,7 +25,7 @@ from companion.io.flight_log.mcap_scan import McapScan
 from companion.io.flight_log.messages import OWN_CODECS, TOPIC_TYPES, Topic, decode
 from companion.io.flight_log.records import LogRecord, RunInfo
 
-__all__ = ["FlightLog", "find_mcap", "read_flight_log"]
+__all__ = ["FlightLog", "find_mcap", "read_flight_log", "read_run_info"]
 
 _log = logging.getLogger(__name__)
 
@@ -163,3 +163,25 @@ def read_flight_log(path: Path | str, *, images: bool = False) -> FlightLog:
         problems=tuple(problems),
         complete=scan.complete,
     )
+
+
+def read_run_info(path: Path | str) -> RunInfo | None:
+    """The run information of a log (its first message) without reading the rest; None when the
+    log cannot be read or does not start with it."""
+    try:
+        mcap = find_mcap(path)
+    except LogReadError:
+        return None
+    types = _LogTypes()
+    for msg in McapScan(mcap).messages():
+        if msg.channel.topic != Topic.RUN_INFO:
+            return None
+        try:
+            types.use(TOPIC_TYPES[Topic.RUN_INFO], msg.channel.schema_text)
+            (info,) = decode(
+                Topic.RUN_INFO, types.store.deserialize_cdr(msg.data, TOPIC_TYPES[Topic.RUN_INFO]), 0
+            )
+        except (SerdeError, TypesysError, RecordError, ValueError, TypeError, IndexError, KeyError):
+            return None
+        return info if isinstance(info, RunInfo) else None
+    return None

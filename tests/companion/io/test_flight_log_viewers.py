@@ -109,3 +109,25 @@ def test_tf_names_the_drone_and_the_deck_frames(tmp_path: Path) -> None:
                 frames.append((tr.header.frame_id, tr.child_frame_id, tr.transform.translation.z))
     # ENU: the drone 3 m up (NED down -3), the deck 0.5 m below the origin
     assert frames == [("map", "base_link", 3.0), ("map", "deck", -0.5)]
+
+
+def test_the_run_information_reads_alone_from_new_old_and_broken_logs(tmp_path: Path) -> None:
+    from companion.io.flight_log import read_run_info
+
+    logger = FlightLogger(
+        tmp_path / "run",
+        run_info=RunInfo(software_version="x", config_toml="", command="t", t_start_s=5.0),
+        cfg=LogsConfig(),
+    )
+    logger.log(uav(6.0))
+    logger.close()
+    info = read_run_info(tmp_path / "run")
+    assert info == read_flight_log(tmp_path / "run").run_info
+    assert info is not None
+    assert info.t_start_s == 5.0
+    old = read_run_info(Path(__file__).parent / "fixtures" / "log-9397723" / "every-kind")
+    assert old is not None
+    assert old.t_start_s is None  # written before the start was recorded
+    (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 40)
+    assert read_run_info(tmp_path / "junk.mcap") is None
+    assert read_run_info(tmp_path / "missing") is None

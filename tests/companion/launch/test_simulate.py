@@ -64,7 +64,16 @@ def test_report_takes_touchdown_truth_and_the_gate_time_from_the_companion() -> 
     assert (r.outcome, r.safe) == ("landed", True)
     assert r.tilt_deg == pytest.approx(3.0)
     assert r.gate_to_touchdown_s == pytest.approx(12.5)
-    assert "deck tilt at touchdown 3.00 deg" in format_report(r)
+    assert "deck tilt at touchdown 3.00 deg  (simulator truth)" in format_report(r)
+    assert r.touchdown_source == "simulator truth"
+
+
+def test_the_touchdown_is_told_in_seconds_since_the_runs_start_when_the_clocks_tie() -> None:
+    app = _app(land_gate_s=1030.0, land_gate_boot_s=30.0)  # companion clock = boot time + 1000 s
+    r = merge_report({"touchdowns": [_touch()]}, app, 60.0, t_start_s=1002.5)
+    assert "touched pad 40.0 s after the run's start" in r.detail
+    r = merge_report({"touchdowns": [_touch()]}, app, 60.0)
+    assert "touched pad at t=42.5 s (autopilot boot time)" in r.detail
 
 
 def test_only_a_safe_touchdown_on_the_pad_counts_as_landed() -> None:
