@@ -23,7 +23,7 @@ from companion.core.records import RecordError
 from companion.io.flight_log.errors import LogReadError, NotAZerotiltLogError
 from companion.io.flight_log.mcap_scan import McapScan
 from companion.io.flight_log.messages import OWN_CODECS, TOPIC_TYPES, Topic, decode
-from companion.io.flight_log.records import LogRecord, RunInfo
+from companion.io.flight_log.records import LogRecord, RunInfo, TextLog
 
 __all__ = ["FlightLog", "find_mcap", "read_flight_log", "read_run_info"]
 
@@ -34,7 +34,8 @@ R = TypeVar("R")
 
 @dataclass(frozen=True, kw_only=True)
 class FlightLog:
-    """A log as read: records in write order, the run information, and what went wrong."""
+    """A log as read: records in write order, the run information, the text log (/rosout, kept
+    apart from the records the app logged), and what went wrong."""
 
     path: Path
     run_info: RunInfo | None
@@ -42,6 +43,7 @@ class FlightLog:
     topic_counts: dict[str, int]
     problems: tuple[str, ...]
     complete: bool
+    text_log: tuple[TextLog, ...] = ()
 
     def of_type(self, cls: type[R]) -> list[R]:
         """The records of one type, in write order."""
@@ -99,8 +101,9 @@ def _parse(text: str, typename: str) -> dict[str, Any]:
 
 def _decode_all(
     mcap: Path, scan: McapScan, *, images: bool
-) -> tuple[RunInfo | None, list[LogRecord], Counter[str], list[str]]:
+) -> tuple[RunInfo | None, list[LogRecord], list[TextLog], Counter[str], list[str]]:
     types = _LogTypes()
+    text: list[TextLog] = []
     records: list[LogRecord] = []
     counts: Counter[str] = Counter()
     problems: list[str] = []
@@ -127,10 +130,12 @@ def _decode_all(
             if isinstance(rec, RunInfo):
                 run_info = run_info or rec
                 offset_ns = run_info.epoch_offset_ns
+            elif isinstance(rec, TextLog):
+                text.append(rec)
             else:
                 records.append(rec)
     problems += [f"{mcap}: {n} messages on {t} did not decode" for t, n in undecodable.items() if n > 1]
-    return run_info, records, counts, problems
+    return run_info, records, text, counts, problems
 
 
 def read_flight_log(path: Path | str, *, images: bool = False) -> FlightLog:
@@ -141,7 +146,7 @@ def read_flight_log(path: Path | str, *, images: bool = False) -> FlightLog:
     """
     mcap = find_mcap(path)
     scan = McapScan(mcap)
-    run_info, records, counts, problems = _decode_all(mcap, scan, images=images)
+    run_info, records, text, counts, problems = _decode_all(mcap, scan, images=images)
     if scan.problem is not None:
         if not counts:
             raise LogReadError(f"{mcap}: {scan.problem}")
@@ -162,6 +167,7 @@ def read_flight_log(path: Path | str, *, images: bool = False) -> FlightLog:
         topic_counts=dict(counts),
         problems=tuple(problems),
         complete=scan.complete,
+        text_log=tuple(text),
     )
 
 

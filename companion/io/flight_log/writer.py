@@ -202,7 +202,8 @@ class FlightLogWriter:
         return self.path / f"{self.path.name}.mcap"
 
     def _start(self, t_start_s: float) -> None:
-        """Write the run information stamped at the run's start (and the camera model), flush."""
+        """Write the run information stamped at the run's start, a first text-log line (so /rosout is
+        there from the start) and the camera model; flush."""
         info = self._pending
         if info is None:
             return
@@ -211,6 +212,8 @@ class FlightLogWriter:
         start_ns = self.run_info.start_unix_ns
         self._bag.set_custom_data("zerotilt.start_unix_ns", str(start_ns))
         self._write(self.run_info, t_start_s)
+        info_line = f"run started: zerotilt {info.software_version} {info.command}"
+        self._write(TextLog(t_s=t_start_s, level="info", name="zerotilt", message=info_line), t_start_s)
         if self._camera is not None:
             self._write(replace(self._camera, t_s=t_start_s), t_start_s)
         self.flush()

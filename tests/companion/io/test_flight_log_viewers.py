@@ -16,7 +16,6 @@ from companion.core.records import DeckObservation, UavState
 from companion.io.flight_log import (
     FlightLogger,
     RunInfo,
-    TextLog,
     Topic,
     epoch_offset_ns_now,
     read_flight_log,
@@ -81,7 +80,8 @@ def test_a_log_starts_at_the_run_and_carries_tf_camera_info_and_the_text_log(tmp
     assert types[Topic.ROSOUT] == "rcl_interfaces/msg/Log"
     assert f"zerotilt.start_unix_ns: '{start_ns}'" in (tmp_path / "run" / "metadata.yaml").read_text()
 
-    lines = read_flight_log(tmp_path / "run").of_type(TextLog)
+    lines = read_flight_log(tmp_path / "run").text_log
+    assert lines[0].message == f"run started: zerotilt {__version__} test"  # /rosout from the start
     (line,) = [t for t in lines if t.name == "companion.test"]
     assert line.level == "warn"
     assert line.message == "deck confidence low confidence=0.4"
