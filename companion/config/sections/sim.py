@@ -19,8 +19,9 @@ class SimConfig:
     scenario: str = param(
         "paper-gazebo",
         unit="-",
-        choices=("calm", "paper-gazebo", "harsh", "irregular"),
-        description="Deck-motion scenario",
+        choices=("calm", "paper-gazebo", "harsh", "irregular", "rough", "swell", "trace:"),
+        description="Deck-motion scenario (sitl_sim.seas); trace:FILE plays a recorded deck (CSV, MCAP, "
+        "ROS bag; FILE@/topic picks a pose topic)",
     )
     seed: int = param(0, unit="-", min=0, max=2**31 - 1, description="Seed of every random process")
     physics_dt_s: float = param(
@@ -47,17 +48,67 @@ class SimConfig:
         0.4, unit="-", min=0.0, max=2.0, description="Largest gust amplitude as a fraction of the mean wind"
     )
     gust_duration_s: float = param(3.0, unit="s", min=0.2, max=30.0, description="Duration of one gust")
+    # --- ship air-wake (sitl_sim.airwake: the model and its sources) ----------------------------
+    airwake: bool = param(
+        False,
+        unit="-",
+        description="Add the wake of a superstructure forward of the pad (shear layer, recirculation, "
+        "updraft at its face, downdraft at reattachment, shear-layer turbulence) to the wind",
+    )
+    airwake_height_m: float = param(
+        2.5, unit="m", min=0.5, max=30.0, description="Superstructure height above the deck (H)"
+    )
+    airwake_distance_m: float = param(
+        4.0,
+        unit="m",
+        min=0.0,
+        max=100.0,
+        description="From the superstructure's aft face to the pad centre, along the boat's heading",
+    )
+    airwake_width_m: float = param(
+        6.0, unit="m", min=0.5, max=50.0, description="Superstructure width (the wake's width)"
+    )
+    airwake_reattach_heights: float = param(
+        1.5,
+        unit="-",
+        min=0.3,
+        max=10.0,
+        description="Where the shear layer reaches the deck, in superstructure heights aft of its face",
+    )
+    airwake_deficit: float = param(
+        0.6,
+        unit="-",
+        min=0.0,
+        max=1.2,
+        description="Fraction of the headwind lost below the shear layer (above 1: reversed flow)",
+    )
+    airwake_updraft: float = param(
+        0.10, unit="-", min=0.0, max=1.0, description="Updraft along the aft face, fraction of the wind"
+    )
+    airwake_downdraft: float = param(
+        0.15, unit="-", min=0.0, max=1.0, description="Downdraft about reattachment, fraction of the wind"
+    )
+    airwake_turbulence: float = param(
+        0.15, unit="-", min=0.0, max=1.0, description="Shear-layer turbulence std, fraction of the wind"
+    )
     # --- drone --------------------------------------------------------------------------------
     mass_kg: float = param(4.0, unit="kg", min=3.6, max=4.5, description="Take-off mass of the quadrotor")
     thrust_to_weight: float = param(
-        2.0, unit="-", min=1.2, max=5.0, description="Maximum collective thrust over weight"
+        2.0,
+        unit="-",
+        min=1.2,
+        max=5.0,
+        description="Maximum collective thrust over weight (PX4 has no parameter for it; MPC_THR_MAX "
+        "caps the fraction used). 2 is typical of a 2-4 kg survey quadrotor",
     )
     drag_quadratic_n_s2_m2: float = param(
         0.08,
         unit="N s^2/m^2",
         min=0.0,
         max=2.0,
-        description="Air drag 0.5*rho*Cd*A on the air-relative speed",
+        description="Air drag 0.5*rho*Cd*A on the air-relative speed (0.08: Cd*A ~ 0.13 m^2, a 4 kg "
+        "quadrotor's frontal area; with the linear term, 12 m/s of wind costs 3.5 m/s^2 and 19.5 deg of "
+        "lean, and the tilt limit holds station up to ~21 m/s: `zerotilt bench wind` prints the table)",
     )
     drag_linear_n_s_m: float = param(
         0.2, unit="N s/m", min=0.0, max=5.0, description="Rotor (induced) drag, linear in air speed"
@@ -170,6 +221,48 @@ class SimConfig:
     rate_battery_status_hz: float = param(
         1.0, unit="Hz", min=0.0, max=10.0, description="BATTERY_STATUS rate"
     )
+    rate_global_position_int_hz: float = param(
+        10.0, unit="Hz", min=0.0, max=100.0, description="GLOBAL_POSITION_INT rate (from the home lat/lon)"
+    )
+    rate_gps_raw_int_hz: float = param(5.0, unit="Hz", min=0.0, max=50.0, description="GPS_RAW_INT rate")
+    rate_home_position_hz: float = param(0.5, unit="Hz", min=0.0, max=10.0, description="HOME_POSITION rate")
+    mavlink_lock_remote: bool = param(
+        False,
+        unit="-",
+        description="Lock the onboard link to mavlink_remote_host:port from the start (a known companion); "
+        "otherwise to the sender of the first HEARTBEAT",
+    )
+    mavlink_gcs_enabled: bool = param(
+        True,
+        unit="-",
+        description="Serve a ground-station MAVLink instance beside the onboard one (as PX4 SITL)",
+    )
+    mavlink_gcs_bind_port: int = param(
+        18570,
+        unit="-",
+        min=0,
+        max=65535,
+        description="UDP port of the ground-station instance (PX4 SITL: 18570; any free port if taken)",
+    )
+    mavlink_gcs_remote_host: str = param(
+        "127.0.0.1", unit="-", description="Where the ground-station instance announces itself"
+    )
+    mavlink_gcs_remote_port: int = param(
+        14550,
+        unit="-",
+        min=1,
+        max=65535,
+        description="UDP port of the ground station (QGroundControl: 14550)",
+    )
+    home_lat_deg: float = param(
+        47.397742, unit="deg", min=-90.0, max=90.0, description="Latitude of the local origin (home)"
+    )
+    home_lon_deg: float = param(
+        8.545594, unit="deg", min=-180.0, max=180.0, description="Longitude of the local origin (home)"
+    )
+    home_alt_amsl_m: float = param(
+        488.0, unit="m", min=-500.0, max=9000.0, description="Altitude above mean sea level of home"
+    )
     # --- boat and deck --------------------------------------------------------------------------
     boat_pos_ned_m: tuple[float, ...] = param(
         (8.0, 0.0, 0.0),
@@ -243,6 +336,35 @@ class SimConfig:
     )
     image_exposure_drift: float = param(
         0.15, unit="-", min=0.0, max=1.0, description="Image mode: std of the slow exposure gain change"
+    )
+    gimbal_mode: str = param(
+        "fixed",
+        unit="-",
+        choices=("fixed", "stabilised"),
+        description="fixed = the camera tilts with the drone; stabilised = a roll/pitch gimbal holds it "
+        "level and each frame carries the camera's measured roll and pitch",
+    )
+    gimbal_tau_s: float = param(
+        0.03,
+        unit="s",
+        min=0.0,
+        max=1.0,
+        description="Gimbal lag: the camera keeps body rate x this of tilt (a first-order follower's "
+        "error on a ramp)",
+    )
+    gimbal_range_rad: float = param(
+        0.70,
+        unit="rad",
+        min=0.0,
+        max=1.6,
+        description="Gimbal travel either way about roll and pitch (40 deg); beyond it the camera tilts",
+    )
+    gimbal_angle_noise_rad: float = param(
+        0.002,
+        unit="rad",
+        min=0.0,
+        max=0.1,
+        description="Std of the error in the camera roll and pitch the gimbal reports with each frame",
     )
     frame_host: str = param("127.0.0.1", unit="-", description="Frame socket address (real-time mode)")
     frame_port: int = param(
