@@ -178,7 +178,7 @@ def paired_comparisons(records: Iterable[LandingRecord]) -> list[dict[str, objec
         if not r.is_error:
             groups[(r.key.scenario, r.key.wind_m_s, r.key.fidelity)][r.key.method][r.key.seed] = r
     out: list[dict[str, object]] = []
-    order = sorted(groups, key=lambda g: (SCENARIOS.index(g[0]), g[1], FIDELITIES.index(g[2])))
+    order = sorted(groups, key=lambda g: (scenario_rank(g[0]), g[1], FIDELITIES.index(g[2])))
     for scenario, wind, fidelity in order:
         by_method = groups[(scenario, wind, fidelity)]
         methods = sorted(by_method, key=METHODS.index)
