@@ -42,7 +42,10 @@ def test_unit_is_notify_with_watchdog_restart_and_a_dedicated_user() -> None:
     unit.read_string(UNIT.read_text())
     service = unit["Service"]
     assert service["Type"] == "notify"
-    assert service["Restart"] == "on-failure"
+    assert service["Restart"] == "always"  # also after a clean exit (a lost link ends the app)
+    assert unit["Unit"]["StartLimitIntervalSec"] == "0"  # never left stopped by the rate limit
+    assert "BindsTo" not in unit["Unit"]  # a USB glitch must not stop it for good
+    assert "ttyACM0" not in UNIT.read_text()  # the link is named by /dev/serial/by-id in the config
     assert int(service["WatchdogSec"]) > 0
     assert service["User"] == "zerotilt"
     assert "dialout" in service["SupplementaryGroups"]
