@@ -7,6 +7,7 @@ import dataclasses
 import json
 import logging
 import math
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,7 +82,7 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
             raise ReplayError(str(err)) from err
     if inp.run_info is not None and inp.run_info.config_toml.strip():
         try:
-            return loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)"), "recorded"
+            return _load_recorded(inp), "recorded"
         except ConfigError as err:
             problems.append(f"recorded config does not load with this version ({err}); using defaults")
     return Config(), "defaults"
@@ -94,9 +95,22 @@ def _recorded_config(inp: ReplayInput, cfg: Config, config_source: str) -> Confi
     if inp.run_info is None or not inp.run_info.config_toml.strip():
         return None
     try:
-        return loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
+        return _load_recorded(inp)
     except ConfigError:
         return None
+
+
+def _load_recorded(inp: ReplayInput) -> Config:
+    """The recorded config as it flew. A log's config is a complete dump, so a section it lacks did
+    not exist in the software that flew it: ``[wind]`` absent means no wind handling (its defaults
+    would turn the feed-forward and the into-wind heading on)."""
+    text = "" if inp.run_info is None else inp.run_info.config_toml
+    cfg = loads_config(text, source=f"{inp.path} (recorded config)")  # raises if not TOML
+    if "wind" in tomllib.loads(text):
+        return cfg
+    return dataclasses.replace(
+        cfg, wind=dataclasses.replace(cfg.wind, feed_forward=False, yaw_into_wind=False)
+    )
 
 
 def _methods(inp: ReplayInput, opts: ReplayOptions) -> tuple[str | None, str | None]:
@@ -295,7 +309,7 @@ def _decisions(
     }
 
 
-_CORE_SECTIONS = ("waves", "control", "mission")  # what make_core and the core's steps read
+_CORE_SECTIONS = ("waves", "control", "mission", "wind")  # what make_core and the core's steps read
 
 
 def _changed_core_sections(cfg: Config, recorded: Config | None) -> list[str]:
