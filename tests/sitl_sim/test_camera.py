@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
+from companion.core.vision.detect import apriltag_detector
 from companion.core.vision.geometry import pad_pose_in_camera, pad_pose_in_world, rpy_from_rotation
 from sitl_sim.lockstep import LockstepSim
 
@@ -81,10 +82,10 @@ def _rodrigues(rvec: tuple[float, float, float]) -> tuple[np.ndarray, None]:  # 
 
 
 def test_rendered_frames_show_the_tags_where_the_truth_puts_them() -> None:
-    apriltags = pytest.importorskip("pupil_apriltags")
+    pytest.importorskip("pupil_apriltags")
     cfg = make_cfg(camera_mode="image", camera_drop_prob=0.0, image_noise_std=3.0)
     sim = LockstepSim(cfg)
-    detector = apriltags.Detector(families="tag36h11", quad_decimate=2.0)
+    detector = apriltag_detector(families="tag36h11", quad_decimate=2.0)
     cam = cfg.camera
     tags = {t.tag_id: t for t in cfg.vision.pad_tags}
     checked = 0

@@ -10,6 +10,7 @@ import pytest
 
 from companion.config.sections.camera import CameraConfig
 from companion.config.sections.vision import VisionConfig
+from companion.core.vision.detect import apriltag_detector
 from companion.core.vision.geometry import camera_matrix, distortion_coeffs, pad_pose_in_camera
 from companion.core.vision.tags import OFFICIAL_FROM_OPENCV_CORNER, tag_corners_pad_m
 from sitl_sim.render import PadRenderer, RenderError, render_pad_image
@@ -76,10 +77,10 @@ def test_rendered_tags_are_official_orientation_per_reference_detector() -> None
     """pupil-apriltags (the AprilTag 3 library) decodes the official pattern and reports corners
     bottom-left, bottom-right, top-right, top-left of the printed tag, in a pixel-corner convention
     (+0.5 px). The printed tag's top faces pad +x."""
-    apriltags = pytest.importorskip("pupil_apriltags")
+    pytest.importorskip("pupil_apriltags")
     r, t = _pose(2.0)
     img = render_pad_image(CAM, VISION, r, t)
-    dets = apriltags.Detector(families="tag36h11").detect(img)
+    dets = apriltag_detector(families="tag36h11").detect(img)
     inside = []  # a tag cut by the image border is still decoded, its corners extrapolated
     for d in dets:
         expected = _projected(d.tag_id, r, t)[[3, 2, 1, 0]] + 0.5

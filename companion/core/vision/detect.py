@@ -17,6 +17,7 @@ one per executor thread (it holds no other state; ``detect`` only adds cached Ap
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,6 +35,7 @@ __all__ = [
     "Roi",
     "TagDetection",
     "TagDetector",
+    "apriltag_detector",
     "frame_problem",
 ]
 
@@ -79,6 +81,36 @@ class TagDetection:
 
     tag_id: int
     corners_px: FloatArray
+
+
+@functools.cache
+def _apriltag_detector_class() -> type[Any]:
+    import pupil_apriltags  # optional dependency (dev extra)
+
+    class _OrderedFreeDetector(pupil_apriltags.Detector):  # type: ignore[misc]
+        """pupil_apriltags 1.0.4's ``__del__`` frees the tag families before the detector, whose
+        own destruction still reads them: after real detections that crashes the process at
+        garbage collection (reproduced: 3 of 3 runs of 20 detectors on a rendered 1080p frame).
+        This one frees the detector first, then its families, as the AprilTag C examples do."""
+
+        def __del__(self) -> None:
+            ptr = getattr(self, "tag_detector_ptr", None)
+            if ptr is None:
+                return
+            self.tag_detector_ptr = None
+            self.libc.apriltag_detector_destroy.restype = None
+            self.libc.apriltag_detector_destroy(ptr)
+            for family, tf in self.tag_families.items():
+                destroy = getattr(self.libc, f"{family}_destroy")
+                destroy.restype = None
+                destroy(tf)
+
+    return _OrderedFreeDetector
+
+
+def apriltag_detector(**params: Any) -> Any:
+    """A ``pupil_apriltags.Detector(**params)`` that frees its C objects in a safe order."""
+    return _apriltag_detector_class()(**params)
 
 
 def frame_problem(  # noqa: PLR0911  (one return per reason)
@@ -230,7 +262,7 @@ class TagDetector:
             return [int(i) for i in np.asarray(ids).ravel()], c
         det = self._apriltag_by_decimation.get(decimation)
         if det is None:  # one per decimation, built on first use (AprilTag fixes it at construction)
-            det = self._apriltag.Detector(
+            det = apriltag_detector(
                 families="tag36h11", nthreads=1, quad_decimate=float(decimation), refine_edges=1
             )
             self._apriltag_by_decimation[decimation] = det

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -103,11 +104,21 @@ def test_unknown_method_is_named(in_tmp: Path, capfd: pytest.CaptureFixture[str]
     assert "method 'nope'" in capfd.readouterr().err
 
 
-def test_logging_section_is_honoured(in_tmp: Path) -> None:
+@pytest.fixture
+def root_logging() -> Iterator[logging.Logger]:
+    """The root logger's level and handlers, put back after the test (main() replaces them)."""
+    root = logging.getLogger()
+    saved = (root.level, list(root.handlers))
+    yield root
+    root.setLevel(saved[0])
+    root.handlers[:] = saved[1]
+
+
+def test_logging_section_is_honoured(in_tmp: Path, root_logging: logging.Logger) -> None:
     path = in_tmp / "c.toml"
     path.write_text("[logging]\nlevel = 'DEBUG'\njson_lines = true\n[control]\ncontrol_steps = 400\n")
     assert main(["run", "--config", str(path)]) == 2  # refused after logging was set up from the file
-    root = logging.getLogger()
+    root = root_logging
     assert root.level == logging.DEBUG
     assert isinstance(root.handlers[0].formatter, JsonLinesFormatter)
     assert main(["--log-level", "WARNING", "run", "--config", str(path)]) == 2

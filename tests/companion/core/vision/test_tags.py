@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from companion.core.vision.detect import CornerRefinement, DetectorSettings, TagDetector
+from companion.core.vision.detect import CornerRefinement, DetectorSettings, TagDetector, apriltag_detector
 from companion.core.vision.tags import official_tag_image
 
 
@@ -26,9 +26,9 @@ def test_official_image_is_opencvs_marker_turned_half_a_turn(tag_id: int) -> Non
 
 
 def test_reference_detector_reads_the_official_image_upright() -> None:
-    apriltags = pytest.importorskip("pupil_apriltags")
+    pytest.importorskip("pupil_apriltags")
     img = _on_white(official_tag_image(42, 20))  # black square spans 70..230 px
-    (det,) = apriltags.Detector(families="tag36h11").detect(img)
+    (det,) = apriltag_detector(families="tag36h11").detect(img)
     assert det.tag_id == 42
     # AprilTag reports bottom-left first, counter-clockwise, pixel corners at integers
     np.testing.assert_allclose(det.corners, [[70, 230], [230, 230], [230, 70], [70, 70]], atol=1.0)
