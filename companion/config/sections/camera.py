@@ -63,11 +63,22 @@ class CameraConfig:
             "in a headwind"
         ),
     )
+    latency_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=1.0,
+        description=(
+            "Sensor-to-driver delay of a device camera (frame_url device:...): a frame's capture "
+            "time is its arrival time minus this; measure it once per camera and mode (docs/field-tools.md)"
+        ),
+    )
     camera_info_yaml: str = param(
         "",
         unit="-",
         description=(
-            "Path of an optional OpenCV or ROS camera_info YAML; when set, its size, K and "
-            "plumb-bob distortion replace the values above"
+            "Path of an optional ROS camera_info YAML (or OpenCV calibration YAML), relative to the "
+            "working directory; when set, its size, K and distortion (distortion_model plumb_bob or "
+            "equidistant) replace the values above, and a missing or unreadable file stops the run"
         ),
     )
