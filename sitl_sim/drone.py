@@ -188,8 +188,9 @@ class VelocityController:
         # (2 / K_p) x the acceleration the tilt limit cut off.
         arw = 2.0 / c.mpc_xy_vel_p_acc
         cut_n, cut_e = an - tn / m, ae - te / m
-        self.i_n += c.mpc_xy_vel_i_acc * (en - arw * cut_n) * dt_s
-        self.i_e += c.mpc_xy_vel_i_acc * (ee - arw * cut_e) * dt_s
+        seen = c.mpc_acc_hor_m_s2 / ph if sat_xy else 1.0  # the error as the capped P term sees it
+        self.i_n += c.mpc_xy_vel_i_acc * (seen * en - arw * cut_n) * dt_s
+        self.i_e += c.mpc_xy_vel_i_acc * (seen * ee - arw * cut_e) * dt_s
         mag = math.sqrt(tn * tn + te * te + td * td)
         self.sat_thrust = mag > self._max_thrust_n
         self.sat_acc_hor = sat_xy
