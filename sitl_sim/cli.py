@@ -23,7 +23,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "runs until SIGINT/SIGTERM. Any MAVLink client can fly it.",
     )
     p.add_argument("--config", help="TOML config (default: schema defaults)")
-    p.add_argument("--scenario", help="deck-motion scenario (calm, paper-gazebo, harsh, irregular)")
+    p.add_argument(
+        "--scenario",
+        help="deck-motion scenario (calm, paper-gazebo, harsh, irregular, rough, swell, trace:FILE)",
+    )
     p.add_argument("--wind", type=float, help="mean wind speed, m/s")
     p.add_argument("--seed", type=int, help="seed of every random process")
     p.add_argument("--camera", choices=("pose", "image", "off"), help="camera mode")

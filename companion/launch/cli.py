@@ -45,7 +45,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "Exit status 0 only for a safe landing.",
     )
     sim.add_argument("--config", help="TOML config (default: schema defaults)")
-    sim.add_argument("--scenario", help="deck-motion scenario (calm, paper-gazebo, harsh, irregular)")
+    sim.add_argument(
+        "--scenario",
+        help="deck-motion scenario (calm, paper-gazebo, harsh, irregular, rough, swell, trace:FILE)",
+    )
     sim.add_argument("--wind", type=float, help="mean wind speed, m/s")
     sim.add_argument("--seed", type=int, help="seed of every random process")
     sim.add_argument("--method", help="controller method (mpc-ne, standard, ...)")

@@ -23,7 +23,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "tilt_hist.png and time_to_land.png. Re-running the same command resumes: finished landings "
         "are skipped. Each grid option may be repeated.",
     )
-    p.add_argument("--scenario", action="append", help="calm, paper-gazebo, harsh, irregular (default harsh)")
+    p.add_argument(
+        "--scenario",
+        action="append",
+        help="calm, paper-gazebo, harsh, irregular, rough, swell, trace:FILE (default harsh)",
+    )
     p.add_argument("--wind", action="append", type=float, help="mean wind, m/s, with turbulence (default 7)")
     p.add_argument(
         "--method",

@@ -45,6 +45,15 @@ class ControlConfig:
     alpha_l: float = param(
         1200.0, unit="1/rad^2", min=0.0, max=1e6, description="Weight of the landing cost J2 (eq. 16)"
     )
+    j2_sigma_weight: float = param(
+        0.0,
+        unit="-",
+        min=0.0,
+        max=100.0,
+        description="J2 charges tilt^2 + k (sigma_roll^2 + sigma_pitch^2) per step, k this, with the "
+        "prediction's own standard deviation (estimators that give one, e.g. ar-kf): the touchdown is "
+        "chosen where the deck is likely level, not only predicted level. 0 = tilt^2 alone",
+    )
     h_d_m: float = param(
         0.35,
         unit="m",

@@ -121,6 +121,13 @@ class WavesConfig:
     ar_dt_s: float = param(
         0.1, unit="s", min=0.005, max=1.0, description="ar: sample time of the resampled AR grid"
     )
+    lsq_fallback: str = param(
+        "ar-kf",
+        unit="-",
+        choices=("ar-kf", "ar"),
+        description="lsq-kf: the forecast an axis switches to when its modes predict worse (online "
+        "skill): ar-kf (the signal model in a Kalman filter) or ar (AR of the raw observations)",
+    )
     ar_kf_order: int = param(
         32, unit="-", min=2, max=200, description="ar-kf: autoregression order p of the signal model"
     )

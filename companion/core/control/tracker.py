@@ -167,9 +167,12 @@ def horizon_data(setup: MpcSetup, prediction: DeckPrediction, t_s: float) -> Hor
         deck_vz[1:-1] = (deck_z[2:] - deck_z[:-2]) / (2.0 * dt)
         deck_vz[0] = (deck_z[1] - deck_z[0]) / dt
         deck_vz[-1] = (deck_z[-1] - deck_z[-2]) / dt
-    return HorizonData(
-        t_s=times, deck_z_ned_m=deck_z, deck_vz_ned_m_s=deck_vz, tilt_sq_rad2=roll * roll + pitch * pitch
-    )
+    tilt_sq = roll * roll + pitch * pitch
+    k = setup.cfg.j2_sigma_weight
+    std = prediction.std_at(times) if k > 0.0 else None
+    if std is not None:
+        tilt_sq = tilt_sq + k * (std[0] * std[0] + std[1] * std[1])
+    return HorizonData(t_s=times, deck_z_ned_m=deck_z, deck_vz_ned_m_s=deck_vz, tilt_sq_rad2=tilt_sq)
 
 
 def validate_inputs(

@@ -15,9 +15,9 @@ state. The forecast is the state run forward without noise; its covariance run f
 standard deviation of every predicted sample (the calibrated uncertainty the landing uses).
 
 Identification (heavy, on a window): bin means on the grid, least-squares AR(p), and the driving
-noise ``q`` = the fit's residual variance. That residual also holds the bins' own noise; removing
-it (``q - r_bin (1 + sum a_i^2)``) makes the filter overconfident: its 90 % interval covered
-about 45 % on ``rough`` against about 90 % with the plain residual (``bench predict``).
+noise ``q`` = the fit's residual variance per degree of freedom. That residual also holds the
+bins' own noise; removing it (``q - r_bin (1 + sum a_i^2)``) makes the filter overconfident: its
+90 % interval covered about 45 % on ``rough`` against about 90 % with the plain residual.
 """
 
 from __future__ import annotations
@@ -28,10 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["ArKfModel", "ArKfState", "fit", "forecast", "start", "update"]
+__all__ = ["MIN_ORDER", "ArKfModel", "ArKfState", "fit", "forecast", "start", "update"]
 
 FloatArray = npt.NDArray[np.float64]
 _N_AXES = 3
+MIN_ORDER = 4
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -87,11 +88,13 @@ def _bins(t_s: FloatArray, v: FloatArray, dt_s: float) -> tuple[FloatArray, Floa
 
 def fit(t_s: FloatArray, values: FloatArray, noise_var: FloatArray, order: int, dt_s: float) -> ArKfModel:
     """Fit the model on a window (``t_s`` (n,), ``values`` (3, n)); ``noise_var`` (3,) the sensor's
-    variances. Raises ValueError when the window is too short for the order."""
+    variances. A window shorter than ``3 order + 2`` grid steps gets the order it supports; ValueError
+    when that is below :data:`MIN_ORDER`."""
     grid, means, _ = _bins(t_s, values, dt_s)
     m = grid.size
-    if m < 3 * order + 2:
-        raise ValueError(f"AR({order}) needs >= {3 * order + 2} grid points of {dt_s} s, got {m}")
+    order = min(order, (m - 2) // 3)
+    if order < MIN_ORDER:
+        raise ValueError(f"AR needs >= {3 * MIN_ORDER + 2} grid points of {dt_s} s, got {m}")
     mean = means.mean(axis=1)
     coeffs = np.zeros((_N_AXES, order))
     q = np.zeros(_N_AXES)
@@ -103,7 +106,7 @@ def fit(t_s: FloatArray, values: FloatArray, noise_var: FloatArray, order: int, 
         AtA = A.T @ A
         AtA[np.diag_indices(order)] += 1e-9 * float(np.trace(AtA)) / order + 1e-12
         a = np.linalg.solve(AtA, A.T @ b)
-        resid = float(np.mean((b - A @ a) ** 2))
+        resid = float(np.sum((b - A @ a) ** 2)) / (b.size - order)  # unbiased: p parameters fitted
         q[j] = max(resid, 1e-12)
         coeffs[j] = a
     return ArKfModel(coeffs=coeffs, mean=mean, q=q, dt_s=dt_s)

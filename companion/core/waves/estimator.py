@@ -281,7 +281,14 @@ class WaveEstimator:
         if fn is None:
             raise UnknownMethodError(f"method {self.method!r} has no identification")
         try:
-            return fn(window, self.cfg)
+            modes = fn(window, self.cfg)
+            if self.method == "lsq-kf" and self.cfg.lsq_fallback == "ar-kf":
+                try:
+                    sig = self._identify_arkf(window, self.cfg).signal_model
+                except ValueError:  # a window too short for the signal model: the modes alone
+                    sig = None
+                modes = replace(modes, signal_model=sig)
+            return modes
         except (np.linalg.LinAlgError, ValueError, FloatingPointError, ZeroDivisionError) as err:
             raise WindowError(
                 f"{self.method} identification failed on {window.n} samples over "
@@ -302,32 +309,31 @@ class WaveEstimator:
             fft_accuracy_hz=1.0 / max(window.duration_s, 1e-9),
             axes=(AxisModes.empty(), AxisModes.empty(), AxisModes.empty()),
             residual_rms=(float(q[0]), float(q[1]), float(q[2])),
-            ar_coeffs=model.coeffs,
-            ar_mean=model.mean,
+            signal_model=model,
         )
 
-    def _apply_arkf(self, state: WavesState, modes: IdentifiedModes) -> WavesState:
-        if modes.ar_coeffs is None or modes.ar_mean is None:
-            raise UnknownMethodError("ar-kf identification without its AR model")
-        model = ar_kf.ArKfModel(
-            coeffs=np.asarray(modes.ar_coeffs, dtype=np.float64),
-            mean=np.asarray(modes.ar_mean, dtype=np.float64),
-            q=np.asarray(modes.residual_rms, dtype=np.float64) ** 2,
-            dt_s=self.cfg.ar_kf_dt_s,
-        )
+    def _with_signal_model(self, state: WavesState, model: ar_kf.ArKfModel) -> WavesState:
+        """Start the ar-kf filter, or carry it over to the re-identified model."""
         noise = self._arkf_noise(state.noise)
         if state.arkf is None or state.arkf_model is None or state.arkf_model.order != model.order:
             t, v = state.log.window(state.log.last_t_s - 2.0 * model.order * model.dt_s)
             filt = ar_kf.start(model, t, v, noise)
         else:
             filt = ar_kf.rebase(state.arkf, state.arkf_model, model)
-        return replace(state, modes=modes, n_ident=state.n_ident + 1, arkf_model=model, arkf=filt)
+        return replace(state, arkf_model=model, arkf=filt)
 
     def apply_identification(self, state: WavesState, modes: IdentifiedModes) -> WavesState:
         """Take an identification's result (cheap): new modes start, vanished modes are dropped,
         surviving modes keep their state and covariance (sec. III-A-2)."""
         if self.method == "ar-kf":
-            return self._apply_arkf(state, modes) if state.n_obs else state
+            if modes.signal_model is None:
+                raise UnknownMethodError("ar-kf identification without its signal model")
+            if not state.n_obs:
+                return state
+            state = self._with_signal_model(state, modes.signal_model)
+            return replace(state, modes=modes, n_ident=state.n_ident + 1)
+        if modes.signal_model is not None and state.n_obs:
+            state = self._with_signal_model(state, modes.signal_model)
         axes = self._spec.filtered_axes
         steps = math.ceil(_AR_GAIN_HORIZON_S / self.cfg.ar_dt_s)
         gains = (
@@ -377,6 +383,8 @@ class WaveEstimator:
         modes = state.modes
         if self.method in ("hold", "ar", "ar-kf") or modes is None:
             return 1
+        if state.arkf is not None and self.cfg.lsq_fallback == "ar-kf":
+            return 2
         return 2 if modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None else 1
 
     def _candidate(self, state: WavesState, t_s: FloatArray, k: int) -> FloatArray:
@@ -388,6 +396,8 @@ class WaveEstimator:
         if self.method == "ar-kf":
             return self._arkf_forecast(state, t_s)[0]
         modes = state.modes
+        if k == 1 and state.arkf is not None and self.cfg.lsq_fallback == "ar-kf":
+            return self._arkf_forecast(state, t_s)[0]
         if k == 1 and modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None:
             return self._ar_run(state, t_s, modes.raw_ar_coeffs, modes.raw_ar_mean, None, state.ar_gains[1])
         if state.filt is None:
@@ -469,7 +479,13 @@ class WaveEstimator:
             return NotReady(t_s=t0_s, reason=reason)
         t = t0_s + dt_s * np.arange(n, dtype=np.float64)
         std: FloatArray | None = None
-        if self.method == "ar-kf":
+        use_arkf = self.method == "ar-kf" or (
+            self.method == "lsq-kf"
+            and state.arkf is not None
+            and self.cfg.lsq_fallback == "ar-kf"
+            and state.choice == (1, 1, 1)
+        )
+        if use_arkf:  # every axis on the signal model: its forecast and std
             v, std = self._arkf_forecast(state, t)
         else:
             v = self._values(state, t)

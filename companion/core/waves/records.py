@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from companion.core.waves.ar_kf import ArKfModel
+
 __all__ = [
     "AXES",
     "AxisModes",
@@ -106,7 +108,9 @@ class IdentifiedModes:
     ``axes`` in :data:`AXES` order, phases referenced to ``t_ref_s`` (the window's last sample).
     ``fft_accuracy_hz`` is the paper's FFT accuracy figure: the frequency resolution 1/window.
     ``ar_coeffs`` (shape (3, p)) and ``ar_mean`` (3,): the AR model of the observations (``ar``) or
-    of the modes' residual (``lsq-kf``); ``raw_ar_*``: ``lsq-kf``'s fallback AR of the observations.
+    of the modes' residual (``lsq-kf``); ``raw_ar_*``: ``lsq-kf``'s fallback AR of the observations;
+    ``signal_model``: the ``ar-kf`` model of the signal (``ar-kf``, and ``lsq-kf``'s fallback when
+    ``waves.lsq_fallback`` is ``ar-kf``).
     """
 
     method: str
@@ -119,6 +123,7 @@ class IdentifiedModes:
     ar_mean: FloatArray | None = None
     raw_ar_coeffs: FloatArray | None = None
     raw_ar_mean: FloatArray | None = None
+    signal_model: ArKfModel | None = None
 
 
 @dataclass(frozen=True, kw_only=True)

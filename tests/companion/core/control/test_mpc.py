@@ -328,3 +328,32 @@ def test_lag_model_setpoint_is_the_command_and_the_next_step_starts_from_it() ->
     assert SETUP.lifted_z is SETUP.lifted  # off by default: the paper's model, no command carried
     paper = mpc_ne_step(SETUP, ControllerState(), _uav(0.0), REF, _heaving(0.0), True, 0.0)
     assert paper.state.z_command is None
+
+
+def test_j2_charges_the_predictions_variance_when_asked() -> None:
+    """tilt^2 + k (sigma_roll^2 + sigma_pitch^2) with k = j2_sigma_weight; k = 0 or no std: tilt^2."""
+    t0 = 1.0
+    n = 400
+    times = t0 + 0.01 * np.arange(n)
+    base = {
+        "t0_s": t0,
+        "dt_s": 0.01,
+        "roll_rad": 0.1 * np.sin(times),
+        "pitch_rad": 0.05 * np.cos(times),
+        "z_ned_m": np.zeros(n),
+    }
+    std = {
+        "roll_std_rad": 0.02 + 0.01 * (times - t0),
+        "pitch_std_rad": np.full(n, 0.03),
+        "z_std_m": np.ones(n),
+    }
+    with_std = DeckPrediction(**base, **std)  # type: ignore[arg-type]
+    plain = DeckPrediction(**base)  # type: ignore[arg-type]
+    off = horizon_data(SETUP, with_std, t0)
+    assert np.array_equal(off.tilt_sq_rad2, horizon_data(SETUP, plain, t0).tilt_sq_rad2)
+    k = 2.0
+    on_setup = build_setup(replace(CFG, j2_sigma_weight=k))
+    on = horizon_data(on_setup, with_std, t0)
+    sr, sp, _ = with_std.std_at(on.t_s)  # type: ignore[misc]
+    np.testing.assert_allclose(on.tilt_sq_rad2 - off.tilt_sq_rad2, k * (sr**2 + sp**2), rtol=1e-12)
+    assert np.array_equal(horizon_data(on_setup, plain, t0).tilt_sq_rad2, off.tilt_sq_rad2)
