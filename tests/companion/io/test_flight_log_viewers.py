@@ -117,7 +117,7 @@ def test_the_run_information_reads_alone_from_new_old_and_broken_logs(tmp_path: 
     logger = FlightLogger(
         tmp_path / "run",
         run_info=RunInfo(software_version="x", config_toml="", command="t", t_start_s=5.0),
-        cfg=LogsConfig(),
+        cfg=FlightLogConfig(),
     )
     logger.log(uav(6.0))
     logger.close()
