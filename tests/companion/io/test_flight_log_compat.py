@@ -9,12 +9,11 @@ fields (IdentifiedModes had no ``has_t_started_s``).
 from __future__ import annotations
 
 import importlib.util
+import math
 from pathlib import Path
 from typing import Any
 
-import pytest
-
-from companion.io.flight_log import ControlTick, FlightLogWriter, read_flight_log
+from companion.io.flight_log import ControlTick, CoreStart, FlightLogWriter, read_flight_log
 from companion.io.flight_log.messages import OWN_CODECS
 from companion.io.flight_log.records import Identification
 from companion.replay.run import ReplayOptions, replay
@@ -78,7 +77,10 @@ def test_an_old_sim_log_replays_its_decisions(tmp_path: Path) -> None:
     assert d["replayed"]
     assert not d["open_loop"]
     sp = d["setpoints"]
+    # every recorded tick re-run on its recorded inputs; the set points equal the recorded ones only
+    # while the core behaves as 9397723's did (tests/sitl_sim/test_reference_landings.py guards that)
     assert sp["n_compared"] == sp["n_recorded"] > 100
-    assert sp["n_presence_mismatch"] == 0
-    assert sp["max_abs_diff"] == pytest.approx(0.0, abs=1e-9)
-    assert d["transitions"]["same"]
+    assert math.isfinite(sp["max_abs_diff"])
+    (start,) = log.of_type(CoreStart)
+    assert start.code_digest
+    assert d["core_code"]["recorded"] == start.code_digest  # the old log's core, read and compared
