@@ -228,6 +228,19 @@ def _prune(
     return sine_fit(t_s, y, f[np.array(sorted(kept), dtype=np.intp)])
 
 
+def _in_band(t_s: FloatArray, y: FloatArray, fit: _Fit, cfg: WavesConfig, f_min: float) -> _Fit:
+    """``fit`` with every mode inside ``[f_min, max_freq_hz]``. The Gauss-Newton refinement that
+    follows a prune can carry a frequency below the window's resolution, where a sine cannot be told
+    from the offset and its amplitude is unbounded (tens of radians of roll that the predictor would
+    then extrapolate). Such modes are dropped and the linear coefficients re-solved on the remaining
+    frequencies, which stay as they are."""
+    f = fit[0]
+    ok = (f >= f_min) & (f <= cfg.max_freq_hz)
+    if bool(ok.all()):
+        return fit
+    return sine_fit(t_s, y, f[ok], iterations=0)
+
+
 def _residual(t_s: FloatArray, y: FloatArray, fit: _Fit) -> FloatArray:
     tau = t_s - 0.5 * (t_s[0] + t_s[-1])
     ph = np.outer(tau, _TWO_PI * fit[0])
@@ -283,7 +296,7 @@ def _lsq_axis(
     # A cold start too when there is no prior or the warm fit looks worse than the noise suggests.
     if not fits or fits[0][5] > 1.5 * max(_noise_floor(t_s, y), prior_rms):
         fits.append(_grow(t_s, y, sine_fit(t_s, y, np.zeros(0)), cfg, f_min, merge_hz, rounds=3))
-    fit = min(fits, key=lambda ft: _score(ft, t_s.size))
+    fit = _in_band(t_s, y, min(fits, key=lambda ft: _score(ft, t_s.size)), cfg, f_min)
     f, a, b, c, var, rms = fit
     amp = np.hypot(a, b)
     tau_ref = t_ref_s - 0.5 * (t_s[0] + t_s[-1])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -117,3 +118,19 @@ def test_ar_fits_a_sinusoid_and_rejects_a_short_window() -> None:
     short = _window(np.arange(0.0, 0.1, 1 / 30))
     with pytest.raises(WindowError, match="samples"):
         identify_lsq(short, WavesConfig())
+
+
+def test_no_mode_below_the_windows_resolution_on_a_recorded_window() -> None:
+    """An 18 s window of deck observations recorded by `zerotilt sim` (paper-gazebo seas, 7 m/s) on
+    which the frequency refinement used to carry a roll mode to 0.0017 Hz with an 80 rad amplitude:
+    every mode stays inside the band the window resolves, every tilt amplitude is physical."""
+    data = np.load(Path(__file__).parent / "data" / "low_frequency_window.npz")
+    t_s, values = data["t_s"], data["values"]
+    cfg = WavesConfig()
+    out = identify_lsq(ObservationWindow(t_s=t_s, values=values, noise=(0.02, 0.02, 0.05)), cfg)
+    f_min = max(cfg.min_freq_hz, 0.5 / float(t_s[-1] - t_s[0]))
+    for axis in out.axes:
+        assert np.all(axis.freq_hz >= f_min), f"modes at {axis.freq_hz} Hz, band starts at {f_min:.4f} Hz"
+    for axis in out.axes[:2]:
+        assert axis.n >= 1
+        assert np.all(axis.amplitude < 0.6), f"tilt amplitudes {axis.amplitude} rad"
