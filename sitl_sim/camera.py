@@ -30,7 +30,7 @@ from companion.core.frames import Vec3
 from companion.core.records import PadPoseInCamera
 from companion.core.vision.geometry import rotation_body_from_camera
 
-__all__ = ["CameraFrame", "CameraPoseInputs", "RenderJob", "SimCamera", "rodrigues_from_rotation"]
+__all__ = ["CameraPoseInputs", "RenderJob", "SimCamera", "SimFrame", "rodrigues_from_rotation"]
 
 ImageU8 = npt.NDArray[np.uint8]
 _NOISE_MARGIN_PX = 64
@@ -51,7 +51,7 @@ class RenderJob:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
-class CameraFrame:
+class SimFrame:
     """One camera output with its capture time: a pose (pose mode) or an image (image mode).
 
     In image mode the world hands out frames with ``image`` filled in; the real-time driver asks for
@@ -176,7 +176,7 @@ class SimCamera:
         jitter = c.camera_jitter_s * self._timing_draw()[0]
         self.next_capture_s = t_s + max(0.5 * self._period_s, self._period_s + jitter)
 
-    def capture(self, t_s: float, truth: CameraPoseInputs) -> CameraFrame | None:
+    def capture(self, t_s: float, truth: CameraPoseInputs) -> SimFrame | None:
         """The frame captured at ``t_s`` (None: dropped, or no detection in pose mode); schedules the next."""
         c = self._cfg.sim
         self._schedule_next(t_s)
@@ -193,9 +193,9 @@ class SimCamera:
             pose = self._noisy_pose(t_s, r_cam_pad, t_cam_pad)
             if pose is None:
                 return None
-            return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose)
+            return SimFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose)
         job = self._render_job(t_s, np.array(r_cam_pad), np.array(t_cam_pad), truth.uav_body_rate_rad_s)
-        return CameraFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, render_job=job)
+        return SimFrame(seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, render_job=job)
 
     def _true_pose(self, truth: CameraPoseInputs) -> tuple[list[list[float]], list[float]]:
         """(R_cam_pad, t_cam_pad) as nested lists, the arithmetic of

@@ -34,6 +34,7 @@ from companion.core.pipeline import (
     TickOutput,
     VehicleStatus,
     apply_identification,
+    fuse_pad_pose,
     identification_window,
     init_core,
     make_core,
@@ -46,10 +47,9 @@ from companion.core.records import DeckObservation, DeckPrediction, UavState
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import TrackState, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
-from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import WavesError
 from sitl_sim.autopilot import Px4Mode
-from sitl_sim.camera import CameraFrame
+from sitl_sim.camera import SimFrame
 from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
@@ -165,10 +165,12 @@ class _Episode:
             self.track = TrackState()
 
     # -- perception ------------------------------------------------------------------------
-    def _observation(self, frame: CameraFrame) -> DeckObservation | None:
+    def _perceive(self, frame: SimFrame) -> None:
+        """One delivered frame into the core: the true deck pose (numeric) or the camera's pad pose
+        (pose noise, or rendered and detected) through the app's fusion step."""
         if self.spec.fidelity == "numeric":
             pad = self.sim.world.boat.pose(frame.t_capture_s)
-            return DeckObservation(
+            obs = DeckObservation(
                 t_s=frame.t_capture_s,
                 pos_ned_m=pad.pos_ned_m,
                 roll_rad=pad.roll_rad,
@@ -177,21 +179,20 @@ class _Episode:
                 tilt_noise_rad=1e-3,
                 pos_noise_m=1e-3,
             )
+            self.state = on_deck_observation(self.setup, self.state, obs)
+            return
         pose = frame.pose
         cov = None
         if frame.image is not None and self.vision is not None and self.track is not None:
             step = process_frame(frame.image, frame.t_capture_s, self.track, self.vision, self.detector)
             self.track = step.state
             if not isinstance(step.outcome, PoseEstimate):
-                return None
+                return
             pose = step.outcome.pose
             cov = step.outcome.cov_rvec_tvec
         if pose is None:
-            return None
-        uav = interpolate_uav_state(list(self.samples), pose.t_s)
-        if not isinstance(uav, UavState):
-            return None
-        return deck_observation(pose, uav, self.cfg.camera, cov_rvec_tvec=cov)
+            return
+        self.state, _ = fuse_pad_pose(self.setup, self.state, pose, list(self.samples), cov_rvec_tvec=cov)
 
     # -- truth -----------------------------------------------------------------------------
     def _true_future(self, t_s: float) -> DeckPrediction:
@@ -251,9 +252,7 @@ class _Episode:
             self.samples.append(sim.uav_state())
             for frame in sim.camera_output():
                 self.state = on_frame(self.state, frame.t_delivery_s)
-                obs = self._observation(frame)
-                if obs is not None:
-                    self.state = on_deck_observation(setup, self.state, obs)
+                self._perceive(frame)
             self.state, window = identification_window(setup, self.state, sim.t_s)
             if window is not None:
                 try:

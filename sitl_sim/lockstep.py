@@ -26,7 +26,7 @@ from companion.config.model import Config
 from companion.core.records import UavState, VelocitySetpoint
 from sitl_sim.autopilot import CommandResult, LandedState, OffboardSetpoint, Px4Mode, StatusText
 from sitl_sim.boat import DeckMotionLike, PadPose
-from sitl_sim.camera import CameraFrame
+from sitl_sim.camera import SimFrame
 from sitl_sim.contact import Touchdown
 from sitl_sim.errors import SitlStateError
 from sitl_sim.mavlink_link import Px4MavlinkLink
@@ -154,7 +154,7 @@ class LockstepSim:
         return texts
 
     # ------------------------------------------------------------------ camera and truth
-    def camera_output(self) -> list[CameraFrame]:
+    def camera_output(self) -> list[SimFrame]:
         """Frames delivered by now (capture time + latency <= t_s), each once, oldest first."""
         return self.world.delivered_frames()
 

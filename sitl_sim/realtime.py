@@ -31,7 +31,7 @@ import numpy.typing as npt
 from companion.config.model import Config
 from companion.io.frame_wire import encode_image, encode_pose
 from sitl_sim.boat import DeckMotionLike
-from sitl_sim.camera import CameraFrame
+from sitl_sim.camera import SimFrame
 from sitl_sim.mavlink_link import Px4MavlinkLink
 from sitl_sim.world import SitlWorld
 
@@ -91,7 +91,7 @@ class RealtimeSitl:
         )
         self._renders: dict[int, asyncio.Future[npt.NDArray[np.uint8]]] = {}
         self._last_submitted_seq = 0
-        self._to_publish: asyncio.Queue[tuple[CameraFrame, asyncio.Future[npt.NDArray[np.uint8]]]] = (
+        self._to_publish: asyncio.Queue[tuple[SimFrame, asyncio.Future[npt.NDArray[np.uint8]]]] = (
             asyncio.Queue()
         )
         self._publisher: asyncio.Task[None] | None = None
@@ -193,7 +193,7 @@ class RealtimeSitl:
                 continue
             self._renders[fr.seq] = loop.run_in_executor(self._render_pool, cam.render, fr.render_job)
 
-    def _publish(self, frames: list[CameraFrame]) -> None:
+    def _publish(self, frames: list[SimFrame]) -> None:
         for fr in frames:
             if fr.pose is not None:
                 self._write(encode_pose(fr.seq, fr.pose))

@@ -21,7 +21,7 @@ from companion.core.frames import rotation_ned_from_body
 from companion.core.records import UavState
 from sitl_sim.autopilot import Autopilot, Px4Mode
 from sitl_sim.boat import Boat, DeckMotionLike, PadPose
-from sitl_sim.camera import CameraFrame, CameraPoseInputs, SimCamera
+from sitl_sim.camera import CameraPoseInputs, SimCamera, SimFrame
 from sitl_sim.contact import Surface, Touchdown, classify_touchdown, gear_in_pad_frame
 from sitl_sim.drone import GRAVITY_M_S2, DroneState, step_drone
 from sitl_sim.errors import SitlConfigError, SitlStateError
@@ -74,7 +74,7 @@ class SitlWorld:
         self.boat = Boat(c, deck if deck is not None else make_deck(cfg), seed=c.seed)
         mode = c.camera_mode if camera_mode is None else camera_mode
         self.camera = None if mode == "off" else SimCamera(cfg, mode=mode, seed=c.seed)
-        self._pending: deque[CameraFrame] = deque()
+        self._pending: deque[SimFrame] = deque()
         self.touchdowns: list[Touchdown] = []
         self.attached: Surface | None = None if airborne else Surface.HOME
         self._attach_xy = (0.0, 0.0)
@@ -278,13 +278,13 @@ class SitlWorld:
             self._pending.append(frame)
 
     # ------------------------------------------------------------------ reading
-    def delivered_frames(self, *, render: bool = True) -> list[CameraFrame]:
+    def delivered_frames(self, *, render: bool = True) -> list[SimFrame]:
         """Camera outputs whose delivery time has passed, oldest first (each returned once).
 
         Image-mode frames come rendered; with ``render=False`` they keep their ``render_job`` for the
         caller to render (the real-time driver does it on a worker thread).
         """
-        out: list[CameraFrame] = []
+        out: list[SimFrame] = []
         while self._pending and self._pending[0].t_delivery_s <= self.t_s + 1e-9:
             frame = self._pending.popleft()
             if render and frame.render_job is not None and self.camera is not None:
@@ -294,7 +294,7 @@ class SitlWorld:
             out.append(frame)
         return out
 
-    def captured_frames(self) -> list[CameraFrame]:
+    def captured_frames(self) -> list[SimFrame]:
         """Frames captured and not yet delivered, oldest first (not consumed): lets the real-time
         driver start rendering at capture time."""
         return list(self._pending)

@@ -4,8 +4,10 @@ The asyncio app (:mod:`companion.app`) and the lockstep landing runner (:mod:`si
 both drive exactly these functions; only where inputs come from and where outputs go differ.
 
 Per camera frame
-    :func:`on_frame` (a frame arrived, pad found or not) and :func:`on_deck_observation` (the pad's
-    world-frame pose from vision) feed the deck-motion estimator and the pad-position filter.
+    :func:`on_frame` (a frame arrived, pad found or not); :func:`fuse_pad_pose` (the pad's pose in
+    the camera, fused with the vehicle's state at the capture instant into a world-frame deck
+    observation) or, with a world-frame observation already, :func:`on_deck_observation` feed the
+    deck-motion estimator and the pad-position filter.
 Every ``fft_interval_s``
     ``setup.estimator.identify_due / begin_identification / identify / apply_identification`` —
     the heavy ``identify`` is pure and thread-safe, so the app runs it in an executor; see
@@ -23,9 +25,11 @@ Nothing here reads a clock, sleeps, or touches a socket; every time is passed in
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+import numpy.typing as npt
 
 from companion.config.model import Config
 from companion.core.control.anchor import plan_anchored_state
@@ -48,7 +52,16 @@ from companion.core.mission.records import (
     Reference,
     Transition,
 )
-from companion.core.records import DeckObservation, DeckPrediction, UavState, VelocitySetpoint
+from companion.core.records import (
+    DeckObservation,
+    DeckPrediction,
+    PadPoseInCamera,
+    RecordError,
+    UavState,
+    VelocitySetpoint,
+)
+from companion.core.vision.errors import VisionError
+from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import (
     IdentifiedModes,
     NotReady,
@@ -62,11 +75,13 @@ from companion.core.waves import make_estimator as make_wave_estimator
 __all__ = [
     "CoreSetup",
     "CoreState",
+    "FusionRejected",
     "PadTrack",
     "TickOutput",
     "VehicleStatus",
     "adopt_tick",
     "apply_identification",
+    "fuse_pad_pose",
     "identification_window",
     "init_core",
     "make_core",
@@ -150,6 +165,38 @@ def on_deck_observation(setup: CoreSetup, state: CoreState, obs: DeckObservation
     """Feed one world-frame deck observation to the estimator and the pad track."""
     waves = setup.estimator.observe(state.waves, obs)
     return replace(state, waves=waves, pad=_track_pad(state.pad, obs, setup.cfg.mission.pad_filter_tau_s))
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FusionRejected:
+    """A pad pose that gave no deck observation, and why (the telemetry did not bracket the capture
+    time: the interpolation's reason; or the pose was not usable: the error's class name)."""
+
+    reason: str
+    detail: str = ""
+
+
+def fuse_pad_pose(
+    setup: CoreSetup,
+    state: CoreState,
+    pose: PadPoseInCamera,
+    samples: Sequence[UavState],
+    *,
+    cov_rvec_tvec: npt.NDArray[np.float64] | None = None,
+) -> tuple[CoreState, DeckObservation | FusionRejected]:
+    """Pose -> deck observation -> estimator: the vehicle's state at the capture time
+    (interpolated in ``samples``, the telemetry around ``pose.t_s``) turns the pad's pose in the
+    camera into a world-frame :class:`DeckObservation`, which :func:`on_deck_observation` takes in.
+    ``cov_rvec_tvec`` (6, 6): the pose's covariance when vision measured it. The state is unchanged
+    when the pose is rejected."""
+    uav = interpolate_uav_state(samples, pose.t_s)
+    if not isinstance(uav, UavState):
+        return state, FusionRejected(reason=uav.reason.value)
+    try:
+        obs = deck_observation(pose, uav, setup.cfg.camera, cov_rvec_tvec=cov_rvec_tvec)
+    except (VisionError, RecordError) as err:
+        return state, FusionRejected(reason=type(err).__name__, detail=str(err))
+    return on_deck_observation(setup, state, obs), obs
 
 
 def _track_pad(track: PadTrack | None, obs: DeckObservation, tau_s: float) -> PadTrack:

@@ -131,17 +131,6 @@ async def test_low_battery_hands_the_landing_to_the_autopilot(flight: Flight) ->
     assert not flight.app.streamer.active
 
 
-def test_frame_urls_name_the_socket_or_the_device() -> None:
-    from companion.app import FrameSource, parse_frame_url
-    from companion.io.errors import LinkUrlError
-
-    assert parse_frame_url("tcp:127.0.0.1:5601") == FrameSource(kind="tcp", host="127.0.0.1", port=5601)
-    assert parse_frame_url("device:/dev/video0") == FrameSource(kind="device", device="/dev/video0")
-    assert parse_frame_url("device:2") == FrameSource(kind="device", device=2)
-    with pytest.raises(LinkUrlError, match="not tcp:HOST:PORT"):
-        parse_frame_url("udp:1.2.3.4:5")
-
-
 @pytest.mark.slow
 async def test_pad_occluded_while_tracking_goes_back_to_search(flight: Flight) -> None:
     world = flight.sitl.world

@@ -9,7 +9,7 @@ import pytest
 
 from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
-from companion.io.frame_wire import FrameDecoder, WireImage
+from companion.io.frame_wire import CameraImage, FrameDecoder
 from sitl_sim.realtime import RealtimeSitl
 
 
@@ -54,13 +54,13 @@ async def test_frames_arrive_in_order_after_their_latency(camera_mode: str) -> N
             writer.close()
             stop.set()
             await task
-    t_caps = [m.t_capture_s if isinstance(m, WireImage) else m.t_s for m, _ in got]  # type: ignore[attr-defined]
+    t_caps = [m.t_capture_s if isinstance(m, CameraImage) else m.t_s for m, _ in got]  # type: ignore[attr-defined]
     assert t_caps == sorted(t_caps)
     for msg, arrived_s in got:
-        t_cap = msg.t_capture_s if isinstance(msg, WireImage) else msg.t_s  # type: ignore[attr-defined]
+        t_cap = msg.t_capture_s if isinstance(msg, CameraImage) else msg.t_s  # type: ignore[attr-defined]
         assert arrived_s >= t_cap + cfg.sim.camera_latency_s - 4 * cfg.sim.camera_latency_jitter_s
         if camera_mode == "image":
-            assert isinstance(msg, WireImage)
+            assert isinstance(msg, CameraImage)
             assert msg.image.shape == (360, 640)
             assert msg.image.std() > 5.0  # a pad and a sea, not a blank frame
     assert decoder.skipped_bytes == 0

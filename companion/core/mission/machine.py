@@ -23,30 +23,29 @@ Aborts, checked before the state's own logic, in this order:
    ``mpc_recover_s`` -> ALIGN; at most ``max_mpc_faults`` times. The MPC does not run in HOLD: no
    new fault (IDLE or OK) for ``mpc_recover_s`` counts as healthy.
 
-State-specific retries: pad lost during descent (above ``blind_height_m``) for
-``pad_lost_descent_s``, or drifted more than ``land_offset_max_m`` off it -> REACQUIRE (climb back
-to hover height, then ALIGN, or LAND again on the way when the pad is steady in view (below), or
-SEARCH when the pad is still not seen; at most ``max_reacquire``); confidence lost during descent
-for ``confidence_lost_s`` -> GATHER (back to waiting; at most ``max_confidence_drops``).
+State-specific retries (each spends one of a bounded budget; an exhausted budget is ABORTED):
+
+- pad lost during descent (above ``blind_height_m``) for ``pad_lost_descent_s``, or drifted more
+  than ``land_offset_max_m`` off it -> REACQUIRE (at most ``max_reacquire``): climb back to hover
+  height, then ALIGN, or SEARCH when the pad is still not seen;
+- confidence lost during descent for ``confidence_lost_s`` -> GATHER (at most
+  ``max_confidence_drops``).
+
 Exhausted retries and timeouts -> ABORTED (airborne: AUTO.LOITER; on the ground: disarm).
 
-Resuming a descent (``reacquire_resume``): the pad is mostly lost low over it, where the camera's
-view is small (the default camera's narrow axis, +-21 deg, is the drone's fore-aft axis, the one a
-head wind tilts it about); the climb widens the view and the pad is usually back within a second.
-While REACQUIRE climbs, the pad seen without a break (observations within
-``reacquire_seen_age_s``), within ``reacquire_resume_offset_m`` and ``land_speed_max_m_s``, with
-the predictor trusted, for ``reacquire_resume_s`` -> LAND again directly, skipping the climb to
-hover height, ALIGN's settle and GATHER; back at hover height first with the predictor still
-trusted -> GATHER (its landing gate decides; no ALIGN settle, ~2-8 s in wind). These are the
-landing gate's conditions (the resume's offset tighter), so the safety rules hold: a descent needs
-a trusted predictor and a centred, slow drone over a pad in view; every loss still spends one of
-``max_reacquire`` (a resumed descent is the same attempt: it neither counts as a new attempt nor
-moves ``land_gate_s``), so a pad that keeps escaping still ends in ABORTED. With
-``reacquire_track_pad`` the climb, once ``land_wait_height_m`` above the pad (straight up below
-it: a heaving deck caught the jerk-limited MPC climb once, 0.14 s after the abort), is the MPC
-tracking the pad's last known (filtered) position at hover height, J2 off, so the drone climbs
-back over the pad instead of being carried off it by the wind; the MPC checks (rule 4) then apply
-in REACQUIRE too.
+Resuming a descent from REACQUIRE (``reacquire_resume``): the pad is mostly lost low over it,
+where the camera's view is smallest, and the climb usually brings it back within a second. With
+the pad seen without a break (observations within ``reacquire_seen_age_s``), within
+``reacquire_resume_offset_m`` and ``land_speed_max_m_s``, and the predictor trusted, for
+``reacquire_resume_s`` -> LAND again directly; back at hover height with the predictor still
+trusted -> GATHER (its landing gate decides). These are the landing gate's own conditions (the
+offset tighter), so a descent always needs a trusted predictor and a centred, slow drone over a pad
+in view; a resumed descent is the same attempt (it moves neither ``attempts`` nor ``land_gate_s``).
+
+With ``reacquire_track_pad`` the climb goes straight up until ``land_wait_height_m`` above the pad
+(a heaving deck must not meet the jerk-limited MPC's first climb), then the MPC tracks the pad's
+last filtered position at hover height with J2 off, so the wind does not carry the drone off the
+pad while it climbs; the MPC checks (rule 4) then apply in REACQUIRE too.
 """
 
 from __future__ import annotations

@@ -19,7 +19,10 @@ from companion.core.vision.geometry import pad_pose_in_camera
 from companion.core.vision.pipeline import TrackState, make_context
 from companion.core.vision.pose import PoseEstimate
 from companion.io.camera import (
-    CameraFrame,
+    CameraImage,
+    CameraSettings,
+    TimeBase,
+    make_camera_source,
     CameraOpenError,
     CameraStoppedError,
     DeviceCameraSource,
@@ -28,6 +31,7 @@ from companion.io.camera import (
     VisionWorker,
     load_camera_info,
 )
+from companion.io.errors import LinkUrlError
 from companion.io.frame_wire import encode_image, encode_pose
 from sitl_sim.render import render_pad_image
 
@@ -61,7 +65,7 @@ async def test_socket_source_yields_frames_and_poses_then_reports_the_stop() -> 
         got, err = await _collect(SocketCameraSource("127.0.0.1", port, frame_timeout_s=2.0))
     assert isinstance(err, CameraStoppedError)
     assert "closed" in str(err)
-    assert [type(m) for m in got] == [CameraFrame, PadPoseInCamera, CameraFrame]
+    assert [type(m) for m in got] == [CameraImage, PadPoseInCamera, CameraImage]
     assert got[0].seq == 7
     assert got[0].t_capture_s == 2.0
     np.testing.assert_array_equal(got[0].image, img)
@@ -180,3 +184,22 @@ async def test_vision_worker_processes_frames_off_the_event_loop() -> None:
     assert again.searched_roi
     assert threading.current_thread() is threading.main_thread()
     np.testing.assert_allclose(step.outcome.t_cam_pad_m, t, atol=0.01)
+
+
+def test_camera_urls_name_their_source(tmp_path: Path) -> None:
+    settings = CameraSettings(clock=lambda: 0.0, width_px=640, height_px=480)
+    sock = make_camera_source("tcp:127.0.0.1:5601", settings)
+    assert isinstance(sock, SocketCameraSource)
+    assert (sock.host, sock.port, sock.time_base) == ("127.0.0.1", 5601, TimeBase.AUTOPILOT_BOOT)
+    dev = make_camera_source("device:/dev/video0", settings)
+    assert isinstance(dev, DeviceCameraSource)
+    assert dev.device == "/dev/video0"
+    assert dev.time_base is TimeBase.LOCAL
+    index = make_camera_source("device:2", settings)
+    assert isinstance(index, DeviceCameraSource)
+    assert index.device == 2
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((4, 4), dtype=np.uint8))
+    assert isinstance(make_camera_source(f"file:{tmp_path}", settings), FileCameraSource)
+    for bad in ("udp:1.2.3.4:5", "tcp:1.2.3.4", "tcp:host:99999", "device:", "nocolon"):
+        with pytest.raises(LinkUrlError, match="camera url"):
+            make_camera_source(bad, settings)
