@@ -19,6 +19,9 @@ shutdown below still runs):
   executor thread, its compute time reported back (overruns are MPC faults for the mission), the
   setpoint handed to the streamer, the mission's mode/arming wishes to the reconciler,
   identifications started in their own executor thread when due;
+- ``operator``: the engage/release commands from the ground station, answered with COMMAND_ACK
+  (:mod:`companion.io.ground_station`, which also tells the ground station each transition, the
+  deck values and the landing target);
 - ``watchdog``: systemd WATCHDOG=1 while the control loop is alive (``Type=notify`` units).
 
 Shutdown (SIGTERM, the stop event, or a failed task): if we were commanding an armed vehicle in
@@ -54,11 +57,13 @@ from companion.core.pipeline import (
     VehicleStatus,
     adopt_tick,
     apply_identification,
+    deck_tilt_rad,
     fuse_pad_pose,
     identification_window,
     init_core,
     make_core,
     on_frame,
+    planned_touchdown_tilt_rad,
     report_compute,
     tick,
 )
@@ -79,6 +84,7 @@ from companion.io.camera import (
 )
 from companion.io.clock import WallClock
 from companion.io.errors import LinkError
+from companion.io.ground_station import GroundStation, OperatorCommands
 from companion.io.mavlink_link import MavlinkLink
 from companion.io.recorder import CoreCounts, FlightRecorder, NullRecorder, open_recorder
 from companion.io.request_reconciler import RequestReconciler
@@ -181,6 +187,10 @@ class AppReport:
     transitions: tuple[dict[str, Any], ...]
     log: str | None
     error: str | None = None
+    log_problem: str | None = None
+    log_dropped: int = 0
+    ground_station: dict[str, int] = field(default_factory=dict)
+    camera: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -199,6 +209,7 @@ class _Counters:
     transitions: list[Transition] = field(default_factory=list)
     ident_started: int = 0
     ident_applied: int = 0
+    camera_stops: int = 0
 
     def core_counts(self) -> CoreCounts:
         """The core events the current state has seen (the keys a logged tick is replayed at)."""
@@ -237,6 +248,13 @@ class CompanionApp:
             stale_s=cfg.link.setpoint_stale_s,
         )
         self.streamer.set_active(False)  # nothing is streamed before the mission asks for it
+        self.ground = GroundStation(
+            self.link,
+            values_rate_hz=cfg.mission.gcs_values_rate_hz,
+            landing_target=cfg.mission.gcs_landing_target,
+            pad_size_m=cfg.vision.pad_size_m,
+        )
+        self.operator = OperatorCommands(self.link, self.ground)
         self.requests = RequestReconciler(
             self.link, retry_s=_COMMAND_RETRY_S, prestream_s=_OFFBOARD_PRESTREAM_S
         )
@@ -279,6 +297,7 @@ class CompanionApp:
                 tg.create_task(self._frames(), name="frames")
                 tg.create_task(self._vision_loop(), name="vision")
                 tg.create_task(self._control(), name="control")
+                tg.create_task(self._operator(), name="operator")
                 tg.create_task(self._watchdog(), name="watchdog")
                 tg.create_task(self._stopper(stop), name="stopper")
         except* _StopRequestedError:
@@ -325,6 +344,7 @@ class CompanionApp:
             self._on_frame(self._to_local(msg))
 
     def _camera_stopped(self, err: CameraError) -> None:
+        self._counters.camera_stops += 1
         _log.warning("camera stopped", extra={"error": str(err)})
 
     def _to_local(self, msg: CameraMessage) -> CameraMessage:
@@ -389,6 +409,15 @@ class CompanionApp:
         self._counters.observations += 1
         self.recorder.record(pose)
         self.recorder.record(result)
+        self.ground.detection(pose, result)
+
+    async def _operator(self) -> None:
+        """The ground station's engage and release commands, answered at once."""
+        tel = self.link.telemetry
+        with self.link.commands() as commands:
+            async for cmd in commands:
+                landed = Landed.from_mav_landed_state(tel.landed_state)
+                self.operator.handle(cmd, self.state.mission.state, landed)
 
     # -- control ----------------------------------------------------------------------------------
     def _vehicle(self, now_s: float) -> VehicleStatus:
@@ -404,6 +433,8 @@ class CompanionApp:
             offboard=hb is not None and hb.offboard,
             landed=Landed.from_mav_landed_state(tel.landed_state),
             battery_frac=None if battery is None else battery.remaining_frac,
+            engage_count=self.operator.engage_count,
+            release_count=self.operator.release_count,
         )
 
     async def _control(self) -> None:
@@ -461,6 +492,7 @@ class CompanionApp:
             )
             self._notifier.status(f"mission {tr.to_state.value}: {tr.reason}")
             self.recorder.transition(tr)
+            self.ground.transition(tr)
         if out.setpoint is None:
             self.streamer.set_active(False)
             self._stream_active_since_s = None
@@ -472,6 +504,15 @@ class CompanionApp:
             self.recorder.record(out.setpoint)
         if vehicle.uav is not None:
             self.recorder.record(vehicle.uav)
+        self.ground.tick(
+            now_s,
+            self.state.mission.state,
+            deck_tilt_rad=deck_tilt_rad(self.state),
+            touchdown_tilt_rad=planned_touchdown_tilt_rad(self.state),
+            skill_rad=out.health.skill_1p0_rad,
+            trusted=out.health.confident,
+            log_problem=self.recorder.problem(),
+        )
         self.requests.update(
             out.command, self.link.telemetry.heartbeat, now_s, streaming_since_s=self._stream_active_since_s
         )
@@ -553,7 +594,25 @@ class CompanionApp:
             ),
             log=self.recorder.path,
             error=self._error,
+            log_problem=self.recorder.problem(),
+            log_dropped=self.recorder.dropped(),
+            ground_station=self.ground.report(),
+            camera=self.camera_report(),
         )
+
+    def camera_report(self) -> dict[str, int]:
+        """Frames counted by the intake and, for the frame socket, the wire's fault counters."""
+        c = self._counters
+        out = {"frames": c.frames, "frames_dropped_busy": c.frames_dropped, "camera_stops": c.camera_stops}
+        decoder = getattr(self.camera, "decoder", None)
+        if decoder is not None:
+            out |= {
+                "bad_headers": decoder.bad_headers,
+                "stalls": decoder.stalls,
+                "skipped_bytes": decoder.skipped_bytes,
+                "rejected": decoder.rejected,
+            }
+        return out
 
 
 def _percentiles(values_ms: list[float]) -> dict[str, float | None]:

@@ -125,7 +125,8 @@ class LandingResult:
 
 def episode_config(spec: LandingSpec, cfg: Config) -> Config:
     """The config of one episode: the spec's sea, wind and seed; the drone starting airborne near the
-    pad at about hover height, offset by a seeded random 0.5-1.5 m (what the search/align phases fix)."""
+    pad at about hover height, offset by a seeded random 0.5-1.5 m (what the search/align phases fix);
+    the mission engaging by itself (``mission.auto_engage``)."""
     rng = np.random.default_rng([spec.seed, 0xE915])
     bearing = float(rng.uniform(0.0, 2.0 * math.pi))
     dist_m = float(rng.uniform(0.5, 1.5))
@@ -139,7 +140,9 @@ def episode_config(spec: LandingSpec, cfg: Config) -> Config:
         start_alt_m=cfg.mission.hover_height_m - base[2],
         camera_mode="image" if spec.fidelity == "render" else "pose",
     )
-    return dataclasses.replace(cfg, sim=sim)
+    # a simulated landing flies by itself: no operator to engage it
+    mission = dataclasses.replace(cfg.mission, auto_engage=True)
+    return dataclasses.replace(cfg, sim=sim, mission=mission)
 
 
 class _Episode:

@@ -81,12 +81,14 @@ __all__ = [
     "VehicleStatus",
     "adopt_tick",
     "apply_identification",
+    "deck_tilt_rad",
     "fuse_pad_pose",
     "identification_window",
     "init_core",
     "make_core",
     "on_deck_observation",
     "on_frame",
+    "planned_touchdown_tilt_rad",
     "report_compute",
     "tick",
 ]
@@ -236,7 +238,8 @@ class VehicleStatus:
     """What the autopilot link (or the lockstep simulator) says about the vehicle at ``t_s``.
 
     Ages are seconds on the companion clock (``math.inf``: never). ``uav`` is the newest telemetry
-    sample (NED). ``battery_frac`` in [0, 1] or None when unknown.
+    sample (NED). ``battery_frac`` in [0, 1] or None when unknown. ``engage_count`` and
+    ``release_count``: the operator's engage and release commands received so far.
     """
 
     t_s: float
@@ -247,6 +250,8 @@ class VehicleStatus:
     offboard: bool
     landed: Landed
     battery_frac: float | None = None
+    engage_count: int = 0
+    release_count: int = 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -366,6 +371,26 @@ def report_compute(setup: CoreSetup, state: CoreState, output: TickOutput, elaps
     return replace(state, mpc_health=MpcHealth.OK, mpc_overruns=0)
 
 
+def planned_touchdown_tilt_rad(state: CoreState, *, contact_m: float = 0.05) -> float | None:
+    """The predicted deck tilt (rad) where the current plan first comes within ``contact_m`` of the
+    pad's filtered height: the touchdown the MPC is planning; None without a plan that reaches it."""
+    plan, pad = state.plan, state.pad
+    if plan is None or pad is None or state.mission.state is not MissionState.LAND:
+        return None
+    reached = np.flatnonzero(plan.pos_ned_m[:, 2] >= pad.pos_ned_m[2] - contact_m)
+    if not reached.size:
+        return None
+    return float(np.sqrt(max(0.0, float(plan.deck_tilt_sq_rad2[reached[0]]))))
+
+
+def deck_tilt_rad(state: CoreState) -> float | None:
+    """The deck's tilt at its last observation, rad: arccos(cos(roll) cos(pitch))."""
+    if state.pad is None:
+        return None
+    last = state.pad.last
+    return math.acos(max(-1.0, min(1.0, math.cos(last.roll_rad) * math.cos(last.pitch_rad))))
+
+
 def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPrediction, str]:
     """The estimator's prediction over the MPC horizon, or — before it is ready — the last
     observed deck pose held constant (enough to track the pad; landing is gated on confidence);
@@ -455,4 +480,6 @@ def _mission_input(
         mpc=state.mpc_health,
         mpc_consecutive_overruns=state.mpc_overruns,
         battery_frac=vehicle.battery_frac,
+        engage_count=vehicle.engage_count,
+        release_count=vehicle.release_count,
     )

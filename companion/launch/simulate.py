@@ -135,7 +135,8 @@ def sim_configs(cfg: Config, opts: SimOptions) -> tuple[Config, Config]:
     link = dataclasses.replace(
         cfg.link, url=f"udpin:127.0.0.1:{companion_port}", frame_url=f"tcp:127.0.0.1:{frame_port}"
     )
-    both = dataclasses.replace(cfg, sim=sim, link=link)
+    mission = dataclasses.replace(cfg.mission, auto_engage=True)  # the simulation engages by itself
+    both = dataclasses.replace(cfg, sim=sim, link=link, mission=mission)
     return both, both
 
 

@@ -51,11 +51,7 @@ def _offboard(f: Flight) -> bool:
     return f.sitl.world.mode is Px4Mode.OFFBOARD and hb is not None and hb.offboard
 
 
-@pytest.fixture
-async def flight() -> AsyncIterator[Flight]:
-    base = Config()
-    cfg, _ = sim_configs(base, SimOptions(scenario="calm", wind_m_s=1.0, seed=3, camera="pose"))
-    cfg = dataclasses.replace(cfg, logs=dataclasses.replace(cfg.logs, enabled=False))
+async def _start(cfg: Config) -> Flight:
     sitl = RealtimeSitl(cfg)
     await sitl.start()
     sitl_stop = asyncio.Event()
@@ -63,15 +59,27 @@ async def flight() -> AsyncIterator[Flight]:
     app = CompanionApp(cfg)
     stop = asyncio.Event()
     task = asyncio.create_task(app.run(stop))
-    f = Flight(app=app, sitl=sitl, stop=stop, task=task, sitl_stop=sitl_stop, sitl_task=sitl_task)
+    return Flight(app=app, sitl=sitl, stop=stop, task=task, sitl_stop=sitl_stop, sitl_task=sitl_task)
+
+
+async def _finish(f: Flight) -> AppReport:
+    f.stop.set()
+    async with asyncio.timeout(10.0):
+        report = await f.task
+    f.sitl_stop.set()
+    await f.sitl_task
+    await f.sitl.close()
+    return report
+
+
+@pytest.fixture
+async def flight() -> AsyncIterator[Flight]:
+    base = Config()
+    cfg, _ = sim_configs(base, SimOptions(scenario="calm", wind_m_s=1.0, seed=3, camera="pose"))
+    f = await _start(dataclasses.replace(cfg, logs=dataclasses.replace(cfg.logs, enabled=False)))
     await f.until(lambda: f.state() in (S.ALIGN, S.GATHER) and _offboard(f), 20.0, "tracking in OFFBOARD")
     yield f
-    stop.set()
-    async with asyncio.timeout(10.0):
-        await task
-    sitl_stop.set()
-    await sitl_task
-    await sitl.close()
+    await _finish(f)
 
 
 @pytest.mark.slow
@@ -143,3 +151,45 @@ async def test_pad_occluded_while_tracking_goes_back_to_search(flight: Flight) -
     finally:
         world.delivered_frames = original  # type: ignore[method-assign]
     await flight.until(lambda: flight.state() is S.ALIGN, 10.0, "ALIGN again")
+
+
+def _pilot_config(*, airborne: bool) -> Config:
+    """``zerotilt sim``'s loopback config, but with the vehicle defaults: the operator engages."""
+    cfg, _ = sim_configs(Config(), SimOptions(scenario="calm", wind_m_s=1.0, seed=3, camera="pose"))
+    sim = cfg.sim if airborne else dataclasses.replace(cfg.sim, start_alt_m=0.0)
+    return dataclasses.replace(
+        cfg,
+        sim=sim,
+        mission=dataclasses.replace(cfg.mission, auto_engage=False),
+        logs=dataclasses.replace(cfg.logs, enabled=False),
+    )
+
+
+@pytest.mark.slow
+async def test_with_the_defaults_a_landed_vehicle_gets_no_arm_and_no_setpoint() -> None:
+    f = await _start(_pilot_config(airborne=False))
+    await f.until(lambda: f.state() is S.STANDBY, 10.0, "STANDBY")
+    await asyncio.sleep(3.0)
+    report = await _finish(f)
+    assert report.mission_state == "standby"
+    assert report.setpoints_sent == 0
+    assert report.holds_sent == 0
+    assert f.app.requests.sent == []
+    assert not f.sitl.world.autopilot.armed
+    assert report.ground_station["statustexts_sent"] >= 2  # the transition and the engage reminder
+
+
+@pytest.mark.slow
+async def test_the_pilots_offboard_switch_engages_after_hold_setpoints_streamed() -> None:
+    f = await _start(_pilot_config(airborne=True))
+    try:
+        await f.until(lambda: f.state() is S.STANDBY and f.app.streamer.sent > 20, 10.0, "holds streaming")
+        assert f.app.requests.sent == []  # the companion asks for nothing itself
+        assert f.sitl.world.mode is not Px4Mode.OFFBOARD
+        world = f.sitl.world
+        result = world.autopilot.set_mode(Px4Mode.OFFBOARD, world.t_s, world.drone)  # the pilot's switch
+        assert result.name == "ACCEPTED", result  # PX4 takes OFFBOARD only with setpoints flowing
+        await f.until(lambda: f.state() in (S.SEARCH, S.ALIGN), 5.0, "engaged")
+        assert any("pilot's switch to OFFBOARD" in r for r in f.reasons())
+    finally:
+        await _finish(f)

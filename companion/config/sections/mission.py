@@ -11,6 +11,28 @@ __all__ = ["MissionConfig"]
 
 @dataclass(frozen=True, kw_only=True)
 class MissionConfig:
+    auto_engage: bool = param(
+        False,
+        unit="-",
+        description="Take over by ourselves: once preflight passes, arm and take off on the ground or ask "
+        "OFFBOARD in the air (what the simulation configs set). Off (the default for a vehicle): never "
+        "arm, never take off; wait, streaming hold setpoints once airborne, until the pilot switches to "
+        "OFFBOARD or the ground station sends MAV_CMD_USER_1 (31010) with param1 = 1",
+    )
+    gcs_values_rate_hz: float = param(
+        2.0,
+        unit="Hz",
+        min=0.0,
+        max=20.0,
+        description="Rate of the NAMED_VALUE_FLOATs to the ground station (deck tilt, predicted tilt at "
+        "touchdown, predictor skill and confidence, phase); 0 = none",
+    )
+    gcs_landing_target: bool = param(
+        False,
+        unit="-",
+        description="Send LANDING_TARGET (MAV_FRAME_LOCAL_NED, position valid) for every pad detection, for "
+        "PX4's precision landing to monitor or fall back on",
+    )
     hover_height_m: float = param(
         3.0, unit="m", min=0.5, max=30.0, description="Height above the pad to hover while gathering"
     )
@@ -57,6 +79,15 @@ class MissionConfig:
         min=0.1,
         max=30.0,
         description="Autopilot HEARTBEAT (1 Hz) older than this: link lost (3 missed beats)",
+    )
+    link_loss_timeout_s: float = param(
+        1.0,
+        unit="s",
+        min=0.1,
+        max=30.0,
+        description="UAV telemetry older than this while commanding: link lost (FAILSAFE: stop commanding). "
+        "Set to PX4's COM_OF_LOSS_T, so a stall or drop shorter than the autopilot's own offboard-loss "
+        "timeout does not end the landing",
     )
     telemetry_timeout_s: float = param(
         0.5, unit="s", min=0.05, max=30.0, description="UAV state older than this: telemetry stale"

@@ -6,16 +6,30 @@ transition carries a reason for the log. Thresholds come from ``[mission]``
 
 Happy path::
 
-    PREFLIGHT -> TAKEOFF (on the ground) | SEARCH (already in the air: take over)
+    PREFLIGHT -> STANDBY -> (the operator engages, in the air, camera ready) SEARCH
+    PREFLIGHT -> TAKEOFF (on the ground) | SEARCH (in the air)        with ``auto_engage``
     TAKEOFF -> SEARCH -> ALIGN -> GATHER -> LAND -> TOUCHDOWN -> DISARM -> DONE
+
+Engaging: by default (``auto_engage`` off) the mission never arms and never takes off; PREFLIGHT
+only waits for the autopilot (no timeout: the pilot may fly long before engaging). In STANDBY
+it commands nothing; once the vehicle is airborne it streams hold (zero-velocity) setpoints, which
+PX4 needs before it accepts OFFBOARD and ignores outside it. The operator engages by switching the
+autopilot to OFFBOARD (its rising edge) or with the ground station's engage command (a new
+``engage_count``); either takes the mission to SEARCH. The ground station's release command (a new
+``release_count``) relinquishes like a pilot's switch away. After FAILSAFE or RELINQUISHED, once the
+link is fresh and the autopilot is out of OFFBOARD, the mission waits in STANDBY again: it takes
+control back only on a new engage, never by itself. With ``auto_engage`` (simulation) these
+states are final.
 
 Aborts, checked before the state's own logic, in this order:
 
-1. link lost (HEARTBEAT or telemetry too old) in a commanding state -> FAILSAFE: stop the
-   stream, command nothing, let the autopilot's failsafe act (PX4 leaves OFFBOARD when the
-   setpoints stop).
-2. the autopilot left OFFBOARD after it had been in it (a pilot or the autopilot overriding us)
-   -> RELINQUISHED: command nothing.
+1. link lost in a commanding state (HEARTBEAT older than ``heartbeat_timeout_s``, or telemetry
+   older than ``link_loss_timeout_s``, PX4's COM_OF_LOSS_T: a shorter stall of ours or of the
+   link is one the autopilot rides out too) -> FAILSAFE: stop the stream, command nothing, let the
+   autopilot's failsafe act (PX4 leaves OFFBOARD when the setpoints stop).
+2. the autopilot left OFFBOARD after it had been in it (a pilot or the autopilot overriding us),
+   or the ground station released us -> RELINQUISHED: command nothing (a release while the
+   autopilot is still in OFFBOARD asks it to hold first).
 3. low battery -> LAND_NOW (AUTO.LAND where we are); already descending on the pad (LAND,
    TOUCHDOWN) the descent goes on with J2 off, so it touches down now.
 4. MPC failed, or overran ``mpc_overrun_limit`` iterations in a row, while it steers (ALIGN, GATHER,
@@ -75,11 +89,10 @@ S = MissionState
 _Decision = tuple[MissionState, str] | None
 _Handler = Callable[[MissionStatus, MissionInput, MissionConfig], tuple[MissionStatus, _Decision]]
 
-_COMMANDING = frozenset(
-    {S.TAKEOFF, S.SEARCH, S.ALIGN, S.GATHER, S.LAND, S.REACQUIRE, S.TOUCHDOWN, S.DISARM, S.HOLD}
-)
+_COMMANDING = frozenset(s for s in MissionState if s.commanding)
 _AIRBORNE_NOT_LANDING = frozenset({S.TAKEOFF, S.SEARCH, S.ALIGN, S.GATHER, S.REACQUIRE, S.HOLD})
 _MPC_STEERS = frozenset({S.ALIGN, S.GATHER, S.LAND})
+_REENGAGEABLE = frozenset({S.FAILSAFE, S.RELINQUISHED})
 _OUTCOMES = {
     S.FAILSAFE: Outcome.FAILSAFE,
     S.ABORTED: Outcome.ABORTED,
@@ -100,12 +113,15 @@ def step(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> Missio
         decision = _global_checks(status, inp, cfg)
         if decision is None:
             status, decision = _HANDLERS[status.state](status, inp, cfg)
+    elif status.state in _REENGAGEABLE and not cfg.auto_engage:
+        decision = _standby_again(status, inp, cfg)
     transitions: tuple[Transition, ...] = ()
     if decision is not None and decision[0] is not status.state:
         from_state = status.state
         status, reason = _enter(status, decision[0], decision[1], inp, cfg)
         transitions = (Transition(t_s=inp.t_s, from_state=from_state, to_state=status.state, reason=reason),)
-    return MissionStep(status=status, command=command_for(status, inp, cfg), transitions=transitions)
+    command = command_for(status, inp, cfg)
+    return MissionStep(status=_seen(status, inp), command=command, transitions=transitions)
 
 
 # -- bookkeeping ---------------------------------------------------------------------------------
@@ -117,6 +133,16 @@ def _remember(status: MissionStatus, inp: MissionInput) -> MissionStatus:
     if inp.height_above_pad_m is not None and alt is not None and inp.pad_obs_age_s < 1.0:
         changes["pad_alt_m"] = alt - inp.height_above_pad_m
     return dataclasses.replace(status, **changes) if changes else status
+
+
+def _seen(status: MissionStatus, inp: MissionInput) -> MissionStatus:
+    """The status remembering this tick's OFFBOARD flag and operator commands (acted on or not)."""
+    seen = (inp.offboard, inp.engage_count, inp.release_count)
+    if seen == (status.offboard_last, status.engages_seen, status.releases_seen):
+        return status
+    return dataclasses.replace(
+        status, offboard_last=inp.offboard, engages_seen=inp.engage_count, releases_seen=inp.release_count
+    )
 
 
 def _with_timer(status: MissionStatus, holds: bool, t_s: float) -> MissionStatus:
@@ -162,6 +188,8 @@ def _enter(
         changes["land_gate_s"] = t
     elif to is S.TOUCHDOWN and status.touchdown_s is None:
         changes["touchdown_s"] = t
+    if to is S.STANDBY:
+        changes["offboard_seen"] = False  # a new engage starts a new hand-over
     if to is S.DONE:
         changes["outcome"] = Outcome.EMERGENCY_LANDED if status.state is S.LAND_NOW else Outcome.LANDED
     elif to in _OUTCOMES:
@@ -187,11 +215,13 @@ def _link_check(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) ->
             f"link lost: no HEARTBEAT for {inp.heartbeat_age_s:.2f} s "
             f"(heartbeat_timeout_s={cfg.heartbeat_timeout_s:g}); autopilot failsafe in charge"
         )
-    if inp.telemetry_age_s > cfg.telemetry_timeout_s:
+    if inp.telemetry_age_s > cfg.link_loss_timeout_s:
         return S.FAILSAFE, (
             f"link lost: telemetry {inp.telemetry_age_s:.2f} s old "
-            f"(telemetry_timeout_s={cfg.telemetry_timeout_s:g}); autopilot failsafe in charge"
+            f"(link_loss_timeout_s={cfg.link_loss_timeout_s:g}); autopilot failsafe in charge"
         )
+    if inp.release_count > status.releases_seen:
+        return S.RELINQUISHED, "released by the ground station: not commanding"
     if status.offboard_seen and not inp.offboard and status.state is not S.DISARM:
         return S.RELINQUISHED, "autopilot left OFFBOARD (pilot or failsafe override): not commanding"
     return None
@@ -261,6 +291,13 @@ def _centred(inp: MissionInput, offset_m: float, speed_m_s: float) -> bool:
 
 # -- the states -----------------------------------------------------------------------------------
 def _preflight(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    if not cfg.auto_engage:  # waiting costs nothing: STANDBY once the autopilot is heard
+        link_up = inp.heartbeat_age_s <= cfg.heartbeat_timeout_s and inp.uav is not None
+        if not link_up or inp.telemetry_age_s > cfg.telemetry_timeout_s:
+            return st, None
+        airborne = inp.landed is Landed.IN_AIR
+        where = "in the air" if airborne else "on the ground (never arming)"
+        return st, (S.STANDBY, f"autopilot heard {where}: waiting for the operator to engage")
     problems = _not_ready(inp, cfg)
     if problems:
         waited = inp.t_s - st.entered_s
@@ -270,6 +307,24 @@ def _preflight(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tupl
     if inp.landed is Landed.ON_GROUND or (inp.landed is Landed.UNKNOWN and not inp.armed):
         return st, (S.TAKEOFF, "preflight passed on the ground: arm in OFFBOARD and take off")
     return st, (S.SEARCH, "preflight passed in the air: taking over")
+
+
+def _standby(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
+    by_command = inp.engage_count > st.engages_seen
+    by_switch = inp.offboard and not st.offboard_last
+    if not (by_command or by_switch) or inp.landed is not Landed.IN_AIR or _not_ready(inp, cfg):
+        return st, None  # engaging needs a vehicle in the air and a companion ready to fly
+    how = "the ground station's engage command" if by_command else "the pilot's switch to OFFBOARD"
+    return st, (S.SEARCH, f"engaged by {how}: taking over")
+
+
+def _standby_again(status: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> _Decision:
+    """After FAILSAFE or RELINQUISHED: wait for a new engage once the link is fresh and the
+    autopilot is out of OFFBOARD (so nothing we stream steers it before the operator says so)."""
+    fresh = inp.heartbeat_age_s <= cfg.heartbeat_timeout_s and inp.telemetry_age_s <= cfg.telemetry_timeout_s
+    if not fresh or inp.offboard:
+        return None
+    return S.STANDBY, f"after {status.state.value}: waiting for the operator to engage again"
 
 
 def _takeoff(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
@@ -426,6 +481,7 @@ def _terminal(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple
 
 _HANDLERS: dict[MissionState, _Handler] = {
     S.PREFLIGHT: _preflight,
+    S.STANDBY: _standby,
     S.TAKEOFF: _takeoff,
     S.SEARCH: _search,
     S.ALIGN: _align,
@@ -508,10 +564,18 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
         return _offboard(Reference.PRESS_DOWN, descent_rate_m_s=cfg.touchdown_descent_m_s, want_armed=False)
     if state is S.HOLD:
         return _offboard(Reference.STOP)
+    if state is S.STANDBY:  # hold setpoints once airborne, so the pilot can switch to OFFBOARD
+        if inp.landed is Landed.IN_AIR:
+            return MissionCommand(
+                reference=Reference.STOP, stream=True, want_mode=ModeRequest.NONE, want_armed=None
+            )
+        return _SILENT
+    if state is S.RELINQUISHED and inp.offboard:  # released while in OFFBOARD: hand it a hold
+        return dataclasses.replace(_SILENT, want_mode=ModeRequest.HOLD)
     if state is S.LAND_NOW:
         return dataclasses.replace(_SILENT, want_mode=ModeRequest.LAND)
     if state is S.ABORTED:
         if inp.landed is Landed.ON_GROUND:
             return dataclasses.replace(_SILENT, want_armed=False)
         return dataclasses.replace(_SILENT, want_mode=ModeRequest.HOLD)
-    return _SILENT  # PREFLIGHT, DONE, FAILSAFE, RELINQUISHED
+    return _SILENT  # PREFLIGHT, DONE, FAILSAFE, RELINQUISHED out of OFFBOARD

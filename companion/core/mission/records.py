@@ -31,6 +31,7 @@ __all__ = [
 
 class MissionState(enum.Enum):
     PREFLIGHT = "preflight"  # waiting for link, telemetry and frames
+    STANDBY = "standby"  # waiting for the operator to engage (pilot's OFFBOARD switch or a command)
     TAKEOFF = "takeoff"  # armed in OFFBOARD, climbing to takeoff_alt_m
     SEARCH = "search"  # climbing (up to search_alt_max_m) until the pad is seen
     ALIGN = "align"  # tracking the pad at hover_height_m until centred and slow
@@ -50,7 +51,25 @@ class MissionState(enum.Enum):
     def terminal(self) -> bool:
         return self in _TERMINAL
 
+    @property
+    def commanding(self) -> bool:
+        """The companion steers the vehicle in this state (it has been engaged)."""
+        return self in _COMMANDING
 
+
+_COMMANDING = frozenset(
+    {
+        MissionState.TAKEOFF,
+        MissionState.SEARCH,
+        MissionState.ALIGN,
+        MissionState.GATHER,
+        MissionState.LAND,
+        MissionState.REACQUIRE,
+        MissionState.TOUCHDOWN,
+        MissionState.DISARM,
+        MissionState.HOLD,
+    }
+)
 _TERMINAL = frozenset(
     {MissionState.DONE, MissionState.FAILSAFE, MissionState.ABORTED, MissionState.RELINQUISHED}
 )
@@ -126,7 +145,9 @@ class MissionInput:
     ``pad_offset_horiz_m`` and ``pad_rel_speed_horiz_m_s`` come from the latest pad observation
     (None when there is none). ``uav`` is the newest UavState (NED, so altitude is ``-z``).
     ``mpc_consecutive_overruns`` counts the MPC iterations in a row over budget.
-    ``battery_frac`` is the remaining charge in [0, 1] (None: unknown).
+    ``battery_frac`` is the remaining charge in [0, 1] (None: unknown). ``engage_count`` and
+    ``release_count`` count the operator's engage and release commands so far (a new one is a
+    count above the status's ``engages_seen``/``releases_seen``).
     """
 
     t_s: float
@@ -146,6 +167,8 @@ class MissionInput:
     mpc: MpcHealth = MpcHealth.IDLE
     mpc_consecutive_overruns: int = 0
     battery_frac: float | None = None
+    engage_count: int = 0
+    release_count: int = 0
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t_s):
@@ -204,7 +227,9 @@ class Transition:
 class MissionStatus:
     """The state machine's whole memory. ``timer_s`` is when the current state's own condition
     (aligned, on ground, MPC healthy, unconfident) started holding, or None while it does not.
-    ``pad_alt_m`` is the pad's altitude when it was last seen (for climbing back to hover height)."""
+    ``pad_alt_m`` is the pad's altitude when it was last seen (for climbing back to hover height).
+    ``offboard_last``: the autopilot was in OFFBOARD at the previous tick (an engage is its rising
+    edge); ``engages_seen``/``releases_seen``: the operator's commands already acted on."""
 
     state: MissionState
     entered_s: float
@@ -212,6 +237,9 @@ class MissionStatus:
     timer_s: float | None = None
     pad_alt_m: float | None = None
     offboard_seen: bool = False
+    offboard_last: bool = False
+    engages_seen: int = 0
+    releases_seen: int = 0
     attempts: int = 0
     reacquires: int = 0
     confidence_drops: int = 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from companion.config import Config
@@ -20,7 +21,7 @@ from companion.core.pipeline import (
 from companion.core.records import DeckObservation, UavState
 from companion.core.waves.records import RejectCounts, WaveHealth
 
-CFG = Config()
+CFG = dataclasses.replace(Config(), mission=dataclasses.replace(Config().mission, auto_engage=True))
 
 
 def _uav(t_s: float, pos: tuple[float, float, float] = (0.0, 0.0, -3.0)) -> UavState:
@@ -186,3 +187,42 @@ def test_adopting_a_tick_keeps_what_arrived_meanwhile_and_takes_what_the_tick_ow
     assert merged.station_ned_m == ticked.station_ned_m
     assert merged.plan is ticked.plan
     assert merged.control is ticked.control
+
+
+def test_with_the_defaults_a_landed_vehicle_is_never_armed_nor_moved_in_60_simulated_s() -> None:
+    """The core and the request rule against the lockstep SITL sitting on the ground: no setpoint,
+    no arm or mode request, in a minute of simulated time (past the preflight timeout)."""
+    from companion.core.mission.requests import AutopilotView, pending_requests
+    from sitl_sim.autopilot import Px4Mode
+    from sitl_sim.lockstep import LockstepSim
+
+    cfg = Config()
+    assert not cfg.mission.auto_engage
+    sim = LockstepSim(cfg)
+    setup = make_core(cfg)
+    state = init_core(setup, sim.t_s)
+    ticks = 0
+    while sim.t_s < 60.0:
+        sim.step(0.05)
+        for frame in sim.camera_output():
+            state = on_frame(state, frame.t_delivery_s)
+        vehicle = VehicleStatus(
+            t_s=sim.t_s,
+            uav=sim.uav_state(),
+            heartbeat_age_s=0.0,
+            telemetry_age_s=0.0,
+            armed=sim.armed,
+            offboard=sim.mode is Px4Mode.OFFBOARD,
+            landed=Landed.from_mav_landed_state(sim.landed_state),
+            battery_frac=sim.battery().remaining_frac,
+        )
+        state, out = tick(setup, state, vehicle)
+        ticks += 1
+        assert out.setpoint is None, (sim.t_s, state.mission.state)
+        view = AutopilotView(
+            armed=sim.armed, offboard=False, holding=False, landing=False, setpoints_flowing=True
+        )
+        assert pending_requests(out.command, view) == (), (sim.t_s, out.command)
+    assert ticks >= 1199
+    assert state.mission.state is MissionState.STANDBY
+    assert not sim.armed

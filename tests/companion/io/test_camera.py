@@ -20,16 +20,16 @@ from companion.core.vision.pipeline import TrackState, make_context
 from companion.core.vision.pose import PoseEstimate
 from companion.io.camera import (
     CameraImage,
-    CameraSettings,
-    TimeBase,
-    make_camera_source,
     CameraOpenError,
+    CameraSettings,
     CameraStoppedError,
     DeviceCameraSource,
     FileCameraSource,
     SocketCameraSource,
+    TimeBase,
     VisionWorker,
     load_camera_info,
+    make_camera_source,
 )
 from companion.io.errors import LinkUrlError
 from companion.io.frame_wire import encode_image, encode_pose

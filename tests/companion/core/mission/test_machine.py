@@ -30,7 +30,8 @@ from companion.core.records import UavState
 
 S = MissionState
 SILENT = MissionCommand(reference=Reference.NONE, stream=False, want_mode=ModeRequest.NONE, want_armed=None)
-CFG = MissionConfig()
+CFG = MissionConfig(auto_engage=True)  # the machine's flight logic, engaging by itself
+PILOT = MissionConfig()  # the default: the operator engages
 DT = 0.05  # 20 Hz ticks
 
 
@@ -558,3 +559,102 @@ def test_mav_landed_state_reduces_to_three_values() -> None:
     assert [Landed.from_mav_landed_state(v) for v in (2, 3, 4)] == [Landed.IN_AIR] * 3
     assert Landed.from_mav_landed_state(0) is Landed.UNKNOWN
     assert Landed.from_mav_landed_state(99) is Landed.UNKNOWN
+
+
+# -- engaging (auto_engage off, the default) -------------------------------------------------------
+def test_by_default_the_mission_never_arms_nor_streams_on_the_ground() -> None:
+    f = Flight(PILOT)
+    for _ in range(int(120.0 / DT)):  # two minutes, past every preflight and take-off timeout
+        out = f.tick()
+        assert out.command.want_armed is not True, f.reasons()
+        assert not out.command.stream, f.reasons()
+        assert out.command.want_mode is ModeRequest.NONE
+    assert f.status.state is S.STANDBY
+    assert "never arming" in f.reasons()[0]
+
+
+def test_airborne_standby_streams_holds_and_the_pilots_offboard_switch_engages() -> None:
+    f = Flight(PILOT, landed=Landed.IN_AIR, armed=True, alt_m=5.0)
+    out = f.tick(3)
+    assert f.status.state is S.STANDBY
+    assert out.command.stream
+    assert out.command.reference is Reference.STOP
+    assert out.command.want_mode is ModeRequest.NONE  # the pilot decides, not us
+    f.set(offboard=True)
+    out = f.tick()
+    assert out.status.state is S.SEARCH
+    assert "pilot's switch to OFFBOARD" in f.reasons()[-1]
+
+
+def test_the_ground_stations_engage_command_takes_over_and_asks_offboard() -> None:
+    f = Flight(PILOT, landed=Landed.IN_AIR, armed=True, alt_m=5.0)
+    f.tick(3)
+    f.set(engage_count=1)
+    out = f.tick()
+    assert out.status.state is S.SEARCH
+    assert out.command.want_mode is ModeRequest.OFFBOARD
+    assert "engage command" in f.reasons()[-1]
+    f.set(offboard=True)
+    assert f.tick(5).status.state is S.SEARCH  # the same command is not a new engage
+
+
+def test_an_engage_on_the_ground_is_ignored() -> None:
+    f = Flight(PILOT)
+    f.tick(3)
+    f.set(engage_count=1, offboard=True, armed=True)
+    out = f.tick(20)
+    assert out.status.state is S.STANDBY
+    assert not out.command.stream
+
+
+def test_release_relinquishes_asks_a_hold_then_waits_for_a_new_engage() -> None:
+    f = Flight(PILOT, landed=Landed.IN_AIR, armed=True, alt_m=5.0)
+    f.tick(2)
+    f.set(offboard=True)
+    f.run_until(S.SEARCH)
+    f.set(release_count=1)
+    out = f.tick()
+    assert out.status.state is S.RELINQUISHED
+    assert out.command.want_mode is ModeRequest.HOLD  # never left in OFFBOARD without setpoints
+    f.set(offboard=False)
+    out = f.tick()
+    assert out.status.state is S.STANDBY
+    assert f.tick(40).status.state is S.STANDBY  # never takes control back by itself
+    f.set(offboard=True)
+    assert f.tick().status.state is S.SEARCH
+
+
+def test_after_a_link_loss_control_comes_back_only_on_a_new_engage() -> None:
+    f = Flight(PILOT, landed=Landed.IN_AIR, armed=True, alt_m=5.0)
+    f.tick(2)
+    f.set(offboard=True)
+    f.run_until(S.SEARCH)
+    f.set(telemetry_age_s=PILOT.link_loss_timeout_s + 0.1)
+    out = f.tick()
+    assert out.status.state is S.FAILSAFE
+    assert out.command == SILENT
+    f.set(telemetry_age_s=0.02)  # link back, but PX4 still in OFFBOARD: stay silent
+    assert f.tick(5).command == SILENT
+    f.set(offboard=False)  # PX4's own failsafe took over
+    out = f.tick()
+    assert out.status.state is S.STANDBY
+    assert f.tick(40).status.state is S.STANDBY
+    f.set(engage_count=1)
+    assert f.tick().status.state is S.SEARCH
+
+
+@pytest.mark.parametrize("age_s", [0.51, 0.9])
+def test_telemetry_gaps_shorter_than_com_of_loss_t_do_not_end_the_landing(age_s: float) -> None:
+    f = _airborne_in_gather()
+    f.set(telemetry_age_s=age_s)
+    assert f.tick().status.state is S.GATHER
+    f.set(telemetry_age_s=1.01)
+    assert f.tick().status.state is S.FAILSAFE
+
+
+def test_auto_engage_keeps_failsafe_final() -> None:
+    f = _airborne_in_gather()
+    f.set(telemetry_age_s=5.0)
+    f.tick()
+    f.set(telemetry_age_s=0.02, offboard=False)
+    assert f.tick(20).status.state is S.FAILSAFE
