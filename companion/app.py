@@ -71,6 +71,7 @@ from companion.core.records import PadPoseInCamera
 from companion.core.vision.pipeline import TrackState, make_context
 from companion.core.vision.pose import PoseEstimate
 from companion.core.waves import IdentifiedModes, ObservationWindow, WavesError
+from companion.io.calibration import camera_model_from_config
 from companion.io.camera import (
     CameraError,
     CameraImage,
@@ -270,7 +271,10 @@ class CompanionApp:
         self._vision_pool = _worker_pool("vision", _VISION_NICE)
         self._control_pool = _worker_pool("control", _CONTROL_NICE)
         self._identify_pool = _worker_pool("identify", _VISION_NICE)
-        self._vision = VisionWorker(make_context(cfg.camera, cfg.vision), executor=self._vision_pool)
+        self._vision = VisionWorker(
+            make_context(cfg.camera, cfg.vision, camera_model_from_config(cfg.camera)),
+            executor=self._vision_pool,
+        )
         self._track = TrackState()
         self._identify_task: asyncio.Task[None] | None = None
         self._stream_active_since_s: float | None = None

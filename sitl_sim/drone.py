@@ -4,9 +4,12 @@ Everything is scalar float arithmetic (no small numpy arrays): one physics step 
 microseconds for lockstep campaigns to run hundreds of times faster than real time.
 
 Velocity controller (PX4 ``PositionControl`` in spirit): acceleration set point
-a_sp = K_p (v_sp - v) + K_i integral(v_sp - v), limited horizontally to MPC_ACC_HOR and vertically to
-[-MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX]; thrust vector T = m (a_sp - g), its tilt limited to
+a_sp = K_p (v_sp - v) + K_i integral(v_sp - v), the P part limited horizontally to MPC_ACC_HOR, the sum
+vertically to [-MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX]; thrust vector T = m (a_sp - g), its tilt limited to
 MPC_TILTMAX_AIR by shrinking the horizontal part; roll/pitch set points follow from T and the heading.
+The horizontal integrator winds up against the tilt limit only (tracking anti-windup), so it can hold
+the drag of a strong wind: freezing it whenever the P part met MPC_ACC_HOR left a drone blown off
+station at 12 m/s unable ever to build the lean it needed.
 Plant: attitude follows its set point with time constant ``attitude_tau_s``; acceleration
 a = -(|T|/m) z_body + g - (k_q |v_air| + k_l) v_air / m, v_air = v - wind; semi-implicit Euler.
 """
@@ -58,7 +61,18 @@ class AttitudeCommand:
 class VelocityController:
     """PX4-like velocity -> acceleration -> thrust-vector controller with integrators and limits."""
 
-    __slots__ = ("_cfg", "_mass_kg", "_max_thrust_n", "_tan_tilt", "i_d", "i_e", "i_n")
+    __slots__ = (
+        "_cfg",
+        "_mass_kg",
+        "_max_thrust_n",
+        "_tan_tilt",
+        "i_d",
+        "i_e",
+        "i_n",
+        "sat_acc_hor",
+        "sat_thrust",
+        "sat_tilt",
+    )
 
     def __init__(self, cfg: SimConfig) -> None:
         self._cfg = cfg
@@ -68,10 +82,23 @@ class VelocityController:
         self.i_n = 0.0
         self.i_e = 0.0
         self.i_d = 0.0
+        # which limit the last update met (diagnostics: MPC_ACC_HOR, MPC_TILTMAX_AIR, full thrust)
+        self.sat_acc_hor = False
+        self.sat_tilt = False
+        self.sat_thrust = False
 
     def reset(self) -> None:
         """Forget the integrators (PX4 does this on the ground)."""
         self.i_n = self.i_e = self.i_d = 0.0
+
+    def trim(self, s: DroneState, wind_n: float, wind_e: float) -> None:
+        """Start in trim: the integrators holding the drag of a steady horizontal wind at zero ground
+        speed, and the attitude leaning into it (a drone that has been hovering in this wind)."""
+        c = self._cfg
+        k = (c.drag_quadratic_n_s2_m2 * math.hypot(wind_n, wind_e) + c.drag_linear_n_s_m) / self._mass_kg
+        self.i_n, self.i_e = -k * wind_n, -k * wind_e
+        cmd = self.update(s, s.vn_m_s, s.ve_m_s, s.vd_m_s, 0.0, 0.0)
+        s.roll_rad, s.pitch_rad = cmd.roll_rad, cmd.pitch_rad
 
     def limit_velocity(self, vn: float, ve: float, vd: float) -> tuple[float, float, float]:
         """Clamp a velocity set point to MPC_XY_VEL_MAX and MPC_Z_VEL_MAX_UP/_DN."""
@@ -101,10 +128,6 @@ class VelocityController:
         ad = c.mpc_z_vel_p_acc * ed + self.i_d
         sat_z = not (-c.mpc_acc_up_max_m_s2 <= ad <= c.mpc_acc_down_max_m_s2)
         ad = min(max(ad, -c.mpc_acc_up_max_m_s2), c.mpc_acc_down_max_m_s2)
-        tilt_room = math.hypot(an, ae) < (GRAVITY_M_S2 - ad) * self._tan_tilt
-        if tilt_room and not sat_xy:  # conditional integration: no wind-up against a limit
-            self.i_n += c.mpc_xy_vel_i_acc * en * dt_s
-            self.i_e += c.mpc_xy_vel_i_acc * ee * dt_s
         if not sat_z:
             self.i_d += c.mpc_z_vel_i_acc * ed * dt_s
         m = self._mass_kg
@@ -112,10 +135,20 @@ class VelocityController:
         td = min(td, -0.1 * m * GRAVITY_M_S2)  # always keep some upward thrust in the air
         th = math.hypot(tn, te)
         th_max = -td * self._tan_tilt
-        if th > th_max:
+        self.sat_tilt = th > th_max
+        if self.sat_tilt:
             k = th_max / th
             tn, te = tn * k, te * k
+        # Tracking anti-windup against the tilt limit only (the hard bound, as in PX4): the integrator
+        # learns the wind's drag while the P part is held to MPC_ACC_HOR, and is pulled back by
+        # (2 / K_p) x the acceleration the tilt limit cut off.
+        arw = 2.0 / c.mpc_xy_vel_p_acc
+        cut_n, cut_e = an - tn / m, ae - te / m
+        self.i_n += c.mpc_xy_vel_i_acc * (en - arw * cut_n) * dt_s
+        self.i_e += c.mpc_xy_vel_i_acc * (ee - arw * cut_e) * dt_s
         mag = math.sqrt(tn * tn + te * te + td * td)
+        self.sat_thrust = mag > self._max_thrust_n
+        self.sat_acc_hor = sat_xy
         mag = min(mag, self._max_thrust_n)
         cy, sy = math.cos(s.yaw_rad), math.sin(s.yaw_rad)
         tx = cy * tn + sy * te  # heading frame

@@ -33,9 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.records import PadPoseInCamera
-from companion.core.vision.camera_model import Intrinsics, parse_camera_info
 from companion.core.vision.detect import TagDetector
-from companion.core.vision.errors import CalibrationError
 from companion.core.vision.pipeline import FrameStep, TrackState, VisionContext, process_frame
 from companion.io.errors import LinkUrlError
 from companion.io.frame_wire import CameraImage, FrameDecoder
@@ -54,7 +52,6 @@ __all__ = [
     "SocketCameraSource",
     "TimeBase",
     "VisionWorker",
-    "load_camera_info",
     "make_camera_source",
     "reopening",
 ]
@@ -116,19 +113,6 @@ class CameraSettings:
     socket_idle_timeout_s: float = math.inf
     stall_timeout_s: float = 0.5
     rate_hz: float = 30.0
-
-
-def load_camera_info(path: str | Path) -> Intrinsics:
-    """Intrinsics from an OpenCV/ROS camera_info YAML file (``[camera].camera_info_yaml``)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise CalibrationError(f"cannot read camera_info {str(p)!r}: {err.strerror}") from err
-    try:
-        return parse_camera_info(text)
-    except CalibrationError as err:
-        raise CalibrationError(f"{p}: {err}") from err
 
 
 def _socket_source(rest: str, settings: CameraSettings) -> SocketCameraSource:
