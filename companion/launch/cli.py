@@ -53,6 +53,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sim.add_argument("--max-time", type=float, default=170.0, help="give up after this many seconds")
     sim.add_argument("--json", help="also write the report as JSON to this file")
     sim.add_argument("--keep", metavar="DIR", help="keep both configs and both children's reports in DIR")
+    sim.add_argument(
+        "--stall-in-land",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="fault injection: stop the companion process (SIGSTOP) for S seconds when it enters LAND",
+    )
     sim.set_defaults(func=_sim)
 
 
@@ -101,6 +108,7 @@ def _sim(args: argparse.Namespace) -> int:
         method=args.method,
         camera=args.camera,
         max_time_s=args.max_time,
+        stall_in_land_s=args.stall_in_land,
     )
     report = asyncio.run(run_sim(cfg, opts, workdir=Path(args.keep) if args.keep else None))
     print(format_report(report))

@@ -52,6 +52,7 @@ class SimOptions:
     camera: str | None = None  # pose | image
     max_time_s: float = 170.0
     linger_s: float = 2.0
+    stall_in_land_s: float = 0.0  # fault injection: SIGSTOP the companion this long on entering LAND
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,6 +73,7 @@ class LandingReport:
     mission_state: str
     wall_time_s: float
     detail: str
+    faults: str = ""
 
     @property
     def safe(self) -> bool:
@@ -93,6 +95,7 @@ class LandingReport:
             "mission_state": self.mission_state,
             "wall_time_s": self.wall_time_s,
             "detail": self.detail,
+            "faults": self.faults,
         }
 
 
@@ -219,6 +222,7 @@ def format_report(r: LandingReport) -> str:
         ),
         f"mission                {r.mission_state} ({r.detail})",
         f"wall time              {r.wall_time_s:.1f} s",
+        *([f"faults injected        {r.faults}"] if r.faults else []),
         f"log                    {r.log or '-'}",
     ]
     return "\n".join(lines)
@@ -263,9 +267,13 @@ async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None)
         ]  # fmt: skip
         if opts.method is not None:
             run_args += ["--method", opts.method]
+        stall = opts.stall_in_land_s > 0.0
+        level = "INFO" if stall else "WARNING"  # INFO: the transitions the stall waits for
         companion = await asyncio.create_subprocess_exec(
-            sys.executable, "-m", "companion.cli", "--log-level", "WARNING", "run", *run_args
-        )
+            sys.executable, "-m", "companion.cli", "--log-level", level, "run", *run_args,
+            stderr=asyncio.subprocess.PIPE if stall else None,
+        )  # fmt: skip
+        stall_task = asyncio.create_task(_stall_in_land(companion, opts.stall_in_land_s)) if stall else None
         try:
             code = await _wait_process(companion, opts.max_time_s + 20.0)
             if code is None:
@@ -274,8 +282,33 @@ async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None)
         finally:
             await _stop_process(companion, "companion")
             await _stop_process(sitl, "sitl")
+        faults = ""
+        if stall_task is not None:
+            faults = await stall_task
         wall_s = time.monotonic() - t0
-        return merge_report(_truth_of(truth_json), _report_of(app_json), wall_s)
+        report = merge_report(_truth_of(truth_json), _report_of(app_json), wall_s)
+        return dataclasses.replace(report, faults=faults)
+
+
+async def _stall_in_land(proc: asyncio.subprocess.Process, stall_s: float) -> str:
+    """Fault injection: read the companion's log (stderr, passing on warnings and errors); on its
+    first entry into LAND stop the whole process (SIGSTOP) for ``stall_s`` of wall time, then let it
+    go on (SIGCONT). What was done, for the report."""
+    done = "no stall: the companion never entered LAND"
+    stream = proc.stderr
+    if stream is None:
+        return done
+    while line_bytes := await stream.readline():
+        line = line_bytes.decode("utf-8", "replace")
+        if " WARNING " in line or " ERROR " in line or " CRITICAL " in line:
+            sys.stderr.write(line)
+        if done.startswith("no stall") and "mission transition" in line and "to=land" in line:
+            proc.send_signal(signal.SIGSTOP)
+            t0 = time.monotonic()
+            await asyncio.sleep(stall_s)
+            proc.send_signal(signal.SIGCONT)
+            done = f"companion stopped (SIGSTOP) {time.monotonic() - t0:.3f} s on entering LAND"
+    return done
 
 
 # -- the SITL child -------------------------------------------------------------------------------
