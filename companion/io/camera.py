@@ -36,7 +36,7 @@ from companion.core.records import PadPoseInCamera
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import FrameStep, TrackState, VisionContext, process_frame
 from companion.io.errors import LinkUrlError
-from companion.io.frame_wire import CameraImage, FrameDecoder
+from companion.io.frame_wire import CameraImage, FrameDecoder, largest_image_bytes
 
 __all__ = [
     "CAMERA_SCHEMES",
@@ -124,6 +124,7 @@ def _socket_source(rest: str, settings: CameraSettings) -> SocketCameraSource:
         int(port),
         frame_timeout_s=settings.socket_idle_timeout_s,
         stall_timeout_s=settings.stall_timeout_s,
+        decoder=FrameDecoder(max_payload_bytes=largest_image_bytes(settings.width_px, settings.height_px)),
     )
 
 
@@ -187,7 +188,8 @@ class SocketCameraSource:
     :class:`PadPoseInCamera` (capture times in the autopilot's boot time); raises
     :class:`CameraStoppedError` when the sender closes or nothing arrives for ``frame_timeout_s``.
     A message begun but not completed within ``stall_timeout_s`` is dropped
-    (``decoder.stalls``) and the stream resynchronised on the next header.
+    (``decoder.stalls``) and the stream resynchronised on the next header; corrupt headers are
+    skipped the same way (``decoder.bad_headers``). Each such event is logged as a warning.
     """
 
     time_base = TimeBase.AUTOPILOT_BOOT
@@ -216,6 +218,19 @@ class SocketCameraSource:
         async with asyncio.timeout(timeout_s):
             return await reader.read(self.chunk_bytes)
 
+    def _log_events(self, address: str) -> None:
+        for kind, detail in self.decoder.take_events():
+            log.warning(
+                "camera stream resynchronised",
+                extra={
+                    "address": address,
+                    "event": kind,
+                    "detail": detail,
+                    "bad_headers": self.decoder.bad_headers,
+                    "stalls": self.decoder.stalls,
+                },
+            )
+
     async def __aiter__(self) -> AsyncIterator[CameraMessage]:
         address = f"{self.host}:{self.port}"
         try:
@@ -230,7 +245,8 @@ class SocketCameraSource:
                     chunk = await self._read(reader)
                 except TimeoutError as err:
                     if self.decoder.pending_bytes:
-                        self.decoder.drop_partial("stalled")
+                        self.decoder.drop_partial(f"no byte for {self.stall_timeout_s:g} s mid-message")
+                        self._log_events(address)
                         continue
                     raise CameraStoppedError(
                         f"no data from camera socket {address} for {self.frame_timeout_s:.2f} s"
@@ -239,7 +255,9 @@ class SocketCameraSource:
                     raise CameraStoppedError(f"camera socket {address}: {err}") from err
                 if not chunk:
                     raise CameraStoppedError(f"camera socket {address} closed by the sender")
-                for msg in self.decoder.feed(chunk):
+                messages = self.decoder.feed(chunk)
+                self._log_events(address)
+                for msg in messages:
                     yield msg
         finally:
             writer.close()
