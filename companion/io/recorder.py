@@ -241,13 +241,12 @@ class LogRecorder:
 
     def problem(self) -> str | None:
         stats = self._logger.stats()
-        if stats.failed:
-            return f"flight log failing: {stats.failed} records not written to {self.path}"
+        if stats.error is not None:
+            return f"flight log failing ({stats.error}); {stats.dropped} records lost, flying on"
         return None
 
     def dropped(self) -> int:
-        stats = self._logger.stats()
-        return stats.dropped_queue_full + stats.failed
+        return self._logger.stats().dropped
 
     async def aclose(self) -> None:
         await self._logger.aclose()

@@ -14,6 +14,7 @@ from companion.config.errors import ConfigError
 from companion.config.loader import load_config
 from companion.config.model import Config
 from companion.io.errors import LinkError
+from companion.launch.exit_status import ExitStatus, exit_table_text, run_status
 
 if TYPE_CHECKING:
     from companion.app import AppReport
@@ -24,9 +25,13 @@ __all__ = ["register"]
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     run = subparsers.add_parser(
         "run",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=exit_table_text(),
         help="run the companion: MAVLink link, vision, deck prediction, MPC-NE, landing mission",
         description="Flies the landing mission against the autopilot at [link] url, camera frames from "
-        "[link] frame_url. SIGTERM/SIGINT stop commanding cleanly and ask the autopilot to hold.",
+        "[link] frame_url. SIGTERM/SIGINT stop commanding cleanly and ask the autopilot to hold. "
+        "By default it never arms or takes off: it waits for the pilot's switch to OFFBOARD or the "
+        "ground station's MAV_CMD_USER_1 (param1 1 engage, 0 release).",
     )
     run.add_argument("--config", help="TOML config (default: schema defaults)")
     run.add_argument("--method", default="mpc-ne", help="landing method: mpc-ne (default), standard, ...")
@@ -40,9 +45,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sim = subparsers.add_parser(
         "sim",
         help="SITL + companion as two processes over loopback MAVLink; prints a landing report",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=exit_table_text(),
         description="Starts the real-time SITL and the companion as two processes (MAVLink 2 over UDP, "
         "frames over TCP on loopback), flies one landing and prints the landing report. "
-        "Exit status 0 only for a safe landing.",
+        "Exit status 0 only for a safe landing (the table below).",
     )
     sim.add_argument("--config", help="TOML config (default: schema defaults)")
     sim.add_argument("--scenario", help="deck-motion scenario (calm, paper-gazebo, harsh, irregular)")
@@ -69,15 +76,16 @@ def _run(args: argparse.Namespace) -> int:
         cfg = load_config(args.config)
     except ConfigError as err:
         print(f"zerotilt run: {err}")
-        return 2
+        return int(ExitStatus.CONFIG_ERROR)
     try:
         report = asyncio.run(_serve(cfg, args))
     except LinkError as err:
         print(f"zerotilt run: {err}")
-        return 1
+        return int(ExitStatus.ERROR)
+    doc = report.to_json()
     if args.report_json:
-        Path(args.report_json).write_text(json.dumps(report.to_json(), indent=2))
-    return 1 if report.error else 0
+        Path(args.report_json).write_text(json.dumps(doc, indent=2))
+    return int(run_status(doc))
 
 
 async def _serve(cfg: Config, args: argparse.Namespace) -> AppReport:
@@ -100,7 +108,7 @@ def _sim(args: argparse.Namespace) -> int:
         cfg = load_config(args.config)
     except ConfigError as err:
         print(f"zerotilt sim: {err}")
-        return 2
+        return int(ExitStatus.CONFIG_ERROR)
     opts = SimOptions(
         scenario=args.scenario,
         wind_m_s=args.wind,
@@ -114,4 +122,4 @@ def _sim(args: argparse.Namespace) -> int:
     print(format_report(report))
     if args.json:
         Path(args.json).write_text(json.dumps(report.to_json(), indent=2))
-    return 0 if report.safe else 1
+    return report.exit_status

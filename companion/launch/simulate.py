@@ -36,6 +36,7 @@ import numpy as np
 
 from companion.config.loader import dump_toml, load_config
 from companion.config.model import Config
+from companion.launch.exit_status import sim_status
 
 __all__ = ["LandingReport", "SimOptions", "format_report", "run_sim", "sim_configs"]
 
@@ -74,6 +75,7 @@ class LandingReport:
     wall_time_s: float
     detail: str
     faults: str = ""
+    exit_status: int = 0  # see companion.launch.exit_status
 
     @property
     def safe(self) -> bool:
@@ -96,6 +98,7 @@ class LandingReport:
             "wall_time_s": self.wall_time_s,
             "detail": self.detail,
             "faults": self.faults,
+            "exit_status": self.exit_status,
         }
 
 
@@ -162,7 +165,11 @@ def _report_of(path: Path) -> dict[str, Any] | None:
 def merge_report(truth: dict[str, Any], app: dict[str, Any] | None, wall_s: float) -> LandingReport:
     """The landing report from the SITL's truth and the companion's own report."""
     touches = truth.get("touchdowns", [])
-    app = app or {}
+    report = _merge(touches, truth, app or {}, wall_s)
+    return dataclasses.replace(report, exit_status=int(sim_status(report.outcome, app)))
+
+
+def _merge(touches: list[Any], truth: dict[str, Any], app: dict[str, Any], wall_s: float) -> LandingReport:
     mission_state = str(app.get("mission_state", "unknown"))
     attempts = int(app.get("attempts", 0))
     aborts = int(app.get("aborts", 0))
@@ -208,8 +215,9 @@ def format_report(r: LandingReport) -> str:
         return "-" if v is None else format(v, fmt)
 
     iv, mpc, cpu = r.setpoint_interval_ms, r.mpc_ms, r.mpc_cpu_ms
+    unsafe = "" if r.safe else " (NOT a safe landing)"
     lines = [
-        f"outcome                {r.outcome}{'' if r.safe else '  (NOT a safe landing)'}",
+        f"outcome                {r.outcome}{unsafe}, exit status {r.exit_status}",
         f"deck tilt at touchdown {num(r.tilt_deg, '.2f')} deg",
         f"relative vz            {num(r.rel_vz_m_s, '.2f')} m/s",
         f"lateral offset         {num(r.offset_m, '.2f')} m",

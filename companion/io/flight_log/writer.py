@@ -207,6 +207,12 @@ class LoggerStats:
     failed: int
     images_logged: int
     images_skipped_rate: int
+    error: str | None = None  # the I/O failure that broke the log (disk full, medium gone), if any
+
+    @property
+    def dropped(self) -> int:
+        """Records that did not reach the file: queue full, or failed (I/O or encoding)."""
+        return self.dropped_queue_full + self.failed
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -234,6 +240,7 @@ class FlightLogger:
         self._queue: queue.Queue[object] = queue.Queue(maxsize=cfg.queue_max_messages)
         self._lock = threading.Lock()
         self._queued = self._dropped = self._failed = 0
+        self._error: str | None = None
         self._written = 0
         self._images = self._images_skipped = 0
         self._next_image_t_s = -float("inf")
@@ -295,12 +302,14 @@ class FlightLogger:
                     self._writer.flush()
                 except LogWriteError as err:
                     _log.error("flight log flush failed; dropping further records", extra={"error": str(err)})
+                    self._error = self._error or f"flush failed: {err}"
                     broken = True
                 next_flush = time.monotonic() + interval
         try:  # also after a failure: whatever reached the file gets its index and footer if it can
             self._writer.close()
         except LogWriteError as err:
             _log.error("flight log close failed", extra={"error": str(err)})
+            self._error = self._error or f"close failed: {err}"
 
     def _write_one(self, item: object) -> bool:
         """Write one queued item; True when the log is broken (I/O failure)."""
@@ -311,6 +320,7 @@ class FlightLogger:
         except LogWriteError as err:
             self._failed += 1
             _log.error("flight log write failed; dropping further records", extra={"error": str(err)})
+            self._error = self._error or f"write failed: {err}"
             return True
         except (TypeError, ValueError, RecordError) as err:  # a record that cannot be encoded
             self._failed += 1
@@ -340,10 +350,14 @@ class FlightLogger:
                 "flight log writer did not finish", extra={"path": str(self.path), "timeout_s": timeout_s}
             )
         stats = self.stats()
-        _log.info(
-            "flight log closed",
-            extra={"path": str(self.path), "written": stats.written, "dropped": stats.dropped_queue_full},
-        )
+        extra: dict[str, object] = {
+            "path": str(self.path),
+            "written": stats.written,
+            "dropped": stats.dropped,
+        }
+        if stats.error is not None:
+            extra["error"] = stats.error
+        (_log.warning if stats.error is not None else _log.info)("flight log closed", extra=extra)
         return stats
 
     async def aclose(self, timeout_s: float = 10.0) -> LoggerStats:
@@ -362,6 +376,7 @@ class FlightLogger:
             failed=self._failed,
             images_logged=self._images,
             images_skipped_rate=self._images_skipped,
+            error=self._error,
         )
 
     def __enter__(self) -> FlightLogger:
