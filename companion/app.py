@@ -144,7 +144,9 @@ def _budget_time(wall_s: float, cpu_s: float, cfg: Config) -> float:
 
 
 def camera_settings(cfg: Config, clock: Clock) -> CameraSettings:
-    """The camera source settings of ``cfg`` (sizes, timeouts, the frame rate of file sources)."""
+    """The camera source settings of ``cfg`` (sizes, timeouts, the frame rate of file sources).
+    ``latency_s`` (device frames' capture = arrival - latency) stays 0 until ``[camera] latency_s``
+    exists in the schema."""
     return CameraSettings(
         clock=clock.now_s,
         width_px=cfg.camera.width_px,
@@ -605,18 +607,10 @@ class CompanionApp:
         )
 
     def camera_report(self) -> dict[str, int]:
-        """Frames counted by the intake and, for the frame socket, the wire's fault counters."""
+        """Frames counted by the intake and the camera source's own fault counters."""
         c = self._counters
-        out = {"frames": c.frames, "frames_dropped_busy": c.frames_dropped, "camera_stops": c.camera_stops}
-        decoder = getattr(self.camera, "decoder", None)
-        if decoder is not None:
-            out |= {
-                "bad_headers": decoder.bad_headers,
-                "stalls": decoder.stalls,
-                "skipped_bytes": decoder.skipped_bytes,
-                "rejected": decoder.rejected,
-            }
-        return out
+        counts = {"frames": c.frames, "frames_dropped_busy": c.frames_dropped, "camera_stops": c.camera_stops}
+        return counts | self.camera.counters()
 
 
 def _percentiles(values_ms: list[float]) -> dict[str, float | None]:

@@ -94,6 +94,10 @@ class CameraSource(Protocol):
 
     def __aiter__(self) -> AsyncIterator[CameraMessage]: ...
 
+    def counters(self) -> dict[str, int]:
+        """The source's own fault counters (for the run report); empty when it keeps none."""
+        ...
+
 
 @dataclass(frozen=True, kw_only=True)
 class CameraSettings:
@@ -218,6 +222,15 @@ class SocketCameraSource:
         async with asyncio.timeout(timeout_s):
             return await reader.read(self.chunk_bytes)
 
+    def counters(self) -> dict[str, int]:
+        d = self.decoder
+        return {
+            "bad_headers": d.bad_headers,
+            "stalls": d.stalls,
+            "skipped_bytes": d.skipped_bytes,
+            "rejected": d.rejected,
+        }
+
     def _log_events(self, address: str) -> None:
         for kind, detail in self.decoder.take_events():
             log.warning(
@@ -292,6 +305,9 @@ class DeviceCameraSource:
         self.frame_timeout_s = frame_timeout_s
         self._factory: Callable[[int | str], Any] = capture_factory or _open_video_capture
         self._cap: Any = None
+
+    def counters(self) -> dict[str, int]:
+        return {}
 
     def _open_blocking(self) -> Any:
         cap = self._factory(self.device)
@@ -374,6 +390,9 @@ class FileCameraSource:
                 raise CameraOpenError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in {str(self.path)!r}")
         else:
             self._files = []
+
+    def counters(self) -> dict[str, int]:
+        return {"skipped_files": self.skipped}
 
     async def __aiter__(self) -> AsyncIterator[CameraImage]:
         if self._files:
