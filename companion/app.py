@@ -423,7 +423,9 @@ class CompanionApp:
         with self.link.commands() as commands:
             async for cmd in commands:
                 landed = Landed.from_mav_landed_state(tel.landed_state)
-                self.operator.handle(cmd, self.state.mission.state, landed)
+                frame_age_s = self.clock.now_s() - self.state.last_frame_t_s
+                ready = frame_age_s <= self.cfg.mission.frame_timeout_s
+                self.operator.handle(cmd, self.state.mission.state, landed, camera_ready=ready)
 
     # -- control ----------------------------------------------------------------------------------
     def _vehicle(self, now_s: float) -> VehicleStatus:

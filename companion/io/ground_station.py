@@ -78,9 +78,12 @@ class GroundStationLink(Protocol):
     def answer_command(self, cmd: IncomingCommand, result: int) -> None: ...
 
 
-def engage_answer(param1: float, state: MissionState, landed: Landed) -> tuple[int, str]:  # noqa: PLR0911  (one return per answer)
+def engage_answer(  # noqa: PLR0911  (one return per answer)
+    param1: float, state: MissionState, landed: Landed, *, camera_ready: bool = True
+) -> tuple[int, str]:
     """The MAV_RESULT for an engage command (``param1`` 1 engage, 0 release) in mission ``state``,
-    and what to tell the operator. Pure: the rule in one place."""
+    and what to tell the operator. Pure: the rule in one place (the mission engages under the same
+    conditions: in STANDBY, in the air, frames arriving)."""
     if param1 == 0.0:
         if state.commanding:
             return RESULT_ACCEPTED, "released: not commanding"
@@ -90,9 +93,11 @@ def engage_answer(param1: float, state: MissionState, landed: Landed) -> tuple[i
     if state.commanding:
         return RESULT_ACCEPTED, f"already engaged ({state.value})"
     if state is MissionState.STANDBY:
-        if landed is Landed.IN_AIR:
-            return RESULT_ACCEPTED, "engaged: taking over"
-        return RESULT_DENIED, "engage refused: not in the air (the companion never takes off by itself)"
+        if landed is not Landed.IN_AIR:
+            return RESULT_DENIED, "engage refused: not in the air (the companion never takes off by itself)"
+        if not camera_ready:
+            return RESULT_TEMPORARILY_REJECTED, "engage refused for now: no camera frames"
+        return RESULT_ACCEPTED, "engaged: taking over"
     if state in (MissionState.PREFLIGHT, MissionState.FAILSAFE, MissionState.RELINQUISHED):
         return RESULT_TEMPORARILY_REJECTED, f"engage refused for now: {state.value}, not ready"
     return RESULT_DENIED, f"engage refused: mission {state.value}"
@@ -109,13 +114,15 @@ class OperatorCommands:
         self.release_count = 0
         self._last_answered: tuple[int, int, int] | None = None
 
-    def handle(self, cmd: IncomingCommand, state: MissionState, landed: Landed) -> int:
+    def handle(
+        self, cmd: IncomingCommand, state: MissionState, landed: Landed, *, camera_ready: bool = True
+    ) -> int:
         """Answer ``cmd`` (COMMAND_ACK); the MAV_RESULT sent. A resend of the command already
         answered (same sender, ``confirmation`` > 0) is answered again without counting twice."""
         if cmd.command != MAV_CMD_ENGAGE:
             result, text = RESULT_UNSUPPORTED, ""
         else:
-            result, text = engage_answer(cmd.params[0], state, landed)
+            result, text = engage_answer(cmd.params[0], state, landed, camera_ready=camera_ready)
             key = (cmd.src_system, cmd.src_component, cmd.command)
             resend = cmd.confirmation > 0 and self._last_answered == key
             if result == RESULT_ACCEPTED and not resend:

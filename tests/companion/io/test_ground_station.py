@@ -88,6 +88,13 @@ def test_engage_commands_are_answered_and_counted(
     assert link.texts  # the operator is told why
 
 
+def test_an_engage_without_camera_frames_is_temporarily_rejected() -> None:
+    link = FakeLink()
+    ops = OperatorCommands(link, _station(link))
+    assert ops.handle(_cmd(1.0), S.STANDBY, Landed.IN_AIR, camera_ready=False) == RESULT_TEMPORARILY_REJECTED
+    assert ops.engage_count == 0
+
+
 def test_a_resent_engage_is_acked_again_but_counted_once() -> None:
     link = FakeLink()
     ops = OperatorCommands(link, _station(link))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import time
 from pathlib import Path
 
 import pytest
@@ -22,6 +21,10 @@ def _cfg(tmp_path: Path, *, enabled: bool = True) -> Config:
     return dataclasses.replace(cfg, logs=logs)
 
 
+def _entries(directory: Path) -> list[Path]:
+    return list(directory.iterdir())
+
+
 def _open(cfg: Config) -> object:
     setup = make_core(cfg)
     return open_recorder(cfg, command="test", setup=setup, state=init_core(setup, 0.0), t_now_s=0.0)
@@ -33,33 +36,30 @@ async def test_logging_off_gives_the_null_recorder_which_writes_nothing(tmp_path
     rec.record(VelocitySetpoint.hold_at(1.0))
     assert (rec.path, rec.problem(), rec.dropped()) == (None, None, 0)
     await rec.aclose()
-    assert list(tmp_path.iterdir()) == []
+    assert _entries(tmp_path) == []
 
 
-async def test_a_failed_flush_is_reported_counted_and_logged_at_close(
+async def test_a_full_disk_is_reported_counted_and_logged_at_close(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     rec = _open(_cfg(tmp_path))
     assert isinstance(rec, LogRecorder)
-    rec.record(VelocitySetpoint.hold_at(0.5))
     assert rec.problem() is None
 
-    def disk_full() -> None:
+    def disk_full(*_args: object) -> None:
         raise LogWriteError("[Errno 28] No space left on device")
 
-    rec._logger._writer.flush = disk_full  # type: ignore[method-assign]  # the medium fills up
-    deadline = time.monotonic() + 5.0
-    while rec.problem() is None and time.monotonic() < deadline:
-        rec.record(VelocitySetpoint.hold_at(1.0))
-        time.sleep(0.02)
+    writer = rec._logger._writer
+    writer.write = disk_full  # type: ignore[method-assign]  # the medium is full: writes and
+    writer.flush = disk_full  # type: ignore[method-assign]  # flushes fail from now on
+    for i in range(6):
+        rec.record(VelocitySetpoint.hold_at(1.0 + i))
+    caplog.set_level(logging.INFO, logger="companion.io.flight_log.writer")
+    await rec.aclose()  # drains the queue through the failing writer
     problem = rec.problem()
     assert problem is not None
     assert "No space left" in problem
-    for i in range(5):  # records after the failure are lost, and counted
-        rec.record(VelocitySetpoint.hold_at(2.0 + i))
-    caplog.set_level(logging.INFO, logger="companion.io.flight_log.writer")
-    await rec.aclose()
-    assert rec.dropped() >= 5
+    assert rec.dropped() >= 6
     closing = [r for r in caplog.records if r.getMessage() == "flight log closed"]
     assert len(closing) == 1
     assert closing[0].levelno == logging.WARNING
