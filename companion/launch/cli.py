@@ -67,6 +67,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="S",
         help="fault injection: stop the companion process (SIGSTOP) for S seconds when it enters LAND",
     )
+    sim.add_argument(
+        "--signing",
+        action="store_true",
+        help="MAVLink 2 signing both ways: the [link] key if configured, else a fresh random key",
+    )
     sim.set_defaults(func=_sim)
 
 
@@ -117,8 +122,13 @@ def _sim(args: argparse.Namespace) -> int:
         camera=args.camera,
         max_time_s=args.max_time,
         stall_in_land_s=args.stall_in_land,
+        signing=args.signing,
     )
-    report = asyncio.run(run_sim(cfg, opts, workdir=Path(args.keep) if args.keep else None))
+    try:
+        report = asyncio.run(run_sim(cfg, opts, workdir=Path(args.keep) if args.keep else None))
+    except LinkError as err:  # a signing key file that cannot be read
+        print(f"zerotilt sim: {err}")
+        return 2
     print(format_report(report))
     if args.json:
         Path(args.json).write_text(json.dumps(report.to_json(), indent=2))
