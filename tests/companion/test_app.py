@@ -193,3 +193,59 @@ async def test_the_pilots_offboard_switch_engages_after_hold_setpoints_streamed(
         assert any("pilot's switch to OFFBOARD" in r for r in f.reasons())
     finally:
         await _finish(f)
+
+
+class _GroundStation(asyncio.DatagramProtocol):
+    """A raw MAVLink ground station (sysid 255, component 190) on its own UDP port."""
+
+    def __init__(self, addr: tuple[str, int]) -> None:
+        from pymavlink.dialects.v20 import common as mavlink2
+
+        self.m = mavlink2
+        self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.parser = mavlink2.MAVLink(None)
+        self.received: list[Any] = []
+        self.addr = addr
+        self.transport: asyncio.DatagramTransport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport  # type: ignore[assignment]
+
+    def datagram_received(self, data: bytes, addr: Any) -> None:
+        self.received.extend(self.parser.parse_buffer(data) or [])
+
+    def send(self, msg: Any) -> None:
+        assert self.transport is not None
+        self.transport.sendto(bytes(msg.pack(self.mav)), self.addr)
+
+    def of_type(self, kind: str) -> list[Any]:
+        return [x for x in self.received if x.get_type() == kind]
+
+
+@pytest.mark.slow
+async def test_the_ground_stations_engage_command_is_acked_and_the_landing_is_told_to_it() -> None:
+    cfg = _pilot_config(airborne=True)
+    sim = dataclasses.replace(
+        cfg.sim, mavlink_gcs_enabled=True, mavlink_gcs_bind_port=0, mavlink_gcs_remote_port=9
+    )  # the ground station below speaks first and the SITL locks to it
+    f = await _start(dataclasses.replace(cfg, sim=sim))
+    try:
+        assert f.sitl.gcs is not None
+        gcs = _GroundStation(f.sitl.gcs.address)
+        await asyncio.get_running_loop().create_datagram_endpoint(lambda: gcs, local_addr=("127.0.0.1", 0))
+        m = gcs.m
+        gcs.send(gcs.mav.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 4))
+        await f.until(lambda: f.state() is S.STANDBY and f.app.streamer.sent > 20, 10.0, "STANDBY")
+        gcs.send(gcs.mav.command_long_encode(1, 191, 31010, 0, 1, 0, 0, 0, 0, 0, 0))
+        await f.until(lambda: f.state() in (S.SEARCH, S.ALIGN) and _offboard(f), 5.0, "engaged in OFFBOARD")
+        await f.until(lambda: bool(gcs.of_type("NAMED_VALUE_FLOAT")), 3.0, "values at the ground station")
+        acks = [a for a in gcs.of_type("COMMAND_ACK") if a.command == 31010]
+        assert [a.result for a in acks] == [m.MAV_RESULT_ACCEPTED]
+        texts = [t.text for t in gcs.of_type("STATUSTEXT")]
+        assert any(t.startswith("zerotilt search") for t in texts), texts
+        assert any("engaged" in t for t in texts), texts
+        names = {v.name for v in gcs.of_type("NAMED_VALUE_FLOAT")}
+        assert {"zt_phase", "zt_conf", "zt_tilt"} <= names
+        assert f.app.requests.sent[0].value == "offboard"  # asked only after the engage
+    finally:
+        await _finish(f)
