@@ -32,23 +32,16 @@ the flight log and the link.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import logging
 import math
-import os
 import sys
-import threading
 import time
-from collections import Counter
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
-
-import numpy as np
 
 from companion.config.model import Config
 from companion.core.clock import Clock
-from companion.core.mission.records import Landed, MissionState, MpcHealth, Transition
+from companion.core.mission.records import Landed, MissionState, MpcHealth
 from companion.core.pipeline import (
     CoreSetup,
     CoreState,
@@ -87,11 +80,13 @@ from companion.io.clock import WallClock
 from companion.io.errors import LinkError
 from companion.io.ground_station import GroundStation, OperatorCommands
 from companion.io.mavlink_link import MavlinkLink
-from companion.io.recorder import CoreCounts, FlightRecorder, NullRecorder, open_recorder
+from companion.io.recorder import FlightRecorder, NullRecorder, open_recorder
 from companion.io.request_reconciler import RequestReconciler
+from companion.io.run_report import AppReport, RunCounters, percentiles
 from companion.io.sd_notify import SdNotifier
 from companion.io.setpoint_streamer import SetpointStreamer
 from companion.io.transports import Transport, make_transport
+from companion.io.workers import worker_pool
 
 __all__ = ["AppReport", "CompanionApp", "camera_settings"]
 
@@ -107,21 +102,6 @@ _CONTROL_NICE = 3
 _WALL_OVERRUN_FACTOR = 3.0  # a tick later than 3 budgets (150 ms at 50 ms) is an overrun regardless
 _MAX_TICK_FAILURES = 20  # consecutive control-tick exceptions before the app gives up commanding
 _HOLD_REQUEST_TIMEOUT_S = 2.0
-
-
-def _lower_priority(increment: int) -> None:
-    """Thread initializer: raise this worker thread's nice value (Linux: per-thread priority)."""
-    try:
-        tid = threading.get_native_id()
-        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + increment)
-    except (OSError, AttributeError) as err:  # not Linux, or not permitted: keep the default
-        _log.debug("worker priority unchanged", extra={"error": str(err)})
-
-
-def _worker_pool(name: str, nice_increment: int) -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(
-        max_workers=1, thread_name_prefix=name, initializer=_lower_priority, initargs=(nice_increment,)
-    )
 
 
 def _timed_tick(
@@ -158,65 +138,6 @@ def camera_settings(cfg: Config, clock: Clock) -> CameraSettings:
 
 class _StopRequestedError(Exception):
     """Raised by the stopper task to end the task group on a stop request."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class AppReport:
-    """What the run did, for ``zerotilt run --report-json`` and the ``zerotilt sim`` landing report.
-
-    Times are on the companion clock; ``land_gate_s`` is the landing gate's first opening (the first
-    entry into LAND: later openings after aborts do not restart the count) and ``land_gate_boot_s``
-    the same in the autopilot's boot time (so it can be compared with the SITL's touchdown time). ``mpc_ms``:
-    wall-clock latency of the control ticks that ran the MPC; ``mpc_cpu_ms``: their CPU time.
-    """
-
-    mission_state: str
-    outcome: str
-    attempts: int
-    aborts: int
-    land_gate_s: float | None
-    land_gate_boot_s: float | None
-    touchdown_s: float | None
-    setpoint_interval_ms: dict[str, float]
-    setpoints_sent: int
-    holds_sent: int
-    mpc_ms: dict[str, float | None]
-    mpc_cpu_ms: dict[str, float | None]
-    frames: int
-    observations: int
-    vision_rejected: int
-    rejections: dict[str, int]
-    link: dict[str, Any]
-    transitions: tuple[dict[str, Any], ...]
-    log: str | None
-    error: str | None = None
-    log_problem: str | None = None
-    log_dropped: int = 0
-    ground_station: dict[str, int] = field(default_factory=dict)
-    camera: dict[str, int] = field(default_factory=dict)
-
-    def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-@dataclass
-class _Counters:
-    frames: int = 0
-    frames_dropped: int = 0
-    observations: int = 0
-    vision_rejected: int = 0
-    rejections: Counter[str] = field(default_factory=Counter)
-    tick_failures: int = 0
-    mpc_ms: list[float] = field(default_factory=list)
-    mpc_cpu_ms: list[float] = field(default_factory=list)
-    transitions: list[Transition] = field(default_factory=list)
-    ident_started: int = 0
-    ident_applied: int = 0
-    camera_stops: int = 0
-
-    def core_counts(self) -> CoreCounts:
-        """The core events the current state has seen (the keys a logged tick is replayed at)."""
-        return (self.frames, self.observations, self.ident_started, self.ident_applied)
 
 
 class CompanionApp:
@@ -266,14 +187,14 @@ class CompanionApp:
         self._command = command
         self._exit_on_terminal_s = exit_on_terminal_s
         self._notifier = notifier or SdNotifier()
-        self._counters = _Counters()
+        self._counters = RunCounters()
         self._latest_frame: CameraMessage | None = None
         self._frame_ready = asyncio.Event()
         # the event loop (setpoint stream, telemetry) keeps the process's priority; the CPU-heavy
         # workers run nicer, so on a busy computer the stream gets the core first
-        self._vision_pool = _worker_pool("vision", _VISION_NICE)
-        self._control_pool = _worker_pool("control", _CONTROL_NICE)
-        self._identify_pool = _worker_pool("identify", _VISION_NICE)
+        self._vision_pool = worker_pool("vision", _VISION_NICE)
+        self._control_pool = worker_pool("control", _CONTROL_NICE)
+        self._identify_pool = worker_pool("identify", _VISION_NICE)
         self._vision = VisionWorker(
             make_context(cfg.camera, cfg.vision, camera_model_from_config(cfg.camera)),
             executor=self._vision_pool,
@@ -590,8 +511,8 @@ class CompanionApp:
             setpoint_interval_ms=self.streamer.interval_stats().as_dict(),
             setpoints_sent=self.streamer.sent,
             holds_sent=self.streamer.holds_sent,
-            mpc_ms=_percentiles(c.mpc_ms),
-            mpc_cpu_ms=_percentiles(c.mpc_cpu_ms),
+            mpc_ms=percentiles(c.mpc_ms),
+            mpc_cpu_ms=percentiles(c.mpc_cpu_ms),
             frames=c.frames,
             observations=c.observations,
             vision_rejected=c.vision_rejected,
@@ -614,11 +535,3 @@ class CompanionApp:
         c = self._counters
         counts = {"frames": c.frames, "frames_dropped_busy": c.frames_dropped, "camera_stops": c.camera_stops}
         return counts | self.camera.counters()
-
-
-def _percentiles(values_ms: list[float]) -> dict[str, float | None]:
-    arr = np.asarray(values_ms, dtype=np.float64)
-    if not arr.size:
-        return {"p50": None, "p99": None}
-    p50, p99 = np.percentile(arr, [50.0, 99.0])
-    return {"p50": float(p50), "p99": float(p99)}
