@@ -252,10 +252,12 @@ class CompanionApp:
         raise _StopRequestedError
 
     async def _ask_hold(self) -> None:
-        """If we are streaming setpoints to an armed vehicle, ask it to hold (AUTO.LOITER). Not
-        conditional on the HEARTBEAT showing OFFBOARD: the switch may be newer than the last beat."""
+        """If we are commanding an armed vehicle (engaged and streaming, or it is in OFFBOARD), ask
+        it to hold (AUTO.LOITER). Not conditional on the HEARTBEAT showing OFFBOARD alone: the switch
+        may be newer than the last beat. Never while merely standing by: the pilot is flying."""
         hb = self.link.telemetry.heartbeat
-        if not (self.streamer.active and hb is not None and hb.armed):
+        engaged = self.state.mission.state.commanding or (hb is not None and hb.offboard)
+        if not (self.streamer.active and engaged and hb is not None and hb.armed):
             return
         try:
             async with asyncio.timeout(_HOLD_REQUEST_TIMEOUT_S):

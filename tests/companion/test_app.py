@@ -249,3 +249,17 @@ async def test_the_ground_stations_engage_command_is_acked_and_the_landing_is_to
         assert f.app.requests.sent[0].value == "offboard"  # asked only after the engage
     finally:
         await _finish(f)
+
+
+@pytest.mark.slow
+async def test_stopping_while_standing_by_leaves_the_pilots_mode_alone() -> None:
+    f = await _start(_pilot_config(airborne=True))
+    await f.until(lambda: f.state() is S.STANDBY and f.app.streamer.sent > 10, 10.0, "STANDBY holds")
+    world = f.sitl.world
+    switched = world.autopilot.set_mode(Px4Mode.POSCTL, world.t_s, world.drone)  # the pilot flies
+    assert switched.name == "ACCEPTED"
+    await f.until(lambda: world.mode is Px4Mode.POSCTL, 3.0, "POSCTL")
+    report = await _finish(f)
+    assert world.mode is Px4Mode.POSCTL  # no AUTO.LOITER forced on a vehicle the pilot flies
+    assert f.app.requests.sent == []
+    assert report.mission_state == "standby"
