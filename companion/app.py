@@ -200,6 +200,7 @@ class CompanionApp:
             executor=self._vision_pool,
         )
         self._track = TrackState()
+        self._last_camera_error = ""
         self._identify_task: asyncio.Task[None] | None = None
         self._stream_active_since_s: float | None = None
         self._last_tick_s = -math.inf
@@ -274,8 +275,13 @@ class CompanionApp:
             self._on_frame(self._to_local(msg))
 
     def _camera_stopped(self, err: CameraError) -> None:
+        """Counted; logged as a warning, except a repeat of the last failure (a camera that is not
+        up yet is retried every ``_FRAME_RECONNECT_S``: one warning, then debug lines)."""
         self._counters.camera_stops += 1
-        _log.warning("camera stopped", extra={"error": str(err)})
+        text = str(err)
+        level = logging.DEBUG if text == self._last_camera_error else logging.WARNING
+        self._last_camera_error = text
+        _log.log(level, "camera stopped", extra={"error": text, "stops": self._counters.camera_stops})
 
     def _to_local(self, msg: CameraMessage) -> CameraMessage:
         """``msg`` with its capture time on our clock."""

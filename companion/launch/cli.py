@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from companion.config.errors import ConfigError
 from companion.config.loader import load_config
 from companion.config.model import Config
-from companion.io.errors import LinkError
+from companion.io.errors import LinkError, LinkUrlError
 from companion.launch.exit_status import ExitStatus, exit_table_text, run_status
 
 if TYPE_CHECKING:
@@ -84,6 +84,9 @@ def _run(args: argparse.Namespace) -> int:
         return int(ExitStatus.CONFIG_ERROR)
     try:
         report = asyncio.run(_serve(cfg, args))
+    except LinkUrlError as err:  # a malformed [link] url or frame_url: the config's fault
+        print(f"zerotilt run: {err}")
+        return int(ExitStatus.CONFIG_ERROR)
     except LinkError as err:
         print(f"zerotilt run: {err}")
         return int(ExitStatus.ERROR)

@@ -65,3 +65,9 @@ def test_a_broken_config_exits_2(tmp_path: Path) -> None:
     bad.write_text("[mission]\nhover_height_m = -1\n", encoding="utf-8")
     assert main(["run", "--config", str(bad)]) == E.CONFIG_ERROR
     assert main(["sim", "--config", str(bad)]) == E.CONFIG_ERROR
+
+
+def test_a_malformed_camera_url_is_a_config_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[link]\nframe_url = "udp:1.2.3.4"\n[logs]\nenabled = false\n', encoding="utf-8")
+    assert main(["run", "--config", str(bad), "--max-time", "1"]) == E.CONFIG_ERROR
