@@ -7,6 +7,7 @@ import dataclasses
 import json
 import logging
 import math
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,10 +82,23 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
             raise ReplayError(str(err)) from err
     if inp.run_info is not None and inp.run_info.config_toml.strip():
         try:
-            return loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)"), "recorded"
+            recorded = loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
+            return _as_flown(recorded, inp.run_info.config_toml), "recorded"
         except ConfigError as err:
             problems.append(f"recorded config does not load with this version ({err}); using defaults")
     return Config(), "defaults"
+
+
+def _as_flown(cfg: Config, recorded_toml: str) -> Config:
+    """A recorded config as it flew: written before ``[mission] auto_engage`` existed, the
+    companion engaged by itself (the key's default since is the pilot engaging)."""
+    try:
+        mission = tomllib.loads(recorded_toml).get("mission", {})
+    except tomllib.TOMLDecodeError:
+        return cfg
+    if isinstance(mission, dict) and "auto_engage" not in mission:
+        return dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, auto_engage=True))
+    return cfg
 
 
 def _recorded_config(inp: ReplayInput, cfg: Config, config_source: str) -> Config | None:
@@ -94,9 +108,10 @@ def _recorded_config(inp: ReplayInput, cfg: Config, config_source: str) -> Confi
     if inp.run_info is None or not inp.run_info.config_toml.strip():
         return None
     try:
-        return loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
+        recorded = loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
     except ConfigError:
         return None
+    return _as_flown(recorded, inp.run_info.config_toml)
 
 
 def _methods(inp: ReplayInput, opts: ReplayOptions) -> tuple[str | None, str | None]:

@@ -42,7 +42,7 @@ def test_unit_is_notify_with_watchdog_restart_and_a_dedicated_user() -> None:
     unit.read_string(UNIT.read_text())
     service = unit["Service"]
     assert service["Type"] == "notify"
-    assert service["Restart"] == "on-failure"
+    assert service["Restart"] == "always"  # also after a clean exit (a USB glitch, a lost link)
     assert int(service["WatchdogSec"]) > 0
     assert service["User"] == "zerotilt"
     assert "dialout" in service["SupplementaryGroups"]
