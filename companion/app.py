@@ -124,13 +124,13 @@ def _budget_time(wall_s: float, cpu_s: float, cfg: Config) -> float:
 
 
 def camera_settings(cfg: Config, clock: Clock) -> CameraSettings:
-    """The camera source settings of ``cfg`` (sizes, timeouts, the frame rate of file sources).
-    ``latency_s`` (device frames' capture = arrival - latency) stays 0 until ``[camera] latency_s``
-    exists in the schema."""
+    """The camera source settings of ``cfg``: sizes, timeouts, ``[camera] latency_s`` (a device
+    frame's capture time = its arrival - latency), the frame rate of file sources."""
     return CameraSettings(
         clock=clock.now_s,
         width_px=cfg.camera.width_px,
         height_px=cfg.camera.height_px,
+        latency_s=cfg.camera.latency_s,
         frame_timeout_s=cfg.mission.frame_timeout_s,
         rate_hz=cfg.vision.frame_rate_hz,
     )

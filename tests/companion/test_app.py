@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import math
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
@@ -127,7 +128,9 @@ async def test_a_controller_exception_holds_position(flight: Flight) -> None:
     await asyncio.sleep(0.4)  # the failed ticks produce no output: the streamer's stale fallback holds
     last = flight.app.streamer.last_sent
     assert last is not None
-    assert last.vel_ned_m_s == (0.0, 0.0, 0.0)
+    vn, ve, vd = last.vel_ned_m_s
+    assert vd == 0.0  # holding: no climb or descent; horizontally only the wind feed-forward
+    assert math.hypot(vn, ve) < 1.0, last
 
 
 @pytest.mark.slow
