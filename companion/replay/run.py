@@ -90,14 +90,20 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
 
 
 def _as_flown(cfg: Config, recorded_toml: str) -> Config:
-    """A recorded config as it flew: written before ``[mission] auto_engage`` existed, the
-    companion engaged by itself (the key's default since is the pilot engaging)."""
+    """A recorded config as it flew, for keys whose default changed since: written before
+    ``[mission] auto_engage`` existed, the companion engaged by itself; before ``[wind]`` was
+    recorded, the wind feed-forward and the yaw into the wind were off."""
     try:
-        mission = tomllib.loads(recorded_toml).get("mission", {})
+        doc = tomllib.loads(recorded_toml)
     except tomllib.TOMLDecodeError:
         return cfg
+    mission, wind = doc.get("mission", {}), doc.get("wind", {})
     if isinstance(mission, dict) and "auto_engage" not in mission:
-        return dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, auto_engage=True))
+        cfg = dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, auto_engage=True))
+    if isinstance(wind, dict):
+        off = {k: False for k in ("feed_forward", "yaw_into_wind") if k not in wind}
+        if off:
+            cfg = dataclasses.replace(cfg, wind=dataclasses.replace(cfg.wind, **off))
     return cfg
 
 
