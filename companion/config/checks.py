@@ -65,14 +65,15 @@ def _pad_tags(cfg: Config, source: str, _method: str) -> list[ConfigError]:
 
 
 def _link(cfg: Config, source: str, _method: str) -> list[ConfigError]:
-    from companion.app import parse_frame_url
+    from companion.io.camera import CameraError, CameraSettings, make_camera_source
     from companion.io.errors import LinkError
     from companion.io.mavlink_link import link_config_problems
 
     out = [_problem(source, line) for line in link_config_problems(cfg.link)]
-    try:
-        parse_frame_url(cfg.link.frame_url)
-    except LinkError as err:
+    settings = CameraSettings(clock=lambda: 0.0, width_px=cfg.camera.width_px, height_px=cfg.camera.height_px)
+    try:  # builds the source only: nothing is opened
+        make_camera_source(cfg.link.frame_url, settings)
+    except (LinkError, CameraError) as err:
         out.append(_problem(source, f"link.frame_url: {err}"))
     return out
 

@@ -82,10 +82,29 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
             raise ReplayError(str(err)) from err
     if inp.run_info is not None and inp.run_info.config_toml.strip():
         try:
-            return _load_recorded(inp), "recorded"
+            recorded = loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
+            return _as_flown(recorded, inp.run_info.config_toml), "recorded"
         except ConfigError as err:
             problems.append(f"recorded config does not load with this version ({err}); using defaults")
     return Config(), "defaults"
+
+
+def _as_flown(cfg: Config, recorded_toml: str) -> Config:
+    """A recorded config as it flew, for keys whose default changed since: written before
+    ``[mission] auto_engage`` existed, the companion engaged by itself; before ``[wind]`` was
+    recorded, the wind feed-forward and the yaw into the wind were off."""
+    try:
+        doc = tomllib.loads(recorded_toml)
+    except tomllib.TOMLDecodeError:
+        return cfg
+    mission, wind = doc.get("mission", {}), doc.get("wind", {})
+    if isinstance(mission, dict) and "auto_engage" not in mission:
+        cfg = dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, auto_engage=True))
+    if isinstance(wind, dict):
+        off = {k: False for k in ("feed_forward", "yaw_into_wind") if k not in wind}
+        if off:
+            cfg = dataclasses.replace(cfg, wind=dataclasses.replace(cfg.wind, **off))
+    return cfg
 
 
 def _recorded_config(inp: ReplayInput, cfg: Config, config_source: str) -> Config | None:
@@ -95,22 +114,10 @@ def _recorded_config(inp: ReplayInput, cfg: Config, config_source: str) -> Confi
     if inp.run_info is None or not inp.run_info.config_toml.strip():
         return None
     try:
-        return _load_recorded(inp)
+        recorded = loads_config(inp.run_info.config_toml, source=f"{inp.path} (recorded config)")
     except ConfigError:
         return None
-
-
-def _load_recorded(inp: ReplayInput) -> Config:
-    """The recorded config as it flew. A log's config is a complete dump, so a section it lacks did
-    not exist in the software that flew it: ``[wind]`` absent means no wind handling (its defaults
-    would turn the feed-forward and the into-wind heading on)."""
-    text = "" if inp.run_info is None else inp.run_info.config_toml
-    cfg = loads_config(text, source=f"{inp.path} (recorded config)")  # raises if not TOML
-    if "wind" in tomllib.loads(text):
-        return cfg
-    return dataclasses.replace(
-        cfg, wind=dataclasses.replace(cfg.wind, feed_forward=False, yaw_into_wind=False)
-    )
+    return _as_flown(recorded, inp.run_info.config_toml)
 
 
 def _methods(inp: ReplayInput, opts: ReplayOptions) -> tuple[str | None, str | None]:

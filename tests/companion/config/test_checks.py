@@ -25,7 +25,7 @@ BAD = {
         [
             "link.url / link.udp_peer: link url 'udp:foo'",
             "link.signing_key_hex / link.signing_key_file: signing key is not hex",
-            "link.frame_url: frame url 'http://x'",
+            "link.frame_url: camera url 'http://x'",
         ],
     ),
     "short_key": (

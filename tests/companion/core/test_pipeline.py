@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import replace
 
@@ -21,7 +22,7 @@ from companion.core.pipeline import (
 from companion.core.records import DeckObservation, UavState
 from companion.core.waves.records import RejectCounts, WaveHealth
 
-CFG = Config()
+CFG = dataclasses.replace(Config(), mission=dataclasses.replace(Config().mission, auto_engage=True))
 
 
 def _uav(t_s: float, pos: tuple[float, float, float] = (0.0, 0.0, -3.0)) -> UavState:
@@ -189,6 +190,45 @@ def test_adopting_a_tick_keeps_what_arrived_meanwhile_and_takes_what_the_tick_ow
     assert merged.control is ticked.control
 
 
+def test_with_the_defaults_a_landed_vehicle_is_never_armed_nor_moved_in_60_simulated_s() -> None:
+    """The core and the request rule against the lockstep SITL sitting on the ground: no setpoint,
+    no arm or mode request, in a minute of simulated time (past the preflight timeout)."""
+    from companion.core.mission.requests import AutopilotView, pending_requests
+    from sitl_sim.autopilot import Px4Mode
+    from sitl_sim.lockstep import LockstepSim
+
+    cfg = Config()
+    assert not cfg.mission.auto_engage
+    sim = LockstepSim(cfg)
+    setup = make_core(cfg)
+    state = init_core(setup, sim.t_s)
+    ticks = 0
+    while sim.t_s < 60.0:
+        sim.step(0.05)
+        for frame in sim.camera_output():
+            state = on_frame(state, frame.t_delivery_s)
+        vehicle = VehicleStatus(
+            t_s=sim.t_s,
+            uav=sim.uav_state(),
+            heartbeat_age_s=0.0,
+            telemetry_age_s=0.0,
+            armed=sim.armed,
+            offboard=sim.mode is Px4Mode.OFFBOARD,
+            landed=Landed.from_mav_landed_state(sim.landed_state),
+            battery_frac=sim.battery().remaining_frac,
+        )
+        state, out = tick(setup, state, vehicle)
+        ticks += 1
+        assert out.setpoint is None, (sim.t_s, state.mission.state)
+        view = AutopilotView(
+            armed=sim.armed, offboard=False, holding=False, landing=False, setpoints_flowing=True
+        )
+        assert pending_requests(out.command, view) == (), (sim.t_s, out.command)
+    assert ticks >= 1199
+    assert state.mission.state is MissionState.STANDBY
+    assert not sim.armed
+
+
 def _leaning_uav(t_s: float, pitch_rad: float, vn: float = 0.0) -> UavState:
     return UavState(
         t_s=t_s,
@@ -205,8 +245,8 @@ def test_the_wind_observer_runs_every_tick_and_acts_only_when_switched_on() -> N
     """Searching (station keeping) while leaning into a wind and sliding downwind: off, the set point
     is the plain climb and keeps the heading; on, it gets a feed-forward against the slide and a
     heading rate towards the wind."""
-    on = Config(wind=replace(CFG.wind, feed_forward=True, yaw_into_wind=True))
-    off = Config(wind=replace(CFG.wind, feed_forward=False, yaw_into_wind=False))
+    on = replace(CFG, wind=replace(CFG.wind, feed_forward=True, yaw_into_wind=True))
+    off = replace(CFG, wind=replace(CFG.wind, feed_forward=False, yaw_into_wind=False))
     outs = {}
     for name, cfg in (("off", off), ("on", on)):
         setup = make_core(cfg)
