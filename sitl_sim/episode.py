@@ -35,6 +35,7 @@ from companion.core.pipeline import (
     TickOutput,
     VehicleStatus,
     apply_identification,
+    fuse_pad_pose,
     identification_window,
     init_core,
     make_core,
@@ -48,11 +49,10 @@ from companion.core.touchdown import landing_gate_s
 from companion.core.vision.detect import TagDetector
 from companion.core.vision.pipeline import TrackState, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
-from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import WavesError
 from companion.io.calibration import camera_model_from_config
 from sitl_sim.autopilot import Px4Mode
-from sitl_sim.camera import CameraFrame
+from sitl_sim.camera import SimFrame
 from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
@@ -133,7 +133,8 @@ class LandingResult:
 
 def episode_config(spec: LandingSpec, cfg: Config) -> Config:
     """The config of one episode: the spec's sea, wind and seed; the drone starting airborne near the
-    pad at about hover height, offset by a seeded random 0.5-1.5 m (what the search/align phases fix)."""
+    pad at about hover height, offset by a seeded random 0.5-1.5 m (what the search/align phases fix);
+    the mission engaging by itself (``mission.auto_engage``)."""
     rng = np.random.default_rng([spec.seed, 0xE915])
     bearing = float(rng.uniform(0.0, 2.0 * math.pi))
     dist_m = float(rng.uniform(0.5, 1.5))
@@ -147,7 +148,9 @@ def episode_config(spec: LandingSpec, cfg: Config) -> Config:
         start_alt_m=cfg.mission.hover_height_m - base[2],
         camera_mode="image" if spec.fidelity == "render" else "pose",
     )
-    return dataclasses.replace(cfg, sim=sim)
+    # a simulated landing flies by itself: no operator to engage it
+    mission = dataclasses.replace(cfg.mission, auto_engage=True)
+    return dataclasses.replace(cfg, sim=sim, mission=mission)
 
 
 class _Episode:
@@ -175,10 +178,12 @@ class _Episode:
             self.track = TrackState()
 
     # -- perception ------------------------------------------------------------------------
-    def _observation(self, frame: CameraFrame) -> DeckObservation | None:
+    def _perceive(self, frame: SimFrame) -> None:
+        """One delivered frame into the core: the true deck pose (numeric) or the camera's pad pose
+        (pose noise, or rendered and detected) through the app's fusion step."""
         if self.spec.fidelity == "numeric":
             pad = self.sim.world.boat.pose(frame.t_capture_s)
-            return DeckObservation(
+            obs = DeckObservation(
                 t_s=frame.t_capture_s,
                 pos_ned_m=pad.pos_ned_m,
                 roll_rad=pad.roll_rad,
@@ -187,22 +192,26 @@ class _Episode:
                 tilt_noise_rad=1e-3,
                 pos_noise_m=1e-3,
             )
+            self.state = on_deck_observation(self.setup, self.state, obs)
+            return
         pose = frame.pose
         cov = None
         if frame.image is not None and self.vision is not None and self.track is not None:
             step = process_frame(frame.image, frame.t_capture_s, self.track, self.vision, self.detector)
             self.track = step.state
             if not isinstance(step.outcome, PoseEstimate):
-                return None
+                return
             pose = step.outcome.pose
             cov = step.outcome.cov_rvec_tvec
         if pose is None:
-            return None
-        uav = interpolate_uav_state(list(self.samples), pose.t_s)
-        if not isinstance(uav, UavState):
-            return None
-        return deck_observation(
-            pose, uav, self.cfg.camera, cov_rvec_tvec=cov, camera_tilt_rad=frame.camera_tilt_rad
+            return
+        self.state, _ = fuse_pad_pose(
+            self.setup,
+            self.state,
+            pose,
+            list(self.samples),
+            cov_rvec_tvec=cov,
+            camera_tilt_rad=frame.camera_tilt_rad,
         )
 
     # -- truth -----------------------------------------------------------------------------
@@ -263,9 +272,7 @@ class _Episode:
             self.samples.append(sim.uav_state())
             for frame in sim.camera_output():
                 self.state = on_frame(self.state, frame.t_delivery_s)
-                obs = self._observation(frame)
-                if obs is not None:
-                    self.state = on_deck_observation(setup, self.state, obs)
+                self._perceive(frame)
             self.state, window = identification_window(setup, self.state, sim.t_s)
             if window is not None:
                 try:

@@ -45,7 +45,7 @@ from companion.io.errors import TransportError
 from companion.io.frame_wire import encode_image, encode_pose
 from companion.io.transports import UdpTransport, UdpUrl
 from sitl_sim.boat import DeckMotionLike
-from sitl_sim.camera import CameraFrame
+from sitl_sim.camera import SimFrame
 from sitl_sim.mavlink_link import Px4MavlinkLink
 from sitl_sim.world import SitlWorld
 
@@ -176,7 +176,7 @@ class RealtimeSitl:
         )
         self._renders: dict[int, asyncio.Future[npt.NDArray[np.uint8]]] = {}
         self._last_submitted_seq = 0
-        self._to_publish: asyncio.Queue[tuple[CameraFrame, asyncio.Future[npt.NDArray[np.uint8]]]] = (
+        self._to_publish: asyncio.Queue[tuple[SimFrame, asyncio.Future[npt.NDArray[np.uint8]]]] = (
             asyncio.Queue()
         )
         self._publisher: asyncio.Task[None] | None = None
@@ -281,7 +281,7 @@ class RealtimeSitl:
                 continue
             self._renders[fr.seq] = loop.run_in_executor(self._render_pool, cam.render, fr.render_job)
 
-    def _publish(self, frames: list[CameraFrame]) -> None:
+    def _publish(self, frames: list[SimFrame]) -> None:
         for fr in frames:
             if fr.pose is not None:
                 self._write(encode_pose(fr.seq, fr.pose))

@@ -4,8 +4,10 @@ The asyncio app (:mod:`companion.app`) and the lockstep landing runner (:mod:`si
 both drive exactly these functions; only where inputs come from and where outputs go differ.
 
 Per camera frame
-    :func:`on_frame` (a frame arrived, pad found or not) and :func:`on_deck_observation` (the pad's
-    world-frame pose from vision) feed the deck-motion estimator and the pad-position filter.
+    :func:`on_frame` (a frame arrived, pad found or not); :func:`fuse_pad_pose` (the pad's pose in
+    the camera, fused with the vehicle's state at the capture instant into a world-frame deck
+    observation) or, with a world-frame observation already, :func:`on_deck_observation` feed the
+    deck-motion estimator and the pad-position filter.
 Every ``fft_interval_s``
     ``setup.estimator.identify_due / begin_identification / identify / apply_identification`` —
     the heavy ``identify`` is pure and thread-safe, so the app runs it in an executor; see
@@ -23,9 +25,11 @@ Nothing here reads a clock, sleeps, or touches a socket; every time is passed in
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+import numpy.typing as npt
 
 from companion.config.model import Config
 from companion.core.control.anchor import plan_anchored_state
@@ -55,7 +59,16 @@ from companion.core.mission.records import (
     Reference,
     Transition,
 )
-from companion.core.records import DeckObservation, DeckPrediction, UavState, VelocitySetpoint
+from companion.core.records import (
+    DeckObservation,
+    DeckPrediction,
+    PadPoseInCamera,
+    RecordError,
+    UavState,
+    VelocitySetpoint,
+)
+from companion.core.vision.errors import VisionError
+from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import (
     IdentifiedModes,
     NotReady,
@@ -69,16 +82,20 @@ from companion.core.waves import make_estimator as make_wave_estimator
 __all__ = [
     "CoreSetup",
     "CoreState",
+    "FusionRejected",
     "PadTrack",
     "TickOutput",
     "VehicleStatus",
     "adopt_tick",
     "apply_identification",
+    "deck_tilt_rad",
+    "fuse_pad_pose",
     "identification_window",
     "init_core",
     "make_core",
     "on_deck_observation",
     "on_frame",
+    "planned_touchdown_tilt_rad",
     "report_compute",
     "tick",
 ]
@@ -160,6 +177,42 @@ def on_deck_observation(setup: CoreSetup, state: CoreState, obs: DeckObservation
     return replace(state, waves=waves, pad=_track_pad(state.pad, obs, setup.cfg.mission.pad_filter_tau_s))
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FusionRejected:
+    """A pad pose that gave no deck observation, and why (the telemetry did not bracket the capture
+    time: the interpolation's reason; or the pose was not usable: the error's class name)."""
+
+    reason: str
+    detail: str = ""
+
+
+def fuse_pad_pose(
+    setup: CoreSetup,
+    state: CoreState,
+    pose: PadPoseInCamera,
+    samples: Sequence[UavState],
+    *,
+    cov_rvec_tvec: npt.NDArray[np.float64] | None = None,
+    camera_tilt_rad: tuple[float, float] | None = None,
+) -> tuple[CoreState, DeckObservation | FusionRejected]:
+    """Pose -> deck observation -> estimator: the vehicle's state at the capture time
+    (interpolated in ``samples``, the telemetry around ``pose.t_s``) turns the pad's pose in the
+    camera into a world-frame :class:`DeckObservation`, which :func:`on_deck_observation` takes in.
+    ``cov_rvec_tvec`` (6, 6): the pose's covariance when vision measured it; ``camera_tilt_rad``:
+    a gimballed camera's platform (roll, pitch) at capture (see :func:`deck_observation`). The state
+    is unchanged when the pose is rejected."""
+    uav = interpolate_uav_state(samples, pose.t_s)
+    if not isinstance(uav, UavState):
+        return state, FusionRejected(reason=uav.reason.value)
+    try:
+        obs = deck_observation(
+            pose, uav, setup.cfg.camera, cov_rvec_tvec=cov_rvec_tvec, camera_tilt_rad=camera_tilt_rad
+        )
+    except (VisionError, RecordError) as err:
+        return state, FusionRejected(reason=type(err).__name__, detail=str(err))
+    return on_deck_observation(setup, state, obs), obs
+
+
 def _track_pad(track: PadTrack | None, obs: DeckObservation, tau_s: float) -> PadTrack:
     if track is None:
         return PadTrack(pos_ned_m=obs.pos_ned_m, vel_ned_m_s=(0.0, 0.0, 0.0), last=obs)
@@ -197,7 +250,8 @@ class VehicleStatus:
     """What the autopilot link (or the lockstep simulator) says about the vehicle at ``t_s``.
 
     Ages are seconds on the companion clock (``math.inf``: never). ``uav`` is the newest telemetry
-    sample (NED). ``battery_frac`` in [0, 1] or None when unknown.
+    sample (NED). ``battery_frac`` in [0, 1] or None when unknown. ``engage_count`` and
+    ``release_count``: the operator's engage and release commands received so far.
     """
 
     t_s: float
@@ -208,6 +262,8 @@ class VehicleStatus:
     offboard: bool
     landed: Landed
     battery_frac: float | None = None
+    engage_count: int = 0
+    release_count: int = 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -363,6 +419,26 @@ def report_compute(setup: CoreSetup, state: CoreState, output: TickOutput, elaps
     return replace(state, mpc_health=MpcHealth.OK, mpc_overruns=0)
 
 
+def planned_touchdown_tilt_rad(state: CoreState, *, contact_m: float = 0.05) -> float | None:
+    """The predicted deck tilt (rad) where the current plan first comes within ``contact_m`` of the
+    pad's filtered height: the touchdown the MPC is planning; None without a plan that reaches it."""
+    plan, pad = state.plan, state.pad
+    if plan is None or pad is None or state.mission.state is not MissionState.LAND:
+        return None
+    reached = np.flatnonzero(plan.pos_ned_m[:, 2] >= pad.pos_ned_m[2] - contact_m)
+    if not reached.size:
+        return None
+    return float(np.sqrt(max(0.0, float(plan.deck_tilt_sq_rad2[reached[0]]))))
+
+
+def deck_tilt_rad(state: CoreState) -> float | None:
+    """The deck's tilt at its last observation, rad: arccos(cos(roll) cos(pitch))."""
+    if state.pad is None:
+        return None
+    last = state.pad.last
+    return math.acos(max(-1.0, min(1.0, math.cos(last.roll_rad) * math.cos(last.pitch_rad))))
+
+
 def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPrediction, str]:
     """The estimator's prediction over the MPC horizon, or — before it is ready — the last
     observed deck pose held constant (enough to track the pad; landing is gated on confidence);
@@ -452,4 +528,6 @@ def _mission_input(
         mpc=state.mpc_health,
         mpc_consecutive_overruns=state.mpc_overruns,
         battery_frac=vehicle.battery_frac,
+        engage_count=vehicle.engage_count,
+        release_count=vehicle.release_count,
     )

@@ -38,6 +38,7 @@ import numpy as np
 from companion.config.loader import dump_toml, load_config
 from companion.config.model import Config
 from companion.core.touchdown import Touchdown, TouchdownSource
+from companion.launch.exit_status import sim_status
 
 __all__ = [
     "LandingReport",
@@ -63,6 +64,7 @@ class SimOptions:
     camera: str | None = None  # pose | image
     max_time_s: float = 170.0
     linger_s: float = 2.0
+    stall_in_land_s: float = 0.0  # fault injection: SIGSTOP the companion this long on entering LAND
     signing: bool = False  # MAVLink 2 signing both ways (see sim_signing_key)
 
 
@@ -86,6 +88,8 @@ class LandingReport:
     mission_state: str
     wall_time_s: float
     detail: str
+    faults: str = ""
+    exit_status: int = 0  # see companion.launch.exit_status
 
     @property
     def safe(self) -> bool:
@@ -108,6 +112,8 @@ class LandingReport:
             "mission_state": self.mission_state,
             "wall_time_s": self.wall_time_s,
             "detail": self.detail,
+            "faults": self.faults,
+            "exit_status": self.exit_status,
         }
 
 
@@ -171,7 +177,8 @@ def sim_configs(cfg: Config, opts: SimOptions) -> tuple[Config, Config]:
     )
     if key_hex and not cfg.link.signing_key_file:
         link = dataclasses.replace(link, signing_key_hex=key_hex)
-    both = dataclasses.replace(cfg, sim=sim, link=link)
+    mission = dataclasses.replace(cfg.mission, auto_engage=True)  # the simulation engages by itself
+    both = dataclasses.replace(cfg, sim=sim, link=link, mission=mission)
     return both, both
 
 
@@ -198,7 +205,13 @@ def merge_report(
     run's start on the companion clock (its log's run information), so the touchdown is told in
     seconds since the run's start, the time base of replay and the log viewers."""
     touches = truth.get("touchdowns", [])
-    app = app or {}
+    report = _merge(touches, truth, app or {}, wall_s, t_start_s)
+    return dataclasses.replace(report, exit_status=int(sim_status(report.outcome, app)))
+
+
+def _merge(
+    touches: list[Any], truth: dict[str, Any], app: dict[str, Any], wall_s: float, t_start_s: float | None
+) -> LandingReport:
     mission_state = str(app.get("mission_state", "unknown"))
     attempts = int(app.get("attempts", 0))
     aborts = int(app.get("aborts", 0))
@@ -252,8 +265,9 @@ def format_report(r: LandingReport) -> str:
         return "-" if v is None else format(v, fmt)
 
     iv, mpc, cpu = r.setpoint_interval_ms, r.mpc_ms, r.mpc_cpu_ms
+    unsafe = "" if r.safe else " (NOT a safe landing)"
     lines = [
-        f"outcome                {r.outcome}{'' if r.safe else '  (NOT a safe landing)'}",
+        f"outcome                {r.outcome}{unsafe}, exit status {r.exit_status}",
         f"deck tilt at touchdown {num(r.tilt_deg, '.2f')} deg"
         + (f"  ({r.touchdown_source})" if r.touchdown_source else ""),
         f"relative vz            {num(r.rel_vz_m_s, '.2f')} m/s",
@@ -267,6 +281,7 @@ def format_report(r: LandingReport) -> str:
         ),
         f"mission                {r.mission_state} ({r.detail})",
         f"wall time              {r.wall_time_s:.1f} s",
+        *([f"faults injected        {r.faults}"] if r.faults else []),
         f"log                    {r.log or '-'}",
     ]
     return "\n".join(lines)
@@ -311,9 +326,13 @@ async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None)
         ]  # fmt: skip
         if opts.method is not None:
             run_args += ["--method", opts.method]
+        stall = opts.stall_in_land_s > 0.0
+        level = "INFO" if stall else "WARNING"  # INFO: the transitions the stall waits for
         companion = await asyncio.create_subprocess_exec(
-            sys.executable, "-m", "companion.cli", "--log-level", "WARNING", "run", *run_args
-        )
+            sys.executable, "-m", "companion.cli", "--log-level", level, "run", *run_args,
+            stderr=asyncio.subprocess.PIPE if stall else None,
+        )  # fmt: skip
+        stall_task = asyncio.create_task(_stall_in_land(companion, opts.stall_in_land_s)) if stall else None
         try:
             code = await _wait_process(companion, opts.max_time_s + 20.0)
             if code is None:
@@ -322,10 +341,35 @@ async def run_sim(cfg: Config, opts: SimOptions, *, workdir: Path | None = None)
         finally:
             await _stop_process(companion, "companion")
             await _stop_process(sitl, "sitl")
+        faults = ""
+        if stall_task is not None:
+            faults = await stall_task
         wall_s = time.monotonic() - t0
         truth, app = _truth_of(truth_json), _report_of(app_json)
         keep_truth_with_log(truth, app)
-        return merge_report(truth, app, wall_s, t_start_s=_run_start_s(app))
+        report = merge_report(truth, app, wall_s, t_start_s=_run_start_s(app))
+        return dataclasses.replace(report, faults=faults)
+
+
+async def _stall_in_land(proc: asyncio.subprocess.Process, stall_s: float) -> str:
+    """Fault injection: read the companion's log (stderr, passing on warnings and errors); on its
+    first entry into LAND stop the whole process (SIGSTOP) for ``stall_s`` of wall time, then let it
+    go on (SIGCONT). What was done, for the report."""
+    done = "no stall: the companion never entered LAND"
+    stream = proc.stderr
+    if stream is None:
+        return done
+    while line_bytes := await stream.readline():
+        line = line_bytes.decode("utf-8", "replace")
+        if " WARNING " in line or " ERROR " in line or " CRITICAL " in line:
+            sys.stderr.write(line)
+        if done.startswith("no stall") and "mission transition" in line and "to=land" in line:
+            proc.send_signal(signal.SIGSTOP)
+            t0 = time.monotonic()
+            await asyncio.sleep(stall_s)
+            proc.send_signal(signal.SIGCONT)
+            done = f"companion stopped (SIGSTOP) {time.monotonic() - t0:.3f} s on entering LAND"
+    return done
 
 
 def _run_start_s(app: dict[str, Any] | None) -> float | None:
