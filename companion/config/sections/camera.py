@@ -12,7 +12,7 @@ axes are the body axes (x forward = image right, y starboard = image down). The 
 +90 deg a level drone over a pad heading its way sees the pad rotated by 180 deg, where the Rodrigues
 vectors of PnP sit at |r| = pi and their conversion from a matrix loses precision. A drone holding
 station in a headwind flies pitched 8-18 deg nose-down, which swings the pad up to 28-47 deg ahead of
-the optical axis low over the deck (render campaign traces, 2026-12-15): the fore-aft axis is where the
+the optical axis low over the deck (measured in render campaign traces): the fore-aft axis is where the
 field of view runs out.
 """
 
