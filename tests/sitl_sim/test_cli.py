@@ -25,6 +25,8 @@ def test_sitl_process_answers_the_peer_whose_heartbeat_it_hears_and_stops_on_sig
             "0",
             "--frame-port",
             "0",
+            "--gcs-port",
+            "0",  # 18570 may be taken by another SITL on this machine
             "--seed",
             "4",
         ],

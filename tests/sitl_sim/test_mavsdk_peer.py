@@ -139,6 +139,7 @@ async def test_mavsdk_arms_flies_offboard_and_sees_the_failsafe() -> None:
             mav.destroy()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(90)
 async def test_mavsdk_on_the_ground_station_link_reads_position_and_home_and_sets_params() -> None:
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
