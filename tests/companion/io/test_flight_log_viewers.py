@@ -11,12 +11,11 @@ from mcap.reader import make_reader
 
 from companion import __version__
 from companion.config import Config, dump_toml
-from companion.config.sections.logs import LogsConfig
+from companion.config.sections.flight_log import FlightLogConfig
 from companion.core.records import DeckObservation, UavState
 from companion.io.flight_log import (
     FlightLogger,
     RunInfo,
-    TextLog,
     Topic,
     epoch_offset_ns_now,
     read_flight_log,
@@ -56,7 +55,7 @@ def test_a_log_starts_at_the_run_and_carries_tf_camera_info_and_the_text_log(tmp
             command="test",
             epoch_offset_ns=epoch_offset_ns_now(t0),
         ),
-        cfg=LogsConfig(),
+        cfg=FlightLogConfig(),
     )
     for k in range(3):
         t = t0 + 0.1 * k
@@ -81,7 +80,8 @@ def test_a_log_starts_at_the_run_and_carries_tf_camera_info_and_the_text_log(tmp
     assert types[Topic.ROSOUT] == "rcl_interfaces/msg/Log"
     assert f"zerotilt.start_unix_ns: '{start_ns}'" in (tmp_path / "run" / "metadata.yaml").read_text()
 
-    lines = read_flight_log(tmp_path / "run").of_type(TextLog)
+    lines = read_flight_log(tmp_path / "run").text_log
+    assert lines[0].message == f"run started: zerotilt {__version__} test"  # /rosout from the start
     (line,) = [t for t in lines if t.name == "companion.test"]
     assert line.level == "warn"
     assert line.message == "deck confidence low confidence=0.4"
@@ -96,7 +96,7 @@ def test_tf_names_the_drone_and_the_deck_frames(tmp_path: Path) -> None:
     logger = FlightLogger(
         tmp_path / "run",
         run_info=RunInfo(software_version="x", config_toml="", command="t"),
-        cfg=LogsConfig(),
+        cfg=FlightLogConfig(),
     )
     logger.log(uav(1.0))
     logger.log(deck(1.0))
@@ -109,3 +109,25 @@ def test_tf_names_the_drone_and_the_deck_frames(tmp_path: Path) -> None:
                 frames.append((tr.header.frame_id, tr.child_frame_id, tr.transform.translation.z))
     # ENU: the drone 3 m up (NED down -3), the deck 0.5 m below the origin
     assert frames == [("map", "base_link", 3.0), ("map", "deck", -0.5)]
+
+
+def test_the_run_information_reads_alone_from_new_old_and_broken_logs(tmp_path: Path) -> None:
+    from companion.io.flight_log import read_run_info
+
+    logger = FlightLogger(
+        tmp_path / "run",
+        run_info=RunInfo(software_version="x", config_toml="", command="t", t_start_s=5.0),
+        cfg=LogsConfig(),
+    )
+    logger.log(uav(6.0))
+    logger.close()
+    info = read_run_info(tmp_path / "run")
+    assert info == read_flight_log(tmp_path / "run").run_info
+    assert info is not None
+    assert info.t_start_s == 5.0
+    old = read_run_info(Path(__file__).parent / "fixtures" / "log-9397723" / "every-kind")
+    assert old is not None
+    assert old.t_start_s is None  # written before the start was recorded
+    (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + b"\x00" * 40)
+    assert read_run_info(tmp_path / "junk.mcap") is None
+    assert read_run_info(tmp_path / "missing") is None
