@@ -9,6 +9,10 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
   paper's "successful below 20 deg" criterion plus the pad. Landings that never touched down
   (``timeout``, ``aborted``) are not failures but are in no ``within_deg`` share either; summary.md
   shows them as "no touchdown";
+* ``unsafe``: pad touchdowns the contact model (:mod:`sitl_sim.contact`) did not call safe: ``tipped``
+  (deck tilt above ``sim.contact_max_tilt_rad``, 18 deg by default, or a relative normal speed above
+  ``sim.contact_max_impact_m_s``) or ``slid``, whatever their tilt: a touchdown at 19 deg is no
+  paper failure but the vehicle tips over. ``failures`` stays the paper's criterion beside it;
 * ``p95_rel_vz_m_s``: 95th percentile of |relative vertical speed| at pad touchdowns;
 * ``gate_to_touchdown_s``: median and p90 time from the landing gate (identification accurate
   enough, drone centred) to a pad touchdown; ``touched_down_within_s[T]``: share of ``n`` that
@@ -45,12 +49,14 @@ __all__ = [
     "FAILURE_TILT_DEG",
     "PAIRED_CRITERIA",
     "TIME_TARGETS_S",
+    "UNSAFE_OUTCOMES",
     "WITHIN_DEG",
     "render_markdown",
     "summarize",
 ]
 
 WITHIN_DEG: tuple[int, ...] = (5, 10, 15, 20)
+UNSAFE_OUTCOMES: frozenset[str] = frozenset({"tipped", "slid"})  # on the pad, beyond the contact limits
 FAILURE_TILT_DEG = 20.0
 TIME_TARGETS_S: tuple[int, ...] = (30, 50)
 
@@ -109,6 +115,7 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
         for r in flown
         if r.outcome == "missed" or (r.on_pad and r.tilt_deg is not None and r.tilt_deg > FAILURE_TILT_DEG)
     )
+    unsafe = sum(1 for r in flown if r.outcome in UNSAFE_OUTCOMES)
     outcomes = Counter(r.outcome for r in records)
 
     def share(count: int) -> float | None:
@@ -131,6 +138,9 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
         "failures": failures,
         "failure_share": share(failures),
         "failure_share_ci": wilson_interval(failures, n),
+        "unsafe": unsafe,
+        "unsafe_share": share(unsafe),
+        "unsafe_share_ci": wilson_interval(unsafe, n),
         "p95_rel_vz_m_s": _percentile(rel_vz, 95.0),
         "gate_to_touchdown_s": {"median": _percentile(gate, 50.0), "p90": _percentile(gate, 90.0)},
         "touched_down_within_s": {k: share(c) for k, c in time_counts.items()},
@@ -249,6 +259,15 @@ def _no_touchdown(cell: dict[str, object]) -> int:
     return int(_float(outcomes["timeout"])) + int(_float(outcomes["aborted"]))
 
 
+def _unsafe(cell: dict[str, object]) -> int:
+    """Unsafe pad touchdowns (tipped or slid); summaries written before the column count them from
+    the outcomes."""
+    if "unsafe" in cell:
+        return int(_float(cell["unsafe"]))
+    outcomes = _as_dict(cell["outcomes"])
+    return sum(int(_float(outcomes.get(o, 0))) for o in UNSAFE_OUTCOMES)
+
+
 def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     within = _as_dict(cell["within_deg"])
     gate = _as_dict(cell["gate_to_touchdown_s"])
@@ -262,6 +281,10 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
         ("median tilt", _num(cell["median_tilt_deg"], "°")),
         ("p80 tilt", _num(cell["p80_tilt_deg"], "°")),
         ("failures", f"{cell['failures']} ({_pct_ci(cell['failure_share'], cell.get('failure_share_ci'))})"),
+        (
+            "unsafe touchdowns (tipped or slid)",
+            f"{_unsafe(cell)} ({_pct_ci(cell.get('unsafe_share'), cell.get('unsafe_share_ci'))})",
+        ),
         ("no touchdown (timeout or given up)", str(_no_touchdown(cell))),
         ("p95 relative vertical speed", _num(cell["p95_rel_vz_m_s"], "m/s", 2)),
         ("gate to touchdown, median", _num(gate["median"], "s")),
@@ -327,9 +350,10 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
     lines += [
         (
             "| scenario | wind | fidelity | method | n | ≤ 5° | ≤ 10° | ≤ 15° | ≤ 20° | median tilt "
-            "| failures | no touchdown | p95 rel. v_z | gate→touchdown median / p90 | aborts/landing |"
+            "| failures | unsafe | no touchdown | p95 rel. v_z | gate→touchdown median / p90 "
+            "| aborts/landing |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cells:
         within = _as_dict(c["within_deg"])
@@ -339,7 +363,7 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
             f"| {c['scenario']} | {_float(c['wind_m_s']):g} m/s | {c['fidelity']} | {c['method']} "
             f"| {c['n']} | "
             + " | ".join(_pct_ci(within[str(x)], within_ci.get(str(x))) for x in WITHIN_DEG)
-            + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} | {_no_touchdown(c)} "
+            + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} | {_unsafe(c)} | {_no_touchdown(c)} "
             f"| {_num(c['p95_rel_vz_m_s'], 'm/s', 2)} "
             f"| {_num(gate['median'], 's')} / {_num(gate['p90'], 's')} "
             f"| {_num(c['aborts_per_landing'], '', 2)} |"

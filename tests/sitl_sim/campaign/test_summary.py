@@ -59,6 +59,7 @@ def test_cell_statistics_by_hand() -> None:
     assert cell["within_deg"] == {"5": 1 / 7, "10": 2 / 7, "15": 3 / 7, "20": 4 / 7}
     assert cell["median_tilt_deg"] == 12.0  # of 2, 7, 12, 18, 25 (pad touchdowns)
     assert cell["failures"] == 2  # 25° and the miss
+    assert cell["unsafe"] == 1  # the tipped touchdown: the miss is off the pad, not an unsafe touchdown
     assert cell["p95_rel_vz_m_s"] == pytest.approx(0.4 + 0.8 * (0.5 - 0.4))  # |vz| of pad touchdowns
     assert cell["gate_to_touchdown_s"] == {"median": 30.0, "p90": pytest.approx(40.0 + 0.6 * 20.0)}
     assert cell["touched_down_within_s"] == {"30": 3 / 7, "50": 4 / 7}
@@ -76,6 +77,23 @@ def test_markdown_puts_the_papers_figures_beside_ours() -> None:
     row = next(line for line in md.splitlines() if line.startswith("| within 15° |"))
     assert row == "| within 15° | 43 % [16-75] | 72 % |"  # 3 of 7, its 95 % Wilson interval
     assert "| failures | 2 (29 % [8-64]) | 3 (of an unstated N) |" in md
+    assert "| unsafe touchdowns (tipped or slid) | 1 (14 % [3-51]) |  |" in md
+
+
+def test_a_tipped_touchdown_below_the_paper_limit_is_unsafe_not_a_failure() -> None:
+    records = [
+        _rec(0, outcome="tipped", tilt=18.5, vz=0.3),
+        _rec(1, outcome="slid", tilt=4.0),
+        _rec(2, tilt=3.0),
+    ]
+    (cell,) = summarize(records)["cells"]  # type: ignore[misc]
+    assert cell["failures"] == 0
+    assert cell["unsafe"] == 2
+    assert cell["unsafe_share"] == pytest.approx(2 / 3)
+    overview = next(
+        line for line in render_markdown(summarize(records)).splitlines() if line.startswith("| harsh")
+    )
+    assert "| 0 | 2 | 0 |" in overview  # failures, unsafe, no touchdown
     numeric = render_markdown(summarize([_rec(1, method="shrinking-horizon", fidelity="numeric", tilt=4.0)]))
     assert "| within 10° | 100 % [21-100] | ≈71 % |" in numeric  # 1 of 1 says little
 
