@@ -54,6 +54,7 @@ from companion.io.calibration import camera_model_from_config
 from sitl_sim.autopilot import Px4Mode
 from sitl_sim.camera import SimFrame
 from sitl_sim.contact import Surface, Touchdown
+from sitl_sim.future import TrueFuture
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import make_deck_motion
 
@@ -166,6 +167,8 @@ class _Episode:
         self.samples: deque[UavState] = deque(maxlen=_TELEMETRY_KEEP)
         self.samples.append(self.sim.uav_state())
         self.truth_future = spec.fidelity == "numeric" or spec.method == "oracle"
+        # the pad's z is the boat's plus the scenario's heave
+        self.future = TrueFuture(deck, self.cfg.sim.boat_pos_ned_m[2])
         self.mpc_ms: list[float] = []
         self.transitions: list[Transition] = []
         self.vision = None
@@ -216,11 +219,7 @@ class _Episode:
 
     # -- truth -----------------------------------------------------------------------------
     def _true_future(self, t_s: float) -> DeckPrediction:
-        c = self.cfg.control
-        times = t_s + c.dt_pred_s * np.arange(self.setup.prediction_n, dtype=np.float64)
-        roll, pitch, z = self.sim.world.boat.deck.sample(times)
-        base_z = self.cfg.sim.boat_pos_ned_m[2]  # the pad's z is the boat's plus the scenario's heave
-        return DeckPrediction(t0_s=t_s, dt_s=c.dt_pred_s, roll_rad=roll, pitch_rad=pitch, z_ned_m=z + base_z)
+        return self.future.prediction(t_s, self.cfg.control.dt_pred_s, self.setup.prediction_n)
 
     # -- the shell's duties: carry out the mission's requests --------------------------------
     def _carry_out(self, out: TickOutput) -> None:

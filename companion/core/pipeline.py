@@ -83,6 +83,7 @@ __all__ = [
     "CoreSetup",
     "CoreState",
     "FusionRejected",
+    "HeaveStats",
     "PadTrack",
     "TickOutput",
     "VehicleStatus",
@@ -98,6 +99,7 @@ __all__ = [
     "planned_touchdown_tilt_rad",
     "report_compute",
     "tick",
+    "update_heave",
 ]
 
 
@@ -128,16 +130,66 @@ def make_core(cfg: Config, *, method: str = "mpc-ne", waves_method: str | None =
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class HeaveStats:
+    """Running statistics of the observed pad height over ~``mission.heave_window_s``.
+
+    Every observation has weight 1 and older weights decay by a = exp(-dt/tau), so the statistics
+    forget on the time scale tau whatever the frame rate, and are unbiased from the first seconds
+    (normalised by the weights' sum ``weight``). ``mean_z_ned_m``: the weighted mean pad z (NED, m);
+    ``std_m``: the weighted standard deviation of the observations about it, the heave's scale
+    (observation noise included: a few cm).
+    """
+
+    mean_z_ned_m: float
+    var_m2: float
+    weight: float
+    first_t_s: float
+    last_t_s: float
+
+    @property
+    def observed_s(self) -> float:
+        """How long the pad height has been observed."""
+        return self.last_t_s - self.first_t_s
+
+    @property
+    def std_m(self) -> float:
+        return math.sqrt(max(self.var_m2, 0.0))
+
+
+def update_heave(stats: HeaveStats | None, z_ned_m: float, t_s: float, tau_s: float) -> HeaveStats:
+    """``stats`` after one more pad height ``z_ned_m``, observed at ``t_s``: West's
+    incremental weighted mean and variance (W' = a W + 1, m' = m + (z - m)/W',
+    v' = (a W v + (z - m)(z - m'))/W')."""
+    if stats is None:
+        return HeaveStats(mean_z_ned_m=z_ned_m, var_m2=0.0, weight=1.0, first_t_s=t_s, last_t_s=t_s)
+    a = math.exp(-max(t_s - stats.last_t_s, 0.0) / tau_s)
+    w_old = a * stats.weight
+    w_new = w_old + 1.0
+    delta = z_ned_m - stats.mean_z_ned_m
+    mean = stats.mean_z_ned_m + delta / w_new
+    var = (w_old * stats.var_m2 + delta * (z_ned_m - mean)) / w_new
+    return HeaveStats(
+        mean_z_ned_m=mean,
+        var_m2=var,
+        weight=w_new,
+        first_t_s=stats.first_t_s,
+        last_t_s=max(t_s, stats.last_t_s),
+    )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class PadTrack:
     """The pad's filtered world position (NED, m) and the time and pose of its last observation.
 
     ``pos_ned_m`` low-pass filters the observed pad centre (heave and noise averaged out) with time
-    constant ``mission.pad_filter_tau_s``; ``vel_ned_m_s`` is its drift rate.
+    constant ``mission.pad_filter_tau_s``; ``vel_ned_m_s`` is its drift rate. ``heave``: the running
+    statistics of the observed pad height (``mission.heave_window_s``), for heave-aware waiting.
     """
 
     pos_ned_m: tuple[float, float, float]
     vel_ned_m_s: tuple[float, float, float]
     last: DeckObservation
+    heave: HeaveStats | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -174,7 +226,8 @@ def on_frame(state: CoreState, t_s: float) -> CoreState:
 def on_deck_observation(setup: CoreSetup, state: CoreState, obs: DeckObservation) -> CoreState:
     """Feed one world-frame deck observation to the estimator and the pad track."""
     waves = setup.estimator.observe(state.waves, obs)
-    return replace(state, waves=waves, pad=_track_pad(state.pad, obs, setup.cfg.mission.pad_filter_tau_s))
+    m = setup.cfg.mission
+    return replace(state, waves=waves, pad=_track_pad(state.pad, obs, m.pad_filter_tau_s, m.heave_window_s))
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -213,18 +266,23 @@ def fuse_pad_pose(
     return on_deck_observation(setup, state, obs), obs
 
 
-def _track_pad(track: PadTrack | None, obs: DeckObservation, tau_s: float) -> PadTrack:
+def _track_pad(track: PadTrack | None, obs: DeckObservation, tau_s: float, heave_tau_s: float) -> PadTrack:
     if track is None:
-        return PadTrack(pos_ned_m=obs.pos_ned_m, vel_ned_m_s=(0.0, 0.0, 0.0), last=obs)
+        heave = update_heave(None, obs.pos_ned_m[2], obs.t_s, heave_tau_s)
+        return PadTrack(pos_ned_m=obs.pos_ned_m, vel_ned_m_s=(0.0, 0.0, 0.0), last=obs, heave=heave)
     dt_s = obs.t_s - track.last.t_s
     if dt_s <= 0.0:
         return track  # out-of-order or duplicate: the estimator counts it, the track ignores it
+    heave = update_heave(track.heave, obs.pos_ned_m[2], obs.t_s, heave_tau_s)
     w = 1.0 - math.exp(-dt_s / tau_s)
     new_pos = tuple(p + w * (o - p) for p, o in zip(track.pos_ned_m, obs.pos_ned_m, strict=True))
     inst_vel = tuple((n - p) / dt_s for n, p in zip(new_pos, track.pos_ned_m, strict=True))
     vel = tuple(v + w * (iv - v) for v, iv in zip(track.vel_ned_m_s, inst_vel, strict=True))
     return PadTrack(
-        pos_ned_m=(new_pos[0], new_pos[1], new_pos[2]), vel_ned_m_s=(vel[0], vel[1], vel[2]), last=obs
+        pos_ned_m=(new_pos[0], new_pos[1], new_pos[2]),
+        vel_ned_m_s=(vel[0], vel[1], vel[2]),
+        last=obs,
+        heave=heave,
     )
 
 
@@ -286,7 +344,7 @@ class TickOutput:
     prediction_source: str = ""
 
 
-def tick(
+def tick(  # noqa: PLR0912  (one branch per reference kind)
     setup: CoreSetup,
     state: CoreState,
     vehicle: VehicleStatus,
@@ -338,6 +396,8 @@ def tick(
         landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
         if landing and not inp.predictor_confident:
             landing = False  # never descend on a prediction the estimator does not trust
+        if not landing:
+            prediction = _without_heave(prediction, state.pad)
         reference = ControlReference(
             pad_pos_ned_m=state.pad.pos_ned_m,
             yaw_rad=_reference_heading(setup, state, vehicle.uav),
@@ -358,6 +418,16 @@ def tick(
         control=control,
         prediction_source=source,
     )
+
+
+def _without_heave(prediction: DeckPrediction, pad: PadTrack) -> DeckPrediction:
+    """``prediction`` with its heave replaced by the mean observed pad height: what a waiting drone
+    holds its height over. Chasing the heave gains nothing while waiting (the waiting height clears
+    its envelope, :func:`companion.core.mission.machine.waiting_height_m`), and a deck heaving at
+    3 m/s cannot be followed within the drone's vertical speed limits."""
+    if pad.heave is None:
+        return prediction
+    return replace(prediction, z_ned_m=np.full(prediction.n, pad.heave.mean_z_ned_m), z_std_m=None)
 
 
 def _reference_heading(setup: CoreSetup, state: CoreState, uav: UavState) -> float:
@@ -500,12 +570,17 @@ def _mission_input(
     t_s = vehicle.t_s
     uav = vehicle.uav
     pad = state.pad
-    height = offset = rel_speed = None
+    height = offset = rel_speed = height_mean = None
+    heave_std = heave_s = 0.0
     pad_age = math.inf
     if pad is not None:
         pad_age = max(0.0, t_s - pad.last.t_s)
+        if pad.heave is not None:
+            heave_std, heave_s = pad.heave.std_m, pad.heave.observed_s
         if uav is not None:
             height = pad.pos_ned_m[2] - uav.pos_ned_m[2]
+            if pad.heave is not None:
+                height_mean = pad.heave.mean_z_ned_m - uav.pos_ned_m[2]
             offset = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
             rel_speed = math.hypot(
                 uav.vel_ned_m_s[0] - pad.vel_ned_m_s[0], uav.vel_ned_m_s[1] - pad.vel_ned_m_s[1]
@@ -530,4 +605,7 @@ def _mission_input(
         battery_frac=vehicle.battery_frac,
         engage_count=vehicle.engage_count,
         release_count=vehicle.release_count,
+        heave_std_m=heave_std,
+        heave_observed_s=heave_s,
+        height_above_deck_mean_m=height_mean,
     )

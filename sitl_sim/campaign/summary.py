@@ -10,9 +10,9 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
   (``timeout``, ``aborted``) are not failures but are in no ``within_deg`` share either; summary.md
   shows them as "no touchdown";
 * ``unsafe``: pad touchdowns the contact model (:mod:`sitl_sim.contact`) did not call safe: ``tipped``
-  (deck tilt above ``sim.contact_max_tilt_rad``, 18 deg by default, or a relative normal speed above
-  ``sim.contact_max_impact_m_s``) or ``slid``, whatever their tilt: a touchdown at 19 deg is no
-  paper failure but the vehicle tips over. ``failures`` stays the paper's criterion beside it;
+  (deck tilt above ``sim.contact_max_tilt_rad``, 20 deg by default, or a relative normal speed above
+  ``sim.contact_max_impact_m_s``, 1.5 m/s) or ``slid``, whatever their tilt: a hard touchdown at
+  5 deg is no paper failure but the vehicle tips over. ``failures`` stays the paper's criterion;
 * ``p95_rel_vz_m_s``: 95th percentile of |relative vertical speed| at pad touchdowns;
 * ``gate_to_touchdown_s``: median and p90 time from the landing gate (identification accurate
   enough, drone centred) to a pad touchdown; ``touched_down_within_s[T]``: share of ``n`` that

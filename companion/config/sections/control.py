@@ -316,6 +316,40 @@ class ControlConfig:
         max=5.0,
         description="Planners: a touchdown time is reachable when the mean descent speed is below this",
     )
+    planner_timing_margin_s: float = param(
+        0.2,
+        unit="s",
+        min=0.0,
+        max=2.0,
+        description="Planners: a touchdown time is scored by the worst deck tilt within this much of it "
+        "either side (the tracking error of the contact time: a harsh deck tilts ~30 deg/s)",
+    )
+    planner_accept_tilt_deg: float = param(
+        2.0,
+        unit="deg",
+        min=0.0,
+        max=30.0,
+        description="Planners: the earliest feasible touchdown whose scored tilt is at most this is taken "
+        "(a long wait over the pad costs drift, gusts and pad losses); when none is, see "
+        "planner_wait_cost_deg_s",
+    )
+    planner_wait_cost_deg_s: float = param(
+        0.02,
+        unit="deg/s",
+        min=0.0,
+        max=10.0,
+        description="Planners: when no touchdown scores within planner_accept_tilt_deg, the one of least "
+        "scored tilt plus this times the wait for it is taken (50 s of waiting weigh as 1 deg at 0.02; "
+        "at 0.1 the oracle landed 67 % within 5 deg against 83 % at 0 on harsh at 12 m/s, tuning seeds)",
+    )
+    planner_contact_deck_speed_max_m_s: float = param(
+        0.8,
+        unit="m/s",
+        min=0.0,
+        max=5.0,
+        description="Planners: a touchdown time is feasible only when the deck's vertical speed then is at "
+        "most this, so the drone meets it within its own vertical speed limits and softly",
+    )
     planner_touchdown_speed_m_s: float = param(
         0.3,
         unit="m/s",

@@ -36,6 +36,48 @@ class MissionConfig:
     hover_height_m: float = param(
         3.0, unit="m", min=0.5, max=30.0, description="Height above the pad to hover while gathering"
     )
+    heave_envelope_sigmas: float = param(
+        3.0,
+        unit="-",
+        min=0.0,
+        max=10.0,
+        description="Heave-aware waiting: the deck's heave envelope is this many standard deviations of "
+        "its observed heave about the filtered pad height (a Gaussian sea's crests pass 3 sigma about "
+        "1 % of the time); every waiting height (hover, the J2-off wait in LAND, the reacquire climb) "
+        "is at least heave_clearance_m above that envelope. 0 = the configured heights alone",
+    )
+    heave_clearance_m: float = param(
+        1.0,
+        unit="m",
+        min=0.0,
+        max=20.0,
+        description="Heave-aware waiting: height of the drone's position reference above the deck's "
+        "heave envelope while it waits (the landing gear's height plus the distance the jerk-limited "
+        "drone needs to react to an unforeseen rise)",
+    )
+    heave_std_prior_m: float = param(
+        1.0,
+        unit="m",
+        min=0.0,
+        max=10.0,
+        description="Heave-aware waiting: the heave standard deviation assumed until heave_settle_s of "
+        "observations have measured it (a few seconds of a 7 s sea show half a wave: a drone 3 m over a "
+        "rough deck was hit in the first seconds, tuning seeds); the larger of the two is used",
+    )
+    heave_settle_s: float = param(
+        10.0,
+        unit="s",
+        min=0.0,
+        max=600.0,
+        description="Heave-aware waiting: observation time after which the measured heave alone counts",
+    )
+    heave_window_s: float = param(
+        30.0,
+        unit="s",
+        min=1.0,
+        max=600.0,
+        description="Time constant of the running heave statistics (several wave groups)",
+    )
     search_alt_max_m: float = param(
         15.0, unit="m", min=1.0, max=100.0, description="Highest altitude to climb to while searching"
     )

@@ -3,23 +3,31 @@
 - **standard** (paper sec. IV): the same tracker with J2 off; once landing is enabled it waits a
   uniform random 0..``standard_delay_max_s`` delay (drawn from the state's seed) and then descends.
 - **shrinking-horizon** (in the spirit of SHMPC, Greer & Sultan 2020): from the predicted deck motion
-  it picks the reachable touchdown time with the lowest predicted tilt within ``planner_horizon_s``,
-  commits to it and plans the descent to arrive then; the MPC tracks the planned descent with a
-  horizon that shrinks onto the touchdown. It chooses again only when the time has passed without
-  contact.
-- **oracle**: the same planner over ``oracle_horizon_s`` of the true future: the best reachable
-  touchdown, the physical limit to report against (the caller must pass the true future).
+  it picks a feasible touchdown time of low predicted tilt within ``planner_horizon_s``
+  (:func:`plan_touchdown`), commits to it and plans the descent to arrive then; the MPC tracks the
+  planned descent with a horizon that shrinks onto the touchdown. It chooses again only when the
+  time has passed without contact.
+- **oracle**: the same planner over ``oracle_horizon_s`` of the true future: the physical limit to
+  report against (the caller must pass the true future).
 
-A touchdown time t* is reachable from height h when h / (t* - t) <= ``planner_descent_speed_m_s``, with
-h the landing gear's height above the deck (the position's height minus ``gear_height_m``): contact
-happens when the gear, not the position reference, meets the deck.
+The descent is planned in the world frame, not relative to the heaving deck: the drone waits at rest
+where it was when it committed and descends at a mean ``planner_descent_speed_m_s`` onto the deck's
+predicted height at the touchdown time, arriving with the deck's vertical speed plus
+``planner_touchdown_speed_m_s`` (the relative speed at contact). A reference that follows a deck
+heaving at 3 m/s (``rough``) asks more than the drone's vertical speed limits allow. Contact is
+the landing gear's (``gear_height_m`` below the position reference), not the reference's.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import maximum_filter1d
 
+from companion.config.sections.control import ControlConfig
 from companion.core.control.records import ControllerState, ControlOutput, ControlReference, HoldReason
 from companion.core.control.tracker import (
     HorizonData,
@@ -36,7 +44,7 @@ from companion.core.control.tracker import (
 )
 from companion.core.records import DeckPrediction, UavState
 
-__all__ = ["best_touchdown_time", "planner_step", "standard_step"]
+__all__ = ["Descent", "plan_touchdown", "planner_step", "standard_step"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,48 +77,135 @@ def standard_step(
     return output_from_plan(setup, state, s0, plan, hz, t_s, cost, 0.0, 0, land_at_s=land_at)
 
 
-def best_touchdown_time(
-    prediction: DeckPrediction, t_s: float, height_m: float, horizon_s: float, descent_speed_m_s: float
-) -> float | None:
-    """The reachable time in [t_s + height/speed, t_s + horizon_s] with the lowest predicted tilt
-    (angle of the deck normal from vertical, arccos(cos roll · cos pitch)), or None when the
-    prediction does not reach that far."""
-    t_min = t_s + max(height_m, 0.0) / descent_speed_m_s
-    t_max = min(t_s + horizon_s, prediction.t_end_s)
-    if t_max < t_min:
-        return None
-    times = prediction.times_s()
-    mask = (times >= t_min) & (times <= t_max)
-    if not mask.any():
-        return float(t_min)
-    cos_tilt = np.cos(prediction.roll_rad[mask]) * np.cos(prediction.pitch_rad[mask])
-    return float(times[mask][int(np.argmax(cos_tilt))])
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Descent:
+    """A planned descent of the position reference (NED z, m): at rest at ``start_z_ned_m`` until
+    ``t_touch_s - duration_s``, then a cubic Hermite onto the landing gear's contact with the deck at
+    ``t_touch_s`` (``end_z_ned_m``, moving at ``end_vz_ned_m_s``: the deck's speed plus the touchdown
+    speed)."""
+
+    t_touch_s: float
+    start_z_ned_m: float
+    end_z_ned_m: float
+    end_vz_ned_m_s: float
+    duration_s: float
+
+    def sample(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The reference's z and vertical speed at ``t_s`` (up to the touchdown; held there after)."""
+        dur = max(self.duration_s, 1e-3)
+        tau = np.clip((t_s - (self.t_touch_s - dur)) / dur, 0.0, 1.0)
+        dz = self.end_z_ned_m - self.start_z_ned_m
+        m1 = self.end_vz_ned_m_s * dur
+        h01 = -2 * tau**3 + 3 * tau**2
+        h11 = tau**3 - tau**2
+        z = self.start_z_ned_m + dz * h01 + m1 * h11
+        vz = (dz * (-6 * tau**2 + 6 * tau) + m1 * (3 * tau**2 - 2 * tau)) / dur
+        return z, vz
 
 
-def _descent_reference(
-    setup: MpcSetup, refs: FloatArray, hz: HorizonData, start_height_m: float, t_touch_s: float
-) -> None:
-    """Overwrite the z reference (in place) with the planned descent onto the deck at ``t_touch_s``.
+def _descent_to(
+    cfg: ControlConfig, t_touch_s: float, start_z: float, deck_z: float, deck_vz: float
+) -> Descent:
+    end_z = deck_z - cfg.gear_height_m
+    return Descent(
+        t_touch_s=t_touch_s,
+        start_z_ned_m=start_z,
+        end_z_ned_m=end_z,
+        end_vz_ned_m_s=deck_vz + cfg.planner_touchdown_speed_m_s,
+        duration_s=max(end_z - start_z, 0.0) / cfg.planner_descent_speed_m_s,
+    )
 
-    Heights here are the landing gear's above the deck. The plan holds ``start_height_m`` until
-    ``t_touch_s - T`` (T = start height / nominal descent speed), then follows a cubic Hermite from
-    (height, rest) to (contact, touchdown speed) over T and keeps sinking at that speed afterwards,
-    down to ``landing_sink_m`` below contact; velocities are relative to the deck's heave.
+
+_CLEARANCE_M = 0.05  # the gear stays at least this far above the deck until the last margin before contact
+
+
+def plan_touchdown(
+    cfg: ControlConfig, prediction: DeckPrediction, t_s: float, start_z_ned_m: float, horizon_s: float
+) -> Descent | None:
+    """The touchdown to commit to at ``t_s`` from rest at ``start_z_ned_m``, or None when none of the
+    prediction's times within ``horizon_s`` is feasible.
+
+    A time t* is feasible when the descent onto the deck at t* (:class:`Descent`: mean speed
+    ``planner_descent_speed_m_s``) can still start (t* - T >= t_s), the deck's vertical speed at t*
+    is within ``planner_contact_deck_speed_max_m_s`` (a drone cannot meet a deck rising at 3 m/s
+    softly), and the gear stays ``_CLEARANCE_M`` above the predicted deck until
+    ``planner_timing_margin_s`` before t* (a rising deck must not meet the descent early). Each time
+    is scored by the worst tilt (arccos(cos roll cos pitch)) within ``planner_timing_margin_s`` of it:
+    the contact time is only tracked to about that. The earliest feasible time scoring at most
+    ``planner_accept_tilt_deg`` wins; when none does, the feasible one of least score (deg) plus
+    ``planner_wait_cost_deg_s`` times its wait.
     """
+    times = prediction.times_s()
+    dt = prediction.dt_s
+    t_max = min(t_s + horizon_s, prediction.t_end_s)
+    tilt = np.arccos(np.clip(np.cos(prediction.roll_rad) * np.cos(prediction.pitch_rad), -1.0, 1.0))
+    half = max(round(cfg.planner_timing_margin_s / dt), 0)
+    score = maximum_filter1d(tilt, size=2 * half + 1, mode="nearest") if half else tilt
+    deck_z = prediction.z_ned_m
+    deck_vz = np.gradient(deck_z, dt) if deck_z.size > 1 else np.zeros_like(deck_z)
+    end_z = deck_z - cfg.gear_height_m
+    start = times - np.maximum(end_z - start_z_ned_m, 0.0) / cfg.planner_descent_speed_m_s
+    cheap = (
+        (times >= t_s)
+        & (times <= t_max)
+        & (start >= t_s - 1e-9)
+        & (np.abs(deck_vz) <= cfg.planner_contact_deck_speed_max_m_s)
+        & (end_z > start_z_ned_m)
+    )
+    idx = np.flatnonzero(cheap)
+    if not idx.size:
+        return None
+    accept = math.radians(cfg.planner_accept_tilt_deg)
+    good = idx[score[idx] <= accept]  # in time order
+    penalised = np.degrees(score[idx]) + cfg.planner_wait_cost_deg_s * (times[idx] - t_s)
+    rest = idx[np.argsort(penalised, kind="stable")]
+    for k in (*good, *rest):
+        descent = _descent_to(cfg, float(times[k]), start_z_ned_m, float(deck_z[k]), float(deck_vz[k]))
+        if _clears_deck(descent, times, deck_z, cfg, half):
+            return descent
+    return None
+
+
+def _clears_deck(
+    descent: Descent, times: FloatArray, deck_z: FloatArray, cfg: ControlConfig, half: int
+) -> bool:
+    """Whether the descent's gear stays above the predicted deck until the margin before contact."""
+    lo = descent.t_touch_s - descent.duration_s
+    hi = descent.t_touch_s - max(half, 1) * (times[1] - times[0] if times.size > 1 else 0.0)
+    sel = (times >= lo) & (times <= hi)
+    if not sel.any():
+        return True
+    z, _ = descent.sample(times[sel])
+    gap = deck_z[sel] - cfg.gear_height_m - z
+    return bool(np.all(gap >= _CLEARANCE_M))
+
+
+def _descent_reference(setup: MpcSetup, refs: FloatArray, hz: HorizonData, descent: Descent) -> None:
+    """Overwrite the z reference (in place) with the committed descent: at rest until it starts, the
+    Hermite onto the deck, then sinking with the deck at ``planner_touchdown_speed_m_s`` relative to
+    it, down to ``landing_sink_m`` below contact."""
     n_p = setup.horizon_steps
     cfg = setup.cfg
-    duration = max(start_height_m, 0.0) / cfg.planner_descent_speed_m_s
-    v_td = cfg.planner_touchdown_speed_m_s
     t = hz.t_s
-    tau = np.clip((t - (t_touch_s - duration)) / max(duration, 1e-3), 0.0, 1.0)
-    m1 = -v_td * duration
-    h = start_height_m * (2 * tau**3 - 3 * tau**2 + 1) + m1 * (tau**3 - tau**2)
-    dh = (start_height_m * (6 * tau**2 - 6 * tau) + m1 * (3 * tau**2 - 2 * tau)) / max(duration, 1e-3)
-    after = t > t_touch_s
-    h = np.where(after, np.maximum(-v_td * (t - t_touch_s), -cfg.landing_sink_m), h)
-    dh = np.where(after, np.where(h > -cfg.landing_sink_m, -v_td, 0.0), dh)
-    refs[Z, :n_p] = hz.deck_z_ned_m - cfg.gear_height_m - h
-    refs[Z, n_p : 2 * n_p] = hz.deck_vz_ned_m_s - dh
+    z, vz = descent.sample(t)
+    after = t > descent.t_touch_s
+    sink = np.minimum(cfg.planner_touchdown_speed_m_s * (t - descent.t_touch_s), cfg.landing_sink_m)
+    contact_z = hz.deck_z_ned_m - cfg.gear_height_m
+    z = np.where(after, contact_z + sink, z)
+    vz = np.where(
+        after,
+        hz.deck_vz_ned_m_s + np.where(sink < cfg.landing_sink_m, cfg.planner_touchdown_speed_m_s, 0.0),
+        vz,
+    )
+    refs[Z, :n_p] = z
+    refs[Z, n_p : 2 * n_p] = vz
+
+
+def _deck_heave_at(prediction: DeckPrediction, t_s: float) -> tuple[float, float]:
+    """The predicted deck z (NED, m) at ``t_s`` and its rate (m/s, a central difference)."""
+    half = 0.5 * prediction.dt_s
+    z = prediction.sample(np.array([t_s - half, t_s, t_s + half]))[2]
+    return float(z[1]), float(z[2] - z[0]) / prediction.dt_s
 
 
 def planner_step(
@@ -131,17 +226,24 @@ def planner_step(
     hz = horizon_data(setup, prediction, t_s)
     s0 = start_states(setup, state, uav, ref, t_s)
     _, u_now = shifted_plan(setup, state, t_s)
-    gear_m = setup.cfg.gear_height_m
-    height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2]) - gear_m
-    touch = state.touchdown_at_s
-    speed = setup.cfg.planner_descent_speed_m_s
-    start_height = ref.height_above_deck_m - gear_m
-    if landing_enabled and (touch is None or (t_s > touch + _MISSED_S and height_m > 0.05)):
-        # commit (or, after a missed touchdown, commit again) to the best reachable time
-        touch = best_touchdown_time(prediction, t_s, max(height_m, start_height), horizon_s, speed)
+    cfg = setup.cfg
+    height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2]) - cfg.gear_height_m
+    touch, start_z = state.touchdown_at_s, state.descent_start_z_ned_m
     refs = references(setup, ref, hz, False, ref.yaw_rad)
-    if landing_enabled and touch is not None:
-        _descent_reference(setup, refs, hz, start_height, touch)
+    if not landing_enabled:
+        touch = start_z = None  # a new landing commits afresh
+    else:
+        if start_z is None or (touch is not None and t_s > touch + _MISSED_S and height_m > 0.05):
+            start_z, touch = float(uav.pos_ned_m[2]), None  # wait here; after a miss, from here again
+        if touch is None:
+            planned = plan_touchdown(cfg, prediction, t_s, start_z, horizon_s)
+            touch = None if planned is None else planned.t_touch_s
+        if touch is None:  # nothing feasible in sight: hold where the landing began
+            refs[Z, : setup.horizon_steps] = start_z
+            refs[Z, setup.horizon_steps : 2 * setup.horizon_steps] = 0.0
+        else:
+            deck_z, deck_vz = _deck_heave_at(prediction, touch)
+            _descent_reference(setup, refs, hz, _descent_to(cfg, touch, start_z, deck_z, deck_vz))
     plan, cost = convex_plan(setup, s0, refs, u_now)
-    changes: dict[str, float | None] = {"touchdown_at_s": touch}
+    changes: dict[str, float | None] = {"touchdown_at_s": touch, "descent_start_z_ned_m": start_z}
     return output_from_plan(setup, state, s0, plan, hz, t_s, cost, 0.0, 0, **changes)

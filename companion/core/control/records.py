@@ -81,6 +81,8 @@ class ControllerState:
     when MPC-NE's J2 was last switched on (for the patience allowance), None while it is off;
     ``z_command``: (2, M_p) the commanded vertical velocity and acceleration of ``plan`` at
     ``plan_t_s`` + m·Δt_pred, m = 1..M_p, when the z model carries the autopilot's lag (else None).
+    ``descent_start_z_ned_m``: the planners' altitude (NED z of the position reference) their
+    committed descent starts from.
     """
 
     plan: FloatArray | None = None
@@ -90,6 +92,7 @@ class ControllerState:
     j2_since_s: float | None = None
     z_command: FloatArray | None = None
     seed: int = 0
+    descent_start_z_ned_m: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -56,6 +56,14 @@ trusted -> GATHER (its landing gate decides). These are the landing gate's own c
 offset tighter), so a descent always needs a trusted predictor and a centred, slow drone over a pad
 in view; a resumed descent is the same attempt (it moves neither ``attempts`` nor ``land_gate_s``).
 
+Heave-aware waiting (:func:`waiting_height_m`): every height the mission waits at — hover height in
+ALIGN and GATHER, the J2-off wait in LAND, the reacquire climb — is raised to at least
+``heave_clearance_m`` above ``heave_envelope_sigmas`` standard deviations of the observed heave,
+measured above the mean deck over ``heave_window_s`` (``MissionInput.heave_std_m`` and
+``height_above_deck_mean_m``); while waiting the controller holds that height over the mean deck
+instead of following the heave (:mod:`companion.core.pipeline`). On a still deck the configured
+heights stand.
+
 With ``reacquire_track_pad`` the climb goes straight up until ``land_wait_height_m`` above the pad
 (a heaving deck must not meet the jerk-limited MPC's first climb), then the MPC tracks the pad's
 last filtered position at hover height with J2 off, so the wind does not carry the drone off the
@@ -83,7 +91,7 @@ from companion.core.mission.records import (
     Transition,
 )
 
-__all__ = ["command_for", "initial_status", "step"]
+__all__ = ["command_for", "initial_status", "step", "waiting_height_m"]
 
 S = MissionState
 _Decision = tuple[MissionState, str] | None
@@ -289,6 +297,28 @@ def _centred(inp: MissionInput, offset_m: float, speed_m_s: float) -> bool:
     )
 
 
+def waiting_height_m(configured_m: float, inp: MissionInput, cfg: MissionConfig) -> float:
+    """A waiting height raised above the deck's heave envelope: at least ``heave_clearance_m`` above
+    ``heave_envelope_sigmas`` standard deviations of the observed heave (the height is above the
+    window's mean pad height). A deck heaving 1.4 m (sigma) rises ~4 m at its crests: a drone waiting
+    3 m above the mean deck is hit before any landing gate, and the drone's vertical speed limits
+    (PX4 MPC_Z_VEL_MAX_UP/DN) do not let it follow a deck moving at 3 m/s. Until ``heave_settle_s``
+    of observations have measured the heave, at least ``heave_std_prior_m`` is assumed."""
+    if cfg.heave_envelope_sigmas <= 0.0:
+        return configured_m
+    std_m = inp.heave_std_m
+    if inp.heave_observed_s < cfg.heave_settle_s:  # not measured yet: assume at least the prior
+        std_m = max(std_m, cfg.heave_std_prior_m)
+    return max(configured_m, cfg.heave_clearance_m + cfg.heave_envelope_sigmas * std_m)
+
+
+def _waiting_height_now(inp: MissionInput) -> float | None:
+    """The height the waiting states hold: above the mean deck, else above the filtered pad."""
+    return (
+        inp.height_above_deck_mean_m if inp.height_above_deck_mean_m is not None else inp.height_above_pad_m
+    )
+
+
 # -- the states -----------------------------------------------------------------------------------
 def _preflight(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
     if not cfg.auto_engage:  # waiting costs nothing: STANDBY once the autopilot is heard
@@ -350,11 +380,11 @@ def _search(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[M
 def _align(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
     if not _pad_seen(inp, cfg.pad_lost_align_s):
         return st, (S.SEARCH, f"pad lost for {inp.pad_obs_age_s:.2f} s while aligning: searching")
-    h = inp.height_above_pad_m
+    h = _waiting_height_now(inp)
     aligned = (
         _centred(inp, cfg.align_offset_m, cfg.align_speed_m_s)
         and h is not None
-        and abs(h - cfg.hover_height_m) <= cfg.align_height_tol_m
+        and abs(h - waiting_height_m(cfg.hover_height_m, inp, cfg)) <= cfg.align_height_tol_m
     )
     st = _with_timer(st, aligned, inp.t_s)
     if aligned and _held_for(st, inp.t_s) >= cfg.align_settle_s:
@@ -403,8 +433,10 @@ def _land(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[Mis
     return st, None
 
 
-def _reacquire_target_alt(st: MissionStatus, cfg: MissionConfig) -> float | None:
-    return None if st.pad_alt_m is None else st.pad_alt_m + cfg.hover_height_m - cfg.align_height_tol_m
+def _reacquire_target_alt(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> float | None:
+    if st.pad_alt_m is None:
+        return None
+    return st.pad_alt_m + waiting_height_m(cfg.hover_height_m, inp, cfg) - cfg.align_height_tol_m
 
 
 def _reacquire(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
@@ -421,7 +453,7 @@ def _reacquire(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tupl
             f"predictor confident (skill {inp.predictor_skill_rad:.3f} rad): resuming the descent"
         )
         return st, (S.LAND, reason)
-    target = _reacquire_target_alt(st, cfg)
+    target = _reacquire_target_alt(st, inp, cfg)
     alt = inp.alt_m
     high_enough = target is None or (alt is not None and alt >= target)
     if high_enough and _pad_seen(inp, cfg.pad_lost_descent_s):
@@ -541,20 +573,29 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
             return _offboard(Reference.STOP, keep_station=True)
         return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, keep_station=True)
     if state in (S.ALIGN, S.GATHER):
-        return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
+        return _offboard(
+            Reference.TRACK_PAD, height_above_pad_m=waiting_height_m(cfg.hover_height_m, inp, cfg)
+        )
     if state is S.LAND:
         if _battery_low(inp, cfg):  # land now: straight onto the pad, no waiting for a level deck
             return _offboard(Reference.LAND_ON_PAD, j2_enabled=False, height_above_pad_m=0.0)
         # the height is what the controller tracks if J2 is switched off below us (the pipeline
         # does so on any tick the predictor is not confident): wait there rather than dive
-        return _offboard(Reference.LAND_ON_PAD, j2_enabled=True, height_above_pad_m=cfg.land_wait_height_m)
+        wait_m = waiting_height_m(cfg.land_wait_height_m, inp, cfg)
+        return _offboard(Reference.LAND_ON_PAD, j2_enabled=True, height_above_pad_m=wait_m)
     if state is S.REACQUIRE:
         h = _height_estimate(status, inp)
         # near the deck straight up first (a heaving deck must not catch the jerk-limited MPC climb),
         # then back over the pad's last known position, up to hover height
-        if cfg.reacquire_track_pad and h is not None and h >= cfg.land_wait_height_m:
-            return _offboard(Reference.TRACK_PAD, height_above_pad_m=cfg.hover_height_m)
-        target = _reacquire_target_alt(status, cfg)
+        if (
+            cfg.reacquire_track_pad
+            and h is not None
+            and h >= waiting_height_m(cfg.land_wait_height_m, inp, cfg)
+        ):
+            return _offboard(
+                Reference.TRACK_PAD, height_above_pad_m=waiting_height_m(cfg.hover_height_m, inp, cfg)
+            )
+        target = _reacquire_target_alt(status, inp, cfg)
         if target is not None and alt is not None and alt >= target:
             return _offboard(Reference.STOP, keep_station=True)
         return _offboard(Reference.CLIMB, climb_rate_m_s=cfg.climb_rate_m_s, keep_station=True)

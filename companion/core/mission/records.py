@@ -135,6 +135,14 @@ def _finite_or_inf_age(name: str, value: float) -> None:
         raise MissionInputError(f"MissionInput.{name} must be >= 0 s (inf for never), got {value!r}")
 
 
+_OPTIONAL_FINITE = (
+    "height_above_pad_m",
+    "pad_offset_horiz_m",
+    "pad_rel_speed_horiz_m_s",
+    "height_above_deck_mean_m",
+)
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
 class MissionInput:
     """Everything one tick of the mission looks at.
@@ -147,7 +155,11 @@ class MissionInput:
     ``mpc_consecutive_overruns`` counts the MPC iterations in a row over budget.
     ``battery_frac`` is the remaining charge in [0, 1] (None: unknown). ``engage_count`` and
     ``release_count`` count the operator's engage and release commands so far (a new one is a
-    count above the status's ``engages_seen``/``releases_seen``).
+    count above the status's ``engages_seen``/``releases_seen``). ``heave_std_m``: the standard
+    deviation of the observed pad height over the last ``mission.heave_window_s`` (0: unknown or a
+    still deck), measured over ``heave_observed_s`` of observations so far;
+    ``height_above_deck_mean_m``: the drone's height above that window's mean pad height (None
+    without one), the height the waiting states hold.
     """
 
     t_s: float
@@ -169,13 +181,30 @@ class MissionInput:
     battery_frac: float | None = None
     engage_count: int = 0
     release_count: int = 0
+    heave_std_m: float = 0.0
+    heave_observed_s: float = 0.0
+    height_above_deck_mean_m: float | None = None
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t_s):
             raise MissionInputError(f"MissionInput.t_s must be finite, got {self.t_s!r}")
         for name in ("heartbeat_age_s", "telemetry_age_s", "frame_age_s", "pad_obs_age_s"):
             _finite_or_inf_age(name, getattr(self, name))
-        for name in ("height_above_pad_m", "pad_offset_horiz_m", "pad_rel_speed_horiz_m_s"):
+        if not (math.isfinite(self.heave_observed_s) and self.heave_observed_s >= 0.0):
+            raise MissionInputError(
+                f"MissionInput.heave_observed_s must be finite and >= 0 s, got {self.heave_observed_s!r}"
+            )
+        if not (math.isfinite(self.heave_std_m) and self.heave_std_m >= 0.0):
+            raise MissionInputError(
+                f"MissionInput.heave_std_m must be finite and >= 0, got {self.heave_std_m!r}"
+            )
+        names = (
+            "height_above_pad_m",
+            "pad_offset_horiz_m",
+            "pad_rel_speed_horiz_m_s",
+            "height_above_deck_mean_m",
+        )
+        for name in names:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
                 raise MissionInputError(f"MissionInput.{name} must be finite or None, got {value!r}")

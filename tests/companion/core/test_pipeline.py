@@ -6,6 +6,8 @@ import dataclasses
 import math
 from dataclasses import replace
 
+import pytest
+
 from companion.config import Config
 from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
 from companion.core.pipeline import (
@@ -18,6 +20,7 @@ from companion.core.pipeline import (
     on_frame,
     report_compute,
     tick,
+    update_heave,
 )
 from companion.core.records import DeckObservation, UavState
 from companion.core.waves.records import RejectCounts, WaveHealth
@@ -265,3 +268,41 @@ def test_the_wind_observer_runs_every_tick_and_acts_only_when_switched_on() -> N
     assert outs["on"].yaw_rate_rad_s < 0.0
     assert outs["on"].vel_ned_m_s[0] > outs["off"].vel_ned_m_s[0] + 0.1  # pushed back upwind
     assert outs["on"].vel_ned_m_s[2] == outs["off"].vel_ned_m_s[2]
+
+
+def test_heave_statistics_measure_a_sinusoidal_heave_and_forget_it() -> None:
+    tau_s = 30.0
+    stats = None
+    for k in range(3000):  # 100 s at 30 Hz of a 2 m heave (std 2/sqrt 2 = 1.41 m) about z = -1 m
+        t = k / 30.0
+        stats = update_heave(stats, -1.0 + 2.0 * math.sin(2 * math.pi * t / 7.0), t, tau_s)
+    assert stats is not None
+    assert math.isclose(stats.std_m, 2.0 / math.sqrt(2.0), rel_tol=0.05), stats
+    assert abs(stats.mean_z_ned_m + 1.0) < 0.1
+    assert stats.observed_s == pytest.approx(2999 / 30.0)
+    for k in range(int(5 * tau_s * 30)):  # the sea calms: five time constants later the heave is forgotten
+        stats = update_heave(stats, -1.0, 100.0 + k / 30.0, tau_s)
+    assert stats.std_m < 0.15
+
+
+def test_the_waiting_drone_holds_its_height_over_the_mean_deck_not_the_heave() -> None:
+    setup = make_core(CFG)
+    state = init_core(setup, 0.0)
+    for k in range(60):  # 2 s of a deck heaving 1 m: the estimator is not ready (held prediction)
+        t = k / 30.0
+        obs = _obs(t, (0.0, 0.0, math.sin(2 * math.pi * t / 4.0)))
+        state = on_deck_observation(setup, on_frame(state, t), obs)
+    assert state.pad is not None
+    assert state.pad.heave is not None
+    m = CFG.mission  # 2 s of observations: the prior heave (1 m) sets the waiting height, 4 m
+    waiting_m = m.heave_clearance_m + m.heave_envelope_sigmas * max(
+        state.pad.heave.std_m, m.heave_std_prior_m
+    )
+    target_z = state.pad.heave.mean_z_ned_m - waiting_m
+    state, out = tick(setup, state, _vehicle(2.0, _uav(2.0, (0.0, 0.0, target_z))))
+    state, out = tick(setup, state, _vehicle(2.05, _uav(2.05, (0.0, 0.0, target_z))))
+    assert state.mission.state is MissionState.ALIGN
+    assert out.prediction is not None
+    assert out.setpoint is not None
+    assert abs(out.setpoint.vel_ned_m_s[2]) < 0.05, "the waiting drone chases the heave"
+    assert out.prediction.z_ned_m.max() - out.prediction.z_ned_m.min() < 1e-12

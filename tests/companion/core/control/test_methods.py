@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from companion.config.sections.control import ControlConfig
-from companion.core.control.baselines import best_touchdown_time
+from companion.core.control.baselines import plan_touchdown
 from companion.core.control.errors import UnknownMethodError
 from companion.core.control.methods import METHOD_NAMES, make_method
 from companion.core.control.records import ControlReference, ControlStatus
@@ -66,14 +68,48 @@ def test_standard_waits_a_seeded_random_delay_then_descends() -> None:
     assert len(delays) == 5
 
 
+def _t_star(pred: DeckPrediction, horizon_s: float, cfg: ControlConfig = CFG) -> float | None:
+    descent = plan_touchdown(cfg, pred, 0.0, -3.0, horizon_s)  # from rest 3 m above the still deck
+    return None if descent is None else descent.t_touch_s
+
+
 def test_planner_picks_the_reachable_time_of_lowest_tilt() -> None:
     pred = _prediction(0.0, 12.0)
-    # from 3 m at 0.8 m/s the earliest reachable time is 3.75 s: the next level instant is 7.5 s
-    t_star = best_touchdown_time(pred, 0.0, 3.0, 12.0, 0.8)
+    # from 3 m (gear 2.8 m above the deck) at 0.8 m/s the earliest reachable time is 3.5 s: the next
+    # level instant is 7.5 s (no time scores within 2 deg over +-0.2 s, so the best one wins)
+    t_star = _t_star(pred, 12.0)
     assert t_star is not None
     assert abs(t_star - 7.5) < 0.02
-    # a planner that only looks 5 s ahead must settle for the least-bad time in [3.75, 5]: 3.75 s
-    t_short = best_touchdown_time(pred, 0.0, 3.0, 5.0, 0.8)
+    # a planner that only looks 5 s ahead must settle for the least-bad time in [3.5, 5]: 3.5 s
+    t_short = _t_star(pred, 5.0)
     assert t_short is not None
-    assert abs(t_short - 3.75) < 0.02
-    assert best_touchdown_time(pred, 0.0, 3.0, 2.0, 0.8) is None
+    assert abs(t_short - 3.5) < 0.02
+    assert _t_star(pred, 2.0) is None
+
+
+def test_planner_takes_the_earliest_acceptable_time_not_the_best() -> None:
+    pred = _prediction(0.0, 25.0)
+    loose = replace(CFG, planner_accept_tilt_deg=3.0)  # 2.2 deg at +-0.2 s of a level instant: accepted
+    t_star = _t_star(pred, 25.0, loose)
+    assert t_star is not None
+    assert 6.5 < t_star < 7.5, f"took {t_star:.2f} s, expected the first acceptable time before 7.5 s"
+
+
+def test_planner_meets_the_deck_only_when_its_heave_is_slow() -> None:
+    times = 0.01 * np.arange(1202)
+    heave = 1.5 * np.sin(2 * np.pi * 0.1 * times)  # 0.94 m/s at its zero crossings, 0 at its extremes
+    pred = DeckPrediction(
+        t0_s=0.0, dt_s=0.01, roll_rad=0.0 * times, pitch_rad=0.0 * times, z_ned_m=heave
+    )  # a level deck: every time scores 0 deg, so only the heave decides
+    descent = plan_touchdown(CFG, pred, 0.0, -4.0, 12.0)
+    assert descent is not None
+    vz = 1.5 * 2 * np.pi * 0.1 * np.cos(2 * np.pi * 0.1 * descent.t_touch_s)
+    assert abs(vz) <= CFG.planner_contact_deck_speed_max_m_s + 0.01
+    z, _ = descent.sample(times[(times >= 0.0) & (times <= descent.t_touch_s - 0.2)])
+    deck = heave[(times >= 0.0) & (times <= descent.t_touch_s - 0.2)]
+    assert np.all(deck - CFG.gear_height_m - z >= 0.05), "the descent meets the rising deck early"
+    end_z, end_vz = descent.sample(np.array([descent.t_touch_s]))
+    assert end_z[0] == pytest.approx(
+        1.5 * np.sin(2 * np.pi * 0.1 * descent.t_touch_s) - CFG.gear_height_m, abs=1e-6
+    )
+    assert end_vz[0] == pytest.approx(vz + CFG.planner_touchdown_speed_m_s, abs=0.01)

@@ -63,6 +63,7 @@ class Flight:
             "predictor_confident": False,
             "mpc": MpcHealth.OK,
             "battery_frac": 0.9,
+            "heave_observed_s": 60.0,  # a still deck, measured
         } | world
 
     def set(self, **changes: Any) -> None:
@@ -658,3 +659,42 @@ def test_auto_engage_keeps_failsafe_final() -> None:
     f.tick()
     f.set(telemetry_age_s=0.02, offboard=False)
     assert f.tick(20).status.state is S.FAILSAFE
+
+
+def test_waiting_heights_clear_the_observed_heave_envelope() -> None:
+    heave_std_m = 1.5  # a rough sea: crests ~4.5 m above the mean deck
+    envelope_m = CFG.heave_clearance_m + CFG.heave_envelope_sigmas * heave_std_m  # 5.5 m
+    f = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, heave_std_m=heave_std_m)
+    f.over_pad(CFG.hover_height_m)
+    out = f.run_until(S.ALIGN, max_s=1.0)
+    assert out.command.height_above_pad_m == pytest.approx(envelope_m)
+    f.tick(int(2 * CFG.align_settle_s / DT))
+    assert f.status.state is S.ALIGN, "aligned at the configured 3 m while the heave asks for 5.5 m"
+    f.over_pad(envelope_m)
+    f.run_until(S.GATHER, max_s=CFG.align_settle_s + 1.0)
+    f.set(predictor_confident=True)
+    out = f.run_until(S.LAND)
+    assert out.command.height_above_pad_m == pytest.approx(envelope_m)  # the J2-off wait, raised too
+    calm = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, heave_std_m=0.05)
+    calm.over_pad(CFG.hover_height_m)
+    unknown = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, heave_std_m=0.05, heave_observed_s=2.0)
+    unknown.over_pad(CFG.hover_height_m)
+    prior_m = CFG.heave_clearance_m + CFG.heave_envelope_sigmas * CFG.heave_std_prior_m
+    assert unknown.run_until(S.ALIGN, max_s=1.0).command.height_above_pad_m == pytest.approx(prior_m)
+    assert (
+        calm.run_until(S.ALIGN, max_s=1.0).command.height_above_pad_m == CFG.hover_height_m
+    )  # as configured
+
+
+def test_the_height_above_the_mean_deck_decides_the_alignment() -> None:
+    f = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, heave_std_m=0.1)
+    f.over_pad(CFG.hover_height_m + 1.5)  # the filtered pad is in a trough...
+    f.set(height_above_deck_mean_m=CFG.hover_height_m)  # ...but over the mean deck the drone is there
+    f.run_until(S.GATHER, max_s=CFG.align_settle_s + 1.0)
+
+
+def test_a_bad_heave_statistic_is_refused() -> None:
+    with pytest.raises(MissionInputError, match="heave_std_m"):
+        MissionInput(t_s=0.0, heartbeat_age_s=0.0, telemetry_age_s=0.0, frame_age_s=0.0, uav=None,
+                     armed=False, offboard=False, landed=Landed.IN_AIR, pad_obs_age_s=0.0,
+                     heave_std_m=math.nan)  # fmt: skip
