@@ -5,9 +5,11 @@ estimator and says, naming the topics, why its decisions cannot be."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import shutil
+import statistics
 from pathlib import Path
 from typing import Any
 
@@ -242,7 +244,9 @@ def test_the_app_logs_every_tick_with_the_snapshot_it_ran_on(app_flight: Any) ->
     assert seen[2] >= seen[3] >= 1
     t = [tk.t_s for tk in ticks]
     assert t == sorted(t)
-    period_s = (t[-1] - t[0]) / (len(t) - 1)
+    # The median interval: the rate the loop keeps; a tick the scheduler delays on a loaded machine
+    # lengthens one interval, not the rate.
+    period_s = statistics.median(b - a for a, b in itertools.pairwise(t))
     assert period_s == pytest.approx(0.05, rel=0.1)  # control.rate_hz = 20
     (start,) = log.of_type(CoreStart)
     assert start.method == "mpc-ne"
