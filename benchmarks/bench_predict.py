@@ -1,12 +1,13 @@
 """`zerotilt bench predict`: deck-motion prediction error, confidence time and compute, per method.
 
 Methods (all measured in the same run, on the same observation streams): the default estimator
-(``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``, and ``limit``: the best linear predictor
-given the true process and the same noise (:mod:`benchmarks.predict_limit`; generated seas only,
-evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``, ``harsh`` (>= 20 seeds),
-``irregular``, ``rough``, ``swell`` with the vision-like stream, ``harsh-imu`` (the IMU-like stream),
-or those of ``--scenarios`` (``trace:FILE`` included). Seeds start at ``--seed-start``: figures
-reported as results use seeds >= 10000, never used for tuning.
+(``waves.method``) and every other registered one (``companion.core.waves.registry.ESTIMATORS``,
+or those of ``--methods``; ``paper-fft-kf`` is the baseline the ratios are taken to), and ``limit``:
+the best linear predictor given the true process and the same noise (:mod:`benchmarks.predict_limit`;
+generated seas only, evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``,
+``harsh`` (>= 20 seeds), ``irregular``, ``rough``, ``swell`` with the vision-like stream,
+``harsh-imu`` (the IMU-like stream), or those of ``--scenarios`` (``trace:FILE`` included). Seeds
+start at ``--seed-start``: figures reported as results use seeds >= 10000, never used for tuning.
 Error: roll and pitch pooled, prediction made at an observation time vs the *truth* at that time
 plus the horizon, sampled every ``--eval-every`` seconds after ``--warmup`` seconds of observation.
 Identification runs synchronously here but is timed on its own (the app runs it in an executor).
@@ -28,6 +29,7 @@ from benchmarks.predict_limit import LimitPredictor
 from companion.config.sections.waves import WavesConfig
 from companion.core.records import DeckPrediction
 from companion.core.waves import make_estimator
+from companion.core.waves.registry import estimator_names
 from sitl_sim.observe import make_observation_model, observe
 from sitl_sim.seas import DeckMotion, make_deck_motion
 
@@ -35,7 +37,6 @@ __all__ = ["register", "run"]
 
 HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
 _Z90 = 1.6448536269514722  # the two-sided 90 % interval of a Gaussian: mean +- 1.645 sigma
-BASELINES: tuple[str, ...] = ("ar-kf", "paper-fft-kf", "ar", "hold")
 
 
 @dataclass
@@ -163,10 +164,17 @@ def run(
     seed_start: int = 0,
     only: tuple[str, ...] = (),
     limit_every_s: float = 1.0,
+    estimators: tuple[str, ...] = (),
 ) -> dict[str, object]:
-    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md)."""
+    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md). ``estimators``:
+    the methods to measure (default: all registered, the configured default first)."""
     cfg = WavesConfig()
-    methods = (cfg.method, *[b for b in BASELINES if b != cfg.method])
+    names = estimators or estimator_names()
+    unknown = [m for m in names if m not in estimator_names()]
+    if unknown:
+        registered = ", ".join(estimator_names())
+        raise ValueError(f"unknown estimators {', '.join(unknown)}; registered: {registered}")
+    methods = tuple(dict.fromkeys(m for m in (cfg.method, *names) if m in names))
     scenarios: tuple[tuple[str, str, str, int], ...] = (
         ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
         ("harsh", "harsh", "vision", harsh_seeds),
@@ -389,6 +397,7 @@ def _main(args: argparse.Namespace) -> int:
         seed_start=args.seed_start,
         only=tuple(x for x in args.scenarios.split(",") if x) if args.scenarios else (),
         limit_every_s=args.limit_every,
+        estimators=tuple(x for x in args.methods.split(",") if x),
     )
     print(_table(out))
     if args.json is not None:
@@ -414,4 +423,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="comma-separated subset (paper-gazebo, harsh, irregular, rough, swell, harsh-imu, trace:FILE)",
     )
     p.add_argument("--limit-every", type=float, default=1.0, help="time between the limit's predictions [s]")
+    p.add_argument(
+        "--methods",
+        default="",
+        help=f"comma-separated estimators (default: all registered: {', '.join(estimator_names())})",
+    )
     p.set_defaults(func=_main)

@@ -11,7 +11,7 @@ from companion.config.checks import load_flight_config
 from companion.config.errors import ConfigError
 from companion.config.loader import dump_toml, load_config
 from companion.config.model import Config
-from companion.config.schema import section_fields
+from companion.config.schema import Tables, section_fields
 
 __all__ = ["TOML_HEADER", "describe", "register"]
 
@@ -65,15 +65,22 @@ def describe(cfg: Config) -> str:
     for section in dataclasses.fields(cfg):
         value = getattr(cfg, section.name)
         lines.append(f"[{section.name}]")
-        lines.extend(_describe_section(value, indent="  "))
+        lines.extend(_describe_section(value, indent="  ", where=section.name))
         lines.append("")
     return "\n".join(lines)
 
 
-def _describe_section(section: Any, indent: str) -> list[str]:
+def _describe_section(section: Any, indent: str, where: str = "") -> list[str]:
     lines: list[str] = []
+    tables: list[str] = []
     for f, _tp, spec in section_fields(type(section)):
         value = getattr(section, f.name)
+        if isinstance(value, Tables):
+            for name, record in value.items:  # after the section's own keys, as in the TOML file
+                doc = (type(record).__doc__ or spec.description).strip().split("\n")[0]
+                tables.append(f"{indent}[{where}.{name}]  # {doc.split(']: ', 1)[-1]}")
+                tables.extend(_describe_section(record, indent + "  "))
+            continue
         if isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
             lines.append(f"{indent}{f.name}:  # {spec.description}")
             for i, item in enumerate(value):
@@ -82,4 +89,4 @@ def _describe_section(section: Any, indent: str) -> list[str]:
             continue
         unit = "" if spec.unit in ("", "-") else f" {spec.unit}"
         lines.append(f"{indent}{f.name} = {value!r}{unit}  # {spec.description}; {spec.range_text()}")
-    return lines
+    return lines + tables

@@ -6,6 +6,10 @@ from a file take the schema's default. No input raises anything but :class:`Conf
 that are not UTF-8, TOML nested too deep to parse, and numbers too large for a float are reported
 like any other problem.
 
+Files and flight logs written before a section was reorganised still load: the section's migration
+(``MIGRATIONS``, a pure function of the old table) moves the old keys to their new place first, and
+the loader logs which keys moved.
+
 This is the schema check only; the checks that need several sections, other parsers or the
 file system (URLs, keys, the pad layout, the logs directory, the calibration file) are
 :func:`companion.config.checks.config_problems`.
@@ -15,11 +19,12 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import logging
 import math
 import reprlib
 import tomllib
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +38,8 @@ from companion.config.errors import (
     UnknownKeyError,
 )
 from companion.config.model import Config
-from companion.config.schema import ParamSpec, is_section, section_fields, tuple_item_type
+from companion.config.schema import ParamSpec, Tables, is_section, section_fields, tuple_item_type
+from companion.config.sections.waves import Migration, migrate_waves
 
 __all__ = [
     "config_from_mapping",
@@ -44,6 +50,11 @@ __all__ = [
     "raise_problems",
     "short_repr",
 ]
+
+_LOG = logging.getLogger(__name__)
+
+MIGRATIONS: Mapping[str, Callable[[Mapping[str, Any]], Migration]] = {"waves": migrate_waves}
+"""Section name -> the pure function that moves its old keys to where they live now."""
 
 _TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
 
@@ -91,6 +102,7 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "<mapping>") -
     problems: list[ConfigError] = []
     sections: dict[str, Any] = {}
     root_fields = {f.name: f for f in dataclasses.fields(Config)}
+    data = _migrate(data, source, problems)
     for name, value in data.items():
         if name not in root_fields:
             problems.append(
@@ -109,12 +121,35 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "<mapping>") -
     return Config(**sections)
 
 
+def _migrate(data: Mapping[str, Any], source: str, problems: list[ConfigError]) -> Mapping[str, Any]:
+    """``data`` with each section's old keys moved (see :data:`MIGRATIONS`); a key given in both its
+    old and its new place is a problem."""
+    out = dict(data)
+    for name, migrate in MIGRATIONS.items():
+        section = out.get(name)
+        if not isinstance(section, Mapping):
+            continue
+        moved = migrate(section)
+        out[name] = moved.section
+        problems.extend(ConfigRangeError(f"{source}: {clash}") for clash in moved.clashes)
+        if moved.moved:
+            _LOG.warning(
+                "%s: old keys moved to their tables (`zerotilt config show --toml FILE` writes the new "
+                "layout): %s",
+                source,
+                ", ".join(moved.moved),
+            )
+    return out
+
+
 def config_to_mapping(cfg: Any) -> dict[str, Any]:
     """The config (or a section) as plain TOML-ready data; the inverse of :func:`config_from_mapping`."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(cfg):
         value = getattr(cfg, f.name)
-        if dataclasses.is_dataclass(value):
+        if isinstance(value, Tables):
+            out.update((name, config_to_mapping(record)) for name, record in value.items)
+        elif dataclasses.is_dataclass(value):
             out[f.name] = config_to_mapping(value)
         elif isinstance(value, tuple):
             out[f.name] = [config_to_mapping(v) if dataclasses.is_dataclass(v) else v for v in value]
@@ -150,9 +185,25 @@ def _section_type(name: str) -> type[Any]:
 def _build_section(
     cls: type[Any], data: Mapping[str, Any], where: str, source: str, problems: list[ConfigError]
 ) -> Any:
-    fields = {f.name: (tp, spec) for f, tp, spec in section_fields(cls)}
+    fields = {f.name: (tp, spec) for f, tp, spec in section_fields(cls) if spec.tables is None}
+    plugin = next(((f.name, spec.tables) for f, _, spec in section_fields(cls) if spec.tables), None)
+    table_types = dict(plugin[1]()) if plugin is not None else {}
+    tables: dict[str, Any] = {}
     kwargs: dict[str, Any] = {}
     for key, raw in data.items():
+        if key in table_types:
+            if not isinstance(raw, Mapping):
+                got = short_repr(raw)
+                problems.append(ConfigTypeError(f"{source}: [{where}.{key}] must be a table, got {got}"))
+                continue
+            tables[key] = _build_section(table_types[key], raw, f"{where}.{key}", source, problems)
+            continue
+        if key not in fields and isinstance(raw, Mapping) and table_types:
+            tables_text = ", ".join(f"[{where}.{t}]" for t in table_types)
+            problems.append(
+                UnknownKeyError(f"{source}: unknown table [{where}.{_name(key)}]; known: {tables_text}")
+            )
+            continue
         if key not in fields:
             problems.append(
                 UnknownKeyError(
@@ -165,6 +216,10 @@ def _build_section(
         value = _coerce(tp, spec, raw, key=f"{where}.{key}", source=source, problems=problems)
         if value is not _INVALID:
             kwargs[key] = value
+    if plugin is not None:
+        kwargs[plugin[0]] = Tables(
+            tuple((n, tables[n] if n in tables else t()) for n, t in table_types.items())
+        )
     try:
         return cls(**kwargs)
     except (TypeError, ValueError, ArithmeticError) as err:  # a __post_init__ cross-field check
@@ -225,7 +280,8 @@ def _scalar(tp: Any, spec: ParamSpec, raw: Any, *, key: str, source: str, proble
             )
         )
         return _INVALID
-    if spec.choices is not None and raw not in spec.choices and not _prefix_choice(spec.choices, raw):
+    choices = spec.allowed()
+    if choices is not None and raw not in choices and not _prefix_choice(choices, raw):
         problems.append(ConfigRangeError(f"{source}: {key} = {short_repr(raw)} must be {spec.range_text()}"))
         return _INVALID
     if isinstance(raw, (int, float)) and not isinstance(raw, bool):

@@ -20,6 +20,7 @@ from companion.core.control.methods import METHOD_NAMES
 from companion.core.pipeline import make_core
 from companion.core.touchdown import Touchdown, landing_gate_s, touchdown_from_estimator
 from companion.core.waves import ESTIMATOR_METHODS, WavesError, make_estimator
+from companion.core.waves.methods.lsq_kf import LsqKfConfig
 from companion.io.flight_log import IdentificationStarted, core_code_digest
 from companion.io.flight_log.sim_truth import read_sim_touchdown
 from companion.replay.analysis import (
@@ -92,11 +93,19 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
 def _as_flown(cfg: Config, recorded_toml: str) -> Config:
     """A recorded config as it flew, for keys whose default changed since: written before
     ``[mission] auto_engage`` existed, the companion engaged by itself; before ``[wind]`` was
-    recorded, the wind feed-forward and the yaw into the wind were off."""
+    recorded, the wind feed-forward and the yaw into the wind were off; before lsq-kf's
+    ``fallback`` existed, it fell back on the AR of the observations (``ar``)."""
     try:
         doc = tomllib.loads(recorded_toml)
     except tomllib.TOMLDecodeError:
         return cfg
+    waves = doc.get("waves", {})
+    if isinstance(waves, dict):
+        lsq = waves.get("lsq-kf", {})
+        if "lsq_fallback" not in waves and not (isinstance(lsq, dict) and "fallback" in lsq):
+            table = dataclasses.replace(cfg.waves.methods.get(LsqKfConfig), fallback="ar")
+            methods = cfg.waves.methods.with_record(table)
+            cfg = dataclasses.replace(cfg, waves=dataclasses.replace(cfg.waves, methods=methods))
     mission, wind = doc.get("mission", {}), doc.get("wind", {})
     if isinstance(mission, dict) and "auto_engage" not in mission:
         cfg = dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, auto_engage=True))

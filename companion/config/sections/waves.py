@@ -1,14 +1,36 @@
-"""[waves]: deck-motion identification, Kalman observer and prediction (paper sec. III-A)."""
+"""[waves]: the deck-motion estimator's shared parameters, and one sub-table per method.
+
+The method (``method``) and the sub-tables (``[waves.lsq-kf]``, ``[waves.ar-kf]``, ...) come from the
+estimator registry, :data:`companion.core.waves.registry.ESTIMATORS`: a method's own parameters are
+declared in its module. What every method shares (the identification window and cadence, the band,
+the amplitude gate, the online skill and the confidence thresholds) stays here.
+
+:func:`migrate_waves` moves the flat keys of files and flight logs written before the sub-tables
+(``lsq_process_noise``, ``kalman_r``, ``ar_kf_order``, ...) to their tables.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
-from companion.config.schema import param
+from companion.config.schema import Tables, param, plugin_tables
 
-__all__ = ["WAVE_METHODS", "WavesConfig"]
+__all__ = ["FLAT_KEYS", "Migration", "WavesConfig", "migrate_waves", "wave_methods"]
 
-WAVE_METHODS: tuple[str, ...] = ("lsq-kf", "paper-fft-kf", "ar", "hold", "ar-kf")
+
+def wave_methods() -> tuple[str, ...]:
+    """The registered deck estimators' names (read from the registry when asked)."""
+    from companion.core.waves.registry import estimator_names
+
+    return estimator_names()
+
+
+def _method_tables() -> Mapping[str, type[Any]]:
+    from companion.core.waves.registry import config_tables
+
+    return config_tables()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -16,7 +38,7 @@ class WavesConfig:
     method: str = param(
         "lsq-kf",
         unit="-",
-        choices=WAVE_METHODS,
+        choices=wave_methods,
         description="Deck-motion estimator: lsq-kf (least squares on real timestamps + Kalman), "
         "paper-fft-kf (the paper's FFT + Kalman baseline), ar (AR(p) least squares), hold (last value), "
         "ar-kf (AR model of the signal in a Kalman filter, for continuous spectra; predicts its std)",
@@ -30,15 +52,6 @@ class WavesConfig:
         min=0.0,
         max=1.0,
         description="Modes below this fraction of the largest mode are discarded (A_gate, eq. 2)",
-    )
-    kalman_r: float = param(
-        0.05, unit="rad", min=1e-6, max=10.0, description="Kalman observation noise R (eq. 10)"
-    )
-    kalman_q: float = param(
-        0.01, unit="-", min=0.0, max=10.0, description="Process-noise gain lambda of Q_I (eq. 9)"
-    )
-    kalman_p0: float = param(
-        10.0, unit="-", min=1e-6, max=1e6, description="Initial covariance of a newly identified mode"
     )
     window_s: float = param(
         120.0,
@@ -56,87 +69,6 @@ class WavesConfig:
     )
     max_freq_hz: float = param(
         1.0, unit="Hz", min=0.05, max=10.0, description="Highest mode frequency considered"
-    )
-    fft_accuracy_threshold_hz: float = param(
-        0.01,
-        unit="Hz",
-        min=1e-4,
-        max=1.0,
-        description="FFT accuracy (frequency resolution 1/window) the paper gates landing on; "
-        "required for confidence by paper-fft-kf only",
-    )
-    lsq_process_noise: float = param(
-        1e-5,
-        unit="rad^2/s",
-        min=0.0,
-        max=1.0,
-        description="lsq-kf: continuous process noise of each mode's displacement (velocity gets omega^2 x)",
-    )
-    lsq_offset_noise: float = param(
-        1e-5, unit="rad^2/s", min=0.0, max=1.0, description="lsq-kf: random-walk noise of the per-axis offset"
-    )
-    lsq_heave_noise_scale: float = param(
-        4.0,
-        unit="m^2/rad^2",
-        min=0.0,
-        max=1e4,
-        description="lsq-kf: heave process noise = this x the angle process noise",
-    )
-    lsq_p0_scale: float = param(
-        1.0,
-        unit="-",
-        min=1e-3,
-        max=1e6,
-        description="lsq-kf: a new mode's initial covariance = this x its least-squares variance",
-    )
-    lsq_match_tolerance_hz: float = param(
-        0.004,
-        unit="Hz",
-        min=1e-5,
-        max=0.1,
-        description="lsq-kf: a re-identified mode within this of an existing one keeps its state",
-    )
-    lsq_cluster_factor: float = param(
-        1.5,
-        unit="-",
-        min=0.0,
-        max=10.0,
-        description="lsq-kf: a surviving mode within this x (1/window) of a new or vanished mode is "
-        "re-initialised from the identification (0 = never)",
-    )
-    lsq_decimate_hz: float = param(
-        5.0,
-        unit="Hz",
-        min=2.0,
-        max=200.0,
-        description="lsq-kf: identification thins the window to about this rate (bin means, real times)",
-    )
-    ar_order: int = param(
-        48,
-        unit="-",
-        min=1,
-        max=200,
-        description="ar and lsq-kf's AR parts: autoregression order p (best of 12/24/48 measured)",
-    )
-    ar_dt_s: float = param(
-        0.1, unit="s", min=0.005, max=1.0, description="ar: sample time of the resampled AR grid"
-    )
-    lsq_fallback: str = param(
-        "ar-kf",
-        unit="-",
-        choices=("ar-kf", "ar"),
-        description="lsq-kf: the forecast an axis switches to when its modes predict worse (online "
-        "skill): ar-kf (the signal model in a Kalman filter) or ar (AR of the raw observations)",
-    )
-    ar_kf_order: int = param(
-        32, unit="-", min=2, max=200, description="ar-kf: autoregression order p of the signal model"
-    )
-    ar_kf_dt_s: float = param(
-        0.25,
-        unit="s",
-        min=0.02,
-        max=1.0,
-        description="ar-kf: grid step of the signal model (memory = order x step)",
     )
     skill_interval_s: float = param(
         0.1,
@@ -175,3 +107,62 @@ class WavesConfig:
     stale_after_s: float = param(
         1.0, unit="s", min=0.05, max=60.0, description="No observation for this long: not confident"
     )
+    methods: Tables = plugin_tables(  # noqa: RUF009 - a dataclasses.field with a default_factory
+        _method_tables, description="Each estimator's own parameters, one table [waves.<method>] each"
+    )
+
+
+FLAT_KEYS: Mapping[str, tuple[tuple[str, str], ...]] = {
+    "kalman_r": (("paper-fft-kf", "r"),),
+    "kalman_q": (("paper-fft-kf", "q"),),
+    "kalman_p0": (("paper-fft-kf", "p0"), ("lsq-kf", "p0")),
+    "fft_accuracy_threshold_hz": (("paper-fft-kf", "fft_accuracy_threshold_hz"),),
+    "lsq_process_noise": (("lsq-kf", "process_noise"),),
+    "lsq_offset_noise": (("lsq-kf", "offset_noise"),),
+    "lsq_heave_noise_scale": (("lsq-kf", "heave_noise_scale"),),
+    "lsq_p0_scale": (("lsq-kf", "p0_scale"),),
+    "lsq_match_tolerance_hz": (("lsq-kf", "match_tolerance_hz"),),
+    "lsq_cluster_factor": (("lsq-kf", "cluster_factor"),),
+    "lsq_decimate_hz": (("lsq-kf", "decimate_hz"),),
+    "lsq_fallback": (("lsq-kf", "fallback"),),
+    "ar_order": (("ar", "order"),),
+    "ar_dt_s": (("ar", "dt_s"),),
+    "ar_kf_order": (("ar-kf", "order"),),
+    "ar_kf_dt_s": (("ar-kf", "dt_s"),),
+}
+"""A flat ``[waves]`` key of the old layout -> the (table, key) places it moved to (``kalman_p0`` was
+shared by the two Kalman methods, so it moves to both)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Migration:
+    """A ``[waves]`` table in the current layout, the moves made (``waves.kalman_r ->
+    waves.paper-fft-kf.r``) and the keys given both in the old and the new place."""
+
+    section: dict[str, Any]
+    moved: tuple[str, ...] = ()
+    clashes: tuple[str, ...] = ()
+
+
+def migrate_waves(section: Mapping[str, Any]) -> Migration:
+    """Move the old flat keys of a ``[waves]`` table (:data:`FLAT_KEYS`) into their sub-tables.
+
+    Pure: ``section`` is not modified. A sub-table that is not a table is left for the loader to
+    report; a value given in both places is a clash (the new place's value is kept)."""
+    out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in section.items()}
+    moved: list[str] = []
+    clashes: list[str] = []
+    for old, places in FLAT_KEYS.items():
+        if old not in out:
+            continue
+        value = out.pop(old)
+        for table, key in places:
+            sub = out.setdefault(table, {})
+            if not isinstance(sub, dict):
+                continue
+            if key in sub:
+                clashes.append(f"waves.{old} is the old name of waves.{table}.{key}: give only the latter")
+                continue
+            sub[key] = value
+            moved.append(f"waves.{old} -> waves.{table}.{key}")
+    return Migration(section=out, moved=tuple(moved), clashes=tuple(clashes))

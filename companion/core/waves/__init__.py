@@ -3,6 +3,10 @@
 Public API: :func:`make_estimator` returns a :class:`WaveEstimator` whose ``init``, ``observe``,
 ``identify_due``, ``begin_identification``, ``identify`` (heavy, thread-safe), ``apply_identification``,
 ``predict`` and ``health`` are pure functions of an immutable :class:`WavesState`.
+
+The methods behind it are :class:`DeckEstimator` plugins, one module each under
+``companion.core.waves.methods``, listed by name in :data:`ESTIMATORS`
+(:mod:`companion.core.waves.registry`), each with its own config table ``[waves.<name>]``.
 """
 
 from companion.core.waves.errors import UnknownMethodError, WavesError, WindowError
@@ -13,6 +17,7 @@ from companion.core.waves.estimator import (
     WavesState,
     make_estimator,
 )
+from companion.core.waves.protocol import DeckEstimator, EstimatorEntry
 from companion.core.waves.records import (
     AxisModes,
     IdentifiedModes,
@@ -21,11 +26,15 @@ from companion.core.waves.records import (
     RejectCounts,
     WaveHealth,
 )
+from companion.core.waves.registry import ESTIMATORS
 
 __all__ = [
+    "ESTIMATORS",
     "ESTIMATOR_METHODS",
     "SKILL_HORIZONS_S",
     "AxisModes",
+    "DeckEstimator",
+    "EstimatorEntry",
     "IdentifiedModes",
     "NotReady",
     "ObservationWindow",

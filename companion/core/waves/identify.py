@@ -185,10 +185,9 @@ def sine_fit(
 
 
 def _spectrum_peaks(
-    t_s: FloatArray, y: FloatArray, cfg: WavesConfig, *, pad: int = 8
+    t_s: FloatArray, y: FloatArray, cfg: WavesConfig, fs: float, *, pad: int = 8
 ) -> tuple[FloatArray, FloatArray]:
-    """Peak frequencies and amplitudes of a Hann-windowed, zero-padded FFT of a resampled copy."""
-    fs = cfg.lsq_decimate_hz
+    """Peak frequencies and amplitudes of a Hann-windowed, zero-padded FFT of a copy resampled at ``fs``."""
     n = max(int((t_s[-1] - t_s[0]) * fs), 8)
     tu = t_s[0] + np.arange(n) / fs
     yu = np.interp(tu, t_s, y)
@@ -248,14 +247,21 @@ def _residual(t_s: FloatArray, y: FloatArray, fit: _Fit) -> FloatArray:
 
 
 def _grow(
-    t_s: FloatArray, y: FloatArray, fit: _Fit, cfg: WavesConfig, f_min: float, merge_hz: float, rounds: int
+    t_s: FloatArray,
+    y: FloatArray,
+    fit: _Fit,
+    cfg: WavesConfig,
+    f_min: float,
+    merge_hz: float,
+    rounds: int,
+    fs: float,
 ) -> _Fit:
     """Search the residual's spectrum for modes the fit lacks, add them and refit jointly."""
     for _round in range(rounds):
         room = cfg.max_modes_per_axis - fit[0].size
         if room <= 0:
             break
-        pf, pa = _spectrum_peaks(t_s, _residual(t_s, y, fit), cfg)
+        pf, pa = _spectrum_peaks(t_s, _residual(t_s, y, fit), cfg, fs)
         keep = pf >= f_min
         pf, pa = pf[keep], pa[keep]
         if pf.size == 0:
@@ -282,6 +288,7 @@ def _lsq_axis(
     t_s: FloatArray,
     y: FloatArray,
     cfg: WavesConfig,
+    fs: float,
     t_ref_s: float,
     prior: AxisModes | None,
     prior_rms: float,
@@ -292,10 +299,10 @@ def _lsq_axis(
     fits: list[_Fit] = []
     if prior is not None and prior.n:
         warm = _prune(t_s, y, sine_fit(t_s, y, prior.freq_hz, iterations=4), cfg, f_min, merge_hz)
-        fits.append(_grow(t_s, y, warm, cfg, f_min, merge_hz, rounds=1))
+        fits.append(_grow(t_s, y, warm, cfg, f_min, merge_hz, rounds=1, fs=fs))
     # A cold start too when there is no prior or the warm fit looks worse than the noise suggests.
     if not fits or fits[0][5] > 1.5 * max(_noise_floor(t_s, y), prior_rms):
-        fits.append(_grow(t_s, y, sine_fit(t_s, y, np.zeros(0)), cfg, f_min, merge_hz, rounds=3))
+        fits.append(_grow(t_s, y, sine_fit(t_s, y, np.zeros(0)), cfg, f_min, merge_hz, rounds=3, fs=fs))
     fit = _in_band(t_s, y, min(fits, key=lambda ft: _score(ft, t_s.size)), cfg, f_min)
     f, a, b, c, var, rms = fit
     amp = np.hypot(a, b)
@@ -342,12 +349,10 @@ def ar_gain(coeffs: FloatArray, n_steps: int) -> FloatArray:
     return np.ascontiguousarray(series.reshape(k, p, n_steps).transpose(0, 2, 1))
 
 
-def _residual_ar(t_s: FloatArray, resid: FloatArray, cfg: WavesConfig) -> FloatArray:
+def _residual_ar(t_s: FloatArray, resid: FloatArray, p: int, dt: float) -> FloatArray:
     """AR(p) of a fit's residual on the raw samples (what the modes miss: a continuous spectrum),
     resampled exactly as ``predict`` resamples its history; zeros unless it beats predicting zero
     by 20 % at every horizon the skill is judged on (0.25, 0.5 and 1 s)."""
-    p = cfg.ar_order
-    dt = cfg.ar_dt_s
     n = int((t_s[-1] - t_s[0]) / dt) + 1
     if n < 3 * p + 2:
         return np.zeros(p)
@@ -374,11 +379,15 @@ def _modes_at(ax: AxisModes, t_s: FloatArray, t_ref_s: float) -> FloatArray:
     return np.asarray(ax.offset + np.sin(ph) @ ax.amplitude, dtype=np.float64)
 
 
-def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
+def identify_lsq(
+    window: ObservationWindow, cfg: WavesConfig, *, decimate_hz: float, ar_order: int, ar_dt_s: float
+) -> IdentifiedModes:
     """Least-squares identification of roll, pitch and heave on the real timestamps (see module doc),
-    plus an AR(p) model of each axis' residual, kept only where it predicts the residual."""
+    the window thinned to about ``decimate_hz`` (bin means), plus an AR(``ar_order``) on a grid of
+    ``ar_dt_s`` of each axis' residual, kept only where it predicts the residual, and the same AR of
+    the observations (:func:`identify_ar`)."""
     _check(window, cfg)
-    tb, yb = _bin_means(window.t_s, window.values, 1.0 / cfg.lsq_decimate_hz)
+    tb, yb = _bin_means(window.t_s, window.values, 1.0 / decimate_hz)
     if tb.size < 8:
         raise WindowError(f"identification needs >= 8 bins, got {tb.size}")
     t_ref = float(window.t_s[-1])
@@ -388,6 +397,7 @@ def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes
             tb,
             yb[j],
             cfg,
+            decimate_hz,
             t_ref,
             prior.axes[j] if prior else None,
             prior.residual_rms[j] if prior else 0.0,
@@ -396,11 +406,13 @@ def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes
     ]
     ar = np.stack(
         [
-            _residual_ar(window.t_s, window.values[j] - _modes_at(results[j][0], window.t_s, t_ref), cfg)
+            _residual_ar(
+                window.t_s, window.values[j] - _modes_at(results[j][0], window.t_s, t_ref), ar_order, ar_dt_s
+            )
             for j in range(3)
         ]
     )
-    raw = identify_ar(window, cfg)
+    raw = identify_ar(window, cfg, order=ar_order, dt_s=ar_dt_s)
     return IdentifiedModes(
         method="lsq-kf",
         t_ref_s=t_ref,
@@ -420,14 +432,15 @@ def identify_lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes
 # ----------------------------------------------------------------------------------------------
 
 
-def identify_ar(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
-    """AR(p) least squares per axis on the window resampled to ``ar_dt_s`` (``y_k = sum a_i y_{k-i}``)."""
+def identify_ar(window: ObservationWindow, cfg: WavesConfig, *, order: int, dt_s: float) -> IdentifiedModes:
+    """AR(p = ``order``) least squares per axis on the window resampled to ``dt_s``
+    (``y_k = sum a_i y_{k-i}``)."""
     _check(window, cfg)
-    p = cfg.ar_order
-    n = int(window.duration_s / cfg.ar_dt_s) + 1
+    p = order
+    n = int(window.duration_s / dt_s) + 1
     if n < 2 * p + 2:
         raise WindowError(f"AR({p}) needs >= {2 * p + 2} resampled points, got {n}")
-    tu = window.t_s[-1] - cfg.ar_dt_s * np.arange(n)[::-1]
+    tu = window.t_s[-1] - dt_s * np.arange(n)[::-1]
     coeffs = np.zeros((3, p))
     means = np.zeros(3)
     for j in range(3):

@@ -104,7 +104,7 @@ def test_the_ar_kf_method_predicts_with_std_and_is_not_ready_before_it_knows() -
 
 def test_lsq_kf_falls_back_on_the_signal_model_on_a_continuous_sea() -> None:
     est, state, _, t_end = _run("lsq-kf", "rough", 4, 60.0)
-    assert state.arkf is not None
+    assert state.method_state.signal.filt is not None, "the ar-kf fallback runs"
     assert state.choice[0] == 1, f"choice {state.choice}"
     assert state.choice[1] == 1, f"choice {state.choice}"
     pred = est.predict(state, t_end, 0.05, 20)

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from companion.config.loader import loads_config
-from companion.config.sections.waves import WAVE_METHODS, WavesConfig
+from companion.config.sections.waves import WavesConfig, wave_methods
 from companion.core.records import DeckObservation, DeckPrediction
 from companion.core.waves import ESTIMATOR_METHODS, NotReady, UnknownMethodError, make_estimator
 from companion.core.waves.estimator import WaveEstimator, WavesState
+from companion.core.waves.methods.paper_fft_kf import PaperFftKfConfig
 from companion.core.waves.samples import SampleLog
 
 
@@ -55,8 +56,8 @@ def _feed(est: WaveEstimator, state: WavesState, t: np.ndarray, noise: float = 0
 
 
 def test_every_configured_method_is_registered_and_unknown_is_an_error() -> None:
-    assert set(ESTIMATOR_METHODS) == set(WAVE_METHODS)
-    for m in WAVE_METHODS:
+    assert set(ESTIMATOR_METHODS) == set(wave_methods())
+    for m in wave_methods():
         assert make_estimator(WavesConfig(), m).method == m
     with pytest.raises(UnknownMethodError, match="kalman9000"):
         make_estimator(WavesConfig(), "kalman9000")
@@ -96,7 +97,7 @@ def test_clean_deck_is_predicted_and_confidence_is_reached(method: str) -> None:
         # 60 s of data is a 0.0167 Hz FFT accuracy: the paper's gate (0.01 Hz) is not met yet.
         assert not h.confident
         assert 1 / 60 <= h.fft_accuracy_hz <= 1 / 50, "resolution of the last (<= 60 s) window"
-        assert h.fft_accuracy_hz > WavesConfig().fft_accuracy_threshold_hz
+        assert h.fft_accuracy_hz > PaperFftKfConfig().fft_accuracy_threshold_hz
         assert h.n_modes[0] >= 2
         assert h.n_modes[2] == 0
 
@@ -126,7 +127,8 @@ def test_bad_samples_are_rejected_counted_and_never_reach_the_filter() -> None:
 
 @pytest.mark.parametrize("method", ["lsq-kf", "paper-fft-kf", "ar", "hold"])
 def test_long_gap_drops_confidence_and_it_recovers(method: str) -> None:
-    cfg = dataclasses.replace(WavesConfig(), fft_accuracy_threshold_hz=0.05)
+    paper = PaperFftKfConfig(fft_accuracy_threshold_hz=0.05)
+    cfg = dataclasses.replace(WavesConfig(), methods=WavesConfig().methods.with_record(paper))
     est = make_estimator(cfg, method)
     state = _feed(est, est.init(), _times(0.0, 50.0))
     # The stream stops for 30 s: predictions stay finite, confidence drops.
@@ -154,8 +156,9 @@ def test_identification_runs_on_a_snapshot_while_observations_continue() -> None
     for k in range(later.size):
         state = est.observe(state, _obs(float(later[k]), r[k], p[k], z[k]))
     state = est.apply_identification(state, est.identify(window))
-    assert state.filt is not None
-    assert state.filt.t_s == state.log.last_t_s
+    filt = state.method_state.modal.filt
+    assert filt is not None
+    assert filt.t_s == state.log.last_t_s
     pred = est.predict(state, state.log.last_t_s, 0.1, 11)
     assert isinstance(pred, DeckPrediction)
     rr, _, _ = _deck(pred.times_s())

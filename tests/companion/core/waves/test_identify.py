@@ -11,7 +11,19 @@ import pytest
 from companion.config.sections.waves import WavesConfig
 from companion.core.waves.errors import WindowError
 from companion.core.waves.identify import identify_ar, identify_fft, identify_lsq
-from companion.core.waves.records import AxisModes, ObservationWindow
+from companion.core.waves.methods.ar import ArConfig
+from companion.core.waves.methods.lsq_kf import LsqKfConfig
+from companion.core.waves.records import AxisModes, IdentifiedModes, ObservationWindow
+
+_AR = ArConfig()
+
+
+def _lsq(window: ObservationWindow, cfg: WavesConfig) -> IdentifiedModes:
+    """lsq-kf's identification with its default table and [waves.ar]."""
+    return identify_lsq(
+        window, cfg, decimate_hz=LsqKfConfig().decimate_hz, ar_order=_AR.order, ar_dt_s=_AR.dt_s
+    )
+
 
 FREQS = np.array([0.083, 0.121, 0.19])
 AMPS = np.array([0.30, 0.12, 0.05])
@@ -56,7 +68,7 @@ def _check_modes(ax: AxisModes, t_ref: float, scale: float = 1.0) -> None:
 
 def test_lsq_recovers_clean_modes_on_uneven_noisy_samples() -> None:
     t = _uneven(90.0, 1)
-    modes = identify_lsq(_window(t, noise=0.0115), WavesConfig())
+    modes = _lsq(_window(t, noise=0.0115), WavesConfig())
     _check_modes(modes.axes[0], float(t[-1]))
     _check_modes(modes.axes[1], float(t[-1]), 0.5)
     # Tight, not just within the tolerance: least squares on real timestamps is near the CRLB.
@@ -67,9 +79,9 @@ def test_lsq_recovers_clean_modes_on_uneven_noisy_samples() -> None:
 def test_uneven_sampling_does_not_bias_lsq() -> None:
     cfg = WavesConfig()
     t_even = np.arange(0.0, 90.0, 1 / 30)
-    even = identify_lsq(_window(t_even), cfg).axes[0]
+    even = _lsq(_window(t_even), cfg).axes[0]
     t_un = _uneven(90.0, 2)
-    uneven = identify_lsq(_window(t_un), cfg).axes[0]
+    uneven = _lsq(_window(t_un), cfg).axes[0]
     for f in FREQS:
         i, j = _match(even, f), _match(uneven, f)
         assert abs(even.freq_hz[i] - uneven.freq_hz[j]) < 2e-4
@@ -81,7 +93,7 @@ def test_lsq_separates_modes_closer_than_the_fft_resolution() -> None:
     t = _uneven(60.0, 3)
     y = 0.2 * np.sin(2 * np.pi * 0.15 * t) + 0.12 * np.sin(2 * np.pi * 0.16 * t + 1.0)
     w = ObservationWindow(t_s=t, values=np.stack([y, y, y]), noise=(0.0, 0.0, 0.0))
-    ax = identify_lsq(w, WavesConfig()).axes[0]
+    ax = _lsq(w, WavesConfig()).axes[0]
     for f, a in ((0.15, 0.2), (0.16, 0.12)):
         i = _match(ax, f)
         assert abs(ax.freq_hz[i] - f) < 0.002, f"{ax.freq_hz} vs {f}"
@@ -112,12 +124,12 @@ def test_paper_fft_recovers_bin_centred_modes_and_gates_small_ones() -> None:
 
 def test_ar_fits_a_sinusoid_and_rejects_a_short_window() -> None:
     t = np.arange(0.0, 30.0, 1 / 30)
-    modes = identify_ar(_window(t), WavesConfig())
+    modes = identify_ar(_window(t), WavesConfig(), order=_AR.order, dt_s=_AR.dt_s)
     assert modes.ar_coeffs is not None
-    assert modes.ar_coeffs.shape == (3, WavesConfig().ar_order)
+    assert modes.ar_coeffs.shape == (3, _AR.order)
     short = _window(np.arange(0.0, 0.1, 1 / 30))
     with pytest.raises(WindowError, match="samples"):
-        identify_lsq(short, WavesConfig())
+        _lsq(short, WavesConfig())
 
 
 def test_no_mode_below_the_windows_resolution_on_a_recorded_window() -> None:
@@ -127,7 +139,7 @@ def test_no_mode_below_the_windows_resolution_on_a_recorded_window() -> None:
     data = np.load(Path(__file__).parent / "data" / "low_frequency_window.npz")
     t_s, values = data["t_s"], data["values"]
     cfg = WavesConfig()
-    out = identify_lsq(ObservationWindow(t_s=t_s, values=values, noise=(0.02, 0.02, 0.05)), cfg)
+    out = _lsq(ObservationWindow(t_s=t_s, values=values, noise=(0.02, 0.02, 0.05)), cfg)
     f_min = max(cfg.min_freq_hz, 0.5 / float(t_s[-1] - t_s[0]))
     for axis in out.axes:
         assert np.all(axis.freq_hz >= f_min), f"modes at {axis.freq_hz} Hz, band starts at {f_min:.4f} Hz"
