@@ -2,11 +2,11 @@
 
 Methods (all measured in the same run, on the same observation streams): the default estimator
 (``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``, and ``limit``: the best linear predictor
-given the true process and the same noise (:mod:`benchmarks.predict_limit`; generated seas only,
-evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``, ``harsh`` (>= 20 seeds),
-``irregular``, ``rough``, ``swell`` with the vision-like stream, ``harsh-imu`` (the IMU-like stream),
-or those of ``--scenarios`` (``trace:FILE`` included). Seeds start at ``--seed-start``: figures
-reported as results use seeds >= 10000, never used for tuning.
+given the true process and the same noise, heave included (:mod:`benchmarks.predict_limit`;
+generated seas only, evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``,
+``harsh`` (>= 20 seeds), ``irregular``, ``rough``, ``swell`` with the vision-like stream,
+``harsh-imu`` (the IMU-like stream), or those of ``--scenarios`` (``trace:FILE`` included). Seeds
+start at ``--seed-start``: figures reported as results use seeds >= 10000, never used for tuning.
 Error: roll and pitch pooled, prediction made at an observation time vs the *truth* at that time
 plus the horizon, sampled every ``--eval-every`` seconds after ``--warmup`` seconds of observation.
 Identification runs synchronously here but is timed on its own (the app runs it in an executor).
@@ -122,13 +122,21 @@ def _run_limit(
         return False
     model = make_observation_model(stream_name)
     stream = observe(motion, model, t_start_s=0.0, duration_s=duration_s, seed=seed)
+    # Heave informs roll and pitch only when it shares their wave components (the spectral seas).
+    coherent = any(
+        ax.n == motion.heave.n and bool(np.array_equal(ax.freq_hz, motion.heave.freq_hz))
+        for ax in (motion.roll, motion.pitch)
+    )
     lim = LimitPredictor(
         roll=motion.roll,
         pitch=motion.pitch,
         noise_var_rad2=model.angle_sigma_rad**2,
+        heave=motion.heave if coherent else None,
+        heave_noise_var_m2=model.heave_noise_m**2,
         max_horizon_s=max(HORIZONS_S),
     )
-    y = np.vstack([stream.roll_rad, stream.pitch_rad])
+    rows = [stream.roll_rad, stream.pitch_rad]
+    y = np.vstack([*rows, stream.z_ned_m - motion.z_mean_ned_m] if coherent else rows)
     h = np.array(HORIZONS_S)
     next_eval = float(stream.t_s[0]) + warmup_s
     for t in stream.t_s:

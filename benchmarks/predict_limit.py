@@ -12,6 +12,13 @@ observations and the observation model's true noise variance. For sums of a few 
 "known model" predictor (phases and amplitudes learned from the window); for spectra, the Wiener
 predictor from the true autocovariance.
 
+Heave is observed too, and on a spectral sea it is driven by the same wave components as roll and
+pitch (and measured with a far better signal-to-noise ratio: 0.02 m of noise on about 1.4 m of
+heave), so a method that reads heave can predict roll and pitch better than any predictor of roll
+and pitch alone. The limit therefore conditions on heave as well when it is given (``heave``):
+on ``rough`` (seeds 100-101) that lowers it from 0.0181 / 0.0331 to 0.0165 / 0.0295 rad at
+0.5 / 1.0 s; without it a multichannel estimator could beat the "limit".
+
 The observations used are those of the last ``window_s`` at full rate for the last ``dense_s`` and
 thinned to ``thin_hz`` before: a finite-memory predictor, so the figure is an upper bound of the
 infinite-memory limit (``bench predict --limit-window`` shows how much a longer memory would give).
@@ -51,11 +58,14 @@ def _cross_table(a: SineModes, b: SineModes, taus: FloatArray, same: bool) -> Fl
 
 @dataclass(frozen=True, kw_only=True)
 class LimitPredictor:
-    """The Wiener predictor of roll and pitch (jointly) for one deck, see the module docstring."""
+    """The Wiener predictor of roll and pitch for one deck from its roll, pitch and (when ``heave``
+    is given) heave observations, jointly; see the module docstring."""
 
     roll: SineModes
     pitch: SineModes
     noise_var_rad2: float
+    heave: SineModes | None = None
+    heave_noise_var_m2: float = 0.0
     window_s: float = 30.0
     dense_s: float = 6.0
     thin_hz: float = 6.0
@@ -65,20 +75,28 @@ class LimitPredictor:
         span = self.window_s + self.max_horizon_s + 1.0
         n = math.ceil(span / _TABLE_DT_S)
         taus = _TABLE_DT_S * np.arange(-n, n + 1, dtype=np.float64)
-        same = self.roll.n == self.pitch.n and bool(np.array_equal(self.roll.freq_hz, self.pitch.freq_hz))
-        tables = {
-            (0, 0): _cross_table(self.roll, self.roll, taus, True),
-            (1, 1): _cross_table(self.pitch, self.pitch, taus, True),
-            (0, 1): _cross_table(self.roll, self.pitch, taus, same),
-        }
+        axes = self._axes
+        tables: dict[tuple[int, int], FloatArray] = {}
+        for a in range(len(axes)):
+            for b in range(a, len(axes)):
+                # Components are shared exactly when the axes list the same frequencies.
+                same = a == b or (
+                    axes[a].n == axes[b].n and bool(np.array_equal(axes[a].freq_hz, axes[b].freq_hz))
+                )
+                tables[(a, b)] = _cross_table(axes[a], axes[b], taus, same)
         object.__setattr__(self, "_taus0", float(taus[0]))
         object.__setattr__(self, "_tables", tables)
+
+    @property
+    def _axes(self) -> tuple[SineModes, ...]:
+        """The observed axes: roll, pitch and, when given, heave."""
+        return (self.roll, self.pitch) if self.heave is None else (self.roll, self.pitch, self.heave)
 
     def _cov(self, a: int, b: int, tau: FloatArray) -> FloatArray:
         tables: dict[tuple[int, int], FloatArray] = object.__getattribute__(self, "_tables")
         t0: float = object.__getattribute__(self, "_taus0")
-        if a == 1 and b == 0:  # C_ba(tau) = C_ab(-tau)
-            return self._cov(0, 1, -tau)
+        if a > b:  # C_ba(tau) = C_ab(-tau)
+            return self._cov(b, a, -tau)
         table = tables[(a, b)]
         u = (tau - t0) / _TABLE_DT_S
         i = np.clip(u.astype(np.intp), 0, table.size - 2)
@@ -102,18 +120,24 @@ class LimitPredictor:
         self, t_obs_s: FloatArray, y_rad: FloatArray, t0_s: float, horizons_s: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         """Mean (2, H) and standard deviation (2, H) of roll and pitch at ``t0_s + horizons_s``
-        given the observations ``y_rad`` (2, n) at ``t_obs_s`` (n,) up to ``t0_s``."""
+        given the observations ``y_rad`` at ``t_obs_s`` (n,) up to ``t0_s``: roll and pitch (2, n),
+        and heave (3, n) when the predictor has ``heave``."""
+        m = len(self._axes)
+        if y_rad.shape[0] != m:
+            raise ValueError(f"the limit needs {m} observed axes, got shape {y_rad.shape}")
         idx = self.select(t_obs_s, t0_s)
         t = t_obs_s[idx]
-        y = np.concatenate([y_rad[0, idx], y_rad[1, idx]])
+        y = np.concatenate([y_rad[a, idx] for a in range(m)])
         dt = t[:, None] - t[None, :]
         n = t.size
-        K = np.empty((2 * n, 2 * n))
-        K[:n, :n] = self._cov(0, 0, dt)
-        K[n:, n:] = self._cov(1, 1, dt)
-        K[:n, n:] = self._cov(0, 1, dt)
-        K[n:, :n] = K[:n, n:].T
-        K[np.diag_indices(2 * n)] += self.noise_var_rad2
+        K = np.empty((m * n, m * n))
+        for a in range(m):
+            for b in range(a, m):
+                block = self._cov(a, b, dt)
+                K[a * n : (a + 1) * n, b * n : (b + 1) * n] = block
+                K[b * n : (b + 1) * n, a * n : (a + 1) * n] = block.T
+        noise = (self.noise_var_rad2, self.noise_var_rad2, self.heave_noise_var_m2)[:m]
+        K[np.diag_indices(m * n)] += np.repeat(np.asarray(noise, dtype=np.float64), n)
         fac = cho_factor(K, lower=True, check_finite=False)
         alpha = cho_solve(fac, y, check_finite=False)
         h = np.asarray(horizons_s, dtype=np.float64)
@@ -121,7 +145,7 @@ class LimitPredictor:
         mean = np.empty((2, h.size))
         std = np.empty((2, h.size))
         for a in (0, 1):
-            k = np.concatenate([self._cov(a, 0, tau), self._cov(a, 1, tau)], axis=1)  # (H, 2n)
+            k = np.concatenate([self._cov(a, b, tau) for b in range(m)], axis=1)  # (H, m n)
             mean[a] = k @ alpha
             v = cho_solve(fac, k.T, check_finite=False)
             prior = float(self._cov(a, a, np.zeros(1))[0])
