@@ -40,6 +40,7 @@ from dataclasses import replace
 from typing import Any
 
 from companion.config.model import Config
+from companion.config.sections.camera import CameraConfig
 from companion.core.clock import Clock
 from companion.core.mission.records import Landed, MissionState, MpcHealth
 from companion.core.pipeline import (
@@ -85,10 +86,11 @@ from companion.io.request_reconciler import RequestReconciler
 from companion.io.run_report import AppReport, RunCounters, percentiles
 from companion.io.sd_notify import SdNotifier
 from companion.io.setpoint_streamer import SetpointStreamer
+from companion.io.telemetry import TelemetryBuffer
 from companion.io.transports import Transport, make_transport
 from companion.io.workers import worker_pool
 
-__all__ = ["AppReport", "CompanionApp", "camera_settings"]
+__all__ = ["NO_GIMBAL_ATTITUDE", "AppReport", "CompanionApp", "camera_settings", "camera_tilt_at_capture"]
 
 _log = logging.getLogger(__name__)
 
@@ -121,6 +123,23 @@ def _budget_time(wall_s: float, cpu_s: float, cfg: Config) -> float:
     if wall_s > _WALL_OVERRUN_FACTOR * cfg.control.budget_s:
         return wall_s
     return cpu_s
+
+
+NO_GIMBAL_ATTITUDE = "no_gimbal_attitude"
+
+
+def camera_tilt_at_capture(
+    cam: CameraConfig, telemetry: TelemetryBuffer, t_s: float
+) -> tuple[float, float] | str | None:
+    """The camera's (roll, pitch) to fuse a frame captured at ``t_s`` (companion clock) with: None
+    for a camera fixed to the body (the drone's attitude is used); with ``camera.mount = "gimbal"``
+    the platform's tilt from the gimbal's reports around ``t_s``, or :data:`NO_GIMBAL_ATTITUDE`
+    when there is none (the frame is rejected: fusing it with the drone's tilt would put the deck
+    off by that tilt)."""
+    if cam.mount != "gimbal":
+        return None
+    tilt = telemetry.gimbal_tilt_at(t_s, cam.gimbal_max_gap_s)
+    return NO_GIMBAL_ATTITUDE if tilt is None else tilt
 
 
 def camera_settings(cfg: Config, clock: Clock) -> CameraSettings:
@@ -334,8 +353,17 @@ class CompanionApp:
         latest = tel.latest_state()
         if latest is not None and latest.t_s < pose.t_s:
             await asyncio.sleep(_FUSION_WAIT_S)
+        tilt = camera_tilt_at_capture(self.cfg.camera, tel, pose.t_s)
+        if isinstance(tilt, str):
+            self._reject(tilt, pose.t_s)
+            return
         self.state, result = fuse_pad_pose(
-            self.setup, self.state, pose, tel.samples_around(pose.t_s), cov_rvec_tvec=cov
+            self.setup,
+            self.state,
+            pose,
+            tel.samples_around(pose.t_s),
+            cov_rvec_tvec=cov,
+            camera_tilt_rad=tilt,
         )
         if isinstance(result, FusionRejected):
             self._reject(result.reason, pose.t_s)

@@ -205,13 +205,13 @@ class _Episode:
             cov = step.outcome.cov_rvec_tvec
         if pose is None:
             return
+        tilt = None
+        if self.cfg.camera.mount == "gimbal":  # as the app: the gimbal's report at capture, or no fusion
+            if frame.camera_tilt_rad is None:
+                return
+            tilt = frame.camera_tilt_rad
         self.state, _ = fuse_pad_pose(
-            self.setup,
-            self.state,
-            pose,
-            list(self.samples),
-            cov_rvec_tvec=cov,
-            camera_tilt_rad=frame.camera_tilt_rad,
+            self.setup, self.state, pose, list(self.samples), cov_rvec_tvec=cov, camera_tilt_rad=tilt
         )
 
     # -- truth -----------------------------------------------------------------------------

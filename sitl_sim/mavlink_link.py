@@ -18,6 +18,7 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.io.errors import SigningKeyError
@@ -55,7 +56,19 @@ STREAM_MESSAGES: dict[int, tuple[str, str]] = {
     _MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: ("GLOBAL_POSITION_INT", "rate_global_position_int_hz"),
     _MAV.MAVLINK_MSG_ID_GPS_RAW_INT: ("GPS_RAW_INT", "rate_gps_raw_int_hz"),
     _MAV.MAVLINK_MSG_ID_HOME_POSITION: ("HOME_POSITION", "rate_home_position_hz"),
+    _MAV.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS: (
+        "GIMBAL_DEVICE_ATTITUDE_STATUS",
+        "rate_gimbal_device_attitude_status_hz",
+    ),
 }
+# a gimbal PX4 drives itself (not a MAVLink component): gimbal_device_id 1; roll and pitch held
+# level, the heading following the vehicle's
+_GIMBAL_DEVICE_ID = 1
+_GIMBAL_FLAGS = (
+    _MAV.GIMBAL_DEVICE_FLAGS_ROLL_LOCK
+    | _MAV.GIMBAL_DEVICE_FLAGS_PITCH_LOCK
+    | _MAV.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+)
 _EARTH_RADIUS_M = 6_371_000.0
 # commands answered with a message after their ACK: the message id (REQUEST_MESSAGE: its param1)
 _REQUESTS = {
@@ -102,6 +115,19 @@ def _signing_key(key_hex: str) -> SigningKey | None:
     return None if secret is None else SigningKey(secret=secret)
 
 
+def _quaternion(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of the Z-Y-X rotation Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
 def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
@@ -146,7 +172,11 @@ class Px4MavlinkLink:
         self.counters = LinkCounters()
         self.interval_s: dict[int, float] = {}
         self._next_due_s: dict[int, float] = {}
+        gimballed = c.gimbal_mode == "stabilised"
+        self._gimbal_rng = np.random.default_rng([c.seed, 0x61B5])  # its own stream: nothing else moves
         for msg_id, (_, attr) in STREAM_MESSAGES.items():
+            if msg_id == _MAV.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS and not gimballed:
+                continue  # no gimbal: the stream does not exist (and cannot be asked for)
             rate = float(getattr(c, attr))
             self.interval_s[msg_id] = 1.0 / rate if rate > 0.0 else math.inf
             self._next_due_s[msg_id] = world.t_s if rate > 0.0 else math.inf
@@ -165,6 +195,9 @@ class Px4MavlinkLink:
             _MAV.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps_raw_int,
             _MAV.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
         }
+        if gimballed:
+            gimbal_id = _MAV.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS
+            self._builders[gimbal_id] = self._gimbal_device_attitude_status
 
     # ------------------------------------------------------------------ output
     def _send(self, msg: mavlink2.MAVLink_message) -> None:
@@ -512,6 +545,31 @@ class Px4MavlinkLink:
             d.yaw_rate_rad_s,
         )
 
+    def _gimbal_device_attitude_status(self) -> mavlink2.MAVLink_message:
+        """The camera platform's attitude as the gimbal measures it (``sim.gimbal_angle_noise_rad``
+        on roll and pitch): roll and pitch to the horizon, heading relative to the vehicle's
+        (GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, so a yaw of 0), delta_yaw the vehicle's heading;
+        angular velocities unknown (NaN)."""
+        d = self.world.drone
+        roll, pitch = self.world.gimbal_tilt_rad() or (d.roll_rad, d.pitch_rad)
+        sd = self.world.cfg.sim.gimbal_angle_noise_rad
+        n = self._gimbal_rng.standard_normal(2)
+        q = _quaternion(roll + sd * float(n[0]), pitch + sd * float(n[1]), 0.0)
+        return self._tx.gimbal_device_attitude_status_encode(
+            0,
+            0,
+            self._boot_ms(),
+            _GIMBAL_FLAGS,
+            q,
+            math.nan,
+            math.nan,
+            math.nan,
+            0,
+            d.yaw_rad,
+            math.nan,
+            _GIMBAL_DEVICE_ID,
+        )
+
     def _local_position(self) -> mavlink2.MAVLink_message:
         d = self.world.drone
         return self._tx.local_position_ned_encode(
@@ -520,15 +578,7 @@ class Px4MavlinkLink:
 
     def _odometry(self) -> mavlink2.MAVLink_message:
         d = self.world.drone
-        cr, sr = math.cos(d.roll_rad / 2), math.sin(d.roll_rad / 2)
-        cp, sp = math.cos(d.pitch_rad / 2), math.sin(d.pitch_rad / 2)
-        cy, sy = math.cos(d.yaw_rad / 2), math.sin(d.yaw_rad / 2)
-        q = (
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        )
+        q = _quaternion(d.roll_rad, d.pitch_rad, d.yaw_rad)
         from companion.core.frames import rotation_ned_from_body
 
         r = rotation_ned_from_body(d.roll_rad, d.pitch_rad, d.yaw_rad)

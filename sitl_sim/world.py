@@ -331,6 +331,25 @@ class SitlWorld:
             acc_ned_m_s2=(s.an_m_s2, s.ae_m_s2, s.ad_m_s2),
         )
 
+    def gimbal_tilt_rad(self) -> tuple[float, float] | None:
+        """The gimballed camera platform's true (roll, pitch) in NED now (see
+        :meth:`SimCamera.platform_tilt_rad`); None without a camera on a stabilised gimbal."""
+        cam = self.camera
+        if cam is None or self.cfg.sim.gimbal_mode != "stabilised":
+            return None
+        s = self.drone
+        return cam.platform_tilt_rad(
+            CameraPoseInputs(
+                uav_pos_ned_m=(s.n_m, s.e_m, s.d_m),
+                uav_rpy_rad=(s.roll_rad, s.pitch_rad, s.yaw_rad),
+                uav_body_rate_rad_s=0.0,
+                pad_pos_ned_m=self._pad_mean_ned_m,
+                pad_rpy_rad=(0.0, 0.0, 0.0),
+                uav_roll_rate_rad_s=s.roll_rate_rad_s,
+                uav_pitch_rate_rad_s=s.pitch_rate_rad_s,
+            )
+        )
+
     def pad_pose(self) -> PadPose:
         """The landing pad's true pose now."""
         return self.boat.pose(self.t_s)

@@ -9,9 +9,11 @@ same); this module is the companion's role on top of it. The link
   with an incremented ``confirmation`` up to ``command_retries`` times, keep waiting after
   MAV_RESULT_IN_PROGRESS (``command_in_progress_timeout_s``); one command in flight at a time;
 - decodes HEARTBEAT, ATTITUDE, LOCAL_POSITION_NED, ODOMETRY, EXTENDED_SYS_STATE, SYS_STATUS,
-  BATTERY_STATUS, DISTANCE_SENSOR, STATUSTEXT and COMMAND_ACK into the typed records of
-  :mod:`companion.io.telemetry` and feeds the :class:`~companion.io.telemetry.TelemetryBuffer`;
-- ignores (and counts) packets from any system/component but the autopilot's, malformed bytes,
+  BATTERY_STATUS, DISTANCE_SENSOR, STATUSTEXT, GIMBAL_DEVICE_ATTITUDE_STATUS and COMMAND_ACK into
+  the typed records of :mod:`companion.io.telemetry` and feeds the
+  :class:`~companion.io.telemetry.TelemetryBuffer`;
+- ignores (and counts) packets from any system/component but the autopilot's (a gimbal's attitude
+  also from another component of the autopilot's system: a MAVLink gimbal device), malformed bytes,
   bad signatures and non-finite values; nothing a peer sends can raise out of the receive path;
 - on UDP, acts on nothing before the autopilot's HEARTBEAT (``target_system``/``target_component``)
   has locked the transport to its sender; other senders are then dropped unread
@@ -68,6 +70,7 @@ from companion.io.telemetry import (
     CommandAck,
     DistanceReading,
     ExtendedSysState,
+    GimbalAttitude,
     Heartbeat,
     IncomingCommand,
     LandedState,
@@ -336,6 +339,25 @@ def _decode_local_position(msg: Any, t_s: float) -> LocalPosition:
     )
 
 
+def _decode_gimbal_device_attitude_status(msg: Any, t_s: float) -> GimbalAttitude:
+    _finite(*msg.q)
+    roll, pitch, yaw = _euler_from_quaternion(msg.q)
+    flags = int(msg.flags)
+    earth = bool(flags & mavlink2.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME) or (
+        not flags & mavlink2.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+        and bool(flags & mavlink2.GIMBAL_DEVICE_FLAGS_YAW_LOCK)
+    )
+    return GimbalAttitude(
+        t_s=t_s,
+        t_boot_s=msg.time_boot_ms * 1e-3,
+        roll_rad=roll,
+        pitch_rad=pitch,
+        yaw_rad=yaw,
+        yaw_in_earth_frame=earth,
+        failure_flags=int(msg.failure_flags),
+    )
+
+
 def _decode_extended_sys_state(msg: Any, t_s: float) -> ExtendedSysState:
     try:
         landed = LandedState(int(msg.landed_state))
@@ -418,6 +440,7 @@ _DECODERS: dict[str, Callable[[Any, float], TelemetryRecord]] = {
     "LOCAL_POSITION_NED": _decode_local_position,
     "ODOMETRY": _decode_odometry,
     "EXTENDED_SYS_STATE": _decode_extended_sys_state,
+    "GIMBAL_DEVICE_ATTITUDE_STATUS": _decode_gimbal_device_attitude_status,
     "SYS_STATUS": _decode_sys_status,
     "BATTERY_STATUS": _decode_battery_status,
     "DISTANCE_SENSOR": _decode_distance_sensor,
@@ -523,9 +546,12 @@ class MavlinkLink:
 
     def _from_autopilot(self, msg: Any) -> bool:
         cfg = self._cfg
+        if msg.get_srcSystem() != cfg.target_system:
+            return False
         return bool(
-            msg.get_srcSystem() == cfg.target_system
-            and (cfg.target_component == 0 or msg.get_srcComponent() == cfg.target_component)
+            cfg.target_component == 0
+            or msg.get_srcComponent() == cfg.target_component
+            or msg.get_type() == "GIMBAL_DEVICE_ATTITUDE_STATUS"  # a gimbal device of the vehicle
         )
 
     def _on_message(self, msg: Any, t_s: float) -> None:

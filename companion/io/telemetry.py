@@ -40,6 +40,7 @@ __all__ = [
     "CommandAck",
     "DistanceReading",
     "ExtendedSysState",
+    "GimbalAttitude",
     "Heartbeat",
     "IncomingCommand",
     "LandedState",
@@ -132,6 +133,21 @@ class Odometry:
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class GimbalAttitude:
+    """GIMBAL_DEVICE_ATTITUDE_STATUS: the camera platform's attitude. Roll and pitch are to the
+    horizon whatever the flags; ``yaw_rad`` is relative to North with ``yaw_in_earth_frame``, else to
+    the vehicle's heading. ``failure_flags``: GIMBAL_DEVICE_ERROR_FLAGS as sent."""
+
+    t_s: float
+    t_boot_s: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    yaw_in_earth_frame: bool
+    failure_flags: int
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class ExtendedSysState:
     t_s: float
     landed_state: LandedState
@@ -193,6 +209,7 @@ TelemetryRecord = (
     | Attitude
     | LocalPosition
     | Odometry
+    | GimbalAttitude
     | ExtendedSysState
     | BatteryState
     | DistanceReading
@@ -257,6 +274,7 @@ class TelemetryBuffer:
         self.battery: BatteryState | None = None
         self.distance: DistanceReading | None = None
         self.status_texts: deque[StatusText] = deque(maxlen=32)
+        self._gimbal: deque[GimbalAttitude] = deque()
         self.out_of_order = 0
         self._last_sample_rx_s = -math.inf
 
@@ -292,6 +310,8 @@ class TelemetryBuffer:
                 ),
                 record.t_s,
             )
+        elif isinstance(record, GimbalAttitude):
+            self._add_gimbal(record)
         elif isinstance(record, ExtendedSysState):
             self.extended_sys_state = record
         elif isinstance(record, BatteryState):
@@ -321,6 +341,18 @@ class TelemetryBuffer:
             ),
             att.t_s,
         )
+
+    def _add_gimbal(self, att: GimbalAttitude) -> None:
+        g = self._gimbal
+        if g and att.t_boot_s <= g[-1].t_boot_s:
+            if att.t_boot_s < g[-1].t_boot_s - _REBOOT_JUMP_S:
+                g.clear()
+            else:
+                self.out_of_order += 1
+                return
+        g.append(att)
+        while g[0].t_boot_s < att.t_boot_s - self._window_s:
+            g.popleft()
 
     def _append(self, state: UavState, rx_s: float) -> None:
         """Store a sample stamped in boot time (``state.t_s`` is boot seconds here)."""
@@ -366,6 +398,36 @@ class TelemetryBuffer:
         lo = max(0, _bisect_t(items, t_boot_s - span_s) - 1)
         hi = min(len(items), _bisect_t(items, t_boot_s + span_s, right=True) + 1)
         return tuple(self._to_local(items[i]) for i in range(lo, hi))
+
+    def gimbal_tilt_at(self, t_s: float, max_gap_s: float) -> tuple[float, float] | None:
+        """The camera platform's (roll, pitch) to the horizon at companion time ``t_s``, linear
+        between the two gimbal reports around it when they are at most ``max_gap_s`` apart, else the
+        nearest report when it is within ``max_gap_s / 2``; None without one (no gimbal, a stalled
+        stream, or a time outside the window)."""
+        g = self._gimbal
+        if not g:
+            return None
+        t_boot_s = t_s - self.boot_to_local_s(0.0)
+        lo, hi = 0, len(g)
+        while lo < hi:  # first report at or after t
+            mid = (lo + hi) // 2
+            if g[mid].t_boot_s < t_boot_s:
+                lo = mid + 1
+            else:
+                hi = mid
+        after = g[lo] if lo < len(g) else None
+        before = g[lo - 1] if lo > 0 else None
+        if before is not None and after is not None and after.t_boot_s - before.t_boot_s <= max_gap_s:
+            span = after.t_boot_s - before.t_boot_s
+            f = 0.0 if span <= 0.0 else (t_boot_s - before.t_boot_s) / span
+            return (
+                before.roll_rad + f * (after.roll_rad - before.roll_rad),
+                before.pitch_rad + f * (after.pitch_rad - before.pitch_rad),
+            )
+        near = min((a for a in (before, after) if a is not None), key=lambda a: abs(a.t_boot_s - t_boot_s))
+        if abs(near.t_boot_s - t_boot_s) <= 0.5 * max_gap_s:
+            return near.roll_rad, near.pitch_rad
+        return None
 
     def state_age_s(self, now_s: float) -> float:
         """Seconds since the message that made the newest sample arrived (inf before any).

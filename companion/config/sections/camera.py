@@ -63,6 +63,23 @@ class CameraConfig:
             "in a headwind"
         ),
     )
+    mount: str = param(
+        "fixed",
+        unit="-",
+        choices=("fixed", "gimbal"),
+        description="fixed = the camera tilts with the drone; gimbal = a roll/pitch-stabilised gimbal "
+        "reports the camera platform's attitude in GIMBAL_DEVICE_ATTITUDE_STATUS, vision fuses it "
+        "(interpolated to each frame's capture time) in place of the drone's roll and pitch, and a "
+        "frame without a gimbal report around its capture time is rejected",
+    )
+    gimbal_max_gap_s: float = param(
+        0.1,
+        unit="s",
+        min=0.005,
+        max=2.0,
+        description="Longest gap between two gimbal reports that is interpolated across (a frame "
+        "within half of it of the nearest report takes that report)",
+    )
     latency_s: float = param(
         0.0,
         unit="s",

@@ -226,6 +226,14 @@ class SimConfig:
     )
     rate_gps_raw_int_hz: float = param(5.0, unit="Hz", min=0.0, max=50.0, description="GPS_RAW_INT rate")
     rate_home_position_hz: float = param(0.5, unit="Hz", min=0.0, max=10.0, description="HOME_POSITION rate")
+    rate_gimbal_device_attitude_status_hz: float = param(
+        50.0,
+        unit="Hz",
+        min=0.0,
+        max=250.0,
+        description="GIMBAL_DEVICE_ATTITUDE_STATUS rate (sent only with gimbal_mode = stabilised): the "
+        "camera platform's attitude, which the companion interpolates to each frame's capture time",
+    )
     mavlink_lock_remote: bool = param(
         False,
         unit="-",
