@@ -338,8 +338,10 @@ def tick(
         landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
         if landing and not inp.predictor_confident:
             landing = False  # never descend on a prediction the estimator does not trust
+        aim_n, aim_e = mission.approach_target_offset_ne_m(state.mission, inp)
+        pad = state.pad.pos_ned_m
         reference = ControlReference(
-            pad_pos_ned_m=state.pad.pos_ned_m,
+            pad_pos_ned_m=(pad[0] + aim_n, pad[1] + aim_e, pad[2]),
             yaw_rad=_reference_heading(setup, state, vehicle.uav),
             height_above_deck_m=command.height_above_pad_m,
         )
@@ -502,9 +504,11 @@ def _mission_input(
     pad = state.pad
     height = offset = rel_speed = None
     pad_age = math.inf
+    rel_ne: tuple[float, float] | None = None
     if pad is not None:
         pad_age = max(0.0, t_s - pad.last.t_s)
         if uav is not None:
+            rel_ne = (uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
             height = pad.pos_ned_m[2] - uav.pos_ned_m[2]
             offset = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
             rel_speed = math.hypot(
@@ -530,4 +534,20 @@ def _mission_input(
         battery_frac=vehicle.battery_frac,
         engage_count=vehicle.engage_count,
         release_count=vehicle.release_count,
+        approach_offset_ne_m=_approach_point(state, cfg),
+        uav_from_pad_ne_m=rel_ne,
     )
+
+
+def _approach_point(state: CoreState, cfg: Config) -> tuple[float, float] | None:
+    """The approach from downwind's starting point relative to the pad (north, east; m):
+    ``wind.approach_offset_m`` along the observed drag; None with the approach off or in light air."""
+    w = cfg.wind
+    est = state.wind
+    if not w.approach_from_downwind or est is None:
+        return None
+    drag = est.drag_m_s2
+    if not (math.isfinite(drag) and drag >= w.yaw_min_drag_m_s2):
+        return None
+    k = w.approach_offset_m / drag
+    return k * est.drag_ned_m_s2[0], k * est.drag_ned_m_s2[1]

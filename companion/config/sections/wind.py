@@ -59,3 +59,16 @@ class WindConfig:
     yaw_rate_max_rad_s: float = param(
         0.5, unit="rad/s", min=0.0, max=6.0, description="Cap on the wind-yaw heading rate (PX4: 0.785)"
     )
+    approach_from_downwind: bool = param(
+        False,
+        unit="-",
+        description="ALIGN comes in from downwind: first to a point approach_offset_m downwind of the pad "
+        "(along the observed wind, once its drag exceeds yaw_min_drag_m_s2), then onto the pad into the wind",
+    )
+    approach_offset_m: float = param(
+        1.0,
+        unit="m",
+        min=0.1,
+        max=20.0,
+        description="How far downwind of the pad the approach from downwind begins",
+    )

@@ -1,7 +1,7 @@
 """The landing mission's finite-state machine (pure): ``step(status, MissionInput, cfg)``."""
 
 from companion.core.mission.errors import MissionError, MissionInputError
-from companion.core.mission.machine import command_for, initial_status, step
+from companion.core.mission.machine import approach_target_offset_ne_m, command_for, initial_status, step
 from companion.core.mission.records import (
     Landed,
     MissionCommand,
@@ -30,6 +30,7 @@ __all__ = [
     "Outcome",
     "Reference",
     "Transition",
+    "approach_target_offset_ne_m",
     "command_for",
     "initial_status",
     "step",

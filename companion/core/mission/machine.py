@@ -21,6 +21,11 @@ link is fresh and the autopilot is out of OFFBOARD, the mission waits in STANDBY
 control back only on a new engage, never by itself. With ``auto_engage`` (simulation) these
 states are final.
 
+Approach from downwind (``wind.approach_from_downwind``, the pipeline giving the approach point in
+the input): ALIGN first makes for a point ``wind.approach_offset_m`` downwind of the pad, then
+tracks the pad itself, coming in with the wind on the nose (an overshoot ends upwind, where leaning
+less corrects it); a drone already that far downwind goes straight to the pad.
+
 Aborts, checked before the state's own logic, in this order:
 
 1. link lost in a commanding state (HEARTBEAT older than ``heartbeat_timeout_s``, or telemetry
@@ -65,6 +70,7 @@ pad while it climbs; the MPC checks (rule 4) then apply in REACQUIRE too.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -83,7 +89,7 @@ from companion.core.mission.records import (
     Transition,
 )
 
-__all__ = ["command_for", "initial_status", "step"]
+__all__ = ["approach_target_offset_ne_m", "command_for", "initial_status", "step"]
 
 S = MissionState
 _Decision = tuple[MissionState, str] | None
@@ -190,6 +196,8 @@ def _enter(
         changes["touchdown_s"] = t
     if to is S.STANDBY:
         changes["offboard_seen"] = False  # a new engage starts a new hand-over
+    if to is S.ALIGN:
+        changes["approach_done"] = False  # every ALIGN comes in from downwind again
     if to is S.DONE:
         changes["outcome"] = Outcome.EMERGENCY_LANDED if status.state is S.LAND_NOW else Outcome.LANDED
     elif to in _OUTCOMES:
@@ -347,12 +355,38 @@ def _search(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[M
     return st, None
 
 
+def _approach_leg(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> MissionStatus:
+    """ALIGN's approach from downwind: over once the drone is at least as far downwind of the pad
+    as the approach point (``inp.approach_offset_ne_m``) less ``align_offset_m``, whichever side it
+    came from; from then on ALIGN tracks the pad itself, into the wind. Without an approach point
+    (light air, or the approach off) there is no leg."""
+    if st.approach_done:
+        return st
+    point, rel = inp.approach_offset_ne_m, inp.uav_from_pad_ne_m
+    if point is not None and rel is not None:
+        dist = math.hypot(*point)
+        if dist > 0.0 and (rel[0] * point[0] + rel[1] * point[1]) / dist < dist - cfg.align_offset_m:
+            return st  # still upwind of the approach point: keep going there
+    return dataclasses.replace(st, approach_done=True)
+
+
+def approach_target_offset_ne_m(status: MissionStatus, inp: MissionInput) -> tuple[float, float]:
+    """Where TRACK_PAD aims relative to the pad (north, east; m): the approach point during ALIGN's
+    approach leg, the pad itself otherwise."""
+    point = inp.approach_offset_ne_m
+    if status.state is not S.ALIGN or status.approach_done or point is None:
+        return 0.0, 0.0
+    return point
+
+
 def _align(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
     if not _pad_seen(inp, cfg.pad_lost_align_s):
         return st, (S.SEARCH, f"pad lost for {inp.pad_obs_age_s:.2f} s while aligning: searching")
+    st = _approach_leg(st, inp, cfg)
     h = inp.height_above_pad_m
     aligned = (
-        _centred(inp, cfg.align_offset_m, cfg.align_speed_m_s)
+        st.approach_done
+        and _centred(inp, cfg.align_offset_m, cfg.align_speed_m_s)
         and h is not None
         and abs(h - cfg.hover_height_m) <= cfg.align_height_tol_m
     )

@@ -148,6 +148,9 @@ class MissionInput:
     ``battery_frac`` is the remaining charge in [0, 1] (None: unknown). ``engage_count`` and
     ``release_count`` count the operator's engage and release commands so far (a new one is a
     count above the status's ``engages_seen``/``releases_seen``).
+    ``approach_offset_ne_m``: where the approach from downwind comes in from, relative to the pad
+    (north, east; m), when one is wanted (None: in light air or with the approach off);
+    ``uav_from_pad_ne_m``: the drone's horizontal position relative to the pad's filtered one.
     """
 
     t_s: float
@@ -169,6 +172,8 @@ class MissionInput:
     battery_frac: float | None = None
     engage_count: int = 0
     release_count: int = 0
+    approach_offset_ne_m: tuple[float, float] | None = None
+    uav_from_pad_ne_m: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t_s):
@@ -179,6 +184,10 @@ class MissionInput:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
                 raise MissionInputError(f"MissionInput.{name} must be finite or None, got {value!r}")
+        for name in ("approach_offset_ne_m", "uav_from_pad_ne_m"):
+            vec = getattr(self, name)
+            if vec is not None and not all(math.isfinite(v) for v in vec):
+                raise MissionInputError(f"MissionInput.{name} must be finite or None, got {vec!r}")
         if math.isnan(self.predictor_skill_rad):
             raise MissionInputError("MissionInput.predictor_skill_rad is NaN (use inf for unknown)")
         if self.battery_frac is not None and not 0.0 <= self.battery_frac <= 1.0:
@@ -229,7 +238,8 @@ class MissionStatus:
     (aligned, on ground, MPC healthy, unconfident) started holding, or None while it does not.
     ``pad_alt_m`` is the pad's altitude when it was last seen (for climbing back to hover height).
     ``offboard_last``: the autopilot was in OFFBOARD at the previous tick (an engage is its rising
-    edge); ``engages_seen``/``releases_seen``: the operator's commands already acted on."""
+    edge); ``engages_seen``/``releases_seen``: the operator's commands already acted on.
+    ``approach_done``: this ALIGN's approach leg from downwind is over (or was never needed)."""
 
     state: MissionState
     entered_s: float
@@ -247,6 +257,7 @@ class MissionStatus:
     outcome: Outcome = Outcome.NONE
     land_gate_s: float | None = None  # when the landing gate last opened (not on a resumed descent)
     touchdown_s: float | None = None
+    approach_done: bool = False
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

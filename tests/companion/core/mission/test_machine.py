@@ -658,3 +658,37 @@ def test_auto_engage_keeps_failsafe_final() -> None:
     f.tick()
     f.set(telemetry_age_s=0.02, offboard=False)
     assert f.tick(20).status.state is S.FAILSAFE
+
+
+def test_align_comes_in_from_downwind_before_it_tracks_the_pad() -> None:
+    """Wind from the north, the approach point 1 m south of the pad: a drone starting upwind (north)
+    of the pad is sent to the point and cannot gather there; once it is downwind it tracks the pad
+    and gathers over it; a new ALIGN (after a search) comes in again; without a point, no leg."""
+    from companion.core.mission import approach_target_offset_ne_m
+
+    point = (-1.0, 0.0)
+    f = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, approach_offset_ne_m=point)
+    f.over_pad(CFG.hover_height_m, offset_m=0.1)
+    f.set(uav_from_pad_ne_m=(0.1, 0.0))
+    out = f.run_until(S.ALIGN)
+    inp = MissionInput(
+        t_s=f.t_s, uav=_uav(CFG.hover_height_m), **{k: v for k, v in f.world.items() if k != "alt_m"}
+    )
+    assert approach_target_offset_ne_m(out.status, inp) == point
+    f.tick(int((CFG.align_settle_s + 1.0) / DT))  # centred over the pad but the leg is not flown
+    assert f.status.state is S.ALIGN
+    assert not f.status.approach_done
+    f.set(uav_from_pad_ne_m=(-0.8, 0.1), pad_offset_horiz_m=0.81)  # 0.8 m downwind: within align_offset_m
+    f.tick()
+    assert f.status.approach_done
+    assert approach_target_offset_ne_m(f.status, inp) == (0.0, 0.0)
+    f.set(uav_from_pad_ne_m=(0.05, 0.0), pad_offset_horiz_m=0.05)
+    f.run_until(S.GATHER)
+    f.lose_pad(CFG.pad_lost_align_s + 0.1)
+    f.run_until(S.SEARCH)
+    f.over_pad(CFG.hover_height_m)
+    f.run_until(S.ALIGN)
+    assert not f.status.approach_done  # the next ALIGN flies the leg again
+    g = Flight(landed=Landed.IN_AIR, armed=True, offboard=True, uav_from_pad_ne_m=(0.1, 0.0))
+    g.over_pad(CFG.hover_height_m)
+    g.run_until(S.GATHER)  # light air: no point, no leg
