@@ -311,7 +311,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--scenario", default="harsh")
     p.add_argument("--method", default="mpc-ne")
     p.add_argument(
-        "--config", nargs="+", default=[], help="candidate configuration TOMLs flown beside the baseline"
+        "--config",
+        nargs="+",
+        default=[],
+        dest="candidates",  # not ``config``: the CLI reads that as one file for the logging settings
+        help="candidate configuration TOMLs flown beside the baseline",
     )
     p.add_argument("--baseline-config", help="the baseline's TOML (default: the built-in defaults)")
     p.add_argument("--max-sim-s", type=float, default=240.0, help="give-up time of each landing")
@@ -324,7 +328,7 @@ def _main(args: argparse.Namespace) -> int:
         raise SystemExit("--n must be >= 1")
     base_label = Path(args.baseline_config).stem if args.baseline_config else "baseline"
     configs = [(base_label, load_config(args.baseline_config))]
-    configs += [(Path(path).stem, load_config(path)) for path in args.config]
+    configs += [(Path(path).stem, load_config(path)) for path in args.candidates]
     seeds = list(range(args.seed, args.seed + args.n))
     rows = run_wind(
         configs, list(args.winds), seeds, scenario=args.scenario, method=args.method, max_sim_s=args.max_sim_s

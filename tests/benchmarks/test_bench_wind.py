@@ -47,3 +47,16 @@ def test_the_tables_name_every_column_once() -> None:
     text = format_tables([row])
     assert "| 12 | x | 0 | 0 | 0 | 0.00 | 0 | 0.00 | -/-/- |  |" in text
     assert text.count("TILTMAX %") == 1
+
+
+def test_candidate_configs_parse_through_the_zerotilt_command_line(tmp_path: Path) -> None:
+    """``zerotilt bench wind --config A B``: the candidates are not taken for the one ``--config``
+    file the CLI reads its logging settings from (a list there crashed before any landing)."""
+    from companion.cli import build_parser, logging_settings
+
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text("[wind]\nfeed_forward = false\n")
+    b.write_text("[sim]\nairwake = true\n")
+    args = build_parser().parse_args(["bench", "wind", "--config", str(a), str(b)])
+    assert args.candidates == [str(a), str(b)]
+    assert logging_settings(args) == ("INFO", False)
