@@ -217,6 +217,7 @@ async def _realtime_rates(cfg_base: Config, wall_s: float) -> dict[str, dict[str
 def _component_targets(fidelity: str) -> list[tuple[str, str, object, str]]:
     """(label, owner of the code, object, attribute) of each timed component; a label starting with
     spaces is part of the row above it (times are inclusive)."""
+    from companion.core import pipeline
     from companion.core.control import methods, mpc
     from companion.core.mission import machine
     from companion.core.waves.estimator import WaveEstimator
@@ -238,8 +239,8 @@ def _component_targets(fidelity: str) -> list[tuple[str, str, object, str]]:
         *([("    pose noise", "sitl", SimCamera, "_noisy_pose")] if fidelity == "fast" else []),
         ("telemetry sample (uav_state)", "sitl", LockstepSim, "uav_state"),
         *(render if fidelity == "render" else []),
-        ("capture-time interpolation", "vision", episode, "interpolate_uav_state"),
-        ("deck pose in NED", "vision", episode, "deck_observation"),
+        ("capture-time interpolation", "vision", pipeline, "interpolate_uav_state"),
+        ("deck pose in NED", "vision", pipeline, "deck_observation"),
         ("waves observe", "waves", WaveEstimator, "observe"),
         ("waves identify", "waves", WaveEstimator, "identify"),
         ("waves predict", "waves", WaveEstimator, "predict"),

@@ -35,12 +35,22 @@ from companion.core.frames import Vec3
 from companion.core.records import PadPoseInCamera
 from companion.core.vision.geometry import rotation_body_from_camera
 
-__all__ = ["CameraPoseInputs", "RenderJob", "SimCamera", "SimFrame", "rodrigues_from_rotation"]
+__all__ = [
+    "OUTSIDE_WINDOW_LEVEL",
+    "CameraPoseInputs",
+    "RenderJob",
+    "SimCamera",
+    "SimFrame",
+    "rodrigues_from_rotation",
+]
 
 ImageU8 = npt.NDArray[np.uint8]
 _NOISE_MARGIN_PX = 64
 _BATCH = 1024
 _EXPOSURE_TAU_S = 5.0
+OUTSIDE_WINDOW_LEVEL = 128
+"""The grey of a windowed frame outside its window (:meth:`SimCamera.render`): mid-range, so a frame
+check that samples the whole frame finds it neither black nor saturated."""
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -350,21 +360,48 @@ class SimCamera:
             noise_offset_px=(oy, ox),
         )
 
-    def render(self, job: RenderJob) -> ImageU8:
-        """The frame of ``job``: ideal render, motion blur, exposure gain, pixel noise (thread-safe)."""
+    def render(self, job: RenderJob, *, window: tuple[int, int, int, int] | None = None) -> ImageU8:
+        """The frame of ``job``: ideal render, motion blur, exposure gain, pixel noise (thread-safe).
+
+        ``window`` (x0, y0, x1, y1): compute only that rectangle; its pixels equal the whole frame's
+        to the last bit (the blur reads half its kernel beyond it, so the ideal frame is rendered
+        that much wider), and the rest of the frame is a flat grey (:data:`OUTSIDE_WINDOW_LEVEL`).
+        """
         from sitl_sim.render import PadRenderer, RenderError
 
         renderer = self._renderer
         if not isinstance(renderer, PadRenderer) or self._noise is None:
             raise TypeError("render() needs a camera built in image mode")
+        k = job.blur_kernel_px
+        win = renderer.clip_window(window)
+        margin = k // 2 + 1 if k else 0
+        ideal_win = (
+            None
+            if win is None
+            else renderer.clip_window((win[0] - margin, win[1] - margin, win[2] + margin, win[3] + margin))
+        )
+        if ideal_win is None:
+            win = None
         try:
-            ideal = renderer.render(job.r_cam_pad, job.t_cam_pad_m, sea_seed=self._cfg.sim.seed)
+            ideal = renderer.render(
+                job.r_cam_pad, job.t_cam_pad_m, sea_seed=self._cfg.sim.seed, window=ideal_win
+            )
         except RenderError:  # a pose the renderer cannot draw (camera under the pad): a grey frame
             ideal = np.full((self._cfg.camera.height_px, self._cfg.camera.width_px), 90, dtype=np.uint8)
-        if job.blur_kernel_px:
-            k = job.blur_kernel_px
-            ideal = np.asarray(cv2.blur(ideal, (k, k)), dtype=np.uint8)
-        h, w = ideal.shape
         oy, ox = job.noise_offset_px
-        noise = self._noise[oy : oy + h, ox : ox + w]
-        return np.asarray(cv2.addWeighted(ideal, job.gain, noise, 1.0, -128.0), dtype=np.uint8)
+        if win is None or ideal_win is None:
+            if k:
+                ideal = np.asarray(cv2.blur(ideal, (k, k)), dtype=np.uint8)
+            h, w = ideal.shape
+            noise = self._noise[oy : oy + h, ox : ox + w]
+            return np.asarray(cv2.addWeighted(ideal, job.gain, noise, 1.0, -128.0), dtype=np.uint8)
+        x0, y0, x1, y1 = win
+        gx0, gy0, gx1, gy1 = ideal_win
+        part = np.ascontiguousarray(ideal[gy0:gy1, gx0:gx1])
+        if k:
+            part = np.asarray(cv2.blur(part, (k, k)), dtype=np.uint8)
+        part = np.ascontiguousarray(part[y0 - gy0 : y1 - gy0, x0 - gx0 : x1 - gx0])
+        noise = np.ascontiguousarray(self._noise[oy + y0 : oy + y1, ox + x0 : ox + x1])
+        out = np.full(ideal.shape, OUTSIDE_WINDOW_LEVEL, dtype=np.uint8)
+        out[y0:y1, x0:x1] = cv2.addWeighted(part, job.gain, noise, 1.0, -128.0)
+        return out

@@ -46,8 +46,8 @@ from companion.core.pipeline import (
 )
 from companion.core.records import DeckObservation, DeckPrediction, UavState
 from companion.core.touchdown import landing_gate_s
-from companion.core.vision.detect import TagDetector
-from companion.core.vision.pipeline import TrackState, make_context, process_frame
+from companion.core.vision.detect import CornerRefinement, TagDetector
+from companion.core.vision.pipeline import FrameStep, TrackState, VisionContext, make_context, process_frame
 from companion.core.vision.pose import PoseEstimate
 from companion.core.waves import WavesError
 from companion.io.calibration import camera_model_from_config
@@ -63,6 +63,9 @@ FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
+# Beyond a tracker's ROI the detector reads only what the edge refinement samples: +-6 px normal
+# to an edge found inside the ROI, plus the bilinear neighbour.
+_ROI_RENDER_MARGIN_PX = 16
 
 TickProbe = Callable[[LockstepSim, TickOutput, UavState], None]
 """Called after every control tick with the simulator, the tick's output and the latest telemetry
@@ -176,6 +179,8 @@ class _Episode:
             )
             self.detector = TagDetector(self.vision.detector_settings)
             self.track = TrackState()
+        # cornerSubPix may walk any distance from the ROI: no window rendering with it
+        self._window_render = self.cfg.vision.corner_refinement != CornerRefinement.SUBPIX.value
 
     # -- perception ------------------------------------------------------------------------
     def _perceive(self, frame: SimFrame) -> None:
@@ -196,8 +201,8 @@ class _Episode:
             return
         pose = frame.pose
         cov = None
-        if frame.image is not None and self.vision is not None and self.track is not None:
-            step = process_frame(frame.image, frame.t_capture_s, self.track, self.vision, self.detector)
+        if frame.render_job is not None and self.vision is not None and self.track is not None:
+            step = self._detect(frame, self.track, self.vision)
             self.track = step.state
             if not isinstance(step.outcome, PoseEstimate):
                 return
@@ -213,6 +218,24 @@ class _Episode:
             cov_rvec_tvec=cov,
             camera_tilt_rad=frame.camera_tilt_rad,
         )
+
+    def _detect(self, frame: SimFrame, track: TrackState, vision: VisionContext) -> FrameStep:
+        """Render the frame and run the app's vision step on it. While the tracker searches an ROI,
+        only that ROI (plus :data:`_ROI_RENDER_MARGIN_PX` for the corner refinement) is rendered:
+        the detector then reads nothing else, and the ROI's pixels are the full frame's to the last
+        bit. When the step did not stay inside the ROI (no track, or it fell back to a full-frame
+        search) the frame is rendered whole and the step repeated (the step is pure: the result is
+        that of the whole frame)."""
+        plan = track.plan
+        roi = plan.roi if plan is not None and self._window_render else None
+        if roi is not None:
+            m = _ROI_RENDER_MARGIN_PX
+            image = self.sim.render_frame(frame, window=(roi.x0 - m, roi.y0 - m, roi.x1 + m, roi.y1 + m))
+            step = process_frame(image, frame.t_capture_s, track, vision, self.detector)
+            if step.searched_roi and not step.fell_back:
+                return step
+        image = self.sim.render_frame(frame)
+        return process_frame(image, frame.t_capture_s, track, vision, self.detector)
 
     # -- truth -----------------------------------------------------------------------------
     def _true_future(self, t_s: float) -> DeckPrediction:
@@ -270,7 +293,7 @@ class _Episode:
         while sim.t_s < max_sim_s and not self.state.mission.state.terminal:
             sim.step(_TELEMETRY_DT_S)
             self.samples.append(sim.uav_state())
-            for frame in sim.camera_output():
+            for frame in sim.camera_output(render=False):
                 self.state = on_frame(self.state, frame.t_delivery_s)
                 self._perceive(frame)
             self.state, window = identification_window(setup, self.state, sim.t_s)

@@ -26,7 +26,7 @@ from companion.config.model import Config
 from companion.core.records import UavState, VelocitySetpoint
 from sitl_sim.autopilot import CommandResult, LandedState, OffboardSetpoint, Px4Mode, StatusText
 from sitl_sim.boat import DeckMotionLike, PadPose
-from sitl_sim.camera import SimFrame
+from sitl_sim.camera import ImageU8, SimFrame
 from sitl_sim.contact import Touchdown
 from sitl_sim.errors import SitlStateError
 from sitl_sim.mavlink_link import Px4MavlinkLink
@@ -154,9 +154,19 @@ class LockstepSim:
         return texts
 
     # ------------------------------------------------------------------ camera and truth
-    def camera_output(self) -> list[SimFrame]:
-        """Frames delivered by now (capture time + latency <= t_s), each once, oldest first."""
-        return self.world.delivered_frames()
+    def camera_output(self, *, render: bool = True) -> list[SimFrame]:
+        """Frames delivered by now (capture time + latency <= t_s), each once, oldest first; with
+        ``render=False`` image-mode frames keep their ``render_job`` (render them with
+        :meth:`render_frame`, e.g. only where the detector will look)."""
+        return self.world.delivered_frames(render=render)
+
+    def render_frame(self, frame: SimFrame, *, window: tuple[int, int, int, int] | None = None) -> ImageU8:
+        """The image of an unrendered frame (:meth:`sitl_sim.camera.SimCamera.render`: exact inside
+        ``window``, flat grey outside)."""
+        camera = self.world.camera
+        if camera is None or frame.render_job is None:
+            raise ValueError("render_frame() needs an image-mode frame that has not been rendered")
+        return camera.render(frame.render_job, window=window)
 
     def next_frame_delivery_s(self) -> float:
         """Delivery time of the next frame already captured (inf if none)."""

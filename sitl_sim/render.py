@@ -11,6 +11,14 @@ No noise, blur, exposure or timing here: the SITL camera (``sitl_sim/camera.py``
 output is a deterministic function of its arguments. :class:`PadRenderer` keeps the textures and
 distortion maps for one configuration; reuse it in loops (thread-safe: its caches only ever gain
 identical entries).
+
+A ``window`` (a pixel rectangle) renders only what lies in it: inside, the pixels equal the full
+frame's to the last bit (the sea is warped at 1/4 resolution over the whole frame as always, and only
+the window's part is upsampled, with one low-resolution pixel of margin so the bilinear weights and
+neighbours are the full frame's; the pad square is filled on the whole frame; only the tags whose
+boxes meet the window are warped, each into its full box with its full-frame homography). Outside the
+window the pixels are unspecified. A tracking detector reads only its ROI, so the simulator renders
+that (``tests/sitl_sim/test_render.py`` holds windows to the full frame's pixels).
 """
 
 from __future__ import annotations
@@ -27,10 +35,12 @@ from companion.config.sections.vision import PadTag, VisionConfig
 from companion.core.vision.geometry import camera_matrix, distortion_coeffs
 from companion.core.vision.tags import official_tag_image
 
-__all__ = ["PadRenderer", "RenderError", "render_pad_image"]
+__all__ = ["PadRenderer", "PixelWindow", "RenderError", "render_pad_image"]
 
 FloatArray = npt.NDArray[np.float64]
 ImageU8 = npt.NDArray[np.uint8]
+PixelWindow = tuple[int, int, int, int]
+"""A pixel rectangle (x0, y0, x1, y1) of the frame: columns x0..x1-1, rows y0..y1-1."""
 
 WHITE_LEVEL = 225  # printed white under daylight, leaves headroom for the SITL's exposure model
 BLACK_LEVEL = 25
@@ -137,21 +147,42 @@ class PadRenderer:
         return self._maps
 
     # -- rendering -------------------------------------------------------------------------
-    def render(self, r_cam_pad: FloatArray, t_cam_pad_m: FloatArray, *, sea_seed: int = 0) -> ImageU8:
-        """The ideal mono8 frame (height_px, width_px) for pad pose X_cam = R X_pad + t."""
+    def clip_window(self, window: PixelWindow | None) -> PixelWindow | None:
+        """``window`` clipped to the frame; None (the whole frame) when it covers the frame, or when
+        lens distortion is on (the remap moves pixels across any window's edge)."""
+        if window is None or np.any(self._dist != 0.0):
+            return None
+        w, h = self.cam.width_px, self.cam.height_px
+        x0, y0 = max(0, window[0]), max(0, window[1])
+        x1, y1 = min(w, window[2]), min(h, window[3])
+        if x0 == 0 and y0 == 0 and x1 == w and y1 == h:
+            return None
+        return (x0, y0, max(x0, x1), max(y0, y1))
+
+    def render(
+        self,
+        r_cam_pad: FloatArray,
+        t_cam_pad_m: FloatArray,
+        *,
+        sea_seed: int = 0,
+        window: PixelWindow | None = None,
+    ) -> ImageU8:
+        """The ideal mono8 frame (height_px, width_px) for pad pose X_cam = R X_pad + t; with a
+        ``window``, exact inside it and unspecified outside (module docstring)."""
         r, t = _pose_arrays(r_cam_pad, t_cam_pad_m)
+        win = self.clip_window(window)
         # plane homography: pad (x, y, 1) -> image pixels
         h_img_pad = self._k @ np.column_stack([r[:, 0], r[:, 1], t])
-        img = self._background(h_img_pad, sea_seed)
+        img = self._background(h_img_pad, sea_seed, win)
         self._draw_pad_square(img, r, t)
-        self._draw_tags(img, r, t, h_img_pad)
-        if np.any(self._dist != 0.0):
+        self._draw_tags(img, r, t, h_img_pad, win)
+        if win is None and np.any(self._dist != 0.0):
             mx, my = self._distortion_maps()
             distorted = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             return np.asarray(distorted, dtype=np.uint8)
         return img
 
-    def _background(self, h_img_pad: FloatArray, seed: int) -> ImageU8:
+    def _background(self, h_img_pad: FloatArray, seed: int, win: PixelWindow | None = None) -> ImageU8:
         w, h = self.cam.width_px, self.cam.height_px
         d = _SEA_DECIMATION
         wd, hd = math.ceil(w / d), math.ceil(h / d)
@@ -165,8 +196,22 @@ class PadRenderer:
         low = cv2.warpPerspective(
             self._sea_tex(seed), hom, (wd, hd), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP
         )
-        up = cv2.resize(low, (wd * d, hd * d), interpolation=cv2.INTER_LINEAR)
-        return np.ascontiguousarray(up[:h, :w])
+        if win is None:
+            up = cv2.resize(low, (wd * d, hd * d), interpolation=cv2.INTER_LINEAR)
+            return np.ascontiguousarray(up[:h, :w])
+        # Full-res pixel i reads low-res pixels floor((i + 0.5)/d - 0.5) and the next: the window's
+        # low-res block with one pixel of margin, upsampled by the same exact factor d, gives the
+        # same weights on the same neighbours (the margin keeps the block's edge clamping outside).
+        x0, y0, x1, y1 = win
+        img = np.empty((h, w), dtype=np.uint8)
+        if x1 <= x0 or y1 <= y0:
+            return img
+        lx0, ly0 = max(0, x0 // d - 1), max(0, y0 // d - 1)
+        lx1, ly1 = min(wd, (x1 - 1) // d + 2), min(hd, (y1 - 1) // d + 2)
+        block = np.ascontiguousarray(low[ly0:ly1, lx0:lx1])
+        up = cv2.resize(block, ((lx1 - lx0) * d, (ly1 - ly0) * d), interpolation=cv2.INTER_LINEAR)
+        img[y0:y1, x0:x1] = up[y0 - d * ly0 : y1 - d * ly0, x0 - d * lx0 : x1 - d * lx0]
+        return img
 
     def _draw_pad_square(self, img: ImageU8, r: FloatArray, t: FloatArray) -> None:
         e = 0.5 * self.vision.pad_size_m
@@ -182,8 +227,16 @@ class PadRenderer:
         pts = np.round(uv * (1 << shift)).astype(np.int32).reshape(-1, 1, 2)
         cv2.fillConvexPoly(img, pts, WHITE_LEVEL, lineType=cv2.LINE_AA, shift=shift)
 
-    def _draw_tags(self, img: ImageU8, r: FloatArray, t: FloatArray, h_img_pad: FloatArray) -> None:
-        """Warp every tag fully in front of the camera into its bounding box (clipped to the image)."""
+    def _draw_tags(
+        self,
+        img: ImageU8,
+        r: FloatArray,
+        t: FloatArray,
+        h_img_pad: FloatArray,
+        win: PixelWindow | None = None,
+    ) -> None:
+        """Warp every tag fully in front of the camera into its bounding box (clipped to the image);
+        with a window, only the tags whose box meets it."""
         w, h = self.cam.width_px, self.cam.height_px
         cam_pts = self._tag_quads @ r.T + t  # (T, 4, 3)
         in_front = np.all(cam_pts[:, :, 2] >= _NEAR_M, axis=1)  # else it cannot be fully in view
@@ -200,6 +253,8 @@ class PadRenderer:
             x1 = min(w, int(hi[i, 0]) + 3)
             y1 = min(h, int(hi[i, 1]) + 3)
             if x1 <= x0 or y1 <= y0:
+                continue
+            if win is not None and (x1 <= win[0] or x0 >= win[2] or y1 <= win[1] or y0 >= win[3]):
                 continue
             self._warp_tag(img, tag, float(edge_px[i]), (x0, y0, x1, y1), h_img_pad)
 

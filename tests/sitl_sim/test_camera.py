@@ -217,3 +217,36 @@ def test_gimballed_frames_carry_the_camera_tilt_and_fixed_ones_none() -> None:
     tilts = [f.camera_tilt_rad for f in frames["stabilised"]]
     assert tilts
     assert all(t is not None and abs(t[0]) < 0.02 and abs(t[1]) < 0.02 for t in tilts)
+
+
+def test_a_windowed_frame_equals_the_whole_frame_inside_its_window() -> None:
+    """Rendering only a window (what a tracking detector reads) gives the whole frame's pixels
+    there to the last bit, at any blur, near the frame's edges and with tags cut by the window."""
+    import cv2
+
+    from sitl_sim.camera import OUTSIDE_WINDOW_LEVEL, RenderJob, SimCamera
+
+    cfg = make_cfg(camera_mode="image")
+    camera = SimCamera(cfg, mode="image", seed=3)
+    w, h = cfg.camera.width_px, cfg.camera.height_px
+    rng = np.random.default_rng(7)
+    for kernel in (0, 3, 9, 31, 0, 5, 0, 15):
+        r_cam_pad, _ = cv2.Rodrigues(rng.normal(0.0, 0.15, 3))
+        t_cam_pad = np.array([rng.uniform(-0.8, 0.8), rng.uniform(-0.5, 0.5), rng.uniform(0.8, 6.0)])
+        job = RenderJob(
+            r_cam_pad=r_cam_pad,
+            t_cam_pad_m=t_cam_pad,
+            blur_kernel_px=kernel,
+            gain=float(rng.uniform(0.5, 1.6)),
+            noise_offset_px=(int(rng.integers(0, 64)), int(rng.integers(0, 64))),
+        )
+        whole = camera.render(job)
+        x0, y0 = int(rng.integers(-40, w - 100)), int(rng.integers(-40, h - 100))
+        window = (x0, y0, x0 + int(rng.integers(20, 900)), y0 + int(rng.integers(20, 600)))
+        part = camera.render(job, window=window)
+        a0, b0, a1, b1 = max(0, window[0]), max(0, window[1]), min(w, window[2]), min(h, window[3])
+        differ = np.count_nonzero(part[b0:b1, a0:a1] != whole[b0:b1, a0:a1])
+        assert differ == 0, f"{differ} pixels differ in window {window} (blur {kernel} px)"
+        outside = part.copy()
+        outside[b0:b1, a0:a1] = OUTSIDE_WINDOW_LEVEL
+        assert np.all(outside == OUTSIDE_WINDOW_LEVEL), "outside the window the frame is flat grey"
