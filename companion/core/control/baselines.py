@@ -11,8 +11,9 @@
   report against (the caller must pass the true future).
 
 The descent is planned in the world frame, not relative to the heaving deck: the drone waits at rest
-where it was when it committed and descends at a mean ``planner_descent_speed_m_s`` onto the deck's
-predicted height at the touchdown time, arriving with the deck's vertical speed plus
+at the mission's waiting height over the mean predicted deck (or where it was, if higher), choosing
+afresh each step until the descent begins, and descends at a mean ``planner_descent_speed_m_s``
+onto the deck's predicted height at the touchdown time, arriving with the deck's vertical speed plus
 ``planner_touchdown_speed_m_s`` (the relative speed at contact). A reference that follows a deck
 heaving at 3 m/s (``rough``) asks more than the drone's vertical speed limits allow. Contact is
 the landing gear's (``gear_height_m`` below the position reference), not the reference's.
@@ -128,8 +129,9 @@ def plan_touchdown(
     A time t* is feasible when the descent onto the deck at t* (:class:`Descent`: mean speed
     ``planner_descent_speed_m_s``) can still start (t* - T >= t_s), the deck's vertical speed at t*
     is within ``planner_contact_deck_speed_max_m_s`` (a drone cannot meet a deck rising at 3 m/s
-    softly), and the gear stays ``_CLEARANCE_M`` above the predicted deck until
-    ``planner_timing_margin_s`` before t* (a rising deck must not meet the descent early). Each time
+    softly), and the gear, waiting at ``start_z_ned_m`` and then descending, stays ``_CLEARANCE_M``
+    above the predicted deck until ``planner_timing_margin_s`` before t* (a rising deck must meet
+    neither the waiting drone nor the descent early). Each time
     is scored by the worst tilt (arccos(cos roll cos pitch)) within ``planner_timing_margin_s`` of it:
     the contact time is only tracked to about that. The earliest feasible time scoring at most
     ``planner_accept_tilt_deg`` wins; when none does, the feasible one of least score (deg) plus
@@ -161,16 +163,17 @@ def plan_touchdown(
     rest = idx[np.argsort(penalised, kind="stable")]
     for k in (*good, *rest):
         descent = _descent_to(cfg, float(times[k]), start_z_ned_m, float(deck_z[k]), float(deck_vz[k]))
-        if _clears_deck(descent, times, deck_z, cfg, half):
+        if _clears_deck(descent, t_s, times, deck_z, cfg, half):
             return descent
     return None
 
 
 def _clears_deck(
-    descent: Descent, times: FloatArray, deck_z: FloatArray, cfg: ControlConfig, half: int
+    descent: Descent, t_s: float, times: FloatArray, deck_z: FloatArray, cfg: ControlConfig, half: int
 ) -> bool:
-    """Whether the descent's gear stays above the predicted deck until the margin before contact."""
-    lo = descent.t_touch_s - descent.duration_s
+    """Whether the gear, waiting from ``t_s`` and then descending, stays above the predicted deck
+    until the margin before contact."""
+    lo = t_s
     hi = descent.t_touch_s - max(half, 1) * (times[1] - times[0] if times.size > 1 else 0.0)
     sel = (times >= lo) & (times <= hi)
     if not sel.any():
@@ -199,6 +202,13 @@ def _descent_reference(setup: MpcSetup, refs: FloatArray, hz: HorizonData, desce
     )
     refs[Z, :n_p] = z
     refs[Z, n_p : 2 * n_p] = vz
+
+
+def _descent_duration_s(
+    cfg: ControlConfig, prediction: DeckPrediction, touch_s: float, start_z: float
+) -> float:
+    deck_z, deck_vz = _deck_heave_at(prediction, touch_s)
+    return _descent_to(cfg, touch_s, start_z, deck_z, deck_vz).duration_s
 
 
 def _deck_heave_at(prediction: DeckPrediction, t_s: float) -> tuple[float, float]:
@@ -233,12 +243,16 @@ def planner_step(
     if not landing_enabled:
         touch = start_z = None  # a new landing commits afresh
     else:
+        # wait at rest, no lower than the mission's waiting height over the mean predicted deck
+        hold_z = float(np.mean(prediction.z_ned_m)) - ref.height_above_deck_m
         if start_z is None or (touch is not None and t_s > touch + _MISSED_S and height_m > 0.05):
-            start_z, touch = float(uav.pos_ned_m[2]), None  # wait here; after a miss, from here again
-        if touch is None:
+            start_z, touch = min(float(uav.pos_ned_m[2]), hold_z), None  # after a miss: from here
+        descending = touch is not None and t_s >= touch - _descent_duration_s(cfg, prediction, touch, start_z)
+        if not descending:  # until the descent begins, choose afresh each step (shrinking horizon)
+            start_z = min(start_z, hold_z)
             planned = plan_touchdown(cfg, prediction, t_s, start_z, horizon_s)
             touch = None if planned is None else planned.t_touch_s
-        if touch is None:  # nothing feasible in sight: hold where the landing began
+        if touch is None:  # nothing feasible in sight: hold
             refs[Z, : setup.horizon_steps] = start_z
             refs[Z, setup.horizon_steps : 2 * setup.horizon_steps] = 0.0
         else:

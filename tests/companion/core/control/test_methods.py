@@ -113,3 +113,17 @@ def test_planner_meets_the_deck_only_when_its_heave_is_slow() -> None:
         1.5 * np.sin(2 * np.pi * 0.1 * descent.t_touch_s) - CFG.gear_height_m, abs=1e-6
     )
     assert end_vz[0] == pytest.approx(vz + CFG.planner_touchdown_speed_m_s, abs=0.01)
+
+
+def test_the_oracle_waits_at_the_missions_height_over_the_mean_deck_not_lower() -> None:
+    method = make_method("oracle", CFG, SETUP)
+    n = round(method.prediction_horizon_s / 0.02) + 1
+    times = 0.02 * np.arange(n)
+    roll = 0.3 * np.cos(2 * np.pi * 0.1 * times + 0.3)
+    heave = 1.5 * np.sin(2 * np.pi * 0.1 * times)  # crests 1.5 m above the mean deck at z = 0
+    pred = DeckPrediction(t0_s=0.0, dt_s=0.02, roll_rad=roll, pitch_rad=0.0 * times, z_ned_m=heave)
+    high = replace(REF, height_above_deck_m=5.0)  # the mission's raised waiting height
+    out = method.step(method.initial_state(0), _uav(0.0), high, pred, True, 0.0)
+    assert out.state.descent_start_z_ned_m == pytest.approx(-5.0, abs=0.05)
+    assert out.setpoint.vel_ned_m_s[2] < -0.1, "a drone 3 m over a deck with 1.5 m crests must climb to wait"
+    assert out.state.touchdown_at_s is not None
