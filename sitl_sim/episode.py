@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from companion.config.model import Config
+from companion.core.control.methods import LANDING_METHODS, METHOD_NAMES
 from companion.core.mission.records import Landed, MissionState, Transition
 from companion.core.mission.requests import AutopilotView, Request, pending_requests
 from companion.core.pipeline import (
@@ -60,7 +61,7 @@ from sitl_sim.seas import make_deck_motion
 __all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickProbe", "run_landing"]
 
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
-METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
+METHODS: tuple[str, ...] = METHOD_NAMES  # the landing-method registry's names
 _TELEMETRY_DT_S = 0.01  # 100 Hz, PX4's ATTITUDE rate on an onboard link
 _TELEMETRY_KEEP = 200  # 2 s of samples for capture-time interpolation
 
@@ -165,7 +166,7 @@ class _Episode:
         self.state: CoreState = init_core(self.setup, self.sim.t_s, seed=spec.seed)
         self.samples: deque[UavState] = deque(maxlen=_TELEMETRY_KEEP)
         self.samples.append(self.sim.uav_state())
-        self.truth_future = spec.fidelity == "numeric" or spec.method == "oracle"
+        self.truth_future = spec.fidelity == "numeric" or LANDING_METHODS[spec.method].needs_true_future
         self.mpc_ms: list[float] = []
         self.transitions: list[Transition] = []
         self.vision = None

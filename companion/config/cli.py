@@ -1,4 +1,4 @@
-"""`zerotilt config show [FILE]` and `zerotilt config check FILE`."""
+"""`zerotilt config show [FILE]`, `zerotilt config check FILE` and `zerotilt config methods`."""
 
 from __future__ import annotations
 
@@ -34,8 +34,16 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="validate a file as `zerotilt run` does; exit status 1 and one line per problem if invalid",
     )
     check.add_argument("file")
-    check.add_argument("--method", default="mpc-ne", help="landing method `run` will fly (default mpc-ne)")
+    check.add_argument(
+        "--method",
+        default="mpc-ne",
+        help="landing method `run` will fly (default mpc-ne; `zerotilt config methods` lists them)",
+    )
     check.set_defaults(func=_check)
+    methods = sub.add_parser(
+        "methods", help="list the registered deck estimators (waves.method) and landing methods (--method)"
+    )
+    methods.set_defaults(func=_methods)
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -57,6 +65,27 @@ def _check(args: argparse.Namespace) -> int:
         return 1
     print(f"{args.file}: ok")
     return 0
+
+
+def _methods(_args: argparse.Namespace) -> int:
+    print(methods_text(), end="")
+    return 0
+
+
+def methods_text() -> str:
+    """The two registries as a listing: deck estimators with their tables, landing methods."""
+    from companion.core.control.methods import LANDING_METHODS
+    from companion.core.waves.registry import ESTIMATORS
+
+    lines = ["deck estimators ([waves] method = NAME; parameters in [waves.NAME]):"]
+    for name, entry in ESTIMATORS.items():
+        table = f"[waves.{name}]" if entry.config is not None else "no table"
+        lines.append(f"  {name:<18} {entry.summary} ({table})")
+    lines.append("landing methods (--method NAME):")
+    for name, method in LANDING_METHODS.items():
+        truth = " (needs the true future: simulation only)" if method.needs_true_future else ""
+        lines.append(f"  {name:<18} {method.summary}{truth}")
+    return "\n".join(lines) + "\n"
 
 
 def describe(cfg: Config) -> str:

@@ -34,7 +34,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "ground station's MAV_CMD_USER_1 (param1 1 engage, 0 release).",
     )
     run.add_argument("--config", help="TOML config (default: schema defaults)")
-    run.add_argument("--method", default="mpc-ne", help="landing method: mpc-ne (default), standard, ...")
+    run.add_argument(
+        "--method",
+        default="mpc-ne",
+        help="landing method (default mpc-ne; `zerotilt config methods` lists them)",
+    )
     run.add_argument("--report-json", help="write the run report (JSON) here on exit")
     run.add_argument(
         "--exit-on-terminal", type=float, metavar="S", help="exit S seconds after the mission ends"
@@ -58,7 +62,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     sim.add_argument("--wind", type=float, help="mean wind speed, m/s")
     sim.add_argument("--seed", type=int, help="seed of every random process")
-    sim.add_argument("--method", help="controller method (mpc-ne, standard, ...)")
+    sim.add_argument("--method", help="landing method (`zerotilt config methods` lists them)")
     sim.add_argument("--camera", choices=("pose", "image"), help="SITL camera: pose noise or rendered frames")
     sim.add_argument("--max-time", type=float, default=170.0, help="give up after this many seconds")
     sim.add_argument("--json", help="also write the report as JSON to this file")

@@ -39,14 +39,14 @@ def register(subparsers: Any) -> None:
         "--method",
         default=None,
         metavar="NAME",
-        help="landing method (mpc-ne, standard, shrinking-horizon, oracle; default: the recorded one), "
-        "or a deck estimator's name (as --waves-method)",
+        help="landing method (default: the recorded one), or a deck estimator's name (as --waves-method); "
+        "`zerotilt config methods` lists both",
     )
     p.add_argument(
         "--waves-method",
         default=None,
         metavar="NAME",
-        help="deck estimator (lsq-kf, paper-fft-kf, ar, hold; default: the config's)",
+        help="deck estimator (default: the config's; `zerotilt config methods` lists them)",
     )
     p.add_argument(
         "--out",

@@ -16,7 +16,7 @@ from typing import Any
 from companion import __version__
 from companion.config import Config, ConfigError, load_config, loads_config
 from companion.core.control.errors import ControlError
-from companion.core.control.methods import METHOD_NAMES
+from companion.core.control.methods import LANDING_METHODS, METHOD_NAMES
 from companion.core.pipeline import make_core
 from companion.core.touchdown import Touchdown, landing_gate_s, touchdown_from_estimator
 from companion.core.waves import ESTIMATOR_METHODS, WavesError, make_estimator
@@ -276,7 +276,8 @@ def _decisions(
         return None, {"replayed": False, "why_not": why, "missing_topics": list(inp.missing_decision_topics)}
     method = landing or start.method
     extra = ""
-    if method == "oracle":
+    entry = LANDING_METHODS.get(method)  # an unknown recorded name fails in make_core, below
+    if entry is not None and entry.needs_true_future:
         extra = "; the oracle planner is given the estimator's prediction (a flight log has no true future)"
     try:
         setup = make_core(cfg, method=method, waves_method=waves_method)

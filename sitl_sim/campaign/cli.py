@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument(
         "--method",
         action="append",
-        help="mpc-ne, standard, shrinking-horizon, oracle (default: all four)",
+        help="landing method (default: every registered one; `zerotilt config methods` lists them)",
     )
     p.add_argument("--fidelity", action="append", help="numeric, fast, render (default fast)")
     p.add_argument("--landings", type=int, default=10, help="landings per cell (default 10)")

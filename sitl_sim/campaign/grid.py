@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.control.methods import METHOD_NAMES
 from sitl_sim.campaign.errors import GridError
 
 __all__ = [
@@ -28,7 +29,7 @@ __all__ = [
 ]
 
 SCENARIOS: tuple[str, ...] = ("calm", "paper-gazebo", "harsh", "irregular", "rough", "swell")
-METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
+METHODS: tuple[str, ...] = METHOD_NAMES  # the landing-method registry's names
 FIDELITIES: tuple[str, ...] = ("numeric", "fast", "render")
 MAX_WIND_M_S = 20.0  # [sim] wind_mean_m_s's upper bound
 MAX_SEED = 2**31 - 1  # [sim] seed's upper bound

@@ -1,4 +1,4 @@
-"""`zerotilt config show|check` as a user runs them."""
+"""`zerotilt config show|check|methods` as a user runs them."""
 
 from __future__ import annotations
 
@@ -17,6 +17,22 @@ def test_show_prints_units_ranges_and_descriptions(capsys: pytest.CaptureFixture
     assert "[waves]" in out
     assert "fft_interval_s = 5.0 s  # Period between mode identifications" in out
     assert "[0.5, 120] s" in out
+
+
+def test_show_prints_each_method_table_under_its_name(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "  [waves.lsq-kf]  # the least-squares identification" in out
+    assert "    fallback = 'ar-kf'  # The forecast an axis switches to" in out
+
+
+def test_methods_lists_both_registries(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config", "methods"]) == 0
+    out = capsys.readouterr().out
+    assert "  hold               the last observation held (no table)" in out
+    assert "([waves.ar-kf])" in out
+    assert "  oracle  " in out
+    assert "needs the true future" in out
 
 
 def test_check_good_file_exits_zero(capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,7 +8,7 @@ import pytest
 from companion.config.sections.control import ControlConfig
 from companion.core.control.baselines import best_touchdown_time
 from companion.core.control.errors import UnknownMethodError
-from companion.core.control.methods import METHOD_NAMES, make_method
+from companion.core.control.methods import LANDING_METHODS, METHOD_NAMES, make_method
 from companion.core.control.records import ControlReference, ControlStatus
 from companion.core.control.tracker import build_setup
 from companion.core.records import DeckPrediction, UavState
@@ -45,6 +45,17 @@ def test_registry_knows_the_four_methods_and_refuses_others() -> None:
         assert out.status is ControlStatus.OK, name
     with pytest.raises(UnknownMethodError, match="no-such"):
         make_method("no-such", CFG)
+
+
+def test_only_the_oracle_needs_the_true_future_and_its_horizon_is_its_own() -> None:
+    assert [n for n, e in LANDING_METHODS.items() if e.needs_true_future] == ["oracle"]
+    oracle = make_method("oracle", CFG, SETUP)
+    mpc_s = CFG.horizon_steps * CFG.dt_pred_s
+    assert oracle.prediction_horizon_s == max(CFG.oracle_horizon_s, mpc_s)
+    assert make_method("mpc-ne", CFG, SETUP).prediction_horizon_s == mpc_s
+    assert make_method("shrinking-horizon", CFG, SETUP).prediction_horizon_s == max(
+        CFG.planner_horizon_s, mpc_s
+    )
 
 
 def test_standard_waits_a_seeded_random_delay_then_descends() -> None:
