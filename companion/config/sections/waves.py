@@ -129,7 +129,13 @@ class WavesConfig:
         "skill): ar-kf (the signal model in a Kalman filter) or ar (AR of the raw observations)",
     )
     ar_kf_order: int = param(
-        32, unit="-", min=2, max=200, description="ar-kf: autoregression order p of the signal model"
+        64, unit="-", min=2, max=200, description="ar-kf: autoregression order p of the signal model"
+    )
+    ar_kf_forward_backward: bool = param(
+        True,
+        unit="-",
+        description="ar-kf: fit the AR on the forward and the time-reversed equations together (twice "
+        "the equations for a stationary deck, half the coefficients' variance); false = forward only",
     )
     ar_kf_dt_s: float = param(
         0.25,

@@ -18,6 +18,18 @@ Identification (heavy, on a window): bin means on the grid, least-squares AR(p),
 noise ``q`` = the fit's residual variance per degree of freedom. That residual also holds the
 bins' own noise; removing it (``q - r_bin (1 + sum a_i^2)``) makes the filter overconfident: its
 90 % interval covered about 45 % on ``rough`` against about 90 % with the plain residual.
+
+The fit is *forward-backward* by default (``forward_backward``): a stationary scalar process has a
+symmetric autocovariance, so the same coefficients predict ``s_k`` from its p successors as from
+its p predecessors, and the window gives twice the equations for the same p unknowns. A deck is
+observed for a minute or two before a landing, and the variance of the coefficients, not the
+model's form, is what separates a fitted AR from the best predictor: fitted on 1000 s of the same
+sea instead of the window, AR(48) predicts ``rough`` 20 % better at 1.0 s. The order is 64 on the
+0.25 s grid (16 s of memory, two to three wave periods). Measured on tuning seeds 100-101 (120 s
+streams, errors after 60 s), 1.0 s RMS, AR(32) forward-only / AR(64) forward-only / AR(64)
+forward-backward: rough 0.0464 / 0.0413 / 0.0404 rad, swell 0.0448 / 0.0424 / 0.0410, irregular
+0.0225 / 0.0205 / 0.0197. AR(80) gave 0.0391 / 0.0411 / 0.0193 at a quarter more CPU; AR(96)
+was worse on rough (0.0418).
 """
 
 from __future__ import annotations
@@ -86,10 +98,20 @@ def _bins(t_s: FloatArray, v: FloatArray, dt_s: float) -> tuple[FloatArray, Floa
     return grid, means, counts
 
 
-def fit(t_s: FloatArray, values: FloatArray, noise_var: FloatArray, order: int, dt_s: float) -> ArKfModel:
+def fit(
+    t_s: FloatArray,
+    values: FloatArray,
+    noise_var: FloatArray,
+    order: int,
+    dt_s: float,
+    *,
+    forward_backward: bool = True,
+) -> ArKfModel:
     """Fit the model on a window (``t_s`` (n,), ``values`` (3, n)); ``noise_var`` (3,) the sensor's
     variances. A window shorter than ``3 order + 2`` grid steps gets the order it supports; ValueError
-    when that is below :data:`MIN_ORDER`."""
+    when that is below :data:`MIN_ORDER`. ``forward_backward``: least squares over the forward and the
+    time-reversed equations together (see the module docstring); ``q`` is then their pooled residual
+    variance per degree of freedom."""
     grid, means, _ = _bins(t_s, values, dt_s)
     m = grid.size
     order = min(order, (m - 2) // 3)
@@ -101,8 +123,11 @@ def fit(t_s: FloatArray, values: FloatArray, noise_var: FloatArray, order: int, 
     for j in range(_N_AXES):
         y = means[j] - mean[j]
         lag = np.lib.stride_tricks.sliding_window_view(y, order + 1)
-        A = np.ascontiguousarray(lag[:, :order][:, ::-1])
+        A = np.ascontiguousarray(lag[:, :order][:, ::-1])  # row k: s_{k-1} .. s_{k-p}
         b = lag[:, order]
+        if forward_backward:  # row k: s_{k+1} .. s_{k+p} predicting s_k
+            A = np.concatenate([A, np.ascontiguousarray(lag[:, 1:])])
+            b = np.concatenate([b, lag[:, 0]])
         AtA = A.T @ A
         AtA[np.diag_indices(order)] += 1e-9 * float(np.trace(AtA)) / order + 1e-12
         a = np.linalg.solve(AtA, A.T @ b)
@@ -127,14 +152,27 @@ def start(model: ArKfModel, t_s: FloatArray, values: FloatArray, noise_var: Floa
     return ArKfState(newest=newest, x=x, P=P)
 
 
+def _step(x: FloatArray, P: FloatArray, a: FloatArray, q: float) -> tuple[FloatArray, FloatArray]:
+    """One grid step of one axis, ``x' = F x``, ``P' = F P F^T + q e_0 e_0^T`` with F the companion
+    matrix of ``a`` (:meth:`ArKfModel.transition`), in O(p^2): F shifts and adds one row."""
+    aP = a @ P
+    x_new = np.empty_like(x)
+    x_new[0] = a @ x
+    x_new[1:] = x[:-1]
+    P_new = np.empty_like(P)
+    P_new[0, 0] = aP @ a + q
+    P_new[0, 1:] = aP[:-1]
+    P_new[1:, 0] = aP[:-1]
+    P_new[1:, 1:] = P[:-1, :-1]
+    return x_new, P_new
+
+
 def _advance(state: ArKfState, model: ArKfModel, steps: int) -> ArKfState:
     x, P = state.x.copy(), state.P.copy()
     for j in range(_N_AXES):
-        F = model.transition(j)
+        a, q = model.coeffs[j], float(model.q[j])
         for _ in range(steps):
-            x[j] = F @ x[j]
-            P[j] = F @ P[j] @ F.T
-            P[j, 0, 0] += model.q[j]
+            x[j], P[j] = _step(x[j], P[j], a, q)
     return ArKfState(newest=state.newest + steps, x=x, P=P)
 
 
@@ -181,14 +219,12 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
     mean = np.empty((_N_AXES, n))  # grid indices newest - p + 1 .. newest + steps, oldest first
     var = np.empty((_N_AXES, n))
     for j in range(_N_AXES):
-        F = model.transition(j)
-        x, P = state.x[j].copy(), state.P[j].copy()
+        a, q = model.coeffs[j], float(model.q[j])
+        x, P = state.x[j], state.P[j]
         mean[j, :p] = x[::-1]
         var[j, :p] = np.diag(P)[::-1]
         for s in range(steps):
-            x = F @ x
-            P = F @ P @ F.T
-            P[0, 0] += model.q[j]
+            x, P = _step(x, P, a, q)
             mean[j, p + s] = x[0]
             var[j, p + s] = P[0, 0]
     k_first = state.newest - p + 1

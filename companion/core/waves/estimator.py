@@ -299,7 +299,12 @@ class WaveEstimator:
         """ar-kf: the signal model's fit (:func:`ar_kf.fit`), carried as ``ar_coeffs``/``ar_mean`` with
         the driving noise's std per grid step in ``residual_rms``."""
         model = ar_kf.fit(
-            window.t_s, window.values, self._arkf_noise(window.noise), cfg.ar_kf_order, cfg.ar_kf_dt_s
+            window.t_s,
+            window.values,
+            self._arkf_noise(window.noise),
+            cfg.ar_kf_order,
+            cfg.ar_kf_dt_s,
+            forward_backward=cfg.ar_kf_forward_backward,
         )
         q = np.sqrt(model.q)
         return IdentifiedModes(

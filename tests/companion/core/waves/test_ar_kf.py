@@ -109,3 +109,56 @@ def test_lsq_kf_falls_back_on_the_signal_model_on_a_continuous_sea() -> None:
     assert state.choice[1] == 1, f"choice {state.choice}"
     pred = est.predict(state, t_end, 0.05, 20)
     assert isinstance(pred, DeckPrediction)
+
+
+def test_the_o_p2_step_is_the_companion_matrix_propagation() -> None:
+    rng = np.random.default_rng(3)
+    p = 7
+    model = ar_kf.ArKfModel(
+        coeffs=rng.normal(0.0, 0.3, (3, p)), mean=np.zeros(3), q=np.array([0.1, 0.2, 0.3]), dt_s=0.25
+    )
+    L = rng.normal(size=(p, p))
+    x, P = rng.normal(size=p), L @ L.T
+    F = model.transition(1)
+    x1, P1 = ar_kf._step(x, P, model.coeffs[1], 0.2)
+    want = F @ P @ F.T
+    want[0, 0] += 0.2
+    np.testing.assert_allclose(x1, F @ x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(P1, want, rtol=1e-12, atol=1e-12)
+
+
+def _ar2_record(seed: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """An AR(2) with poles at radius 0.95 (a 4 s oscillation on a 0.25 s grid), on the grid."""
+    rng = np.random.default_rng(seed)
+    a1, a2 = 2 * 0.95 * math.cos(2 * math.pi / 16), -(0.95**2)
+    s = np.zeros(n + 200)
+    e = rng.normal(0.0, 0.05, s.size)
+    for k in range(2, s.size):
+        s[k] = a1 * s[k - 1] + a2 * s[k - 2] + e[k]
+    t = 0.25 * np.arange(n)
+    return t, np.vstack([s[200:], s[200:], s[200:]])
+
+
+def _four_step_mse(coeffs: np.ndarray, s: np.ndarray) -> float:
+    """Mean squared error of the AR's noise-free 4-step (1 s) forecast over the record ``s``."""
+    p = coeffs.size
+    hist = np.lib.stride_tricks.sliding_window_view(s[:-4], p)[:, ::-1].copy()  # newest first
+    for _ in range(4):
+        hist = np.concatenate([(hist @ coeffs)[:, None], hist[:, :-1]], axis=1)
+    return float(np.mean((hist[:, 0] - s[p + 3 :]) ** 2))
+
+
+def test_forward_backward_fits_a_short_record_with_a_better_one_second_forecast() -> None:
+    _, test = _ar2_record(1000, 3000)
+    mse = {True: 0.0, False: 0.0}
+    for seed in range(20):
+        t, v = _ar2_record(seed, 120)  # 30 s of a 4 s oscillation
+        for fb in (True, False):
+            m = ar_kf.fit(t, v, np.full(3, 1e-8), 24, 0.25, forward_backward=fb)
+            mse[fb] += _four_step_mse(m.coeffs[0], test[0])
+    assert mse[True] < 0.97 * mse[False], mse  # measured: 5 % lower
+    t, v = _ar2_record(99, 4000)  # and on a long record it finds the process
+    m = ar_kf.fit(t, v, np.full(3, 1e-8), 12, 0.25)
+    a1, a2 = 2 * 0.95 * math.cos(2 * math.pi / 16), -(0.95**2)
+    np.testing.assert_allclose(m.coeffs[0, :2], (a1, a2), atol=0.05)
+    assert abs(math.sqrt(m.q[0]) - 0.05) < 0.005
