@@ -19,19 +19,20 @@ import json
 import math
 import platform
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from benchmarks.predict_limit import LimitPredictor
-from companion.config.sections.waves import WavesConfig
+from companion.config.sections.waves import WAVE_METHODS, WavesConfig
 from companion.core.records import DeckPrediction
 from companion.core.waves import make_estimator
 from sitl_sim.observe import make_observation_model, observe
 from sitl_sim.seas import DeckMotion, make_deck_motion
 
-__all__ = ["register", "run"]
+__all__ = ["parse_variant", "register", "run"]
 
 HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
 _Z90 = 1.6448536269514722  # the two-sided 90 % interval of a Gaussian: mean +- 1.645 sigma
@@ -171,10 +172,16 @@ def run(
     seed_start: int = 0,
     only: tuple[str, ...] = (),
     limit_every_s: float = 1.0,
+    variants: tuple[tuple[str, str, dict[str, Any]], ...] = (),
 ) -> dict[str, object]:
-    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md)."""
+    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md).
+
+    ``variants``: extra rows ``(label, method, waves overrides)``, e.g. an earlier default."""
     cfg = WavesConfig()
-    methods = (cfg.method, *[b for b in BASELINES if b != cfg.method])
+    methods: list[tuple[str, str, WavesConfig]] = [
+        (m, m, cfg) for m in (cfg.method, *[b for b in BASELINES if b != cfg.method])
+    ]
+    methods += [(label, method, replace(cfg, **kw)) for label, method, kw in variants]
     scenarios: tuple[tuple[str, str, str, int], ...] = (
         ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
         ("harsh", "harsh", "vision", harsh_seeds),
@@ -192,7 +199,7 @@ def run(
     results: list[dict[str, object]] = []
     confidence: list[dict[str, object]] = []
     compute: list[dict[str, object]] = []
-    for method in methods:
+    for label_m, method, cfg_m in methods:
         update_ms: list[float] = []
         ident_ms: list[float] = []
         update_cpu_ms: list[float] = []
@@ -202,7 +209,7 @@ def run(
             for seed in range(seed_start, seed_start + n_seeds):
                 _run_one(
                     method,
-                    cfg,
+                    cfg_m,
                     scenario,
                     seed,
                     stream,
@@ -218,7 +225,7 @@ def run(
             for h in HORIZONS_S:
                 results.append(
                     {
-                        "method": method,
+                        "method": label_m,
                         "scenario": label,
                         "horizon_s": h,
                         "rms_rad": _rms(acc.err[h]),
@@ -232,7 +239,7 @@ def run(
             finite = [c for c in acc.confident_s if math.isfinite(c)]
             confidence.append(
                 {
-                    "method": method,
+                    "method": label_m,
                     "scenario": label,
                     # Median over the seeds that became confident; null when none did.
                     "time_to_confident_s": float(np.median(finite)) if finite else None,
@@ -241,7 +248,7 @@ def run(
             )
         compute.append(
             {
-                "method": method,
+                "method": label_m,
                 "update_p50_ms": float(np.percentile(update_ms, 50)),
                 "update_p99_ms": float(np.percentile(update_ms, 99)),
                 "identify_p50_ms": float(np.percentile(ident_ms, 50)) if ident_ms else 0.0,
@@ -387,6 +394,31 @@ def _table(out: dict[str, object]) -> str:
     return "\n".join(lines)
 
 
+def parse_variant(text: str) -> tuple[str, str, dict[str, Any]]:
+    """``LABEL=METHOD[:key=value,...]`` (keys of ``[waves]``) as ``(label, method, overrides)``;
+    ValueError naming the part that is wrong."""
+    label, sep, rest = text.partition("=")
+    method, _, spec = rest.partition(":")
+    if not sep or not label or method not in WAVE_METHODS:
+        raise ValueError(
+            f"variant {text!r}: expected LABEL=METHOD[:key=value,...], METHOD one of {WAVE_METHODS}"
+        )
+    defaults = WavesConfig()
+    kw: dict[str, Any] = {}
+    for item in (x for x in spec.split(",") if x):
+        key, eq, value = item.partition("=")
+        if not eq or key not in {f.name for f in fields(WavesConfig)}:
+            raise ValueError(f"variant {text!r}: {item!r} is not key=value with a [waves] key")
+        kind = type(getattr(defaults, key))
+        if kind is bool:
+            if value.lower() not in ("true", "false"):
+                raise ValueError(f"variant {text!r}: {key} needs true or false, got {value!r}")
+            kw[key] = value.lower() == "true"
+        else:
+            kw[key] = kind(value)
+    return label, method, kw
+
+
 def _main(args: argparse.Namespace) -> int:
     out = run(
         harsh_seeds=args.harsh_seeds,
@@ -397,6 +429,7 @@ def _main(args: argparse.Namespace) -> int:
         seed_start=args.seed_start,
         only=tuple(x for x in args.scenarios.split(",") if x) if args.scenarios else (),
         limit_every_s=args.limit_every,
+        variants=tuple(parse_variant(v) for v in args.variant),
     )
     print(_table(out))
     if args.json is not None:
@@ -422,4 +455,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="comma-separated subset (paper-gazebo, harsh, irregular, rough, swell, harsh-imu, trace:FILE)",
     )
     p.add_argument("--limit-every", type=float, default=1.0, help="time between the limit's predictions [s]")
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="LABEL=METHOD[:key=value,...]",
+        help="also measure METHOD with these [waves] overrides as row LABEL (repeatable), e.g. "
+        "lsq-kf-old=lsq-kf:ar_kf_order=32,ar_kf_forward_backward=false",
+    )
     p.set_defaults(func=_main)
