@@ -1,8 +1,10 @@
 """`zerotilt bench predict`: deck-motion prediction error, confidence time and compute, per method.
 
 Methods (all measured in the same run, on the same observation streams): the default estimator
-(``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``, and ``limit``: the best linear predictor
-given the true process and the same noise, heave included (:mod:`benchmarks.predict_limit`;
+(``waves.method``) and every other registered one (``companion.core.waves.registry.ESTIMATORS``,
+or those of ``--methods``; ``paper-fft-kf`` is the baseline the ratios are taken to), and ``limit``:
+the best linear predictor given the true process and the same noise, heave included
+(:mod:`benchmarks.predict_limit`;
 generated seas only, evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``,
 ``harsh`` (>= 20 seeds), ``irregular``, ``rough``, ``swell`` with the vision-like stream,
 ``harsh-imu`` (the IMU-like stream), or those of ``--scenarios`` (``trace:FILE`` included). Seeds
@@ -19,16 +21,20 @@ import json
 import math
 import platform
 import time
-from dataclasses import dataclass, field, fields, replace
+import tomllib
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from benchmarks.predict_limit import LimitPredictor
-from companion.config.sections.waves import WAVE_METHODS, WavesConfig
+from companion.config.errors import ConfigError
+from companion.config.loader import config_from_mapping
+from companion.config.sections.waves import WavesConfig
 from companion.core.records import DeckPrediction
 from companion.core.waves import make_estimator
+from companion.core.waves.registry import estimator_names
 from sitl_sim.observe import make_observation_model, observe
 from sitl_sim.seas import DeckMotion, make_deck_motion
 
@@ -36,7 +42,6 @@ __all__ = ["parse_variant", "register", "run"]
 
 HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
 _Z90 = 1.6448536269514722  # the two-sided 90 % interval of a Gaussian: mean +- 1.645 sigma
-BASELINES: tuple[str, ...] = ("ar-kf", "paper-fft-kf", "ar", "hold")
 
 
 @dataclass
@@ -172,16 +177,22 @@ def run(
     seed_start: int = 0,
     only: tuple[str, ...] = (),
     limit_every_s: float = 1.0,
-    variants: tuple[tuple[str, str, dict[str, Any]], ...] = (),
+    estimators: tuple[str, ...] = (),
+    variants: tuple[tuple[str, str, WavesConfig], ...] = (),
 ) -> dict[str, object]:
-    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md).
-
-    ``variants``: extra rows ``(label, method, waves overrides)``, e.g. an earlier default."""
+    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md). ``estimators``:
+    the methods to measure (default: all registered, the configured default first); ``variants``:
+    extra rows ``(label, method, config)`` (see :func:`parse_variant`), e.g. an earlier default."""
     cfg = WavesConfig()
+    names = estimators or estimator_names()
+    unknown = [m for m in names if m not in estimator_names()]
+    if unknown:
+        registered = ", ".join(estimator_names())
+        raise ValueError(f"unknown estimators {', '.join(unknown)}; registered: {registered}")
     methods: list[tuple[str, str, WavesConfig]] = [
-        (m, m, cfg) for m in (cfg.method, *[b for b in BASELINES if b != cfg.method])
+        (m, m, cfg) for m in dict.fromkeys(m for m in (cfg.method, *names) if m in names)
     ]
-    methods += [(label, method, replace(cfg, **kw)) for label, method, kw in variants]
+    methods += list(variants)
     scenarios: tuple[tuple[str, str, str, int], ...] = (
         ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
         ("harsh", "harsh", "vision", harsh_seeds),
@@ -394,29 +405,37 @@ def _table(out: dict[str, object]) -> str:
     return "\n".join(lines)
 
 
-def parse_variant(text: str) -> tuple[str, str, dict[str, Any]]:
-    """``LABEL=METHOD[:key=value,...]`` (keys of ``[waves]``) as ``(label, method, overrides)``;
-    ValueError naming the part that is wrong."""
+def parse_variant(text: str) -> tuple[str, str, WavesConfig]:
+    """``LABEL=METHOD[:key=value,...]`` as ``(label, method, waves config)``: each key a ``[waves]``
+    key or ``table.key`` of a method's table (``ar-kf.order=32``), each value a TOML scalar; the
+    config is checked as a file's would be. ValueError naming what is wrong (the schema's
+    message for a key or value it refuses)."""
     label, sep, rest = text.partition("=")
     method, _, spec = rest.partition(":")
-    if not sep or not label or method not in WAVE_METHODS:
+    if not sep or not label or method not in estimator_names():
         raise ValueError(
-            f"variant {text!r}: expected LABEL=METHOD[:key=value,...], METHOD one of {WAVE_METHODS}"
+            f"variant {text!r}: expected LABEL=METHOD[:key=value,...], METHOD one of "
+            f"{', '.join(estimator_names())}"
         )
-    defaults = WavesConfig()
-    kw: dict[str, Any] = {}
+    section: dict[str, Any] = {}
     for item in (x for x in spec.split(",") if x):
         key, eq, value = item.partition("=")
-        if not eq or key not in {f.name for f in fields(WavesConfig)}:
-            raise ValueError(f"variant {text!r}: {item!r} is not key=value with a [waves] key")
-        kind = type(getattr(defaults, key))
-        if kind is bool:
-            if value.lower() not in ("true", "false"):
-                raise ValueError(f"variant {text!r}: {key} needs true or false, got {value!r}")
-            kw[key] = value.lower() == "true"
+        if not eq or not key:
+            raise ValueError(f"variant {text!r}: {item!r} is not key=value")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value
+        table, dot, sub = key.partition(".")
+        if dot:
+            section.setdefault(table, {})[sub] = parsed
         else:
-            kw[key] = kind(value)
-    return label, method, kw
+            section[key] = parsed
+    try:
+        cfg = config_from_mapping({"waves": section}, source=f"--variant {text}").waves
+    except ConfigError as err:
+        raise ValueError(f"variant {text!r}: {err}") from err
+    return label, method, cfg
 
 
 def _main(args: argparse.Namespace) -> int:
@@ -429,6 +448,7 @@ def _main(args: argparse.Namespace) -> int:
         seed_start=args.seed_start,
         only=tuple(x for x in args.scenarios.split(",") if x) if args.scenarios else (),
         limit_every_s=args.limit_every,
+        estimators=tuple(x for x in args.methods.split(",") if x),
         variants=tuple(parse_variant(v) for v in args.variant),
     )
     print(_table(out))
@@ -456,11 +476,16 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--limit-every", type=float, default=1.0, help="time between the limit's predictions [s]")
     p.add_argument(
+        "--methods",
+        default="",
+        help=f"comma-separated estimators (default: all registered: {', '.join(estimator_names())})",
+    )
+    p.add_argument(
         "--variant",
         action="append",
         default=[],
         metavar="LABEL=METHOD[:key=value,...]",
         help="also measure METHOD with these [waves] overrides as row LABEL (repeatable), e.g. "
-        "lsq-kf-old=lsq-kf:ar_kf_order=32,ar_kf_forward_backward=false",
+        "lsq-kf-old=lsq-kf:ar-kf.order=32,ar-kf.forward_backward=false",
     )
     p.set_defaults(func=_main)

@@ -5,13 +5,19 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.bench_predict import parse_variant, run
+from companion.config.sections.waves import WavesConfig
+from companion.core.waves.methods.ar_kf import ArKfConfig
 
 
-def test_a_variant_parses_into_typed_waves_overrides() -> None:
-    label, method, kw = parse_variant("old=lsq-kf:ar_kf_order=32,ar_kf_forward_backward=false,ar_kf_dt_s=0.2")
+def test_a_variant_parses_into_a_checked_waves_config() -> None:
+    label, method, cfg = parse_variant(
+        "old=lsq-kf:ar-kf.order=32,ar-kf.forward_backward=false,ar-kf.dt_s=0.2,skill_window_s=30"
+    )
     assert (label, method) == ("old", "lsq-kf")
-    assert kw == {"ar_kf_order": 32, "ar_kf_forward_backward": False, "ar_kf_dt_s": 0.2}
-    assert parse_variant("plain=ar")[2] == {}
+    table = cfg.methods.get(ArKfConfig)
+    assert (table.order, table.forward_backward, table.dt_s) == (32, False, 0.2)
+    assert cfg.skill_window_s == 30.0
+    assert parse_variant("plain=ar")[2] == WavesConfig()
 
 
 @pytest.mark.parametrize(
@@ -19,8 +25,10 @@ def test_a_variant_parses_into_typed_waves_overrides() -> None:
     [
         ("old", "LABEL=METHOD"),
         ("old=nope", "LABEL=METHOD"),
-        ("old=ar:no_such_key=1", "not key=value"),
-        ("old=ar:ar_kf_forward_backward=maybe", "true or false"),
+        ("old=ar:order", "not key=value"),
+        ("old=ar:no_such_key=1", "no_such_key"),
+        ("old=ar:ar-kf.order=100000", "order"),
+        ("old=ar:ar-kf.forward_backward=maybe", "forward_backward"),
     ],
 )
 def test_a_malformed_variant_is_refused_with_the_part_named(text: str, match: str) -> None:
@@ -37,7 +45,7 @@ def test_a_variant_is_a_row_of_its_own_with_its_own_config() -> None:
         eval_every_s=1.0,
         only=("calm",),
         limit_every_s=2.0,
-        variants=(parse_variant("short=ar-kf:ar_kf_order=4"),),
+        variants=(parse_variant("short=ar-kf:ar-kf.order=4"),),
     )
     results = out["results"]
     assert isinstance(results, list)
