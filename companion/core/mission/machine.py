@@ -359,14 +359,14 @@ def _approach_leg(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> M
     """ALIGN's approach from downwind: over once the drone is at least as far downwind of the pad
     as the approach point (``inp.approach_offset_ne_m``) less ``align_offset_m``, whichever side it
     came from; from then on ALIGN tracks the pad itself, into the wind. Without an approach point
-    (light air, or the approach off) there is no leg."""
-    if st.approach_done:
-        return st
+    (light air, the approach off, or the wind not yet observed) there is no leg, and the leg begins
+    when a point appears."""
     point, rel = inp.approach_offset_ne_m, inp.uav_from_pad_ne_m
-    if point is not None and rel is not None:
-        dist = math.hypot(*point)
-        if dist > 0.0 and (rel[0] * point[0] + rel[1] * point[1]) / dist < dist - cfg.align_offset_m:
-            return st  # still upwind of the approach point: keep going there
+    if st.approach_done or point is None or rel is None:
+        return st  # no point yet (the observer may not have seen the wind yet): nothing latched
+    dist = math.hypot(*point)
+    if dist > 0.0 and (rel[0] * point[0] + rel[1] * point[1]) / dist < dist - cfg.align_offset_m:
+        return st  # still upwind of the approach point: keep going there
     return dataclasses.replace(st, approach_done=True)
 
 
@@ -385,7 +385,7 @@ def _align(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[Mi
     st = _approach_leg(st, inp, cfg)
     h = inp.height_above_pad_m
     aligned = (
-        st.approach_done
+        (st.approach_done or inp.approach_offset_ne_m is None)
         and _centred(inp, cfg.align_offset_m, cfg.align_speed_m_s)
         and h is not None
         and abs(h - cfg.hover_height_m) <= cfg.align_height_tol_m
