@@ -28,6 +28,15 @@ s = max(0, cos beta) for the wind beta off the bow:
 
 It adds to :class:`sitl_sim.wind.WindField`'s free-stream wind at the drone's position; with
 ``airwake`` off nothing is computed and no random number is drawn.
+
+Default parameters (``[sim] airwake_*``; ``configs/airwake.toml`` switches the wake on): a wheelhouse
+H = 2.5 m high and 6 m wide whose aft face is 4 m forward of the pad (a small patrol vessel's),
+reattachment at 1.5 H (so the pad sits just aft of it, in the downdraft, with the shear layer at deck
+level), deficit D = 0.6, updraft 0.10, downdraft 0.15 and shear-layer turbulence 0.15 of the wind.
+The magnitudes are set by judgement to the orders those studies describe (slow, partly reversed
+air under the shear layer; vertical flow and turbulence of the order of a tenth or two of the
+free stream); they are not fitted to any measured ship, so figures flown with the wake show how the
+controller copes with a burble of this shape, not how it would fare behind a particular hull.
 """
 
 from __future__ import annotations
