@@ -110,6 +110,19 @@ def _reproj_rms(
     return float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
 
 
+def _per_tag_reproj_rms(
+    by_id: dict[int, TagDetection], layout: PadLayout, rvec: FloatArray, tvec: FloatArray, intr: Intrinsics
+) -> dict[int, float]:
+    """Each tag's RMS reprojection error (px) at one pose: one projection of every tag's corners
+    (projectPoints maps each point on its own, so the values are those of one call per tag)."""
+    ids = list(by_id)
+    obj = np.concatenate([layout.corners_pad_m[i] for i in ids]).astype(np.float64)
+    img = np.concatenate([by_id[i].corners_px for i in ids]).astype(np.float64)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, intr.k, intr.dist)
+    sq = np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1).reshape(len(ids), -1)
+    return {i: float(np.sqrt(np.mean(row))) for i, row in zip(ids, sq, strict=True)}
+
+
 def _candidates(
     obj: FloatArray, img: FloatArray, single_tag_corners: FloatArray | None, intr: Intrinsics
 ) -> list[tuple[FloatArray, FloatArray]]:
@@ -204,9 +217,7 @@ def solve_pad_pose(
     if isinstance(result, PoseEstimate) and len(by_id) > 1:
         # drop tags that fit much worse than the rest (a misdetected or badly refined quad), re-solve
         rv, tv = np.asarray(result.pose.rvec_cam_pad), np.asarray(result.pose.t_cam_pad_m)
-        per_tag = {
-            i: _reproj_rms(layout.corners_pad_m[i], d.corners_px, rv, tv, intr) for i, d in by_id.items()
-        }
+        per_tag = _per_tag_reproj_rms(by_id, layout, rv, tv, intr)
         limit = max(2.0 * float(np.median(list(per_tag.values()))), outlier_px)
         keep = [d for i, d in by_id.items() if per_tag[i] <= limit]
         if keep and len(keep) < len(by_id):
