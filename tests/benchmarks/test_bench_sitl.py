@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.bench_sitl import _fly_in_subprocess
+from benchmarks.bench_sitl import _component_targets, _fly_in_subprocess
 
 REPO = Path(__file__).resolve().parents[2]
 JOB = {"scenario": "calm", "method": "mpc-ne", "fidelity": "numeric", "seed": 10_000, "max_sim_s": 1.0}
@@ -22,3 +22,11 @@ def test_a_tree_given_by_path_flies_the_same_landing_as_this_one() -> None:
 def test_a_failing_landing_is_an_error_naming_the_tree() -> None:
     with pytest.raises(RuntimeError, match=r"(?s)landings in this tree failed: .*fidelity must be one of"):
         _fly_in_subprocess([{**JOB, "fidelity": "hologram"}], None)
+
+
+@pytest.mark.parametrize("fidelity", ["fast", "render"])
+def test_every_timed_component_names_code_that_exists(fidelity: str) -> None:
+    """The component table patches each row's function where the landing looks it up: a row whose
+    function moved would fail the bench (or time nothing)."""
+    for label, _, owner, name in _component_targets(fidelity):
+        assert callable(getattr(owner, name, None)), f"{label.strip()!r}: {owner!r} has no {name!r}"
