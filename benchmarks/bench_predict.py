@@ -1,12 +1,14 @@
 """`zerotilt bench predict`: deck-motion prediction error, confidence time and compute, per method.
 
 Methods (all measured in the same run, on the same observation streams): the default estimator
-(``waves.method``), ``paper-fft-kf``, ``ar`` and ``hold``, and ``limit``: the best linear predictor
-given the true process and the same noise (:mod:`benchmarks.predict_limit`; generated seas only,
-evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``, ``harsh`` (>= 20 seeds),
-``irregular``, ``rough``, ``swell`` with the vision-like stream, ``harsh-imu`` (the IMU-like stream),
-or those of ``--scenarios`` (``trace:FILE`` included). Seeds start at ``--seed-start``: figures
-reported as results use seeds >= 10000, never used for tuning.
+(``waves.method``) and every other registered one (``companion.core.waves.registry.ESTIMATORS``,
+or those of ``--methods``; ``paper-fft-kf`` is the baseline the ratios are taken to), and ``limit``:
+the best linear predictor given the true process and the same noise, heave included
+(:mod:`benchmarks.predict_limit`;
+generated seas only, evaluated every ``--limit-every`` seconds). Scenarios: ``paper-gazebo``,
+``harsh`` (>= 20 seeds), ``irregular``, ``rough``, ``swell`` with the vision-like stream,
+``harsh-imu`` (the IMU-like stream), or those of ``--scenarios`` (``trace:FILE`` included). Seeds
+start at ``--seed-start``: figures reported as results use seeds >= 10000, never used for tuning.
 Error: roll and pitch pooled, prediction made at an observation time vs the *truth* at that time
 plus the horizon, sampled every ``--eval-every`` seconds after ``--warmup`` seconds of observation.
 Identification runs synchronously here but is timed on its own (the app runs it in an executor).
@@ -28,6 +30,7 @@ from benchmarks.predict_limit import LimitPredictor
 from companion.config.sections.waves import WavesConfig
 from companion.core.records import DeckPrediction
 from companion.core.waves import make_estimator
+from companion.core.waves.registry import estimator_names
 from sitl_sim.observe import make_observation_model, observe
 from sitl_sim.seas import DeckMotion, make_deck_motion
 
@@ -35,7 +38,6 @@ __all__ = ["register", "run"]
 
 HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
 _Z90 = 1.6448536269514722  # the two-sided 90 % interval of a Gaussian: mean +- 1.645 sigma
-BASELINES: tuple[str, ...] = ("ar-kf", "paper-fft-kf", "ar", "hold")
 
 
 @dataclass
@@ -122,13 +124,21 @@ def _run_limit(
         return False
     model = make_observation_model(stream_name)
     stream = observe(motion, model, t_start_s=0.0, duration_s=duration_s, seed=seed)
+    # Heave informs roll and pitch only when it shares their wave components (the spectral seas).
+    coherent = any(
+        ax.n == motion.heave.n and bool(np.array_equal(ax.freq_hz, motion.heave.freq_hz))
+        for ax in (motion.roll, motion.pitch)
+    )
     lim = LimitPredictor(
         roll=motion.roll,
         pitch=motion.pitch,
         noise_var_rad2=model.angle_sigma_rad**2,
+        heave=motion.heave if coherent else None,
+        heave_noise_var_m2=model.heave_noise_m**2,
         max_horizon_s=max(HORIZONS_S),
     )
-    y = np.vstack([stream.roll_rad, stream.pitch_rad])
+    rows = [stream.roll_rad, stream.pitch_rad]
+    y = np.vstack([*rows, stream.z_ned_m - motion.z_mean_ned_m] if coherent else rows)
     h = np.array(HORIZONS_S)
     next_eval = float(stream.t_s[0]) + warmup_s
     for t in stream.t_s:
@@ -163,10 +173,17 @@ def run(
     seed_start: int = 0,
     only: tuple[str, ...] = (),
     limit_every_s: float = 1.0,
+    estimators: tuple[str, ...] = (),
 ) -> dict[str, object]:
-    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md)."""
+    """Run the benchmark and return the JSON-ready result (see benchmarks/README.md). ``estimators``:
+    the methods to measure (default: all registered, the configured default first)."""
     cfg = WavesConfig()
-    methods = (cfg.method, *[b for b in BASELINES if b != cfg.method])
+    names = estimators or estimator_names()
+    unknown = [m for m in names if m not in estimator_names()]
+    if unknown:
+        registered = ", ".join(estimator_names())
+        raise ValueError(f"unknown estimators {', '.join(unknown)}; registered: {registered}")
+    methods = tuple(dict.fromkeys(m for m in (cfg.method, *names) if m in names))
     scenarios: tuple[tuple[str, str, str, int], ...] = (
         ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
         ("harsh", "harsh", "vision", harsh_seeds),
@@ -389,6 +406,7 @@ def _main(args: argparse.Namespace) -> int:
         seed_start=args.seed_start,
         only=tuple(x for x in args.scenarios.split(",") if x) if args.scenarios else (),
         limit_every_s=args.limit_every,
+        estimators=tuple(x for x in args.methods.split(",") if x),
     )
     print(_table(out))
     if args.json is not None:
@@ -414,4 +432,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="comma-separated subset (paper-gazebo, harsh, irregular, rough, swell, harsh-imu, trace:FILE)",
     )
     p.add_argument("--limit-every", type=float, default=1.0, help="time between the limit's predictions [s]")
+    p.add_argument(
+        "--methods",
+        default="",
+        help=f"comma-separated estimators (default: all registered: {', '.join(estimator_names())})",
+    )
     p.set_defaults(func=_main)
