@@ -110,7 +110,7 @@ class IdentifiedModes:
     ``ar_coeffs`` (shape (3, p)) and ``ar_mean`` (3,): the AR model of the observations (``ar``) or
     of the modes' residual (``lsq-kf``); ``raw_ar_*``: ``lsq-kf``'s fallback AR of the observations;
     ``signal_model``: the ``ar-kf`` model of the signal (``ar-kf``, and ``lsq-kf``'s fallback when
-    ``waves.lsq_fallback`` is ``ar-kf``).
+    ``[waves.lsq-kf] fallback`` is ``ar-kf``).
     """
 
     method: str
