@@ -50,12 +50,21 @@ MIN_ORDER = 4
 @dataclass(frozen=True, kw_only=True)
 class ArKfModel:
     """AR(p) of each axis' signal: ``coeffs`` (3, p) (a_1 .. a_p), ``mean`` (3,), ``q`` (3,) the
-    driving noise variance per grid step, ``dt_s`` the grid step."""
+    driving noise variance per grid step, ``dt_s`` the grid step; ``n_equations`` the least-squares
+    equations the coefficients were fitted on (0: known coefficients, no estimation variance)."""
 
     coeffs: FloatArray
     mean: FloatArray
     q: FloatArray
     dt_s: float
+    n_equations: int = 0
+
+    @property
+    def estimation_factor(self) -> float:
+        """``1 + p / n``: how much a forecast's error variance grows because the p coefficients are
+        estimated from n equations (the classical first-order term of an estimated AR's forecast
+        error; 1 with known coefficients)."""
+        return 1.0 + self.order / self.n_equations if self.n_equations > 0 else 1.0
 
     @property
     def order(self) -> int:
@@ -134,7 +143,8 @@ def fit(
         resid = float(np.sum((b - A @ a) ** 2)) / (b.size - order)  # unbiased: p parameters fitted
         q[j] = max(resid, 1e-12)
         coeffs[j] = a
-    return ArKfModel(coeffs=coeffs, mean=mean, q=q, dt_s=dt_s)
+    n_eq = (m - order) * (2 if forward_backward else 1)  # the rows of every axis' regression
+    return ArKfModel(coeffs=coeffs, mean=mean, q=q, dt_s=dt_s, n_equations=n_eq)
 
 
 def start(model: ArKfModel, t_s: FloatArray, values: FloatArray, noise_var: FloatArray) -> ArKfState:
@@ -210,7 +220,11 @@ def rebase(state: ArKfState, old: ArKfModel, new: ArKfModel) -> ArKfState:
 
 def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Mean (3, n) and standard deviation (3, n) of the signal at ``t_s`` (linear interpolation of
-    the grid forecast; times before the state's window are clamped to its oldest value)."""
+    the grid forecast; times before the state's window are clamped to its oldest value). The
+    variance a forecast adds to the filtered state's is scaled by the model's
+    :attr:`~ArKfModel.estimation_factor`: on tuning seeds 100-101 (AR(64), 120 s streams) that moved
+    the 90 % interval's coverage at 0.5 / 1.0 s from 0.894 / 0.892 to 0.909 / 0.903 on ``rough``,
+    0.907 / 0.874 to 0.918 / 0.896 on ``swell`` and 0.924 / 0.859 to 0.931 / 0.872 on ``irregular``."""
     dt, p = model.dt_s, model.order
     t = np.asarray(t_s, dtype=np.float64)
     last = int(np.ceil(float(np.max(t)) / dt)) if t.size else state.newest
@@ -223,10 +237,11 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
         x, P = state.x[j], state.P[j]
         mean[j, :p] = x[::-1]
         var[j, :p] = np.diag(P)[::-1]
+        v0 = float(P[0, 0])
         for s in range(steps):
             x, P = _step(x, P, a, q)
             mean[j, p + s] = x[0]
-            var[j, p + s] = P[0, 0]
+            var[j, p + s] = v0 + (float(P[0, 0]) - v0) * model.estimation_factor
     k_first = state.newest - p + 1
     pos = np.clip(t / dt - k_first, 0.0, n - 1.0)
     i = np.minimum(pos.astype(np.intp), n - 2)

@@ -162,3 +162,21 @@ def test_forward_backward_fits_a_short_record_with_a_better_one_second_forecast(
     a1, a2 = 2 * 0.95 * math.cos(2 * math.pi / 16), -(0.95**2)
     np.testing.assert_allclose(m.coeffs[0, :2], (a1, a2), atol=0.05)
     assert abs(math.sqrt(m.q[0]) - 0.05) < 0.005
+
+
+def test_estimated_coefficients_widen_the_forecast_not_the_filtered_state() -> None:
+    _, t, v, nv = _stream("swell", 4, 60.0)
+    fitted = ar_kf.fit(t, v, nv, 16, 0.25)
+    grid_points = int(np.rint(t[-1] / 0.25) - np.rint(t[0] / 0.25)) + 1  # about 60 s / 0.25 s
+    assert fitted.n_equations == 2 * (grid_points - 16)  # forward and backward
+    known = ar_kf.ArKfModel(coeffs=fitted.coeffs, mean=fitted.mean, q=fitted.q, dt_s=0.25)
+    st = ar_kf.start(fitted, t, v, nv)
+    ts = t[-1] + np.array([-0.5, 0.0, 1.0, 2.0])
+    m1, s1 = ar_kf.forecast(st, fitted, ts)
+    m0, s0 = ar_kf.forecast(st, known, ts)
+    np.testing.assert_array_equal(m1, m0)
+    np.testing.assert_array_equal(s1[:, 0], s0[:, 0])  # the filtered past: as the filter has it
+    f = fitted.estimation_factor
+    assert f == pytest.approx(1.0 + 16 / fitted.n_equations)
+    assert np.all(s1[:, 2:] > s0[:, 2:])
+    assert np.all(s1[:, 2:] < s0[:, 2:] * math.sqrt(f) + 1e-12)
