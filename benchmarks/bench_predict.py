@@ -21,12 +21,16 @@ import json
 import math
 import platform
 import time
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from benchmarks.predict_limit import LimitPredictor
+from companion.config.errors import ConfigError
+from companion.config.loader import config_from_mapping
 from companion.config.sections.waves import WavesConfig
 from companion.core.records import DeckPrediction
 from companion.core.waves import make_estimator
@@ -34,7 +38,7 @@ from companion.core.waves.registry import estimator_names
 from sitl_sim.observe import make_observation_model, observe
 from sitl_sim.seas import DeckMotion, make_deck_motion
 
-__all__ = ["register", "run"]
+__all__ = ["parse_variant", "register", "run"]
 
 HORIZONS_S: tuple[float, ...] = (0.25, 0.5, 1.0)
 _Z90 = 1.6448536269514722  # the two-sided 90 % interval of a Gaussian: mean +- 1.645 sigma
@@ -174,16 +178,21 @@ def run(
     only: tuple[str, ...] = (),
     limit_every_s: float = 1.0,
     estimators: tuple[str, ...] = (),
+    variants: tuple[tuple[str, str, WavesConfig], ...] = (),
 ) -> dict[str, object]:
     """Run the benchmark and return the JSON-ready result (see benchmarks/README.md). ``estimators``:
-    the methods to measure (default: all registered, the configured default first)."""
+    the methods to measure (default: all registered, the configured default first); ``variants``:
+    extra rows ``(label, method, config)`` (see :func:`parse_variant`), e.g. an earlier default."""
     cfg = WavesConfig()
     names = estimators or estimator_names()
     unknown = [m for m in names if m not in estimator_names()]
     if unknown:
         registered = ", ".join(estimator_names())
         raise ValueError(f"unknown estimators {', '.join(unknown)}; registered: {registered}")
-    methods = tuple(dict.fromkeys(m for m in (cfg.method, *names) if m in names))
+    methods: list[tuple[str, str, WavesConfig]] = [
+        (m, m, cfg) for m in dict.fromkeys(m for m in (cfg.method, *names) if m in names)
+    ]
+    methods += list(variants)
     scenarios: tuple[tuple[str, str, str, int], ...] = (
         ("paper-gazebo", "paper-gazebo", "vision", other_seeds),
         ("harsh", "harsh", "vision", harsh_seeds),
@@ -201,7 +210,7 @@ def run(
     results: list[dict[str, object]] = []
     confidence: list[dict[str, object]] = []
     compute: list[dict[str, object]] = []
-    for method in methods:
+    for label_m, method, cfg_m in methods:
         update_ms: list[float] = []
         ident_ms: list[float] = []
         update_cpu_ms: list[float] = []
@@ -211,7 +220,7 @@ def run(
             for seed in range(seed_start, seed_start + n_seeds):
                 _run_one(
                     method,
-                    cfg,
+                    cfg_m,
                     scenario,
                     seed,
                     stream,
@@ -227,7 +236,7 @@ def run(
             for h in HORIZONS_S:
                 results.append(
                     {
-                        "method": method,
+                        "method": label_m,
                         "scenario": label,
                         "horizon_s": h,
                         "rms_rad": _rms(acc.err[h]),
@@ -241,7 +250,7 @@ def run(
             finite = [c for c in acc.confident_s if math.isfinite(c)]
             confidence.append(
                 {
-                    "method": method,
+                    "method": label_m,
                     "scenario": label,
                     # Median over the seeds that became confident; null when none did.
                     "time_to_confident_s": float(np.median(finite)) if finite else None,
@@ -250,7 +259,7 @@ def run(
             )
         compute.append(
             {
-                "method": method,
+                "method": label_m,
                 "update_p50_ms": float(np.percentile(update_ms, 50)),
                 "update_p99_ms": float(np.percentile(update_ms, 99)),
                 "identify_p50_ms": float(np.percentile(ident_ms, 50)) if ident_ms else 0.0,
@@ -396,6 +405,39 @@ def _table(out: dict[str, object]) -> str:
     return "\n".join(lines)
 
 
+def parse_variant(text: str) -> tuple[str, str, WavesConfig]:
+    """``LABEL=METHOD[:key=value,...]`` as ``(label, method, waves config)``: each key a ``[waves]``
+    key or ``table.key`` of a method's table (``ar-kf.order=32``), each value a TOML scalar; the
+    config is checked as a file's would be. ValueError naming what is wrong (the schema's
+    message for a key or value it refuses)."""
+    label, sep, rest = text.partition("=")
+    method, _, spec = rest.partition(":")
+    if not sep or not label or method not in estimator_names():
+        raise ValueError(
+            f"variant {text!r}: expected LABEL=METHOD[:key=value,...], METHOD one of "
+            f"{', '.join(estimator_names())}"
+        )
+    section: dict[str, Any] = {}
+    for item in (x for x in spec.split(",") if x):
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise ValueError(f"variant {text!r}: {item!r} is not key=value")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value
+        table, dot, sub = key.partition(".")
+        if dot:
+            section.setdefault(table, {})[sub] = parsed
+        else:
+            section[key] = parsed
+    try:
+        cfg = config_from_mapping({"waves": section}, source=f"--variant {text}").waves
+    except ConfigError as err:
+        raise ValueError(f"variant {text!r}: {err}") from err
+    return label, method, cfg
+
+
 def _main(args: argparse.Namespace) -> int:
     out = run(
         harsh_seeds=args.harsh_seeds,
@@ -407,6 +449,7 @@ def _main(args: argparse.Namespace) -> int:
         only=tuple(x for x in args.scenarios.split(",") if x) if args.scenarios else (),
         limit_every_s=args.limit_every,
         estimators=tuple(x for x in args.methods.split(",") if x),
+        variants=tuple(parse_variant(v) for v in args.variant),
     )
     print(_table(out))
     if args.json is not None:
@@ -436,5 +479,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--methods",
         default="",
         help=f"comma-separated estimators (default: all registered: {', '.join(estimator_names())})",
+    )
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="LABEL=METHOD[:key=value,...]",
+        help="also measure METHOD with these [waves] overrides as row LABEL (repeatable), e.g. "
+        "lsq-kf-old=lsq-kf:ar-kf.order=32,ar-kf.forward_backward=false",
     )
     p.set_defaults(func=_main)

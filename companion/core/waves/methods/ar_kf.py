@@ -25,9 +25,15 @@ __all__ = ["ENTRY", "ArKf", "ArKfConfig", "ArKfTrack"]
 class ArKfConfig:
     """[waves.ar-kf]: the signal model (also ``lsq-kf``'s fallback when its ``fallback`` is ``ar-kf``)."""
 
-    order: int = param(32, unit="-", min=2, max=200, description="Autoregression order p of the signal model")
+    order: int = param(64, unit="-", min=2, max=200, description="Autoregression order p of the signal model")
     dt_s: float = param(
         0.25, unit="s", min=0.02, max=1.0, description="Grid step of the signal model (memory = order x step)"
+    )
+    forward_backward: bool = param(
+        True,
+        unit="-",
+        description="Fit the AR on the forward and the time-reversed equations together (twice the "
+        "equations for a stationary deck, a lower coefficient variance); false = forward only",
     )
 
 
@@ -67,7 +73,12 @@ class ArKf:
         """The signal model's fit (:func:`signal.fit`), carried as ``signal_model`` with the driving
         noise's std per grid step in ``residual_rms``."""
         model = signal.fit(
-            window.t_s, window.values, _noise_var(window.noise), self.table.order, self.table.dt_s
+            window.t_s,
+            window.values,
+            _noise_var(window.noise),
+            self.table.order,
+            self.table.dt_s,
+            forward_backward=self.table.forward_backward,
         )
         q = np.sqrt(model.q)
         return IdentifiedModes(
