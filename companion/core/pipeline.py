@@ -344,7 +344,7 @@ class TickOutput:
     prediction_source: str = ""
 
 
-def tick(  # noqa: PLR0912  (one branch per reference kind)
+def tick(
     setup: CoreSetup,
     state: CoreState,
     vehicle: VehicleStatus,
@@ -396,8 +396,7 @@ def tick(  # noqa: PLR0912  (one branch per reference kind)
         landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
         if landing and not inp.predictor_confident:
             landing = False  # never descend on a prediction the estimator does not trust
-        if not landing:
-            prediction = _without_heave(prediction, state.pad)
+        steer_by = prediction if landing else _without_heave(prediction, state.pad)
         aim_n, aim_e = mission.approach_target_offset_ne_m(state.mission, inp)
         pad = state.pad.pos_ned_m
         reference = ControlReference(
@@ -406,7 +405,7 @@ def tick(  # noqa: PLR0912  (one branch per reference kind)
             height_above_deck_m=command.height_above_pad_m,
         )
         uav = plan_anchored_state(vehicle.uav, state.plan, t_s, setup.cfg.control.dt_pred_s)
-        control = setup.controller.step(state.control, uav, reference, prediction, landing, t_s)
+        control = setup.controller.step(state.control, uav, reference, steer_by, landing, t_s)
         state = replace(state, control=control.state, plan=control.trajectory)
         setpoint = control.setpoint
     state, setpoint = _with_wind(setup, state, setpoint, ref)

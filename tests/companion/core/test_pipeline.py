@@ -305,4 +305,8 @@ def test_the_waiting_drone_holds_its_height_over_the_mean_deck_not_the_heave() -
     assert out.prediction is not None
     assert out.setpoint is not None
     assert abs(out.setpoint.vel_ned_m_s[2]) < 0.05, "the waiting drone chases the heave"
-    assert out.prediction.z_ned_m.max() - out.prediction.z_ned_m.min() < 1e-12
+    assert out.prediction_source == "held"  # logged as the estimator gave it; the controller gets the mean
+    assert out.control is not None
+    assert out.control.trajectory is not None
+    plan_z = out.control.trajectory.pos_ned_m[:, 2]
+    assert plan_z.max() - plan_z.min() < 0.02, "the waiting plan follows the heave"
