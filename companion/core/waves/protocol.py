@@ -16,9 +16,10 @@ its standard deviation (3, n) or None when the method has none.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -29,7 +30,7 @@ from companion.core.waves.samples import SampleLog
 if TYPE_CHECKING:
     from companion.config.sections.waves import WavesConfig
 
-__all__ = ["Choice", "DeckEstimator", "EstimatorEntry", "Noise", "Seen", "pick_candidates"]
+__all__ = ["Choice", "DeckEstimator", "EstimatorEntry", "Noise", "Seen", "SingleForecast", "pick_candidates"]
 
 FloatArray = npt.NDArray[np.float64]
 Noise = tuple[float, float, float]  # 1-sigma sensor noise: roll rad, pitch rad, heave m
@@ -109,6 +110,31 @@ def pick_candidates(
     pick = [min(c, n_cands - 1) for c in choice]
     cands = {k: est.candidate(state, log, t_s, k) for k in sorted(set(pick))}
     return np.array([cands[pick[j]][j] for j in range(3)])
+
+
+class SingleForecast(Generic[S]):
+    """The part of :class:`DeckEstimator` a method with one candidate, no tracked modes and no
+    FFT-accuracy gate shares: it writes ``init``, ``identify``, ``apply``, ``ready`` and
+    ``candidate`` (and ``observe`` when samples change its state)."""
+
+    fft_accuracy_gate_hz: float = math.inf
+
+    def observe(self, state: S, t_s: float, values: FloatArray, noise: Noise) -> S:
+        return state
+
+    def candidate(self, state: S, log: SampleLog, t_s: FloatArray, k: int) -> FloatArray:
+        raise NotImplementedError
+
+    def n_candidates(self, state: S) -> int:
+        return 1
+
+    def forecast(
+        self, state: S, log: SampleLog, t_s: FloatArray, choice: Choice
+    ) -> tuple[FloatArray, FloatArray | None]:
+        return self.candidate(state, log, t_s, 0), None
+
+    def modes_per_axis(self, state: S) -> tuple[int, int, int]:
+        return (0, 0, 0)
 
 
 @dataclass(frozen=True, kw_only=True)

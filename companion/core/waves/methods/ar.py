@@ -17,7 +17,7 @@ from companion.core.waves import kalman
 from companion.core.waves.errors import UnknownMethodError
 from companion.core.waves.identify import ar_extend, ar_gain, identify_ar
 from companion.core.waves.kalman import ModeFilter
-from companion.core.waves.protocol import Choice, EstimatorEntry, FloatArray, Noise, Seen
+from companion.core.waves.protocol import EstimatorEntry, FloatArray, Seen, SingleForecast
 from companion.core.waves.records import IdentifiedModes, ObservationWindow
 from companion.core.waves.samples import SampleLog
 
@@ -90,20 +90,16 @@ class ArState:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ar:
+class Ar(SingleForecast[ArState]):
     """AR(p) per axis, identified every ``fft_interval_s`` on the window resampled to ``dt_s``."""
 
     cfg: WavesConfig
     ar: ArConfig
     name: str = "ar"
     identifies: bool = True
-    fft_accuracy_gate_hz: float = math.inf
 
     def init(self) -> ArState:
         return ArState()
-
-    def observe(self, state: ArState, t_s: float, values: FloatArray, noise: Noise) -> ArState:
-        return state
 
     def identify(self, window: ObservationWindow) -> IdentifiedModes:
         return identify_ar(window, self.cfg, order=self.ar.order, dt_s=self.ar.dt_s)
@@ -114,22 +110,11 @@ class Ar:
     def ready(self, state: ArState) -> bool:
         return state.modes is not None and state.modes.ar_coeffs is not None
 
-    def n_candidates(self, state: ArState) -> int:
-        return 1
-
     def candidate(self, state: ArState, log: SampleLog, t_s: FloatArray, k: int) -> FloatArray:
         modes = state.modes
         if modes is None or modes.ar_coeffs is None or modes.ar_mean is None:
             raise UnknownMethodError("AR coefficients missing on a ready state")
         return ar_forecast(log, t_s, modes.ar_coeffs, modes.ar_mean, self.ar.dt_s, None, state.gain)
-
-    def forecast(
-        self, state: ArState, log: SampleLog, t_s: FloatArray, choice: Choice
-    ) -> tuple[FloatArray, FloatArray | None]:
-        return self.candidate(state, log, t_s, 0), None
-
-    def modes_per_axis(self, state: ArState) -> tuple[int, int, int]:
-        return (0, 0, 0)
 
 
 def _build(cfg: WavesConfig) -> Ar:

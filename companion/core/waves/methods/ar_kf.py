@@ -5,7 +5,6 @@ standard deviation. Made for continuous-spectrum seas; ``lsq-kf`` composes it as
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +13,7 @@ from companion.config.schema import param
 from companion.config.sections.waves import WavesConfig
 from companion.core.waves import ar_kf as signal
 from companion.core.waves.errors import UnknownMethodError
-from companion.core.waves.protocol import Choice, EstimatorEntry, FloatArray, Noise, Seen
+from companion.core.waves.protocol import Choice, EstimatorEntry, FloatArray, Noise, Seen, SingleForecast
 from companion.core.waves.records import AxisModes, IdentifiedModes, ObservationWindow
 from companion.core.waves.samples import SampleLog
 
@@ -44,14 +43,14 @@ def _noise_var(noise: Noise) -> FloatArray:
 
 
 @dataclass(frozen=True, kw_only=True)
-class ArKf:
-    """The signal model, fitted every ``fft_interval_s``, tracked sample by sample."""
+class ArKf(SingleForecast[ArKfTrack]):
+    """The signal model, fitted every ``fft_interval_s``, tracked sample by sample; its forecast
+    carries a standard deviation."""
 
     cfg: WavesConfig
     table: ArKfConfig
     name: str = "ar-kf"
     identifies: bool = True
-    fft_accuracy_gate_hz: float = math.inf
 
     def init(self) -> ArKfTrack:
         return ArKfTrack()
@@ -100,9 +99,6 @@ class ArKf:
     def ready(self, state: ArKfTrack) -> bool:
         return state.filt is not None
 
-    def n_candidates(self, state: ArKfTrack) -> int:
-        return 1
-
     def candidate(self, state: ArKfTrack, log: SampleLog, t_s: FloatArray, k: int) -> FloatArray:
         return self.forecast(state, log, t_s, (0, 0, 0))[0]
 
@@ -112,9 +108,6 @@ class ArKf:
         if state.filt is None or state.model is None:
             raise UnknownMethodError("ar-kf filter missing on a ready state")
         return signal.forecast(state.filt, state.model, t_s)
-
-    def modes_per_axis(self, state: ArKfTrack) -> tuple[int, int, int]:
-        return (0, 0, 0)
 
 
 def _build(cfg: WavesConfig) -> ArKf:

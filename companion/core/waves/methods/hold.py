@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from companion.config.sections.waves import WavesConfig
 from companion.core.waves.errors import UnknownMethodError
-from companion.core.waves.protocol import Choice, EstimatorEntry, FloatArray, Noise, Seen
+from companion.core.waves.protocol import EstimatorEntry, FloatArray, Seen, SingleForecast
 from companion.core.waves.records import IdentifiedModes, ObservationWindow
 from companion.core.waves.samples import SampleLog
 
@@ -22,18 +21,14 @@ class HoldState:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Hold:
+class Hold(SingleForecast[HoldState]):
     """The last observed roll, pitch and heave, constant in time; ready from the first sample."""
 
     name: str = "hold"
     identifies: bool = False
-    fft_accuracy_gate_hz: float = math.inf
 
     def init(self) -> HoldState:
         return HoldState()
-
-    def observe(self, state: HoldState, t_s: float, values: FloatArray, noise: Noise) -> HoldState:
-        return state
 
     def identify(self, window: ObservationWindow) -> IdentifiedModes:
         raise UnknownMethodError("method 'hold' has no identification")
@@ -44,19 +39,8 @@ class Hold:
     def ready(self, state: HoldState) -> bool:
         return True
 
-    def n_candidates(self, state: HoldState) -> int:
-        return 1
-
     def candidate(self, state: HoldState, log: SampleLog, t_s: FloatArray, k: int) -> FloatArray:
         return np.repeat(log.last_values()[:, None], t_s.size, axis=1)
-
-    def forecast(
-        self, state: HoldState, log: SampleLog, t_s: FloatArray, choice: Choice
-    ) -> tuple[FloatArray, FloatArray | None]:
-        return self.candidate(state, log, t_s, 0), None
-
-    def modes_per_axis(self, state: HoldState) -> tuple[int, int, int]:
-        return (0, 0, 0)
 
 
 def _build(cfg: WavesConfig) -> Hold:
