@@ -15,11 +15,13 @@ from typing import Any
 
 from companion import __version__
 from companion.config import Config, ConfigError, load_config, loads_config
+from companion.config.sections.waves import migrate_waves
 from companion.core.control.errors import ControlError
 from companion.core.control.methods import LANDING_METHODS, METHOD_NAMES
 from companion.core.pipeline import make_core
 from companion.core.touchdown import Touchdown, landing_gate_s, touchdown_from_estimator
 from companion.core.waves import ESTIMATOR_METHODS, WavesError, make_estimator
+from companion.core.waves.methods.ar_kf import ArKfConfig
 from companion.core.waves.methods.lsq_kf import LsqKfConfig
 from companion.io.flight_log import IdentificationStarted, core_code_digest
 from companion.io.flight_log.sim_truth import read_sim_touchdown
@@ -90,22 +92,32 @@ def _choose_config(inp: ReplayInput, opts: ReplayOptions, problems: list[str]) -
     return Config(), "defaults"
 
 
+_WAVES_BEFORE: tuple[tuple[type[Any], str, str, object], ...] = (
+    (LsqKfConfig, "lsq-kf", "fallback", "ar"),
+    (ArKfConfig, "ar-kf", "forward_backward", False),
+)
+"""(table record, table, key, the value a log without the key flew with)."""
+
+
 def _as_flown(cfg: Config, recorded_toml: str) -> Config:
     """A recorded config as it flew, for keys whose default changed since: written before
     ``[mission] auto_engage`` existed, the companion engaged by itself; before ``[wind]`` was
     recorded, the wind feed-forward and the yaw into the wind were off; before lsq-kf's
-    ``fallback`` existed, it fell back on the AR of the observations (``ar``)."""
+    ``fallback`` existed, it fell back on the AR of the observations (``ar``); before ar-kf's
+    ``forward_backward`` existed, its AR was fitted forward only."""
     try:
         doc = tomllib.loads(recorded_toml)
     except tomllib.TOMLDecodeError:
         return cfg
     waves = doc.get("waves", {})
     if isinstance(waves, dict):
-        lsq = waves.get("lsq-kf", {})
-        if "lsq_fallback" not in waves and not (isinstance(lsq, dict) and "fallback" in lsq):
-            table = dataclasses.replace(cfg.waves.methods.get(LsqKfConfig), fallback="ar")
-            methods = cfg.waves.methods.with_record(table)
-            cfg = dataclasses.replace(cfg, waves=dataclasses.replace(cfg.waves, methods=methods))
+        was = migrate_waves(waves).section  # the recorded keys in today's tables
+        for record_type, table, key, value in _WAVES_BEFORE:
+            recorded = was.get(table, {})
+            if isinstance(recorded, dict) and key not in recorded:
+                record = dataclasses.replace(cfg.waves.methods.get(record_type), **{key: value})
+                methods = cfg.waves.methods.with_record(record)
+                cfg = dataclasses.replace(cfg, waves=dataclasses.replace(cfg.waves, methods=methods))
     mission, wind = doc.get("mission", {}), doc.get("wind", {})
     if isinstance(mission, dict) and "auto_engage" not in mission:
         cfg = dataclasses.replace(cfg, mission=dataclasses.replace(cfg.mission, auto_engage=True))

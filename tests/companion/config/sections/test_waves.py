@@ -64,9 +64,11 @@ def test_the_old_flight_logs_recorded_config_loads_with_its_values() -> None:
     lsq = cfg.waves.methods.get(LsqKfConfig)
     assert lsq.process_noise == old["lsq_process_noise"]
     assert "lsq_fallback" not in old, "recorded before lsq-kf's fallback existed"
-    assert _as_flown(cfg, info.config_toml).waves.methods.get(LsqKfConfig).fallback == "ar", (
-        "replayed as it flew: on the AR of the observations"
-    )
+    flown = _as_flown(cfg, info.config_toml).waves.methods
+    assert flown.get(LsqKfConfig).fallback == "ar", "replayed as it flew: on the AR of the observations"
+    assert not flown.get(ArKfConfig).forward_backward, "and ar-kf fitted forward only"
+    today = loads_config(dump_toml(Config()))
+    assert _as_flown(today, dump_toml(Config())) == today, "a log recorded today flies as recorded"
     assert cfg.waves.methods.get(PaperFftKfConfig).r == old["kalman_r"]
     assert set(FLAT_KEYS) - {"lsq_fallback", "ar_kf_order", "ar_kf_dt_s"} <= set(old)
 
