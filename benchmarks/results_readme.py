@@ -97,7 +97,7 @@ def _row(index: int, cell: Mapping[str, Any]) -> str:
         f"| {index} | {cell['scenario']} | {cell['wind_m_s']:g} m/s | {cell['fidelity']} "
         f"| {cell['method']} | {n} "
         f"| {_share_with_interval(within['5'], n)} | {_share_with_interval(within['10'], n)} "
-        f"| {cell['failures']} | {cell['median_tilt_deg']:.1f}° "
+        f"| {cell['failures']} | {cell.get('unsafe', '-')} | {cell['median_tilt_deg']:.1f}° "
         f"| {'-' if p90 is None else f'{p90:.0f} s'} | {cell['aborts_per_landing']:.2f} |"
     )
 
@@ -108,10 +108,10 @@ def readme_section(entries: Sequence[Entry]) -> str:
         raise ResultsError("no results entries (results/*/entry.toml)")
     lines = [
         (
-            "| # | sea | wind | fidelity | method | n | ≤ 5° [95 % CI] | ≤ 10° [95 % CI] | failures "
+            "| # | sea | wind | fidelity | method | n | ≤ 5° [95 % CI] | ≤ 10° [95 % CI] | failures | unsafe "
             "| median tilt | gate→touchdown p90 | aborts/landing |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [_row(i, cell) for i, entry in enumerate(entries, start=1) for cell in entry.cells]
     lines.append("")
