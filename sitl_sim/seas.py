@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from companion.core.touchdown import deck_tilt_rad
 from sitl_sim.spectra import BoatResponse, WaveSystem, deck_components, jonswap_spectrum, wave_components
 from sitl_sim.trace import TraceDeck, TraceError, load_trace
 
@@ -207,13 +208,7 @@ class DeckMotion:
     def tilt_rad(self, t_s: npt.ArrayLike) -> FloatArray:
         """Angle between the deck normal and the vertical, ``arccos(cos(roll) cos(pitch))``."""
         roll, pitch, _ = self.sample(t_s)
-        return tilt_from_roll_pitch(roll, pitch)
-
-
-def tilt_from_roll_pitch(roll_rad: FloatArray, pitch_rad: FloatArray) -> FloatArray:
-    """Deck tilt ``arccos(cos(roll) cos(pitch))`` (Z-Y-X Euler), clipped for round-off."""
-    c = np.clip(np.cos(roll_rad) * np.cos(pitch_rad), -1.0, 1.0)
-    return np.asarray(np.arccos(c), dtype=np.float64)
+        return deck_tilt_rad(roll, pitch)
 
 
 def _rng(scenario: str, seed: int) -> np.random.Generator:

@@ -32,6 +32,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import CubicSpline
 
+from companion.core.touchdown import deck_tilt_rad
+
 __all__ = ["TraceDeck", "TraceError", "load_trace"]
 
 FloatArray = npt.NDArray[np.float64]
@@ -122,7 +124,7 @@ class TraceDeck:
     def tilt_rad(self, t_s: npt.ArrayLike) -> FloatArray:
         """Angle between the deck normal and the vertical, ``arccos(cos(roll) cos(pitch))``."""
         r, p, _ = self.sample(t_s)
-        return np.asarray(np.arccos(np.clip(np.cos(r) * np.cos(p), -1.0, 1.0)), dtype=np.float64)
+        return deck_tilt_rad(r, p)
 
     def _splines_(self) -> tuple[CubicSpline, CubicSpline, CubicSpline]:
         splines: tuple[CubicSpline, CubicSpline, CubicSpline] = object.__getattribute__(self, "_splines")

@@ -44,6 +44,7 @@ from companion.core.control.tracker import (
     validate_inputs,
 )
 from companion.core.records import DeckPrediction, UavState
+from companion.core.touchdown import deck_tilt_rad
 
 __all__ = ["Descent", "plan_touchdown", "planner_step", "standard_step"]
 
@@ -140,7 +141,7 @@ def plan_touchdown(
     times = prediction.times_s()
     dt = prediction.dt_s
     t_max = min(t_s + horizon_s, prediction.t_end_s)
-    tilt = np.arccos(np.clip(np.cos(prediction.roll_rad) * np.cos(prediction.pitch_rad), -1.0, 1.0))
+    tilt = deck_tilt_rad(prediction.roll_rad, prediction.pitch_rad)
     half = max(round(cfg.planner_timing_margin_s / dt), 0)
     score = maximum_filter1d(tilt, size=2 * half + 1, mode="nearest") if half else tilt
     deck_z = prediction.z_ned_m
