@@ -57,7 +57,7 @@ from sitl_sim.camera import SimFrame
 from sitl_sim.contact import Surface, Touchdown
 from sitl_sim.future import TrueFuture
 from sitl_sim.lockstep import LockstepSim
-from sitl_sim.seas import make_deck_motion
+from sitl_sim.seas import AnyDeck, make_deck_motion
 
 __all__ = ["FIDELITIES", "METHODS", "LandingResult", "LandingSpec", "TickProbe", "run_landing"]
 
@@ -158,13 +158,23 @@ def episode_config(spec: LandingSpec, cfg: Config) -> Config:
     return dataclasses.replace(cfg, sim=sim, mission=mission)
 
 
+def _above_the_deck_at_start(cfg: Config, deck: AnyDeck) -> Config:
+    """``cfg`` with the drone starting at least hover height above the pad as it is at t = 0 (a deck
+    on a 3 m crest would otherwise start under the drone's landing gear: rough, tuning seeds)."""
+    heave0_ned_m = float(np.asarray(deck.sample(np.array([0.0]))[2])[0])
+    if heave0_ned_m >= 0.0:
+        return cfg
+    sim = dataclasses.replace(cfg.sim, start_alt_m=cfg.sim.start_alt_m - heave0_ned_m)
+    return dataclasses.replace(cfg, sim=sim)
+
+
 class _Episode:
     """The imperative loop around the pure core (kept small: everything decided is in the core)."""
 
     def __init__(self, spec: LandingSpec, cfg: Config) -> None:
         self.spec = spec
-        self.cfg = episode_config(spec, cfg)
         deck = make_deck_motion(spec.scenario, spec.seed)
+        self.cfg = _above_the_deck_at_start(episode_config(spec, cfg), deck)
         self.sim = LockstepSim(self.cfg, deck=deck)
         self.setup: CoreSetup = make_core(self.cfg, method=spec.method)
         self.state: CoreState = init_core(self.setup, self.sim.t_s, seed=spec.seed)

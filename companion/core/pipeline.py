@@ -67,6 +67,7 @@ from companion.core.records import (
     UavState,
     VelocitySetpoint,
 )
+from companion.core.touchdown import deck_tilt_rad as tilt_of
 from companion.core.vision.errors import VisionError
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import (
@@ -137,7 +138,8 @@ class HeaveStats:
     forget on the time scale tau whatever the frame rate, and are unbiased from the first seconds
     (normalised by the weights' sum ``weight``). ``mean_z_ned_m``: the weighted mean pad z (NED, m);
     ``std_m``: the weighted standard deviation of the observations about it, the heave's scale
-    (observation noise included: a few cm).
+    (observation noise included: a few cm). ``high_z_ned_m``: the highest pad seen (least NED z)
+    since the first observation.
     """
 
     mean_z_ned_m: float
@@ -145,6 +147,17 @@ class HeaveStats:
     weight: float
     first_t_s: float
     last_t_s: float
+    high_z_ned_m: float = math.inf
+
+    def waiting_deck_z_ned_m(self, settle_s: float) -> float:
+        """The deck height (NED z, m) a waiting drone holds its height over: the mean pad height, but
+        until ``settle_s`` of observations no lower than the highest pad seen. The mean of the first
+        seconds of a 7 s sea is the trough's or the crest's, not the mean: a drone holding its height
+        over a trough descends into the next crest (rough, tuning seeds: 3 of 6 first contacts in
+        the first 5 s)."""
+        if self.observed_s >= settle_s:
+            return self.mean_z_ned_m
+        return min(self.mean_z_ned_m, self.high_z_ned_m)
 
     @property
     def observed_s(self) -> float:
@@ -161,7 +174,9 @@ def update_heave(stats: HeaveStats | None, z_ned_m: float, t_s: float, tau_s: fl
     incremental weighted mean and variance (W' = a W + 1, m' = m + (z - m)/W',
     v' = (a W v + (z - m)(z - m'))/W')."""
     if stats is None:
-        return HeaveStats(mean_z_ned_m=z_ned_m, var_m2=0.0, weight=1.0, first_t_s=t_s, last_t_s=t_s)
+        return HeaveStats(
+            mean_z_ned_m=z_ned_m, var_m2=0.0, weight=1.0, first_t_s=t_s, last_t_s=t_s, high_z_ned_m=z_ned_m
+        )
     a = math.exp(-max(t_s - stats.last_t_s, 0.0) / tau_s)
     w_old = a * stats.weight
     w_new = w_old + 1.0
@@ -174,6 +189,7 @@ def update_heave(stats: HeaveStats | None, z_ned_m: float, t_s: float, tau_s: fl
         weight=w_new,
         first_t_s=stats.first_t_s,
         last_t_s=max(t_s, stats.last_t_s),
+        high_z_ned_m=min(stats.high_z_ned_m, z_ned_m),
     )
 
 
@@ -396,7 +412,11 @@ def tick(
         landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
         if landing and not inp.predictor_confident:
             landing = False  # never descend on a prediction the estimator does not trust
-        steer_by = prediction if landing else _without_heave(prediction, state.pad)
+        steer_by = (
+            prediction
+            if landing
+            else _without_heave(prediction, state.pad, command.height_above_pad_m, vehicle.uav, setup.cfg)
+        )
         aim_n, aim_e = mission.approach_target_offset_ne_m(state.mission, inp)
         pad = state.pad.pos_ned_m
         reference = ControlReference(
@@ -421,14 +441,33 @@ def tick(
     )
 
 
-def _without_heave(prediction: DeckPrediction, pad: PadTrack) -> DeckPrediction:
-    """``prediction`` with its heave replaced by the mean observed pad height: what a waiting drone
-    holds its height over. Chasing the heave gains nothing while waiting (the waiting height clears
-    its envelope, :func:`companion.core.mission.machine.waiting_height_m`), and a deck heaving at
-    3 m/s cannot be followed within the drone's vertical speed limits."""
+def _without_heave(
+    prediction: DeckPrediction, pad: PadTrack, height_m: float | None, uav: UavState, cfg: Config
+) -> DeckPrediction:
+    """``prediction`` with its heave replaced by the deck a waiting drone holds its height over
+    (:meth:`HeaveStats.waiting_deck_z_ned_m`). Chasing the heave gains nothing while waiting (the
+    waiting height clears its envelope, :func:`companion.core.mission.machine.waiting_height_m`),
+    and a deck heaving at 3 m/s cannot be followed within the drone's vertical speed limits.
+
+    Rising-deck guard: where the predicted deck at any later step of the horizon would come within
+    ``mission.deck_guard_m`` of the landing gear of a drone ``height_m`` above the waiting deck, the
+    waiting deck is raised to keep that clearance (a crest beyond the envelope is climbed away from
+    as soon as the prediction sees it; identical to the plain wait otherwise). The deck under a
+    drone ``r`` off the pad centre rises up to ``r tan(tilt)`` above the pad (rough, tuning seeds: a
+    drone waiting beside the pad met the rolling deck's edge, 2 m above the pad). Not applied to a
+    height within the guard of the deck (a descent to land now)."""
     if pad.heave is None:
         return prediction
-    return replace(prediction, z_ned_m=np.full(prediction.n, pad.heave.mean_z_ned_m), z_std_m=None)
+    wait_z = pad.heave.waiting_deck_z_ned_m(cfg.mission.heave_settle_s)
+    z = np.full(prediction.n, wait_z)
+    margin_m = None if height_m is None else height_m - cfg.control.gear_height_m - cfg.mission.deck_guard_m
+    if margin_m is not None and margin_m > 0.0 and cfg.mission.deck_guard_m > 0.0:  # not a descent to land
+        lever_m = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
+        tilt = tilt_of(prediction.roll_rad, prediction.pitch_rad)
+        under = prediction.z_ned_m - lever_m * np.tan(np.minimum(tilt, 1.2))  # the deck under the drone
+        ahead = np.minimum.accumulate(under[::-1])[::-1]  # highest deck from each step on
+        z = np.minimum(z, ahead + margin_m)
+    return replace(prediction, z_ned_m=z, z_std_m=None)
 
 
 def _reference_heading(setup: CoreSetup, state: CoreState, uav: UavState) -> float:
@@ -583,7 +622,7 @@ def _mission_input(
             rel_ne = (uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
             height = pad.pos_ned_m[2] - uav.pos_ned_m[2]
             if pad.heave is not None:
-                height_mean = pad.heave.mean_z_ned_m - uav.pos_ned_m[2]
+                height_mean = pad.heave.waiting_deck_z_ned_m(cfg.mission.heave_settle_s) - uav.pos_ned_m[2]
             offset = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
             rel_speed = math.hypot(
                 uav.vel_ned_m_s[0] - pad.vel_ned_m_s[0], uav.vel_ned_m_s[1] - pad.vel_ned_m_s[1]

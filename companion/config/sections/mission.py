@@ -64,6 +64,15 @@ class MissionConfig:
         "observations have measured it (a few seconds of a 7 s sea show half a wave: a drone 3 m over a "
         "rough deck was hit in the first seconds, tuning seeds); the larger of the two is used",
     )
+    deck_guard_m: float = param(
+        1.0,
+        unit="m",
+        min=0.0,
+        max=10.0,
+        description="Rising-deck guard while waiting: the least predicted clearance between the landing "
+        "gear and the deck over the MPC horizon; a crest predicted closer raises the waiting height "
+        "(0 = off: the waiting height over the mean deck alone)",
+    )
     heave_settle_s: float = param(
         10.0,
         unit="s",

@@ -6,11 +6,14 @@ import dataclasses
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from companion.config import Config
 from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
 from companion.core.pipeline import (
+    CoreSetup,
+    CoreState,
     VehicleStatus,
     _trusted,
     adopt_tick,
@@ -22,7 +25,7 @@ from companion.core.pipeline import (
     tick,
     update_heave,
 )
-from companion.core.records import DeckObservation, UavState
+from companion.core.records import DeckObservation, DeckPrediction, UavState
 from companion.core.waves.records import RejectCounts, WaveHealth
 
 CFG = dataclasses.replace(Config(), mission=dataclasses.replace(Config().mission, auto_engage=True))
@@ -298,7 +301,7 @@ def test_the_waiting_drone_holds_its_height_over_the_mean_deck_not_the_heave() -
     waiting_m = m.heave_clearance_m + m.heave_envelope_sigmas * max(
         state.pad.heave.std_m, m.heave_std_prior_m
     )
-    target_z = state.pad.heave.mean_z_ned_m - waiting_m
+    target_z = state.pad.heave.waiting_deck_z_ned_m(m.heave_settle_s) - waiting_m
     state, out = tick(setup, state, _vehicle(2.0, _uav(2.0, (0.0, 0.0, target_z))))
     state, out = tick(setup, state, _vehicle(2.05, _uav(2.05, (0.0, 0.0, target_z))))
     assert state.mission.state is MissionState.ALIGN
@@ -310,3 +313,58 @@ def test_the_waiting_drone_holds_its_height_over_the_mean_deck_not_the_heave() -
     assert out.control.trajectory is not None
     plan_z = out.control.trajectory.pos_ned_m[:, 2]
     assert plan_z.max() - plan_z.min() < 0.02, "the waiting plan follows the heave"
+
+
+def test_until_the_heave_settles_the_waiting_deck_is_the_highest_pad_seen() -> None:
+    tau_s, settle_s = 30.0, 10.0
+    stats = None
+    for k in range(60):  # 2 s from a crest (z = -2) into the trough of a 2 m, 8 s heave
+        t = k / 30.0
+        stats = update_heave(stats, -2.0 * math.cos(2 * math.pi * t / 8.0), t, tau_s)
+    assert stats is not None
+    assert stats.high_z_ned_m == pytest.approx(-2.0)
+    assert stats.mean_z_ned_m > -1.8  # the first seconds' mean is the crest's slope, not the deck's mean
+    assert stats.waiting_deck_z_ned_m(settle_s) == stats.high_z_ned_m  # not lower than the crest seen
+    assert stats.waiting_deck_z_ned_m(1.0) == stats.mean_z_ned_m  # settled: the mean
+
+
+def _aligning_state(setup: CoreSetup, heave_m: float) -> CoreState:
+    state = init_core(setup, 0.0)
+    for k in range(60):
+        t = k / 30.0
+        obs = _obs(t, (0.0, 0.0, heave_m * math.sin(2 * math.pi * t / 4.0)))
+        state = on_deck_observation(setup, on_frame(state, t), obs)
+    return state
+
+
+@pytest.mark.parametrize("guard_m", [1.0, 0.0])
+def test_a_crest_predicted_within_the_guard_raises_the_waiting_drone(guard_m: float) -> None:
+    cfg = replace(CFG, mission=replace(CFG.mission, deck_guard_m=guard_m))
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0 so far: the drone waits 4 m over it
+    assert state.pad is not None
+    assert state.pad.heave is not None
+    uav_z = state.pad.heave.waiting_deck_z_ned_m(cfg.mission.heave_settle_s) - 4.0
+    n = setup.prediction_n
+    dt = cfg.control.dt_pred_s
+    zeros = np.zeros(n)
+
+    def prediction(t0: float, crest_m: float) -> DeckPrediction:  # rising linearly to crest_m above
+        z = np.linspace(0.0, -crest_m, n)
+        return DeckPrediction(t0_s=t0, dt_s=dt, roll_rad=zeros, pitch_rad=zeros, z_ned_m=z)
+
+    vz: dict[float, float] = {}
+    for crest in (1.0, 3.5):  # 3.5 m: the gear (0.2 m) 0.3 m above the crest, inside a 1 m guard
+        s = state
+        for t in (2.0, 2.05, 2.1):
+            s, out = tick(
+                setup, s, _vehicle(t, _uav(t, (0.0, 0.0, uav_z))), truth_prediction=prediction(t, crest)
+            )
+        assert s.mission.state is MissionState.ALIGN
+        assert out.setpoint is not None
+        vz[crest] = out.setpoint.vel_ned_m_s[2]
+    assert abs(vz[1.0]) < 0.05  # a crest that clears the guard changes nothing
+    if guard_m > 0.0:
+        assert vz[3.5] < -0.3, vz  # climbing away from the crest
+    else:
+        assert abs(vz[3.5]) < 0.05, vz
