@@ -34,7 +34,6 @@ TARGET_POSE_RTF = 200.0
 TARGET_IMAGE_RTF = 2.0
 TARGET_RATE_ERR = 0.05
 PARTS: tuple[str, ...] = ("lockstep", "realtime", "landing", "throughput")
-THROUGHPUT_METHODS: tuple[str, ...] = ("mpc-ne", "standard", "shrinking-horizon", "oracle")
 
 # Flies the landings named in the JSON argument with whatever ``sitl_sim`` is first on sys.path (this
 # tree, or a baseline tree put first by PYTHONPATH) and prints one JSON line per landing: the process
@@ -78,7 +77,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--throughput-seeds",
         type=int,
         default=2,
-        help="throughput: fast landings per method (4 methods; seeds 10000, 10001, ...)",
+        help="throughput: fast landings per method (seeds 10000, 10001, ...)",
+    )
+    p.add_argument(
+        "--throughput-methods",
+        nargs="+",
+        help="throughput: the methods of the fast landings (default: every method in LANDING_METHODS; "
+        "a baseline tree must know each one)",
     )
     p.add_argument("--throughput-render", type=int, default=1, help="throughput: render landings (mpc-ne)")
     p.add_argument(
@@ -367,22 +372,40 @@ def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dic
     return [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
 
 
-def throughput(
-    fast_seeds: int, render_landings: int, render_max_sim_s: float, baseline_tree: str | None
-) -> dict[str, Any]:
-    """Landings per CPU-minute at fast fidelity (every method, ``fast_seeds`` seeds each, harsh sea,
-    7 m/s wind) and at render fidelity (mpc-ne), each landing in a fresh process per tree; with
-    ``baseline_tree`` the same landings also with that tree's code, the two trees alternating landing
-    by landing (so machine load falls on both alike), and whether every outcome is identical."""
+def throughput_jobs(
+    methods: tuple[str, ...], fast_seeds: int, render_landings: int, render_max_sim_s: float
+) -> list[dict[str, Any]]:
+    """The throughput landings: ``fast_seeds`` fast ones per method, then ``render_landings`` render
+    ones with mpc-ne (harsh sea, 7 m/s wind, seeds from 10000)."""
     jobs: list[dict[str, Any]] = [
         {"scenario": "harsh", "method": m, "fidelity": "fast", "seed": 10_000 + k, "max_sim_s": 240.0}
         for k in range(fast_seeds)
-        for m in THROUGHPUT_METHODS
+        for m in methods
     ]
     jobs += [
         {"scenario": "harsh", "method": "mpc-ne", "fidelity": "render", "seed": 10_000 + k, "max_sim_s": m_s}
         for k, m_s in enumerate([render_max_sim_s] * render_landings)
     ]
+    return jobs
+
+
+def throughput(
+    fast_seeds: int,
+    render_landings: int,
+    render_max_sim_s: float,
+    baseline_tree: str | None,
+    methods: tuple[str, ...] | None = None,
+) -> dict[str, Any]:
+    """Landings per CPU-minute at fast fidelity (every method, ``fast_seeds`` seeds each, harsh sea,
+    7 m/s wind) and at render fidelity (mpc-ne), each landing in a fresh process per tree; with
+    ``baseline_tree`` the same landings also with that tree's code, the two trees alternating landing
+    by landing (so machine load falls on both alike), and whether every outcome is identical.
+    ``methods``: those of the fast landings (default: every method of
+    :data:`companion.core.control.methods.LANDING_METHODS`)."""
+    from companion.core.control.methods import METHOD_NAMES
+
+    methods = METHOD_NAMES if methods is None else methods
+    jobs = throughput_jobs(methods, fast_seeds, render_landings, render_max_sim_s)
     trees: list[tuple[str, str | None]] = [("this tree", None)]
     if baseline_tree is not None:
         trees.append(("baseline", baseline_tree))
@@ -390,7 +413,12 @@ def throughput(
     for job in jobs:  # alternate the trees landing by landing
         for name, tree in trees:
             runs[name].extend(_fly_in_subprocess([job], tree))
-    out: dict[str, Any] = {"trees": {}, "landings": len(jobs), "baseline_tree": baseline_tree}
+    out: dict[str, Any] = {
+        "trees": {},
+        "landings": len(jobs),
+        "baseline_tree": baseline_tree,
+        "methods": list(methods),
+    }
     for name, landed in runs.items():
         per: dict[str, Any] = {}
         for fidelity in ("fast", "render"):
@@ -421,7 +449,7 @@ def throughput(
 def _print_throughput(r: dict[str, Any]) -> None:
     print(
         f"throughput: {r['landings']} landings per tree (harsh, 7 m/s; fast: "
-        f"{', '.join(THROUGHPUT_METHODS)}; render: mpc-ne), process CPU of a fresh interpreter per landing"
+        f"{', '.join(r['methods'])}; render: mpc-ne), process CPU of a fresh interpreter per landing"
     )
     print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
     for name, tree in r["trees"].items():
@@ -476,6 +504,7 @@ def _run(args: argparse.Namespace) -> int:
             args.throughput_render,
             args.throughput_render_max_sim_s,
             args.baseline_tree,
+            None if args.throughput_methods is None else tuple(args.throughput_methods),
         )
         _print_throughput(results["throughput"])
     results["targets"] = targets

@@ -12,6 +12,7 @@ import dataclasses
 import datetime
 import json
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from pathlib import Path
 from typing import TextIO
 
 from companion.config.model import Config
+from companion.core.control.methods import LANDING_METHODS
 from sitl_sim.campaign.backends import Backend
 from sitl_sim.campaign.errors import ResultsFileError
 from sitl_sim.campaign.grid import CampaignGrid, LandingKey
@@ -40,10 +42,9 @@ __all__ = ["CampaignRun", "run_campaign", "write_outputs"]
 
 _log = logging.getLogger(__name__)
 
-# Expected wall time per landing, longest first (measured, harsh 7 m/s fast: standard 2.6 s with its
-# random 0-100 s descent delay, mpc-ne 2.0 s, oracle 1.7 s, shrinking-horizon 1.5 s; render ~10x fast).
+# Expected wall time per landing, longest first: render ~10x fast; the methods by the registry's
+# relative_cost (an unknown method last).
 _FIDELITY_COST_RANK = {"render": 0, "fast": 1, "numeric": 2}
-_METHOD_COST_RANK = {"standard": 0, "mpc-ne": 1, "oracle": 2, "shrinking-horizon": 3}
 
 
 def longest_first(keys: list[LandingKey], grid_keys: tuple[LandingKey, ...]) -> list[LandingKey]:
@@ -54,11 +55,12 @@ def longest_first(keys: list[LandingKey], grid_keys: tuple[LandingKey, ...]) -> 
     for i, key in enumerate(grid_keys):
         index.setdefault(key.seed, i)
 
-    def order(key: LandingKey) -> tuple[int, int, int]:
+    def order(key: LandingKey) -> tuple[int, int, float]:
+        entry = LANDING_METHODS.get(key.method)
         return (
             index.get(key.seed, len(grid_keys)),
             _FIDELITY_COST_RANK.get(key.fidelity, len(_FIDELITY_COST_RANK)),
-            _METHOD_COST_RANK.get(key.method, len(_METHOD_COST_RANK)),
+            -entry.relative_cost if entry is not None else math.inf,
         )
 
     return sorted(keys, key=order)  # stable: the grid's order otherwise

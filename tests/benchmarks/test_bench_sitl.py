@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.bench_sitl import _component_targets, _fly_in_subprocess
+from benchmarks.bench_sitl import _component_targets, _fly_in_subprocess, throughput_jobs
+from companion.core.control.methods import METHOD_NAMES
 
 REPO = Path(__file__).resolve().parents[2]
 JOB = {"scenario": "calm", "method": "mpc-ne", "fidelity": "numeric", "seed": 10_000, "max_sim_s": 1.0}
@@ -30,3 +31,11 @@ def test_every_timed_component_names_code_that_exists(fidelity: str) -> None:
     function moved would fail the bench (or time nothing)."""
     for label, _, owner, name in _component_targets(fidelity):
         assert callable(getattr(owner, name, None)), f"{label.strip()!r}: {owner!r} has no {name!r}"
+
+
+def test_the_throughput_flies_every_registered_method_unless_told_which() -> None:
+    jobs = throughput_jobs(METHOD_NAMES, 2, 1, 60.0)
+    fast = [(j["method"], j["seed"]) for j in jobs if j["fidelity"] == "fast"]
+    assert sorted(fast) == sorted((m, s) for m in METHOD_NAMES for s in (10_000, 10_001))
+    assert [(j["method"], j["max_sim_s"]) for j in jobs if j["fidelity"] == "render"] == [("mpc-ne", 60.0)]
+    assert {j["method"] for j in throughput_jobs(("standard",), 1, 0, 60.0)} == {"standard"}

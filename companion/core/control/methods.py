@@ -66,12 +66,15 @@ class LandingMethod:
 
 @dataclass(frozen=True, kw_only=True)
 class MethodEntry:
-    """A registry line's value: ``build(name, cfg, setup)``, a one-line summary, and whether the
-    method must be given the true future (the oracle: a reference, not something that can fly)."""
+    """A registry line's value: ``build(name, cfg, setup)``, a one-line summary, whether the
+    method must be given the true future (the oracle: a reference, not something that can fly), and
+    ``relative_cost``: the expected wall time of one of its landings relative to mpc-ne's (harsh sea,
+    7 m/s, fast fidelity), which campaigns read to start the longest landings first."""
 
     build: Callable[[str, ControlConfig, MpcSetup], LandingMethod]
     summary: str
     needs_true_future: bool = False
+    relative_cost: float = 1.0
 
 
 def _mpc_horizon_s(cfg: ControlConfig) -> float:
@@ -106,22 +109,28 @@ def _planner(
     return build
 
 
+# relative_cost from measured wall times per landing (harsh, 7 m/s, fast): standard 2.6 s (its random
+# 0-100 s descent delay), mpc-ne 2.0 s, oracle 1.7 s, shrinking-horizon 1.5 s
 LANDING_METHODS: Mapping[str, MethodEntry] = MappingProxyType(
     {
         "mpc-ne": MethodEntry(
             build=_tracker(mpc_ne_step), summary="MPC-NE: J1 + the landing cost J2 (paper)"
         ),
         "standard": MethodEntry(
-            build=_tracker(standard_step), summary="standard MPC: J1 only, descends after a random delay"
+            build=_tracker(standard_step),
+            summary="standard MPC: J1 only, descends after a random delay",
+            relative_cost=1.3,
         ),
         "shrinking-horizon": MethodEntry(
             build=_planner(lambda c: c.planner_horizon_s),
             summary="plans the lowest-tilt reachable touchdown on the prediction (SHMPC-like)",
+            relative_cost=0.75,
         ),
         "oracle": MethodEntry(
             build=_planner(lambda c: c.oracle_horizon_s),
             summary="the same planner on the true future: the physical limit to report against",
             needs_true_future=True,
+            relative_cost=0.85,
         ),
     }
 )

@@ -282,6 +282,26 @@ def test_slow_methods_start_first_within_each_landing_and_records_carry_their_ru
     assert summary["landings_per_minute"] == {"fast": pytest.approx(60.0 * 6 / 6.0)}
 
 
+def test_the_order_within_a_landing_follows_the_registry_s_relative_cost(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from dataclasses import replace as replaced
+    from types import MappingProxyType
+
+    from companion.core.control import methods
+    from sitl_sim.campaign import runner
+
+    registry = dict(methods.LANDING_METHODS)
+    registry["mpc-ne"] = replaced(registry["mpc-ne"], relative_cost=9.0)  # now the slowest
+    monkeypatch.setattr(runner, "LANDING_METHODS", MappingProxyType(registry))
+    keys = [
+        LandingKey(scenario="harsh", wind_m_s=7.0, method=m, fidelity="fast", seed=1)
+        for m in ("shrinking-horizon", "no-such-method", "standard", "mpc-ne")
+    ]
+    order = [k.method for k in longest_first(keys, tuple(keys))]
+    assert order == ["mpc-ne", "standard", "shrinking-horizon", "no-such-method"]
+
+
 def dying_landing(key: LandingKey, cfg: Config) -> FakeResult:
     """Kills the worker process flying it, the first time only (a marker file remembers)."""
     if key.seed == BAD_SEED and key.method == "standard":
