@@ -351,12 +351,18 @@ def _print_landing(r: dict[str, Any]) -> None:
 
 
 def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dict[str, Any]]:
-    """Run :data:`_THROUGHPUT_SCRIPT` on ``jobs`` in a fresh interpreter, ``tree`` first on its path."""
+    """Run :data:`_THROUGHPUT_SCRIPT` on ``jobs`` in a fresh interpreter, ``tree`` first on its path;
+    this tree's (``tree`` None) in the environment its campaign workers get
+    (:data:`sitl_sim.campaign.backends.WORKER_THREAD_ENV`), a baseline tree's in this one's."""
     import subprocess
     import sys
 
+    from sitl_sim.campaign.backends import WORKER_THREAD_ENV
+
     env = dict(os.environ)
-    if tree is not None:
+    if tree is None:
+        env.update({k: v for k, v in WORKER_THREAD_ENV.items() if k not in env})
+    else:
         env["PYTHONPATH"] = os.pathsep.join([str(Path(tree).resolve()), env.get("PYTHONPATH", "")]).rstrip(
             os.pathsep
         )
@@ -446,10 +452,17 @@ def throughput(
     return out
 
 
+def _worker_env_text() -> str:
+    from sitl_sim.campaign.backends import WORKER_THREAD_ENV
+
+    return ", ".join(f"{k}={os.environ.get(k, v)}" for k, v in WORKER_THREAD_ENV.items())
+
+
 def _print_throughput(r: dict[str, Any]) -> None:
     print(
         f"throughput: {r['landings']} landings per tree (harsh, 7 m/s; fast: "
-        f"{', '.join(r['methods'])}; render: mpc-ne), process CPU of a fresh interpreter per landing"
+        f"{', '.join(r['methods'])}; render: mpc-ne), process CPU of a fresh interpreter per landing; "
+        "this tree's as its campaign workers run (" + _worker_env_text() + ")"
     )
     print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
     for name, tree in r["trees"].items():

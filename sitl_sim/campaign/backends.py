@@ -19,15 +19,18 @@ Failure handling:
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import logging
 import multiprocessing
+import os
 import time
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from functools import partial
+from types import MappingProxyType
 from typing import Any, Protocol
 
 from companion.config.model import Config
@@ -36,7 +39,33 @@ from sitl_sim.campaign.grid import LandingKey
 from sitl_sim.campaign.records import LandingRecord
 from sitl_sim.campaign.tasks import LandingFn, run_task
 
-__all__ = ["Backend", "DaskBackend", "InlineBackend", "LocalPoolBackend"]
+__all__ = [
+    "WORKER_THREAD_ENV",
+    "Backend",
+    "DaskBackend",
+    "InlineBackend",
+    "LocalPoolBackend",
+    "worker_environment",
+]
+
+WORKER_THREAD_ENV: Mapping[str, str] = MappingProxyType({"OPENBLAS_NUM_THREADS": "1"})
+"""What a local pool's worker processes start with, unless the user's environment sets it: one
+BLAS thread. A landing is one Python thread over small matrices (40 x 300); OpenBLAS's own threads
+only compete with the other workers for the cores (the bits of a landing are the same either way)."""
+
+
+@contextlib.contextmanager
+def worker_environment(extra: Mapping[str, str] = WORKER_THREAD_ENV) -> Iterator[None]:
+    """``os.environ`` with each variable of ``extra`` the user has not set, for the processes
+    started meanwhile (spawned workers read it before they load numpy); restored on exit."""
+    added = [name for name in extra if name not in os.environ]
+    os.environ.update({name: extra[name] for name in added})
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
 
 _log = logging.getLogger(__name__)
 
@@ -86,7 +115,7 @@ class InlineBackend:
 
 class LocalPoolBackend:
     """A pool of ``workers`` processes on this machine (started with ``spawn``: no inherited threads
-    or locks, the same start on every platform)."""
+    or locks, the same start on every platform; with :data:`WORKER_THREAD_ENV` in their environment)."""
 
     def __init__(self, workers: int) -> None:
         if workers < 1:
@@ -112,12 +141,15 @@ class LocalPoolBackend:
         pending: deque[LandingKey] = deque(keys)
         suspects: deque[LandingKey] = deque()  # in flight when a worker died: re-run one at a time
         context = multiprocessing.get_context("spawn")
-        while pending or suspects:
-            pool = ProcessPoolExecutor(max_workers=self._workers, mp_context=context)
-            try:
-                yield from self._drain(pool, partial(run_task, landing), cfg, wall_limit_s, pending, suspects)
-            finally:
-                pool.shutdown(wait=False, cancel_futures=True)
+        with worker_environment():  # the pool starts its workers on demand, while this runs
+            while pending or suspects:
+                pool = ProcessPoolExecutor(max_workers=self._workers, mp_context=context)
+                try:
+                    yield from self._drain(
+                        pool, partial(run_task, landing), cfg, wall_limit_s, pending, suspects
+                    )
+                finally:
+                    pool.shutdown(wait=False, cancel_futures=True)
 
     def _drain(
         self,
