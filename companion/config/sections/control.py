@@ -169,6 +169,73 @@ class ControlConfig:
         max=0.5,
         description="Height scale of the contact-tilt term's sigmoid around gear contact",
     )
+    follow_lookahead_s: float = param(
+        3.0,
+        unit="s",
+        min=0.0,
+        max=30.0,
+        description="MPC-NE landing on a heaving deck (not in the paper; 0 = off): J1 and J2 see the deck "
+        "as a drone within follow_up_m_s / follow_down_m_s can follow it over this much of the "
+        "prediction (followable_deck), and steps where that profile is above the deck are charged as "
+        "tilted by follow_unsafe_tilt_deg: no touchdown on a deck moving faster than the drone can",
+    )
+    follow_up_m_s: float = param(
+        2.0,
+        unit="m/s",
+        min=0.1,
+        max=10.0,
+        description="Followable deck: the fastest rise the drone is asked to match (PX4 MPC_Z_VEL_MAX_UP "
+        "3 m/s, less 1 m/s for the velocity loop's lag and the jerk-limited acceleration to it)",
+    )
+    follow_down_m_s: float = param(
+        1.5,
+        unit="m/s",
+        min=0.1,
+        max=10.0,
+        description="Followable deck: the fastest sink the drone is asked to match (PX4 MPC_Z_VEL_MAX_DN "
+        "1.5 m/s; a deck falling faster only leaves the drone above it, the safe side)",
+    )
+    follow_sigmas: float = param(
+        2.0,
+        unit="-",
+        min=0.0,
+        max=10.0,
+        description="Followable deck: the deck is taken this many standard deviations of the predicted "
+        "heave higher (the estimator's forecast std; 0 = the prediction itself)",
+    )
+    follow_standoff_m: float = param(
+        1.0,
+        unit="m",
+        min=0.0,
+        max=10.0,
+        description="Followable deck: where the deck moves faster than the drone can follow, the profile "
+        "is planned this far above it (then rate-limited again): the drone waits clear of a deck it "
+        "could not meet softly",
+    )
+    follow_unsafe_tilt_deg: float = param(
+        30.0,
+        unit="deg",
+        min=0.0,
+        max=90.0,
+        description="Followable deck: the tilt J2 charges at steps where the deck moves faster than the "
+        "drone can follow (at least; the deck's own tilt if larger)",
+    )
+    tilt_gate_deg: float = param(
+        0.0,
+        unit="deg",
+        min=0.0,
+        max=45.0,
+        description="MPC-NE tilt gate (0 = off): steps where the deck's tilt is not below this with "
+        "probability tilt_gate_prob (from the forecast's roll/pitch std) are charged as tilted by "
+        "follow_unsafe_tilt_deg, so J2 touches down only where the deck is likely level",
+    )
+    tilt_gate_prob: float = param(
+        0.9,
+        unit="-",
+        min=0.5,
+        max=0.999,
+        description="Tilt gate: the probability the tilt must stay under tilt_gate_deg",
+    )
     touchdown_speed_m_s: float = param(
         0.45,
         unit="m/s",

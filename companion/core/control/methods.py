@@ -81,13 +81,15 @@ def _mpc_horizon_s(cfg: ControlConfig) -> float:
     return cfg.horizon_steps * cfg.dt_pred_s
 
 
-def _tracker(step_fn: StepFn) -> Callable[[str, ControlConfig, MpcSetup], LandingMethod]:
-    """A method that is the MPC tracker with ``step_fn``: its prediction covers the MPC horizon."""
+def _tracker(
+    step_fn: StepFn, ahead_of: Callable[[ControlConfig], float] = lambda _cfg: 0.0
+) -> Callable[[str, ControlConfig, MpcSetup], LandingMethod]:
+    """A method that is the MPC tracker with ``step_fn``: its prediction covers the MPC horizon, or
+    ``ahead_of(cfg)`` when longer (MPC-NE's followable deck looks further)."""
 
     def build(name: str, cfg: ControlConfig, setup: MpcSetup) -> LandingMethod:
-        return LandingMethod(
-            name=name, setup=setup, step_fn=step_fn, prediction_horizon_s=_mpc_horizon_s(cfg)
-        )
+        horizon = max(_mpc_horizon_s(cfg), ahead_of(cfg))
+        return LandingMethod(name=name, setup=setup, step_fn=step_fn, prediction_horizon_s=horizon)
 
     return build
 
@@ -114,7 +116,8 @@ def _planner(
 LANDING_METHODS: Mapping[str, MethodEntry] = MappingProxyType(
     {
         "mpc-ne": MethodEntry(
-            build=_tracker(mpc_ne_step), summary="MPC-NE: J1 + the landing cost J2 (paper)"
+            build=_tracker(mpc_ne_step, lambda c: c.follow_lookahead_s),
+            summary="MPC-NE: J1 + the landing cost J2 (paper)",
         ),
         "standard": MethodEntry(
             build=_tracker(standard_step),

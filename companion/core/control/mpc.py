@@ -29,6 +29,7 @@ import numpy.typing as npt
 import scipy.linalg
 
 from companion.config.sections.control import ControlConfig
+from companion.core.control.follow import landing_horizon
 from companion.core.control.records import (
     ControllerState,
     ControlOutput,
@@ -266,10 +267,12 @@ def mpc_ne_step(
     if reason is not HoldReason.NONE or prediction is None:
         return hold_output(state, t_s, reason if reason is not HoldReason.NONE else HoldReason.NO_PREDICTION)
     hz = horizon_data(setup, prediction, t_s)
+    use_j2 = j2_enabled and setup.cfg.alpha_l > 0.0
+    if use_j2:
+        hz = landing_horizon(setup.cfg, hz, prediction)
     s0 = start_states(setup, state, uav, ref, t_s)
     warm, u_now = shifted_plan(setup, state, t_s)
     refs = references(setup, ref, hz, j2_enabled, ref.yaw_rad)
-    use_j2 = j2_enabled and setup.cfg.alpha_l > 0.0
     plan, cost = convex_plan(setup, s0, refs, u_now, (X, Y, HEADING) if use_j2 else (X, Y, Z, HEADING))
     j2_cost = 0.0
     n_evals = 0

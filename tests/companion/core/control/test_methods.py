@@ -54,7 +54,8 @@ def test_only_the_oracle_needs_the_true_future_and_its_horizon_is_its_own() -> N
     oracle = make_method("oracle", CFG, SETUP)
     mpc_s = CFG.horizon_steps * CFG.dt_pred_s
     assert oracle.prediction_horizon_s == max(CFG.oracle_horizon_s, mpc_s)
-    assert make_method("mpc-ne", CFG, SETUP).prediction_horizon_s == mpc_s
+    assert make_method("mpc-ne", CFG, SETUP).prediction_horizon_s == max(mpc_s, CFG.follow_lookahead_s)
+    assert make_method("standard", CFG, SETUP).prediction_horizon_s == mpc_s
     assert make_method("shrinking-horizon", CFG, SETUP).prediction_horizon_s == max(
         CFG.planner_horizon_s, mpc_s
     )
