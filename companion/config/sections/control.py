@@ -170,14 +170,16 @@ class ControlConfig:
         description="Height scale of the contact-tilt term's sigmoid around gear contact",
     )
     follow_lookahead_s: float = param(
-        3.0,
+        0.0,
         unit="s",
         min=0.0,
         max=30.0,
         description="MPC-NE landing on a heaving deck (not in the paper; 0 = off): J1 and J2 see the deck "
         "as a drone within follow_up_m_s / follow_down_m_s can follow it over this much of the "
         "prediction (followable_deck), and steps where that profile is above the deck are charged as "
-        "tilted by follow_unsafe_tilt_deg: no touchdown on a deck moving faster than the drone can",
+        "tilted by follow_unsafe_tilt_deg: no touchdown on a deck moving faster than the drone can. "
+        "Off by default: not measured to help (3 s on harsh tuning seeds: 4 of 5 landings identical, "
+        "one 6.8 -> 11.2 deg)",
     )
     follow_up_m_s: float = param(
         2.0,

@@ -49,7 +49,7 @@ def _prediction(z: npt.NDArray[np.float64], t0: float) -> DeckPrediction:
 
 
 def test_the_horizon_charges_the_steps_the_drone_cannot_follow_as_tilted() -> None:
-    cfg = ControlConfig()
+    cfg = ControlConfig(follow_lookahead_s=3.0)
     n_p = cfg.horizon_steps
     t0 = 10.0
     z = np.asarray(-5.0 * DT * np.arange(400), dtype=np.float64)  # the deck rises at 5 m/s for 4 s
@@ -82,7 +82,7 @@ def _rising_horizon(cfg: ControlConfig, t0: float) -> tuple[HorizonData, DeckPre
 
 
 def test_where_the_deck_outruns_the_drone_the_profile_keeps_the_standoff() -> None:
-    base = ControlConfig()
+    base = ControlConfig(follow_lookahead_s=3.0)
     hz, pred = _rising_horizon(base, 10.0)
     lifted = followable_horizon(base, hz, pred)
     flat = followable_horizon(replace(base, follow_standoff_m=0.0), hz, pred)
