@@ -288,8 +288,13 @@ class TagDetector:
         )
         if x1 - x0 < 16 or y1 - y0 < 16:
             return []
+        d = max(1, int(decimation))
+        # a whole number of d x d blocks: the decimated search is then an exact block average (and
+        # corners map back by (c + 0.5) d - 0.5 exactly); a fractional scale costs INTER_AREA ~50x
+        x1 -= (x1 - x0) % d
+        y1 -= (y1 - y0) % d
         sub = gray[y0:y1, x0:x1]
-        ids, corners = self._quads(sub, max(1, int(decimation)))
+        ids, corners = self._quads(sub, d)
         if not ids:
             return []
         corners = corners + np.array([x0, y0], dtype=np.float64)

@@ -163,3 +163,22 @@ def test_overlapping_or_duplicate_layout_is_refused() -> None:
                 VISION, pad_tags=(PadTag(tag_id=1, size_m=0.2), PadTag(tag_id=2, size_m=0.2, x_m=0.21))
             )
         )
+
+
+def test_a_decimated_roi_search_of_any_size_finds_the_full_frame_s_corners() -> None:
+    """An ROI whose sides are not multiples of the decimation is searched on whole d x d blocks: with
+    its origin on the frame's block grid, its corners are the full frame's (a fractional resize
+    scale would stretch them by up to d px across the ROI)."""
+    from companion.core.vision.roi import Roi
+
+    r, t = _truth(4.0, (0.1, 0.0, 0.3), (0.2, -0.1, 0.5))
+    img = RENDERER.render(r, t)
+    detector = TagDetector(DetectorSettings(refinement=CornerRefinement.NONE))
+    full = {d.tag_id: d.corners_px for d in detector.detect(img, decimation=4)}
+    h, w = img.shape
+    roi = Roi(x0=0, y0=0, x1=w - 5, y1=h - 3)  # (w - 5) % 4 == 3, (h - 3) % 4 == 1
+    part = {d.tag_id: d.corners_px for d in detector.detect(img, roi=roi, decimation=4)}
+    assert len(full) >= 4
+    assert part.keys() == full.keys()
+    for tag_id, corners in full.items():
+        np.testing.assert_array_equal(part[tag_id], corners)
