@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["MIN_ORDER", "ArKfModel", "ArKfState", "fit", "forecast", "start", "update"]
+__all__ = ["MIN_ORDER", "ArKfModel", "ArKfState", "fit", "forecast", "forecast_mean", "start", "update"]
 
 FloatArray = npt.NDArray[np.float64]
 _N_AXES = 3
@@ -189,7 +189,9 @@ def _advance(state: ArKfState, model: ArKfModel, steps: int) -> ArKfState:
 def update(
     state: ArKfState, model: ArKfModel, t_s: float, values: FloatArray, noise_var: FloatArray
 ) -> ArKfState:
-    """Take one observation (3,) at ``t_s`` with variances ``noise_var`` (3,)."""
+    """Take one observation (3,) at ``t_s`` with variances ``noise_var`` (3,). The three axes'
+    filters are updated together: the correction is elementwise arithmetic only (no reductions), so
+    it gives the same bits as one axis at a time."""
     dt = model.dt_s
     need = math.ceil(t_s / dt - 1e-9)
     if need > state.newest:
@@ -197,18 +199,15 @@ def update(
         if need > state.newest:  # a long gap: restart the grid where the observation is
             state = ArKfState(newest=need, x=state.x, P=state.P)
     u = t_s / dt - (state.newest - 1)  # position between s_{newest-1} (0) and s_newest (1)
-    u = min(max(u, 0.0), 1.0)
-    x, P = state.x.copy(), state.P.copy()
-    for j in range(_N_AXES):
-        h0, h1 = u, 1.0 - u  # weights of x[0] = s_newest and x[1] = s_{newest-1}
-        innov = float(values[j] - model.mean[j] - (h0 * x[j, 0] + h1 * x[j, 1]))
-        Ph = h0 * P[j, :, 0] + h1 * P[j, :, 1]
-        s = h0 * Ph[0] + h1 * Ph[1] + float(noise_var[j])
-        K = Ph / s
-        x[j] = x[j] + K * innov
-        Pj = P[j] - np.outer(K, Ph)
-        P[j] = 0.5 * (Pj + Pj.T)
-    return ArKfState(newest=state.newest, x=x, P=P)
+    h0 = min(max(u, 0.0), 1.0)  # weight of x[:, 0] = s_newest
+    h1 = 1.0 - h0  # weight of x[:, 1] = s_{newest-1}
+    x, P = state.x, state.P
+    innov = np.asarray(values, dtype=np.float64) - model.mean - (h0 * x[:, 0] + h1 * x[:, 1])
+    Ph = h0 * P[:, :, 0] + h1 * P[:, :, 1]  # (3, p)
+    s = h0 * Ph[:, 0] + h1 * Ph[:, 1] + np.asarray(noise_var, dtype=np.float64)
+    K = Ph / s[:, None]
+    Pj = P - K[:, :, None] * Ph[:, None, :]
+    return ArKfState(newest=state.newest, x=x + K * innov[:, None], P=0.5 * (Pj + Pj.transpose(0, 2, 1)))
 
 
 def rebase(state: ArKfState, old: ArKfModel, new: ArKfModel) -> ArKfState:
@@ -218,6 +217,67 @@ def rebase(state: ArKfState, old: ArKfModel, new: ArKfModel) -> ArKfState:
     return ArKfState(newest=state.newest, x=state.x + (old.mean - new.mean)[:, None], P=state.P)
 
 
+def _mean_run(x: FloatArray, a: FloatArray, steps: int) -> FloatArray:
+    """The noise-free run of one axis' state ``x`` (p,) for ``steps`` grid steps: the newest value
+    after each step, (steps,). The values sit newest first in one buffer, so each step is one dot
+    product of ``a`` with the p values before it (:func:`_step`'s ``a @ x``, the same bits)."""
+    p = x.size
+    buf = np.empty(steps + p)
+    buf[steps:] = x
+    for s in range(steps - 1, -1, -1):
+        buf[s] = a @ buf[s + 1 : s + 1 + p]
+    return np.asarray(buf[:steps][::-1], dtype=np.float64)
+
+
+def _variance_run(model: ArKfModel, P: FloatArray, steps: int) -> FloatArray:
+    """``P_s[0, 0]`` for s = 1 .. steps of every axis, (3, steps), for the state covariance ``P``
+    (3, p, p) run forward without observations (:func:`_step`'s ``P``, in closed form):
+    ``P_s = F^s P F^sT + q sum_{r<s} F^r e0 e0^T F^rT``, so with the rows ``g_s = e0^T F^s``
+    (``g_s = g_{s-1} F``: one shift and one scaled add for a companion matrix)
+    ``P_s[0, 0] = g_s P g_s^T + q sum_{r<s} g_r[0]^2``. O(p) per step and axis and one batched
+    product, instead of an O(p^2) covariance update per step; equal to it up to rounding."""
+    a = model.coeffs
+    p = model.order
+    G = np.empty((_N_AXES, steps + 1, p))
+    g = np.zeros((_N_AXES, p))
+    g[:, 0] = 1.0
+    G[:, 0] = g
+    for s in range(1, steps + 1):
+        g_new = g[:, :1] * a
+        g_new[:, :-1] += g[:, 1:]
+        g = g_new
+        G[:, s] = g
+    Gs = G[:, 1:]
+    quad = np.sum((Gs @ P) * Gs, axis=2)
+    noise = np.cumsum(G[:, :-1, 0] ** 2, axis=1) * model.q[:, None]
+    return np.asarray(quad + noise, dtype=np.float64)
+
+
+def _grid_forecast(
+    state: ArKfState, model: ArKfModel, t_s: FloatArray
+) -> tuple[FloatArray, int, npt.NDArray[np.intp], FloatArray]:
+    """The grid mean (3, p + steps) (grid indices newest - p + 1 .. newest + steps, oldest first)
+    that covers ``t_s``, the steps run, and each time's left grid index and weight."""
+    dt, p = model.dt_s, model.order
+    t = np.asarray(t_s, dtype=np.float64)
+    last = int(np.ceil(float(np.max(t)) / dt)) if t.size else state.newest
+    steps = max(last - state.newest, 0)
+    n = p + steps
+    mean = np.empty((_N_AXES, n))
+    mean[:, :p] = state.x[:, ::-1]
+    for j in range(_N_AXES):
+        mean[j, p:] = _mean_run(state.x[j], model.coeffs[j], steps)
+    pos = np.clip(t / dt - (state.newest - p + 1), 0.0, n - 1.0)
+    i = np.minimum(pos.astype(np.intp), n - 2)
+    return mean, steps, i, pos - i
+
+
+def forecast_mean(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> FloatArray:
+    """The mean of :func:`forecast` alone (3, n), the same bits, without the variance's cost."""
+    mean, _, i, w = _grid_forecast(state, model, t_s)
+    return np.asarray(mean[:, i] * (1.0 - w) + mean[:, i + 1] * w + model.mean[:, None], dtype=np.float64)
+
+
 def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Mean (3, n) and standard deviation (3, n) of the signal at ``t_s`` (linear interpolation of
     the grid forecast; times before the state's window are clamped to its oldest value). The
@@ -225,28 +285,15 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
     :attr:`~ArKfModel.estimation_factor`: on tuning seeds 100-101 (AR(64), 120 s streams) that moved
     the 90 % interval's coverage at 0.5 / 1.0 s from 0.894 / 0.892 to 0.909 / 0.903 on ``rough``,
     0.907 / 0.874 to 0.918 / 0.896 on ``swell`` and 0.924 / 0.859 to 0.931 / 0.872 on ``irregular``."""
-    dt, p = model.dt_s, model.order
-    t = np.asarray(t_s, dtype=np.float64)
-    last = int(np.ceil(float(np.max(t)) / dt)) if t.size else state.newest
-    steps = max(last - state.newest, 0)
-    n = p + steps
-    mean = np.empty((_N_AXES, n))  # grid indices newest - p + 1 .. newest + steps, oldest first
-    var = np.empty((_N_AXES, n))
-    for j in range(_N_AXES):
-        a, q = model.coeffs[j], float(model.q[j])
-        x, P = state.x[j], state.P[j]
-        mean[j, :p] = x[::-1]
-        var[j, :p] = np.diag(P)[::-1]
-        v0 = float(P[0, 0])
-        for s in range(steps):
-            x, P = _step(x, P, a, q)
-            mean[j, p + s] = x[0]
-            var[j, p + s] = v0 + (float(P[0, 0]) - v0) * model.estimation_factor
-    k_first = state.newest - p + 1
-    pos = np.clip(t / dt - k_first, 0.0, n - 1.0)
-    i = np.minimum(pos.astype(np.intp), n - 2)
-    w = pos - i
+    p = model.order
+    mean, steps, i, w = _grid_forecast(state, model, t_s)
     out_m = mean[:, i] * (1.0 - w) + mean[:, i + 1] * w + model.mean[:, None]
+    var = np.empty(mean.shape)
+    var[:, :p] = np.diagonal(state.P, axis1=1, axis2=2)[:, ::-1]
+    v0 = state.P[:, 0, 0]
+    if steps:
+        run = _variance_run(model, state.P, steps)
+        var[:, p:] = v0[:, None] + (run - v0[:, None]) * model.estimation_factor
     # Interpolated variance (a bound: the two neighbours' correlation is close to 1 on this grid).
     out_s = np.sqrt(np.maximum(var[:, i] * (1.0 - w) + var[:, i + 1] * w, 0.0))
     return np.asarray(out_m, dtype=np.float64), np.asarray(out_s, dtype=np.float64)

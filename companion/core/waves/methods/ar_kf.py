@@ -111,7 +111,9 @@ class ArKf(SingleForecast[ArKfTrack]):
         return state.filt is not None
 
     def candidate(self, state: ArKfTrack, log: SampleLog, t_s: FloatArray, k: int) -> FloatArray:
-        return self.forecast(state, log, t_s, (0, 0, 0))[0]
+        if state.filt is None or state.model is None:
+            raise UnknownMethodError("ar-kf filter missing on a ready state")
+        return signal.forecast_mean(state.filt, state.model, t_s)
 
     def forecast(
         self, state: ArKfTrack, log: SampleLog, t_s: FloatArray, choice: Choice

@@ -180,3 +180,50 @@ def test_estimated_coefficients_widen_the_forecast_not_the_filtered_state() -> N
     assert f == pytest.approx(1.0 + 16 / fitted.n_equations)
     assert np.all(s1[:, 2:] > s0[:, 2:])
     assert np.all(s1[:, 2:] < s0[:, 2:] * math.sqrt(f) + 1e-12)
+
+
+def _per_axis_update(
+    st: ar_kf.ArKfState, model: ar_kf.ArKfModel, t_s: float, values: np.ndarray, nv: np.ndarray
+) -> ar_kf.ArKfState:
+    """The correction written one axis at a time (scalar innovation, outer product)."""
+    need = math.ceil(t_s / model.dt_s - 1e-9)
+    if need > st.newest:
+        st = ar_kf._advance(st, model, need - st.newest)
+    u = min(max(t_s / model.dt_s - (st.newest - 1), 0.0), 1.0)
+    x, P = st.x.copy(), st.P.copy()
+    for j in range(3):
+        innov = float(values[j] - model.mean[j] - (u * x[j, 0] + (1.0 - u) * x[j, 1]))
+        Ph = u * P[j, :, 0] + (1.0 - u) * P[j, :, 1]
+        K = Ph / (u * Ph[0] + (1.0 - u) * Ph[1] + float(nv[j]))
+        x[j] = x[j] + K * innov
+        Pj = P[j] - np.outer(K, Ph)
+        P[j] = 0.5 * (Pj + Pj.T)
+    return ar_kf.ArKfState(newest=st.newest, x=x, P=P)
+
+
+def test_the_three_axis_update_gives_the_bits_of_one_axis_at_a_time() -> None:
+    _, t, v, nv = _stream("rough", 3, 45.0)
+    cut = int(np.searchsorted(t, 40.0))
+    model = ar_kf.fit(t[:cut], v[:, :cut], nv, 24, 0.25)
+    fast = slow = ar_kf.start(model, t[:cut], v[:, :cut], nv)
+    for k in range(cut, t.size):
+        fast = ar_kf.update(fast, model, float(t[k]), v[:, k], nv)
+        slow = _per_axis_update(slow, model, float(t[k]), v[:, k], nv)
+        assert fast.newest == slow.newest
+        assert np.array_equal(fast.x, slow.x)
+        assert np.array_equal(fast.P, slow.P)
+
+
+def test_the_closed_form_forecast_variance_is_the_covariance_run_forward() -> None:
+    _, t, v, nv = _stream("swell", 4, 50.0)
+    model = ar_kf.fit(t, v, nv, 20, 0.25)
+    st = ar_kf.start(model, t, v, nv)
+    steps = 12
+    closed = ar_kf._variance_run(model, st.P, steps)
+    for j in range(3):
+        x, P = st.x[j], st.P[j]
+        for s in range(steps):
+            x, P = ar_kf._step(x, P, model.coeffs[j], float(model.q[j]))
+            assert closed[j, s] == pytest.approx(float(P[0, 0]), rel=1e-10)
+    times = t[-1] + np.array([-20.0, 0.3, 1.7, 2.9])
+    assert np.array_equal(ar_kf.forecast(st, model, times)[0], ar_kf.forecast_mean(st, model, times))
