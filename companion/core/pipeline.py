@@ -37,7 +37,9 @@ from companion.core.control.disturbance import (
     WindEstimate,
     feed_forward_m_s,
     heading_into_wind_rad,
+    in_gust,
     observe_disturbance,
+    upwind_hold_ne_m,
     yaw_rate_into_wind_rad_s,
 )
 from companion.core.control.methods import LandingMethod, make_method
@@ -393,11 +395,15 @@ def tick(
             prediction, source = truth_prediction, "truth"
         else:
             prediction, source = _prediction(setup, state, t_s)
-        landing = ref is Reference.LAND_ON_PAD and command.j2_enabled
-        if landing and not inp.predictor_confident:
-            landing = False  # never descend on a prediction the estimator does not trust
+        # never descend on a prediction the estimator does not trust, nor (wind.lull_gate) in a gust
+        landing = (
+            ref is Reference.LAND_ON_PAD
+            and command.j2_enabled
+            and inp.predictor_confident
+            and not _gust_holds_descent(setup.cfg, state, vehicle.uav)
+        )
         steer_by = prediction if landing else _without_heave(prediction, state.pad)
-        aim_n, aim_e = mission.approach_target_offset_ne_m(state.mission, inp)
+        aim_n, aim_e = _aim_offset_ne_m(setup.cfg, state, inp, vehicle.uav)
         pad = state.pad.pos_ned_m
         reference = ControlReference(
             pad_pos_ned_m=(pad[0] + aim_n, pad[1] + aim_e, pad[2]),
@@ -419,6 +425,42 @@ def tick(
         control=control,
         prediction_source=source,
     )
+
+
+def _aim_offset_ne_m(cfg: Config, state: CoreState, inp: MissionInput, uav: UavState) -> tuple[float, float]:
+    """Where the MPC aims relative to the pad (north, east; m): the approach point on ALIGN's approach
+    leg from downwind, else the hold point (:func:`_hold_offset_ne_m`)."""
+    aim = mission.approach_target_offset_ne_m(state.mission, inp)
+    return aim if aim != (0.0, 0.0) else _hold_offset_ne_m(cfg, state, uav)
+
+
+def _gust_holds_descent(cfg: Config, state: CoreState, uav: UavState) -> bool:
+    """``wind.lull_gate``: a gust is on (:func:`~companion.core.control.disturbance.in_gust`) and the
+    drone is still above ``wind.lull_commit_height_m`` over the filtered pad, so the descent waits."""
+    if not cfg.wind.lull_gate or state.pad is None:
+        return False
+    height = state.pad.pos_ned_m[2] - uav.pos_ned_m[2]
+    return height > cfg.wind.lull_commit_height_m and in_gust(state.wind, cfg.wind)
+
+
+def _hold_offset_ne_m(cfg: Config, state: CoreState, uav: UavState | None) -> tuple[float, float]:
+    """Where the drone holds relative to the pad while tracking it (north, east; m): the upwind hold
+    (:func:`~companion.core.control.disturbance.upwind_hold_ne_m`) at its height above the filtered pad;
+    over the pad in LAND without ``wind.upwind_hold_descent``."""
+    if uav is None or state.pad is None:
+        return 0.0, 0.0
+    if state.mission.state is MissionState.LAND and not cfg.wind.upwind_hold_descent:
+        return 0.0, 0.0
+    return upwind_hold_ne_m(state.wind, state.pad.pos_ned_m[2] - uav.pos_ned_m[2], cfg.wind)
+
+
+def _offset_from_hold_m(rel_ne: tuple[float, float], hold_ne: tuple[float, float]) -> float:
+    """The drone's horizontal distance (m) from the segment between the pad and the hold point: anywhere
+    on it the pad is in view and under the drone's way down, so neither ALIGN's centring nor LAND's
+    drift check counts the lag between the two against the drone."""
+    ln = hold_ne[0] * hold_ne[0] + hold_ne[1] * hold_ne[1]
+    k = 0.0 if ln <= 0.0 else max(0.0, min(1.0, (rel_ne[0] * hold_ne[0] + rel_ne[1] * hold_ne[1]) / ln))
+    return math.hypot(rel_ne[0] - k * hold_ne[0], rel_ne[1] - k * hold_ne[1])
 
 
 def _without_heave(prediction: DeckPrediction, pad: PadTrack) -> DeckPrediction:
@@ -584,7 +626,7 @@ def _mission_input(
             height = pad.pos_ned_m[2] - uav.pos_ned_m[2]
             if pad.heave is not None:
                 height_mean = pad.heave.mean_z_ned_m - uav.pos_ned_m[2]
-            offset = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
+            offset = _offset_from_hold_m(rel_ne, _hold_offset_ne_m(cfg, state, uav))
             rel_speed = math.hypot(
                 uav.vel_ned_m_s[0] - pad.vel_ned_m_s[0], uav.vel_ned_m_s[1] - pad.vel_ned_m_s[1]
             )

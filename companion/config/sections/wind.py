@@ -72,3 +72,62 @@ class WindConfig:
         max=20.0,
         description="How far downwind of the pad the approach from downwind begins",
     )
+    upwind_hold: bool = param(
+        False,
+        unit="-",
+        description="While tracking the pad (ALIGN, GATHER, LAND, REACQUIRE), hold a point upwind of it, "
+        "upwind_hold_fraction x the height above the pad x the observed drag / g away, so the camera, "
+        "tilted downwind by the lean into the wind, sees the pad near the image centre instead of at its "
+        "edge; the point meets the pad at touchdown (false: hold over the pad)",
+    )
+    upwind_hold_descent: bool = param(
+        True,
+        unit="-",
+        description="Keep the upwind hold in LAND's descent too, the point closing on the pad ahead of the "
+        "plan's height (false: LAND tracks the pad itself)",
+    )
+    upwind_hold_fraction: float = param(
+        1.0,
+        unit="-",
+        min=0.0,
+        max=2.0,
+        description="Share of the lean's image offset the upwind hold takes out (1: the pad on the "
+        "camera's axis at the trim lean; 0: over the pad)",
+    )
+    upwind_hold_max_m: float = param(
+        2.5,
+        unit="m",
+        min=0.0,
+        max=20.0,
+        description="Cap on the upwind hold's horizontal distance from the pad",
+    )
+    lull_gate: bool = param(
+        False,
+        unit="-",
+        description="Descend only in a lull: in LAND above lull_commit_height_m the landing cost (J2) is "
+        "held off, the drone waiting at land_wait_height_m, while the observed drag exceeds its slow mean "
+        "by more than lull_gust_fraction (a gust: the lean grows, the pad nears the image edge); below "
+        "that height the descent is committed",
+    )
+    lull_tau_s: float = param(
+        15.0,
+        unit="s",
+        min=1.0,
+        max=300.0,
+        description="Time constant of the observed drag's slow mean, the wind a gust is measured against",
+    )
+    lull_gust_fraction: float = param(
+        0.25,
+        unit="-",
+        min=0.0,
+        max=5.0,
+        description="Drag above its slow mean by this share counts as a gust (drag grows with the square "
+        "of the airspeed: 0.25 is about 12 % more wind)",
+    )
+    lull_commit_height_m: float = param(
+        0.8,
+        unit="m",
+        min=0.0,
+        max=10.0,
+        description="Below this height above the pad a gust no longer holds the descent off",
+    )

@@ -22,6 +22,18 @@ included, so the compensation does not feed on itself.
 Yaw policy: nose into the observed drag (the camera's long image axis along the wind, the axis the
 drone leans on) once the drag exceeds ``wind.yaw_min_drag_m_s2``; the heading rate is proportional
 to the heading error and capped.
+
+Upwind hold: the camera looks along the body's down axis, which a drone holding against the wind
+tilts downwind; in level flight its horizontal part over its vertical one is drag / g. From height h a
+drone directly over the pad sees it h x drag / g from the axis's ground point, at the trim lean of
+15 m/s (about 30 deg) near the long image edge (34 deg half field of view), and a gust's extra lean
+takes it out of view. Holding h x drag / g upwind of the pad puts the pad on the axis at the trim
+lean, with the whole half field of view as margin for the gusts; the point, from the drag's slow
+mean, stays put through them, and closes on the pad as the drone descends.
+
+Gusts: the drag's slow mean (``wind.lull_tau_s``) is the wind the drone has settled into; drag above it
+by more than ``wind.lull_gust_fraction`` is a gust (:func:`in_gust`), in which ``wind.lull_gate`` holds
+the final descent off until the lull.
 """
 
 from __future__ import annotations
@@ -37,7 +49,9 @@ __all__ = [
     "WindEstimate",
     "feed_forward_m_s",
     "heading_into_wind_rad",
+    "in_gust",
     "observe_disturbance",
+    "upwind_hold_ne_m",
     "yaw_rate_into_wind_rad_s",
 ]
 
@@ -49,18 +63,30 @@ _MAX_GAP_S = 0.5  # telemetry older than this apart restarts the filters
 @dataclass(frozen=True, kw_only=True, slots=True)
 class WindEstimate:
     """The observer's state at ``t_s``: filtered ``drag`` and ``residual`` (NED north, east; m/s^2), the
-    velocity then (for the next difference) and the horizontal velocity set point last sent (what the
-    residual is measured against)."""
+    velocity then (for the next difference), the horizontal velocity set point last sent (what the
+    residual is measured against), and the drag's slow mean (``wind.lull_tau_s``, the wind a gust is
+    measured against) over ``drag_observed_s`` of drag samples."""
 
     t_s: float
     vel_ned_m_s: tuple[float, float, float]
     drag_ned_m_s2: tuple[float, float] = (0.0, 0.0)
     residual_ned_m_s2: tuple[float, float] = (0.0, 0.0)
     last_setpoint_ne_m_s: tuple[float, float] | None = None
+    drag_mean_ned_m_s2: tuple[float, float] = (0.0, 0.0)
+    drag_observed_s: float = 0.0
 
     @property
     def drag_m_s2(self) -> float:
         return math.hypot(*self.drag_ned_m_s2)
+
+    @property
+    def gust_fraction(self) -> float:
+        """How far the drag exceeds its slow mean (``wind.lull_tau_s``), as a share of the mean; 0 in
+        still air or while the drag is below its mean."""
+        mean = math.hypot(*self.drag_mean_ned_m_s2)
+        if not mean > 0.0:
+            return 0.0
+        return max(0.0, self.drag_m_s2 / mean - 1.0)
 
 
 def _drag_sample(uav: UavState, acc: tuple[float, float, float]) -> tuple[float, float] | None:
@@ -109,15 +135,21 @@ def observe_disturbance(est: WindEstimate | None, uav: UavState, cfg: WindConfig
     drag = _drag_sample(uav, acc)
     resid = _residual_sample(uav, acc, sp, cfg)
     w = 1.0 - math.exp(-dt / cfg.observer_tau_s)
-    d0, r0 = est.drag_ned_m_s2, est.residual_ned_m_s2
+    d0, r0, m0 = est.drag_ned_m_s2, est.residual_ned_m_s2, est.drag_mean_ned_m_s2
     new_drag = d0 if drag is None else (d0[0] + w * (drag[0] - d0[0]), d0[1] + w * (drag[1] - d0[1]))
     new_resid = r0 if resid is None else (r0[0] + w * (resid[0] - r0[0]), r0[1] + w * (resid[1] - r0[1]))
+    observed_s = est.drag_observed_s + (0.0 if drag is None else dt)
+    # a running average until lull_tau_s of samples, a low-pass after: no start-up transient
+    wm = 1.0 if observed_s <= 0.0 else max(1.0 - math.exp(-dt / cfg.lull_tau_s), dt / observed_s)
+    new_mean = m0 if drag is None else (m0[0] + wm * (drag[0] - m0[0]), m0[1] + wm * (drag[1] - m0[1]))
     return WindEstimate(
         t_s=uav.t_s,
         vel_ned_m_s=uav.vel_ned_m_s,
         drag_ned_m_s2=new_drag,
         residual_ned_m_s2=new_resid,
         last_setpoint_ne_m_s=sp,
+        drag_mean_ned_m_s2=new_mean,
+        drag_observed_s=observed_s,
     )
 
 
@@ -148,3 +180,35 @@ def yaw_rate_into_wind_rad_s(est: WindEstimate | None, yaw_rad: float, cfg: Wind
     rate = cfg.yaw_gain_1_s * err
     cap = cfg.yaw_rate_max_rad_s
     return max(-cap, min(cap, rate))
+
+
+def upwind_hold_ne_m(
+    est: WindEstimate | None, height_above_pad_m: float, cfg: WindConfig
+) -> tuple[float, float]:
+    """Where to hold relative to the pad (north, east; m): ``wind.upwind_hold_fraction`` x
+    ``height_above_pad_m`` (clipped at 0) x drag / g against the drag's slow mean (the trim lean: the
+    point stays put through turbulence and gusts, which the image margin absorbs), capped at
+    ``wind.upwind_hold_max_m``; over the pad (0, 0) with the hold off, in light air (mean drag under
+    ``wind.yaw_min_drag_m_s2``) or without an estimate."""
+    if not cfg.upwind_hold or est is None or not math.isfinite(height_above_pad_m):
+        return 0.0, 0.0
+    mean_n, mean_e = est.drag_mean_ned_m_s2
+    drag = math.hypot(mean_n, mean_e)
+    if not math.isfinite(drag) or drag < cfg.yaw_min_drag_m_s2:
+        return 0.0, 0.0
+    k = cfg.upwind_hold_fraction * max(0.0, height_above_pad_m) / GRAVITY_M_S2
+    hn, he = -k * mean_n, -k * mean_e
+    dist = math.hypot(hn, he)
+    cap = cfg.upwind_hold_max_m
+    if dist > cap:
+        hn, he = hn * cap / dist, he * cap / dist
+    return hn, he
+
+
+def in_gust(est: WindEstimate | None, cfg: WindConfig) -> bool:
+    """A gust is on: the drag exceeds its slow mean by more than ``wind.lull_gust_fraction`` and is
+    above ``wind.yaw_min_drag_m_s2`` (light air has no gusts worth waiting out). False without an
+    estimate."""
+    if est is None or not est.drag_m_s2 >= cfg.yaw_min_drag_m_s2:
+        return False
+    return est.gust_fraction > cfg.lull_gust_fraction

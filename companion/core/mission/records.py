@@ -151,7 +151,9 @@ class MissionInput:
     UavState sample; ``frame_age_s``: since the last camera frame arrived; ``pad_obs_age_s``: since
     the last frame in which the pad was found. ``height_above_pad_m`` (up positive),
     ``pad_offset_horiz_m`` and ``pad_rel_speed_horiz_m_s`` come from the latest pad observation
-    (None when there is none). ``uav`` is the newest UavState (NED, so altitude is ``-z``).
+    (None when there is none); ``pad_offset_horiz_m`` is measured from where the drone holds over
+    the pad (the pad itself, or with ``wind.upwind_hold`` the point upwind of it). ``uav`` is the
+    newest UavState (NED, so altitude is ``-z``).
     ``mpc_consecutive_overruns`` counts the MPC iterations in a row over budget.
     ``battery_frac`` is the remaining charge in [0, 1] (None: unknown). ``engage_count`` and
     ``release_count`` count the operator's engage and release commands so far (a new one is a

@@ -9,9 +9,12 @@ from dataclasses import replace
 import pytest
 
 from companion.config import Config
+from companion.core.control.disturbance import WindEstimate
 from companion.core.mission.records import Landed, MissionState, MpcHealth, Reference
 from companion.core.pipeline import (
     VehicleStatus,
+    _gust_holds_descent,
+    _offset_from_hold_m,
     _trusted,
     adopt_tick,
     init_core,
@@ -268,6 +271,52 @@ def test_the_wind_observer_runs_every_tick_and_acts_only_when_switched_on() -> N
     assert outs["on"].yaw_rate_rad_s < 0.0
     assert outs["on"].vel_ned_m_s[0] > outs["off"].vel_ned_m_s[0] + 0.1  # pushed back upwind
     assert outs["on"].vel_ned_m_s[2] == outs["off"].vel_ned_m_s[2]
+
+
+def test_the_upwind_hold_steers_upwind_of_a_pad_seen_straight_below() -> None:
+    """Leaning 0.3 rad nose down (north) into a north wind, 3 m over the pad: with the upwind hold the
+    MPC makes for a point about 3 x tan(0.3) = 0.93 m north of the pad; without it, it stays over the pad."""
+    base = replace(CFG.wind, feed_forward=False, yaw_into_wind=False)
+    vn = {}
+    for name, on in (("off", False), ("on", True)):
+        setup = make_core(replace(CFG, wind=replace(base, upwind_hold=on)))
+        state = init_core(setup, 0.0)
+        out = None
+        for k in range(1, 30):
+            t = 0.05 * k
+            state = on_deck_observation(setup, on_frame(state, t), _obs(t, (0.0, 0.0, 0.0)))
+            uav = replace(_leaning_uav(t, -0.3), yaw_rad=0.0)
+            state, out = tick(setup, state, _vehicle(t, uav))
+        assert state.mission.state is MissionState.ALIGN
+        assert out is not None
+        assert out.setpoint is not None
+        vn[name] = out.setpoint.vel_ned_m_s[0]
+    assert abs(vn["off"]) < 0.05
+    assert vn["on"] > 0.2, vn
+
+
+def test_a_gust_holds_the_descent_off_above_the_commit_height_only() -> None:
+    gate = replace(CFG, wind=replace(CFG.wind, lull_gate=True))
+    setup = make_core(gate)
+    state = on_deck_observation(setup, init_core(setup, 0.0), _obs(0.0, (0.0, 0.0, 0.0)))
+    gusting = WindEstimate(
+        t_s=0.0, vel_ned_m_s=(0.0, 0.0, 0.0), drag_ned_m_s2=(-6.0, 0.0), drag_mean_ned_m_s2=(-4.0, 0.0)
+    )
+    settled = replace(gusting, drag_ned_m_s2=(-4.2, 0.0))
+    high, low = _uav(0.0, (0.0, 0.0, -3.0)), _uav(0.0, (0.0, 0.0, -0.5))
+    assert _gust_holds_descent(gate, replace(state, wind=gusting), high)
+    assert not _gust_holds_descent(gate, replace(state, wind=gusting), low)  # committed: no climb back
+    assert not _gust_holds_descent(gate, replace(state, wind=settled), high)
+    assert not _gust_holds_descent(CFG, replace(state, wind=gusting), high)  # the gate is off by default
+
+
+def test_the_offset_counts_from_the_segment_between_the_pad_and_the_hold_point() -> None:
+    hold = (1.5, 0.0)  # 1.5 m north (upwind) of the pad
+    assert _offset_from_hold_m((0.75, 0.0), hold) == 0.0  # between the two: on the way down
+    assert _offset_from_hold_m((1.5, 0.4), hold) == pytest.approx(0.4)
+    assert _offset_from_hold_m((2.0, 0.0), hold) == pytest.approx(0.5)  # beyond the hold point
+    assert _offset_from_hold_m((-0.3, 0.4), hold) == pytest.approx(0.5)  # downwind of the pad
+    assert _offset_from_hold_m((0.3, 0.4), (0.0, 0.0)) == pytest.approx(0.5)  # no hold: from the pad
 
 
 def test_heave_statistics_measure_a_sinusoidal_heave_and_forget_it() -> None:

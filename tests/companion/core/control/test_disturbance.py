@@ -3,6 +3,7 @@ feed-forward and the into-wind heading; bad telemetry never crashes it."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from companion.config.sections.wind import WindConfig
@@ -11,7 +12,9 @@ from companion.core.control.disturbance import (
     WindEstimate,
     feed_forward_m_s,
     heading_into_wind_rad,
+    in_gust,
     observe_disturbance,
+    upwind_hold_ne_m,
     yaw_rate_into_wind_rad_s,
 )
 from companion.core.records import UavState
@@ -95,3 +98,48 @@ def test_gaps_and_repeats_keep_the_estimate_and_a_flipped_drone_teaches_nothing(
     assert after_gap.t_s == est.t_s + 5.0
     upside_down = _run([_uav(0.05 * k, roll=2.0) for k in range(10)])
     assert upside_down.drag_ned_m_s2 == (0.0, 0.0)  # the thrust model does not apply: nothing learnt
+
+
+HOLD = dataclasses.replace(CFG, upwind_hold=True)
+
+
+def test_the_upwind_hold_puts_the_pad_on_the_leaning_camera_axis() -> None:
+    pitch = math.radians(-20.0)  # nose north and down: a north wind, the body's down axis tilted south
+    est = _run([_uav(0.05 * k, pitch=pitch) for k in range(100)])
+    hn, he = upwind_hold_ne_m(est, 3.0, HOLD)
+    assert hn > 0.0  # upwind of the pad
+    assert abs(he) < 1e-9
+    # the body's down axis from the hold point, 3 m up, meets the deck at the pad (north = 0)
+    axis_n_per_down = math.tan(pitch)  # z_n / z_d of the body down axis: south of a nose-down drone
+    assert math.isclose(hn + 3.0 * axis_n_per_down, 0.0, abs_tol=1e-3)
+    half = upwind_hold_ne_m(est, 3.0, dataclasses.replace(HOLD, upwind_hold_fraction=0.5))
+    assert math.isclose(half[0], 0.5 * hn, rel_tol=1e-9)
+    assert upwind_hold_ne_m(est, 0.0, HOLD) == (0.0, 0.0)  # meets the pad at touchdown
+    assert upwind_hold_ne_m(est, -1.0, HOLD) == (0.0, 0.0)  # below the filtered pad: no hold
+    capped = upwind_hold_ne_m(est, 100.0, HOLD)
+    assert math.isclose(math.hypot(*capped), HOLD.upwind_hold_max_m, rel_tol=1e-9)
+
+
+def test_no_upwind_hold_when_off_in_light_air_without_an_estimate_or_a_height() -> None:
+    est = _run([_uav(0.05 * k, pitch=math.radians(-20.0)) for k in range(100)])
+    assert upwind_hold_ne_m(est, 3.0, dataclasses.replace(CFG, upwind_hold=False)) == (0.0, 0.0)
+    assert upwind_hold_ne_m(None, 3.0, HOLD) == (0.0, 0.0)
+    assert upwind_hold_ne_m(est, math.nan, HOLD) == (0.0, 0.0)
+    calm = _run([_uav(0.05 * k, pitch=math.radians(-1.0)) for k in range(100)])  # drag 0.17 m/s^2
+    assert upwind_hold_ne_m(calm, 3.0, HOLD) == (0.0, 0.0)
+
+
+def test_a_gust_is_drag_above_its_slow_mean_and_the_start_is_no_gust() -> None:
+    steady = [_uav(0.05 * k, pitch=math.radians(-25.0)) for k in range(400)]  # 20 s settled
+    est = _run(steady[:5])
+    assert not in_gust(est, CFG)  # the mean starts as the running average: no start-up transient
+    est = _run(steady)
+    assert math.isclose(math.hypot(*est.drag_mean_ned_m_s2), est.drag_m_s2, rel_tol=1e-6)
+    assert not in_gust(est, CFG)
+    gust = [_uav(20.0 + 0.05 * k, pitch=math.radians(-38.0)) for k in range(1, 40)]  # 2 s leaning further
+    for uav in gust:
+        est = observe_disturbance(est, uav, CFG)
+    assert est.gust_fraction > CFG.lull_gust_fraction
+    assert in_gust(est, CFG)
+    assert not in_gust(est, dataclasses.replace(CFG, lull_gust_fraction=5.0))
+    assert not in_gust(None, CFG)
