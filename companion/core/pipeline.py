@@ -35,6 +35,7 @@ from companion.config.model import Config
 from companion.core.control.anchor import plan_anchored_state
 from companion.core.control.disturbance import (
     WindEstimate,
+    drift_allowance_m,
     feed_forward_m_s,
     heading_into_wind_rad,
     in_gust,
@@ -655,6 +656,7 @@ def _mission_input(
         height_above_deck_mean_m=height_mean,
         approach_offset_ne_m=_approach_point(state, cfg),
         uav_from_pad_ne_m=rel_ne,
+        drift_allowance_m=drift_allowance_m(state.wind, cfg.wind),
     )
 
 

@@ -131,3 +131,23 @@ class WindConfig:
         max=10.0,
         description="Below this height above the pad a gust no longer holds the descent off",
     )
+    drift_allowance_m_per_m_s2: float = param(
+        0.0,
+        unit="m/(m/s^2)",
+        min=0.0,
+        max=1.0,
+        description="LAND's drift limit (mission.land_offset_max_m) grows by this much per m/s^2 of the "
+        "drag's slow mean above drift_allowance_from_m_s2: in a gale the turbulence moves the drone further "
+        "than in a breeze, and a 2 m pad takes it (0: the limit as configured)",
+    )
+    drift_allowance_from_m_s2: float = param(
+        2.0,
+        unit="m/s^2",
+        min=0.0,
+        max=20.0,
+        description="Mean drag above which the drift allowance starts (2 m/s^2: about 9 m/s of wind on the "
+        "default 4 kg drone)",
+    )
+    drift_allowance_max_m: float = param(
+        0.4, unit="m", min=0.0, max=5.0, description="Cap on the drift allowance"
+    )

@@ -47,6 +47,7 @@ from companion.core.records import UavState
 __all__ = [
     "GRAVITY_M_S2",
     "WindEstimate",
+    "drift_allowance_m",
     "feed_forward_m_s",
     "heading_into_wind_rad",
     "in_gust",
@@ -212,3 +213,16 @@ def in_gust(est: WindEstimate | None, cfg: WindConfig) -> bool:
     if est is None or not est.drag_m_s2 >= cfg.yaw_min_drag_m_s2:
         return False
     return est.gust_fraction > cfg.lull_gust_fraction
+
+
+def drift_allowance_m(est: WindEstimate | None, cfg: WindConfig) -> float:
+    """How much further (m) than ``mission.land_offset_max_m`` LAND lets the drone drift before it
+    climbs back: ``wind.drift_allowance_m_per_m_s2`` x the drag's slow mean above
+    ``wind.drift_allowance_from_m_s2``, capped at ``wind.drift_allowance_max_m``; 0 without an estimate."""
+    if est is None:
+        return 0.0
+    mean = math.hypot(*est.drag_mean_ned_m_s2)
+    if not math.isfinite(mean):
+        return 0.0
+    extra = cfg.drift_allowance_m_per_m_s2 * max(0.0, mean - cfg.drift_allowance_from_m_s2)
+    return min(cfg.drift_allowance_max_m, extra)

@@ -452,9 +452,10 @@ def _land(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[Mis
     if inp.pad_obs_age_s > cfg.pad_lost_descent_s:
         return st, (S.REACQUIRE, f"pad lost for {inp.pad_obs_age_s:.2f} s during descent: climbing back")
     offset = inp.pad_offset_horiz_m
-    if offset is not None and offset > cfg.land_offset_max_m:
+    if offset is not None and offset > cfg.land_offset_max_m + inp.drift_allowance_m:
         reason = (
-            f"drifted {offset:.2f} m off the pad (land_offset_max_m={cfg.land_offset_max_m:g}): climb back"
+            f"drifted {offset:.2f} m off the pad (land_offset_max_m={cfg.land_offset_max_m:g}"
+            f"{_allowance_text(inp)}): climb back"
         )
         return st, (S.REACQUIRE, reason)
     st = _with_timer(st, not inp.predictor_confident, inp.t_s)
@@ -465,6 +466,11 @@ def _land(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[Mis
         )
         return st, (S.GATHER, reason)
     return st, None
+
+
+def _allowance_text(inp: MissionInput) -> str:
+    """The wind's drift allowance for a reason text ('' without one: the text as it always was)."""
+    return f" + wind allowance {inp.drift_allowance_m:.2f} m" if inp.drift_allowance_m > 0.0 else ""
 
 
 def _reacquire_target_alt(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> float | None:

@@ -165,6 +165,8 @@ class MissionInput:
     ``approach_offset_ne_m``: where the approach from downwind comes in from, relative to the pad
     (north, east; m), when one is wanted (None: in light air or with the approach off);
     ``uav_from_pad_ne_m``: the drone's horizontal position relative to the pad's filtered one.
+    ``drift_allowance_m``: how much further than ``land_offset_max_m`` LAND lets the drone drift (the
+    wind's allowance, :func:`companion.core.control.disturbance.drift_allowance_m`).
     """
 
     t_s: float
@@ -191,6 +193,7 @@ class MissionInput:
     height_above_deck_mean_m: float | None = None
     approach_offset_ne_m: tuple[float, float] | None = None
     uav_from_pad_ne_m: tuple[float, float] | None = None
+    drift_allowance_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t_s):
@@ -219,6 +222,10 @@ class MissionInput:
             vec = getattr(self, name)
             if vec is not None and not all(math.isfinite(v) for v in vec):
                 raise MissionInputError(f"MissionInput.{name} must be finite or None, got {vec!r}")
+        if not (math.isfinite(self.drift_allowance_m) and self.drift_allowance_m >= 0.0):
+            raise MissionInputError(
+                f"MissionInput.drift_allowance_m must be finite and >= 0, got {self.drift_allowance_m!r}"
+            )
         if math.isnan(self.predictor_skill_rad):
             raise MissionInputError("MissionInput.predictor_skill_rad is NaN (use inf for unknown)")
         if self.battery_frac is not None and not 0.0 <= self.battery_frac <= 1.0:

@@ -6,10 +6,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import pytest
+
 from companion.config.sections.wind import WindConfig
 from companion.core.control.disturbance import (
     GRAVITY_M_S2,
     WindEstimate,
+    drift_allowance_m,
     feed_forward_m_s,
     heading_into_wind_rad,
     in_gust,
@@ -143,3 +146,15 @@ def test_a_gust_is_drag_above_its_slow_mean_and_the_start_is_no_gust() -> None:
     assert in_gust(est, CFG)
     assert not in_gust(est, dataclasses.replace(CFG, lull_gust_fraction=5.0))
     assert not in_gust(None, CFG)
+
+
+def test_the_drift_allowance_grows_with_the_mean_drag_above_its_start_and_is_capped() -> None:
+    on = dataclasses.replace(CFG, drift_allowance_m_per_m_s2=0.1)
+    est = WindEstimate(t_s=0.0, vel_ned_m_s=(0.0, 0.0, 0.0), drag_mean_ned_m_s2=(-5.0, 0.0))
+    assert drift_allowance_m(est, on) == pytest.approx(0.1 * (5.0 - on.drift_allowance_from_m_s2))
+    assert drift_allowance_m(est, CFG) == 0.0  # off by default
+    breeze = dataclasses.replace(est, drag_mean_ned_m_s2=(-1.5, 0.0))
+    assert drift_allowance_m(breeze, on) == 0.0
+    gale = dataclasses.replace(est, drag_mean_ned_m_s2=(-50.0, 0.0))
+    assert drift_allowance_m(gale, on) == on.drift_allowance_max_m
+    assert drift_allowance_m(None, on) == 0.0

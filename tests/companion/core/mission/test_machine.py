@@ -377,6 +377,17 @@ def test_drifting_off_the_pad_during_descent_climbs_back() -> None:
     assert "drifted" in out.transitions[0].reason
 
 
+def test_the_wind_drift_allowance_widens_the_drift_limit_during_descent() -> None:
+    f = _descending()
+    f.set(drift_allowance_m=0.3)
+    f.over_pad(1.5, offset_m=CFG.land_offset_max_m + 0.2)  # within the limit plus the allowance
+    assert f.tick().status.state is S.LAND
+    f.over_pad(1.5, offset_m=CFG.land_offset_max_m + 0.35)
+    out = f.tick()
+    assert out.status.state is S.REACQUIRE
+    assert "wind allowance 0.30 m" in out.transitions[0].reason
+
+
 def test_confidence_drop_returns_to_waiting_only_after_it_lasts() -> None:
     f = _descending()
     f.set(predictor_confident=False)
