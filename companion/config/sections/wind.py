@@ -132,7 +132,7 @@ class WindConfig:
         description="Below this height above the pad a gust no longer holds the descent off",
     )
     drift_allowance_m_per_m_s2: float = param(
-        0.0,
+        0.1,
         unit="m/(m/s^2)",
         min=0.0,
         max=1.0,

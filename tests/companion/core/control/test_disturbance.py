@@ -152,7 +152,7 @@ def test_the_drift_allowance_grows_with_the_mean_drag_above_its_start_and_is_cap
     on = dataclasses.replace(CFG, drift_allowance_m_per_m_s2=0.1)
     est = WindEstimate(t_s=0.0, vel_ned_m_s=(0.0, 0.0, 0.0), drag_mean_ned_m_s2=(-5.0, 0.0))
     assert drift_allowance_m(est, on) == pytest.approx(0.1 * (5.0 - on.drift_allowance_from_m_s2))
-    assert drift_allowance_m(est, CFG) == 0.0  # off by default
+    assert drift_allowance_m(est, dataclasses.replace(CFG, drift_allowance_m_per_m_s2=0.0)) == 0.0
     breeze = dataclasses.replace(est, drag_mean_ned_m_s2=(-1.5, 0.0))
     assert drift_allowance_m(breeze, on) == 0.0
     gale = dataclasses.replace(est, drag_mean_ned_m_s2=(-50.0, 0.0))
