@@ -135,6 +135,11 @@ def _finite_or_inf_age(name: str, value: float) -> None:
         raise MissionInputError(f"MissionInput.{name} must be >= 0 s (inf for never), got {value!r}")
 
 
+def _finite_non_negative(name: str, value: float, unit: str = "") -> None:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise MissionInputError(f"MissionInput.{name} must be finite and >= 0{unit}, got {value!r}")
+
+
 _OPTIONAL_FINITE = (
     "height_above_pad_m",
     "pad_offset_horiz_m",
@@ -200,21 +205,10 @@ class MissionInput:
             raise MissionInputError(f"MissionInput.t_s must be finite, got {self.t_s!r}")
         for name in ("heartbeat_age_s", "telemetry_age_s", "frame_age_s", "pad_obs_age_s"):
             _finite_or_inf_age(name, getattr(self, name))
-        if not (math.isfinite(self.heave_observed_s) and self.heave_observed_s >= 0.0):
-            raise MissionInputError(
-                f"MissionInput.heave_observed_s must be finite and >= 0 s, got {self.heave_observed_s!r}"
-            )
-        if not (math.isfinite(self.heave_std_m) and self.heave_std_m >= 0.0):
-            raise MissionInputError(
-                f"MissionInput.heave_std_m must be finite and >= 0, got {self.heave_std_m!r}"
-            )
-        names = (
-            "height_above_pad_m",
-            "pad_offset_horiz_m",
-            "pad_rel_speed_horiz_m_s",
-            "height_above_deck_mean_m",
-        )
-        for name in names:
+        _finite_non_negative("heave_observed_s", self.heave_observed_s, " s")
+        _finite_non_negative("heave_std_m", self.heave_std_m)
+        _finite_non_negative("drift_allowance_m", self.drift_allowance_m)
+        for name in _OPTIONAL_FINITE:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
                 raise MissionInputError(f"MissionInput.{name} must be finite or None, got {value!r}")
@@ -222,10 +216,6 @@ class MissionInput:
             vec = getattr(self, name)
             if vec is not None and not all(math.isfinite(v) for v in vec):
                 raise MissionInputError(f"MissionInput.{name} must be finite or None, got {vec!r}")
-        if not (math.isfinite(self.drift_allowance_m) and self.drift_allowance_m >= 0.0):
-            raise MissionInputError(
-                f"MissionInput.drift_allowance_m must be finite and >= 0, got {self.drift_allowance_m!r}"
-            )
         if math.isnan(self.predictor_skill_rad):
             raise MissionInputError("MissionInput.predictor_skill_rad is NaN (use inf for unknown)")
         if self.battery_frac is not None and not 0.0 <= self.battery_frac <= 1.0:
