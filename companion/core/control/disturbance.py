@@ -81,10 +81,15 @@ class WindEstimate:
         return math.hypot(*self.drag_ned_m_s2)
 
     @property
+    def drag_mean_m_s2(self) -> float:
+        """The magnitude of the drag's slow mean (``wind.lull_tau_s``)."""
+        return math.hypot(*self.drag_mean_ned_m_s2)
+
+    @property
     def gust_fraction(self) -> float:
         """How far the drag exceeds its slow mean (``wind.lull_tau_s``), as a share of the mean; 0 in
         still air or while the drag is below its mean."""
-        mean = math.hypot(*self.drag_mean_ned_m_s2)
+        mean = self.drag_mean_m_s2
         if not mean > 0.0:
             return 0.0
         return max(0.0, self.drag_m_s2 / mean - 1.0)
@@ -194,7 +199,7 @@ def upwind_hold_ne_m(
     if not cfg.upwind_hold or est is None or not math.isfinite(height_above_pad_m):
         return 0.0, 0.0
     mean_n, mean_e = est.drag_mean_ned_m_s2
-    drag = math.hypot(mean_n, mean_e)
+    drag = est.drag_mean_m_s2
     if not math.isfinite(drag) or drag < cfg.yaw_min_drag_m_s2:
         return 0.0, 0.0
     k = cfg.upwind_hold_fraction * max(0.0, height_above_pad_m) / GRAVITY_M_S2
@@ -221,7 +226,7 @@ def drift_allowance_m(est: WindEstimate | None, cfg: WindConfig) -> float:
     ``wind.drift_allowance_from_m_s2``, capped at ``wind.drift_allowance_max_m``; 0 without an estimate."""
     if est is None:
         return 0.0
-    mean = math.hypot(*est.drag_mean_ned_m_s2)
+    mean = est.drag_mean_m_s2
     if not math.isfinite(mean):
         return 0.0
     extra = cfg.drift_allowance_m_per_m_s2 * max(0.0, mean - cfg.drift_allowance_from_m_s2)

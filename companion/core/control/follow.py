@@ -77,13 +77,22 @@ def followable_horizon(cfg: ControlConfig, hz: HorizonData, prediction: DeckPred
     if np.array_equal(follow, hz.deck_z_ned_m):  # followed all along: the horizon unchanged
         return hz
     vz = np.gradient(follow, dt) if n_p > 1 else np.zeros_like(follow)
-    unsafe = math.radians(cfg.follow_unsafe_tilt_deg) ** 2
-    tilt_sq = np.where(deck - follow > FOLLOW_GAP_M, np.maximum(hz.tilt_sq_rad2, unsafe), hz.tilt_sq_rad2)
     return HorizonData(
         t_s=hz.t_s,
         deck_z_ned_m=follow,
         deck_vz_ned_m_s=np.asarray(vz, dtype=np.float64),
-        tilt_sq_rad2=np.asarray(tilt_sq, dtype=np.float64),
+        tilt_sq_rad2=_charged_as_tilted(cfg, hz.tilt_sq_rad2, deck - follow > FOLLOW_GAP_M),
+    )
+
+
+def _charged_as_tilted(
+    cfg: ControlConfig, tilt_sq_rad2: FloatArray, unsafe_steps: npt.NDArray[np.bool_]
+) -> FloatArray:
+    """``tilt_sq_rad2`` raised to ``follow_unsafe_tilt_deg``² at ``unsafe_steps``: J2 does not touch
+    down there."""
+    unsafe = math.radians(cfg.follow_unsafe_tilt_deg) ** 2
+    return np.asarray(
+        np.where(unsafe_steps, np.maximum(tilt_sq_rad2, unsafe), tilt_sq_rad2), dtype=np.float64
     )
 
 
@@ -98,10 +107,8 @@ def tilt_gated_horizon(cfg: ControlConfig, hz: HorizonData, prediction: DeckPred
     roll, pitch, _ = prediction.sample(hz.t_s)
     k = float(ndtri(cfg.tilt_gate_prob))
     bound = np.hypot(np.abs(roll) + k * std[0], np.abs(pitch) + k * std[1])
-    unsafe = math.radians(cfg.follow_unsafe_tilt_deg) ** 2
     risky = bound > math.radians(cfg.tilt_gate_deg)
-    tilt_sq = np.where(risky, np.maximum(hz.tilt_sq_rad2, unsafe), hz.tilt_sq_rad2)
-    return replace(hz, tilt_sq_rad2=np.asarray(tilt_sq, dtype=np.float64))
+    return replace(hz, tilt_sq_rad2=_charged_as_tilted(cfg, hz.tilt_sq_rad2, risky))
 
 
 def landing_horizon(cfg: ControlConfig, hz: HorizonData, prediction: DeckPrediction) -> HorizonData:
