@@ -272,10 +272,15 @@ def _grid_forecast(
     return mean, steps, i, pos - i
 
 
+def _lerp(grid: FloatArray, i: npt.NDArray[np.intp], w: FloatArray) -> FloatArray:
+    """``grid`` (3, n) interpolated between columns ``i`` and ``i + 1`` with weights ``w``."""
+    return np.asarray(grid[:, i] * (1.0 - w) + grid[:, i + 1] * w, dtype=np.float64)
+
+
 def forecast_mean(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> FloatArray:
     """The mean of :func:`forecast` alone (3, n), the same bits, without the variance's cost."""
     mean, _, i, w = _grid_forecast(state, model, t_s)
-    return np.asarray(mean[:, i] * (1.0 - w) + mean[:, i + 1] * w + model.mean[:, None], dtype=np.float64)
+    return np.asarray(_lerp(mean, i, w) + model.mean[:, None], dtype=np.float64)
 
 
 def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -287,7 +292,7 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
     0.907 / 0.874 to 0.918 / 0.896 on ``swell`` and 0.924 / 0.859 to 0.931 / 0.872 on ``irregular``."""
     p = model.order
     mean, steps, i, w = _grid_forecast(state, model, t_s)
-    out_m = mean[:, i] * (1.0 - w) + mean[:, i + 1] * w + model.mean[:, None]
+    out_m = _lerp(mean, i, w) + model.mean[:, None]
     var = np.empty(mean.shape)
     var[:, :p] = np.diagonal(state.P, axis1=1, axis2=2)[:, ::-1]
     v0 = state.P[:, 0, 0]
@@ -295,5 +300,5 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
         run = _variance_run(model, state.P, steps)
         var[:, p:] = v0[:, None] + (run - v0[:, None]) * model.estimation_factor
     # Interpolated variance (a bound: the two neighbours' correlation is close to 1 on this grid).
-    out_s = np.sqrt(np.maximum(var[:, i] * (1.0 - w) + var[:, i + 1] * w, 0.0))
+    out_s = np.sqrt(np.maximum(_lerp(var, i, w), 0.0))
     return np.asarray(out_m, dtype=np.float64), np.asarray(out_s, dtype=np.float64)
