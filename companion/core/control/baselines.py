@@ -205,11 +205,14 @@ def _descent_reference(setup: MpcSetup, refs: FloatArray, hz: HorizonData, desce
     refs[Z, n_p : 2 * n_p] = vz
 
 
-def _descent_duration_s(
-    cfg: ControlConfig, prediction: DeckPrediction, touch_s: float, start_z: float
-) -> float:
+def _descent_onto(
+    cfg: ControlConfig, prediction: DeckPrediction, touch_s: float | None, start_z: float
+) -> Descent | None:
+    """The descent from rest at ``start_z`` onto the predicted deck at ``touch_s`` (None without one)."""
+    if touch_s is None:
+        return None
     deck_z, deck_vz = _deck_heave_at(prediction, touch_s)
-    return _descent_to(cfg, touch_s, start_z, deck_z, deck_vz).duration_s
+    return _descent_to(cfg, touch_s, start_z, deck_z, deck_vz)
 
 
 def _deck_heave_at(prediction: DeckPrediction, t_s: float) -> tuple[float, float]:
@@ -248,17 +251,18 @@ def planner_step(
         hold_z = float(np.mean(prediction.z_ned_m)) - ref.height_above_deck_m
         if start_z is None or (touch is not None and t_s > touch + _MISSED_S and height_m > 0.05):
             start_z, touch = min(float(uav.pos_ned_m[2]), hold_z), None  # after a miss: from here
-        descending = touch is not None and t_s >= touch - _descent_duration_s(cfg, prediction, touch, start_z)
-        if not descending:  # until the descent begins, choose afresh each step (shrinking horizon)
+        descent = _descent_onto(cfg, prediction, touch, start_z)
+        if descent is None or t_s < descent.t_touch_s - descent.duration_s:
+            # until the descent begins, choose afresh each step (shrinking horizon)
             start_z = min(start_z, hold_z)
             planned = plan_touchdown(cfg, prediction, t_s, start_z, horizon_s)
             touch = None if planned is None else planned.t_touch_s
-        if touch is None:  # nothing feasible in sight: hold
+            descent = _descent_onto(cfg, prediction, touch, start_z)
+        if descent is None:  # nothing feasible in sight: hold
             refs[Z, : setup.horizon_steps] = start_z
             refs[Z, setup.horizon_steps : 2 * setup.horizon_steps] = 0.0
         else:
-            deck_z, deck_vz = _deck_heave_at(prediction, touch)
-            _descent_reference(setup, refs, hz, _descent_to(cfg, touch, start_z, deck_z, deck_vz))
+            _descent_reference(setup, refs, hz, descent)
     plan, cost = convex_plan(setup, s0, refs, u_now)
     changes: dict[str, float | None] = {"touchdown_at_s": touch, "descent_start_z_ned_m": start_z}
     return output_from_plan(setup, state, s0, plan, hz, t_s, cost, 0.0, 0, **changes)
