@@ -178,8 +178,7 @@ class ControlConfig:
         "as a drone within follow_up_m_s / follow_down_m_s can follow it over this much of the "
         "prediction (followable_deck), and steps where that profile is above the deck are charged as "
         "tilted by follow_unsafe_tilt_deg: no touchdown on a deck moving faster than the drone can. "
-        "Off by default: not measured to help (3 s on harsh tuning seeds: 4 of 5 landings identical, "
-        "one 6.8 -> 11.2 deg)",
+        "Off by default: it has not been shown to help",
     )
     follow_up_m_s: float = param(
         2.0,
