@@ -357,11 +357,11 @@ def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dic
     import subprocess
     import sys
 
-    from sitl_sim.campaign.backends import WORKER_THREAD_ENV
+    from sitl_sim.campaign.backends import unset_worker_env
 
     env = dict(os.environ)
     if tree is None:
-        env.update({k: v for k, v in WORKER_THREAD_ENV.items() if k not in env})
+        env.update(unset_worker_env(env))
     else:
         env["PYTHONPATH"] = os.pathsep.join([str(Path(tree).resolve()), env.get("PYTHONPATH", "")]).rstrip(
             os.pathsep

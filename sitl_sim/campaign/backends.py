@@ -45,6 +45,7 @@ __all__ = [
     "DaskBackend",
     "InlineBackend",
     "LocalPoolBackend",
+    "unset_worker_env",
     "worker_environment",
 ]
 
@@ -54,12 +55,17 @@ BLAS thread. A landing is one Python thread over small matrices (40 x 300); Open
 only compete with the other workers for the cores (the bits of a landing are the same either way)."""
 
 
+def unset_worker_env(env: Mapping[str, str], extra: Mapping[str, str] = WORKER_THREAD_ENV) -> dict[str, str]:
+    """The variables of ``extra`` that ``env`` does not set (a user's own setting wins)."""
+    return {name: value for name, value in extra.items() if name not in env}
+
+
 @contextlib.contextmanager
 def worker_environment(extra: Mapping[str, str] = WORKER_THREAD_ENV) -> Iterator[None]:
     """``os.environ`` with each variable of ``extra`` the user has not set, for the processes
     started meanwhile (spawned workers read it before they load numpy); restored on exit."""
-    added = [name for name in extra if name not in os.environ]
-    os.environ.update({name: extra[name] for name in added})
+    added = unset_worker_env(os.environ, extra)
+    os.environ.update(added)
     try:
         yield
     finally:
