@@ -72,6 +72,7 @@ from companion.core.records import (
 )
 from companion.core.touchdown import deck_tilt_rad as tilt_of
 from companion.core.vision.errors import VisionError
+from companion.core.vision.geometry import camera_pose_in_world
 from companion.core.vision.world import deck_observation, interpolate_uav_state
 from companion.core.waves import (
     IdentifiedModes,
@@ -475,6 +476,33 @@ def _hold_offset_ne_m(cfg: Config, state: CoreState, uav: UavState | None) -> tu
     return upwind_hold_ne_m(state.wind, state.pad.pos_ned_m[2] - uav.pos_ned_m[2], cfg.wind)
 
 
+def pad_outside_image(uav: UavState, pad_pos_ned_m: tuple[float, float, float], cfg: Config) -> bool:
+    """Whether the pad's centre at ``pad_pos_ned_m`` (NED, m) projects outside the camera's image (or
+    behind it) for a camera fixed to the drone at ``uav``'s position and attitude (``camera``'s
+    pinhole intrinsics and mount): a drone leaning hard into the wind turns its camera off a pad
+    that is still below it."""
+    r_ned_cam, p_cam = camera_pose_in_world(
+        uav.pos_ned_m, (uav.roll_rad, uav.pitch_rad, uav.yaw_rad), cfg.camera
+    )
+    x, y, z = r_ned_cam.T @ (np.asarray(pad_pos_ned_m, dtype=np.float64) - p_cam)
+    if not z > 1e-6:
+        return True
+    cam = cfg.camera
+    u = cam.fx_px * float(x) / float(z) + cam.cx_px
+    v = cam.fy_px * float(y) / float(z) + cam.cy_px
+    return not (0.0 <= u < cam.width_px and 0.0 <= v < cam.height_px)
+
+
+def _pad_lost_grace_s(cfg: Config, state: CoreState, uav: UavState | None) -> float:
+    """``wind.lean_ride_out_s`` while the filtered pad lies outside the fixed camera's image at the
+    drone's attitude (:func:`pad_outside_image`: the loss is the lean's, not the pad estimate's), else
+    0 (the mission's own limits); 0 with the option off, without a pad track or with a gimbal."""
+    grace = cfg.wind.lean_ride_out_s
+    if not grace > 0.0 or uav is None or state.pad is None or cfg.camera.mount != "fixed":
+        return 0.0
+    return grace if pad_outside_image(uav, state.pad.pos_ned_m, cfg) else 0.0
+
+
 def _offset_from_hold_m(rel_ne: tuple[float, float], hold_ne: tuple[float, float]) -> float:
     """The drone's horizontal distance (m) from the segment between the pad and the hold point: anywhere
     on it the pad is in view and under the drone's way down, so neither ALIGN's centring nor LAND's
@@ -696,6 +724,7 @@ def _mission_input(
         approach_offset_ne_m=_approach_point(state, cfg),
         uav_from_pad_ne_m=rel_ne,
         drift_allowance_m=drift_allowance_m(state.wind, cfg.wind),
+        pad_lost_grace_s=_pad_lost_grace_s(cfg, state, uav),
     )
 
 

@@ -151,3 +151,14 @@ class WindConfig:
     drift_allowance_max_m: float = param(
         0.4, unit="m", min=0.0, max=5.0, description="Cap on the drift allowance"
     )
+    lean_ride_out_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=30.0,
+        description="Ride out a pad loss the drone's own lean explains: while the filtered pad lies outside "
+        "the fixed camera's image at the drone's current attitude (a gust tilts the camera off it), the "
+        "mission waits this long (instead of mission.pad_lost_align_s / pad_lost_descent_s) before it "
+        "searches or climbs back, tracking the filtered pad and still checking the drift against it; a loss "
+        "the attitude does not explain keeps the configured limits (0: off; no effect with a gimbal)",
+    )

@@ -286,6 +286,12 @@ def _pad_seen(inp: MissionInput, within_s: float) -> bool:
     return inp.pad_obs_age_s <= within_s and inp.height_above_pad_m is not None
 
 
+def _lost_limit_s(inp: MissionInput, configured_s: float) -> float:
+    """How long a pad loss may last before the state gives up on it: the configured limit, or the
+    input's grace (a loss the drone's lean explains, ``wind.lean_ride_out_s``) when that is longer."""
+    return max(configured_s, inp.pad_lost_grace_s)
+
+
 def _height_estimate(status: MissionStatus, inp: MissionInput) -> float | None:
     """Height above the pad: observed, else altitude minus the pad's last known altitude."""
     if inp.height_above_pad_m is not None:
@@ -410,7 +416,7 @@ def approach_target_offset_ne_m(status: MissionStatus, inp: MissionInput) -> tup
 
 
 def _align(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
-    if not _pad_seen(inp, cfg.pad_lost_align_s):
+    if not _pad_seen(inp, _lost_limit_s(inp, cfg.pad_lost_align_s)):
         return st, (S.SEARCH, f"pad lost for {inp.pad_obs_age_s:.2f} s while aligning: searching")
     st = _approach_leg(st, inp, cfg)
     h = _waiting_height_now(inp)
@@ -431,7 +437,7 @@ def _align(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[Mi
 
 
 def _gather(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[MissionStatus, _Decision]:
-    if not _pad_seen(inp, cfg.pad_lost_align_s):
+    if not _pad_seen(inp, _lost_limit_s(inp, cfg.pad_lost_align_s)):
         return st, (S.SEARCH, f"pad lost for {inp.pad_obs_age_s:.2f} s while gathering: searching")
     if inp.predictor_confident and _centred(inp, cfg.land_offset_max_m, cfg.land_speed_max_m_s):
         reason = (
@@ -449,7 +455,7 @@ def _land(st: MissionStatus, inp: MissionInput, cfg: MissionConfig) -> tuple[Mis
     committed = h is not None and h <= cfg.blind_height_m
     if committed:
         return st, None  # too close to see the pad or to climb away: finish the landing
-    if inp.pad_obs_age_s > cfg.pad_lost_descent_s:
+    if inp.pad_obs_age_s > _lost_limit_s(inp, cfg.pad_lost_descent_s):
         return st, (S.REACQUIRE, f"pad lost for {inp.pad_obs_age_s:.2f} s during descent: climbing back")
     offset = inp.pad_offset_horiz_m
     if offset is not None and offset > cfg.land_offset_max_m + inp.drift_allowance_m:

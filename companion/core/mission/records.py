@@ -172,6 +172,9 @@ class MissionInput:
     ``uav_from_pad_ne_m``: the drone's horizontal position relative to the pad's filtered one.
     ``drift_allowance_m``: how much further than ``land_offset_max_m`` LAND lets the drone drift (the
     wind's allowance, :func:`companion.core.control.disturbance.drift_allowance_m`).
+    ``pad_lost_grace_s``: how long a pad loss may last now before ALIGN, GATHER or LAND give up on it,
+    when longer than their configured limits (0: those limits; ``wind.lean_ride_out_s`` while the
+    filtered pad lies outside the camera's image at the drone's attitude).
     """
 
     t_s: float
@@ -199,6 +202,7 @@ class MissionInput:
     approach_offset_ne_m: tuple[float, float] | None = None
     uav_from_pad_ne_m: tuple[float, float] | None = None
     drift_allowance_m: float = 0.0
+    pad_lost_grace_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.t_s):
@@ -208,6 +212,7 @@ class MissionInput:
         _finite_non_negative("heave_observed_s", self.heave_observed_s, " s")
         _finite_non_negative("heave_std_m", self.heave_std_m)
         _finite_non_negative("drift_allowance_m", self.drift_allowance_m)
+        _finite_non_negative("pad_lost_grace_s", self.pad_lost_grace_s, " s")
         for name in _OPTIONAL_FINITE:
             value = getattr(self, name)
             if value is not None and not math.isfinite(value):
