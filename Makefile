@@ -6,10 +6,10 @@ STAMP := $(VENV)/.zerotilt-installed
 
 .PHONY: test lint demo install clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,cluster]'
+	$(PY) -m pip install --quiet -e '.[dev,cluster]' -c constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
