@@ -46,7 +46,9 @@ State-specific retries (each spends one of a bounded budget; an exhausted budget
 
 - pad lost during descent (above ``blind_height_m``) for ``pad_lost_descent_s``, or drifted more
   than ``land_offset_max_m`` off it -> REACQUIRE (at most ``max_reacquire``): climb back to hover
-  height, then ALIGN, or SEARCH when the pad is still not seen;
+  height, then ALIGN, or SEARCH when the pad is still not seen; a loss the drone's lean explains
+  (``MissionInput.pad_lost_grace_s``, ``wind.lean_ride_out_s``) may last that long instead, here
+  and in ALIGN and GATHER;
 - confidence lost during descent for ``confidence_lost_s`` -> GATHER (at most
   ``max_confidence_drops``).
 

@@ -18,12 +18,14 @@ from companion.core.pipeline import (
     VehicleStatus,
     _gust_holds_descent,
     _offset_from_hold_m,
+    _pad_lost_grace_s,
     _trusted,
     adopt_tick,
     init_core,
     make_core,
     on_deck_observation,
     on_frame,
+    pad_outside_image,
     report_compute,
     tick,
     update_heave,
@@ -274,6 +276,37 @@ def test_the_wind_observer_runs_every_tick_and_acts_only_when_switched_on() -> N
     assert outs["on"].yaw_rate_rad_s < 0.0
     assert outs["on"].vel_ned_m_s[0] > outs["off"].vel_ned_m_s[0] + 0.1  # pushed back upwind
     assert outs["on"].vel_ned_m_s[2] == outs["off"].vel_ned_m_s[2]
+
+
+@pytest.mark.parametrize(
+    ("pitch_rad", "outside"),
+    [(0.0, False), (-0.5, False), (-0.7, True), (0.7, True), (-1.7, True)],
+)
+def test_a_pad_straight_below_leaves_the_fixed_camera_s_image_past_its_half_field_of_view(
+    pitch_rad: float, outside: bool
+) -> None:
+    """The default camera's long side is fore-aft: half field of view atan(960 / 1400) = 34.4 deg.
+    A drone 3 m over the pad pitched 28.6 deg still sees it, at 40 deg either way it does not, and
+    pitched past 90 deg the pad is behind the camera."""
+    uav = replace(_leaning_uav(0.0, pitch_rad), yaw_rad=0.0)
+    assert pad_outside_image(uav, (0.0, 0.0, 0.0), CFG) is outside
+
+
+def test_the_lean_ride_out_grace_is_given_only_while_the_lean_hides_the_pad() -> None:
+    on = replace(CFG, wind=replace(CFG.wind, lean_ride_out_s=3.0))
+    gimbal = replace(on, camera=replace(on.camera, mount="gimbal"))
+    leaning, level = _leaning_uav(0.05, -0.7), _leaning_uav(0.05, 0.0)
+    for cfg, uav, grace in (
+        (on, leaning, 3.0),
+        (on, level, 0.0),
+        (CFG, leaning, 0.0),
+        (gimbal, leaning, 0.0),
+    ):
+        setup = make_core(cfg)
+        state = on_deck_observation(setup, on_frame(init_core(setup, 0.0), 0.05), _obs(0.05, (0.0, 0.0, 0.0)))
+        assert _pad_lost_grace_s(cfg, state, uav) == grace
+    setup = make_core(on)
+    assert _pad_lost_grace_s(on, init_core(setup, 0.0), leaning) == 0.0  # no pad track yet
 
 
 def test_the_upwind_hold_steers_upwind_of_a_pad_seen_straight_below() -> None:

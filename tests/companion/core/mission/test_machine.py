@@ -388,6 +388,32 @@ def test_the_wind_drift_allowance_widens_the_drift_limit_during_descent() -> Non
     assert "wind allowance 0.30 m" in out.transitions[0].reason
 
 
+def test_a_pad_loss_the_lean_explains_is_ridden_out_for_the_grace_then_climbs_back() -> None:
+    f = _descending()
+    f.over_pad(1.5)
+    f.set(pad_obs_age_s=CFG.pad_lost_descent_s + 0.5, pad_lost_grace_s=3.0)  # the pad track goes on
+    f.tick(3)
+    assert f.status.state is S.LAND
+    f.set(pad_obs_age_s=3.1)
+    out = f.tick()
+    assert out.status.state is S.REACQUIRE
+    assert "pad lost for 3.10 s" in out.transitions[0].reason
+    g = _descending()
+    g.over_pad(1.5)
+    g.set(pad_obs_age_s=CFG.pad_lost_descent_s + 0.5, pad_lost_grace_s=3.0, pad_offset_horiz_m=0.9)
+    assert g.tick().status.state is S.REACQUIRE  # the drift is still checked while riding out
+    assert "drifted 0.90 m" in g.reasons()[-1]
+
+
+def test_a_pad_loss_the_lean_explains_keeps_align_from_searching_within_the_grace() -> None:
+    f = _airborne_in_gather()
+    f.set(pad_obs_age_s=CFG.pad_lost_align_s + 1.0, pad_lost_grace_s=4.0)
+    f.tick(3)
+    assert f.status.state is S.GATHER
+    f.set(pad_lost_grace_s=0.0)  # the lean no longer explains it: the configured limit
+    assert f.tick().status.state is S.SEARCH
+
+
 def test_confidence_drop_returns_to_waiting_only_after_it_lasts() -> None:
     f = _descending()
     f.set(predictor_confident=False)
