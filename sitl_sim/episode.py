@@ -334,7 +334,7 @@ class _Episode:
         status = self.state.mission
         truth = self.sim.truth()
         touch: Touchdown | None = truth.touchdowns[0] if truth.touchdowns else None
-        aborts = status.reacquires + status.confidence_drops + status.mpc_faults
+        aborts = status.reacquires + status.confidence_drops + status.mpc_faults + self.state.wave_offs
         p50 = float(np.percentile(self.mpc_ms, 50)) if self.mpc_ms else None
         p99 = float(np.percentile(self.mpc_ms, 99)) if self.mpc_ms else None
         common: dict[str, Any] = {

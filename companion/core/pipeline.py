@@ -52,6 +52,7 @@ from companion.core.control.records import (
     PredictedTrajectory,
 )
 from companion.core.mission import machine as mission
+from companion.core.mission.descent_gate import descent_window
 from companion.core.mission.records import (
     Landed,
     MissionCommand,
@@ -225,6 +226,8 @@ class CoreState:
     plan: PredictedTrajectory | None = None
     station_ned_m: tuple[float, float] | None = None
     wind: WindEstimate | None = None
+    descent_committed: bool = False
+    wave_offs: int = 0
 
 
 def init_core(setup: CoreSetup, t_s: float, *, seed: int = 0) -> CoreState:
@@ -419,17 +422,16 @@ def tick(
             and inp.predictor_confident
             and not _gust_holds_descent(setup.cfg, state, vehicle.uav)
         )
-        steer_by = (
-            prediction
-            if landing
-            else _without_heave(prediction, state.pad, command.height_above_pad_m, vehicle.uav, setup.cfg)
+        track = state.pad
+        state, landing, steer_by, height_m = _steer_landing(
+            setup.cfg, state, track, prediction, vehicle.uav, landing, command.height_above_pad_m, t_s
         )
         aim_n, aim_e = _aim_offset_ne_m(setup.cfg, state, inp, vehicle.uav)
-        pad = state.pad.pos_ned_m
+        pad = track.pos_ned_m
         reference = ControlReference(
             pad_pos_ned_m=(pad[0] + aim_n, pad[1] + aim_e, pad[2]),
             yaw_rad=_reference_heading(setup, state, vehicle.uav),
-            height_above_deck_m=command.height_above_pad_m,
+            height_above_deck_m=height_m,
         )
         uav = plan_anchored_state(vehicle.uav, state.plan, t_s, setup.cfg.control.dt_pred_s)
         control = setup.controller.step(state.control, uav, reference, steer_by, landing, t_s)
@@ -513,6 +515,58 @@ def _without_heave(
     return replace(prediction, z_ned_m=z, z_std_m=None)
 
 
+def _steer_landing(
+    cfg: Config,
+    state: CoreState,
+    track: PadTrack,
+    prediction: DeckPrediction,
+    uav: UavState,
+    landing: bool,
+    height_m: float,
+    t_s: float,
+) -> tuple[CoreState, bool, DeckPrediction, float]:
+    """Whether this tick lands (J2 on), the prediction the controller steers by and the height it
+    holds over it: the prediction itself when landing; else the wait at ``height_m`` (the mission's)
+    over the mean deck (:func:`_without_heave`); with ``mission.descent_gate``
+    (:mod:`companion.core.mission.descent_gate`) a landing tick descends only on a reachable level
+    contact, and otherwise waits ``descent_gate_wait_height_m`` over the mean deck, low enough to
+    reach a crest in about a second (the rising-deck guard climbing away from higher ones).
+
+    The gate commits when :func:`descent_window` finds a contact. A committed descent goes on below
+    ``descent_gate_decision_m`` or while a contact within ``descent_gate_keep_factor`` times the tilt
+    limit is predicted; otherwise it waves off (counted in ``state.wave_offs``) and waits again."""
+    m = cfg.mission
+    if m.descent_gate and landing:
+        state, landing = _descent_gate(cfg, state, prediction, uav, t_s)
+        if not landing:
+            height_m = m.descent_gate_wait_height_m
+    elif state.descent_committed:
+        state = replace(state, descent_committed=False)
+    if landing:
+        return state, True, prediction, height_m
+    return state, False, _without_heave(prediction, track, height_m, uav, cfg), height_m
+
+
+def _descent_gate(
+    cfg: Config, state: CoreState, prediction: DeckPrediction, uav: UavState, t_s: float
+) -> tuple[CoreState, bool]:
+    """The descent gate's decision on a landing tick (see :func:`_steer_landing`): the state with the
+    commitment and wave-offs updated, and whether to descend."""
+    m = cfg.mission
+    gear_z = uav.pos_ned_m[2] + cfg.control.gear_height_m
+    limit = math.radians(m.descent_gate_tilt_deg)
+    if state.descent_committed:
+        if float(prediction.z_ned_m[0]) - gear_z <= m.descent_gate_decision_m:
+            return state, True
+        keep = limit * m.descent_gate_keep_factor
+        if descent_window(m, prediction, t_s, gear_z, tilt_limit_rad=keep) is not None:
+            return state, True
+        return replace(state, descent_committed=False, wave_offs=state.wave_offs + 1), False
+    if descent_window(m, prediction, t_s, gear_z, tilt_limit_rad=limit) is not None:
+        return replace(state, descent_committed=True), True
+    return state, False
+
+
 def _reference_heading(setup: CoreSetup, state: CoreState, uav: UavState) -> float:
     """The MPC's heading reference: into the wind (``wind.yaw_into_wind``) or the current heading."""
     if not setup.cfg.wind.yaw_into_wind:
@@ -549,7 +603,8 @@ def adopt_tick(current: CoreState, ticked: CoreState) -> CoreState:
 
     The app runs a tick on a snapshot while frames, observations and identifications go on updating
     the rest of the state (waves, pad track, frame time); this merges the two halves. The tick owns
-    the mission, the controller state, the last plan, the station-keeping point and the wind estimate."""
+    the mission, the controller state, the last plan, the station-keeping point, the wind estimate and
+    the descent gate's commitment and wave-off count."""
     return replace(
         current,
         mission=ticked.mission,
@@ -557,6 +612,8 @@ def adopt_tick(current: CoreState, ticked: CoreState) -> CoreState:
         plan=ticked.plan,
         station_ned_m=ticked.station_ned_m,
         wind=ticked.wind,
+        descent_committed=ticked.descent_committed,
+        wave_offs=ticked.wave_offs,
     )
 
 

@@ -87,6 +87,95 @@ class MissionConfig:
         max=600.0,
         description="Time constant of the running heave statistics (several wave groups)",
     )
+    descent_gate: bool = param(
+        False,
+        unit="-",
+        description="Wait, then commit short (companion.core.mission.descent_gate): in LAND the drone "
+        "waits descent_gate_wait_height_m over the mean deck (the rising-deck guard climbing away from "
+        "crests), and J2 (the descent) is on only while a level, reachable contact is predicted within "
+        "descent_gate_horizon_s; a committed descent with no such contact left above "
+        "descent_gate_decision_m waves off and waits again",
+    )
+    descent_gate_wait_height_m: float = param(
+        2.5,
+        unit="m",
+        min=0.3,
+        max=20.0,
+        description="Descent gate: height of the position reference over the mean deck while waiting for a "
+        "contact (crests come within a second's descent of it; deck_guard_m climbs away from higher ones)",
+    )
+    descent_gate_horizon_s: float = param(
+        1.5,
+        unit="s",
+        min=0.1,
+        max=10.0,
+        description="Descent gate: how far ahead a contact may be to commit to it (the forecast is good for "
+        "about a second; no further than the prediction the method asks for)",
+    )
+    descent_gate_tilt_deg: float = param(
+        5.0,
+        unit="deg",
+        min=0.0,
+        max=45.0,
+        description="Descent gate: the deck tilt's upper bound (forecast + descent_gate_sigmas std per axis) "
+        "at the contact a descent commits to",
+    )
+    descent_gate_keep_factor: float = param(
+        1.5,
+        unit="-",
+        min=1.0,
+        max=10.0,
+        description="Descent gate: a committed descent keeps going while a contact within "
+        "descent_gate_tilt_deg times this is predicted (hysteresis)",
+    )
+    descent_gate_sigmas: float = param(
+        1.0,
+        unit="-",
+        min=0.0,
+        max=5.0,
+        description="Descent gate: standard deviations of the roll and pitch forecast added to their "
+        "magnitudes in the tilt bound (0 = the forecast alone; estimators without std: the forecast alone)",
+    )
+    descent_gate_margin_s: float = param(
+        0.2,
+        unit="s",
+        min=0.0,
+        max=2.0,
+        description="Descent gate: a contact is scored by the worst tilt bound within this much of it "
+        "either side (the contact time is only tracked to about that)",
+    )
+    descent_gate_rise_max_m_s: float = param(
+        1.0,
+        unit="m/s",
+        min=0.0,
+        max=10.0,
+        description="Descent gate: the fastest predicted deck rise at a contact to commit to (a deck "
+        "coming up faster meets the drone hard)",
+    )
+    descent_gate_speed_m_s: float = param(
+        1.3,
+        unit="m/s",
+        min=0.1,
+        max=5.0,
+        description="Descent gate: the descent speed a contact must be reachable at (PX4 MPC_Z_VEL_MAX_DN "
+        "1.5 m/s less a margin)",
+    )
+    descent_gate_reaction_s: float = param(
+        0.4,
+        unit="s",
+        min=0.0,
+        max=5.0,
+        description="Descent gate: time lost before the descent speed is reached (the setpoint lead and "
+        "the jerk-limited acceleration)",
+    )
+    descent_gate_decision_m: float = param(
+        0.3,
+        unit="m",
+        min=0.0,
+        max=5.0,
+        description="Descent gate: below this height of the gear above the deck a committed descent no "
+        "longer waves off",
+    )
     search_alt_max_m: float = param(
         15.0, unit="m", min=1.0, max=100.0, description="Highest altitude to climb to while searching"
     )

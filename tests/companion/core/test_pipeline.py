@@ -18,6 +18,7 @@ from companion.core.pipeline import (
     VehicleStatus,
     _gust_holds_descent,
     _offset_from_hold_m,
+    _steer_landing,
     _trusted,
     adopt_tick,
     init_core,
@@ -417,3 +418,59 @@ def test_a_crest_predicted_within_the_guard_raises_the_waiting_drone(guard_m: fl
         assert vz[3.5] < -0.3, vz  # climbing away from the crest
     else:
         assert abs(vz[3.5]) < 0.05, vz
+
+
+def _gated(**changes: float | bool) -> Config:
+    return replace(CFG, mission=replace(CFG.mission, descent_gate=True, descent_gate_sigmas=0.0, **changes))
+
+
+def _rolling(t0_s: float, n: int, level_at_s: float) -> DeckPrediction:
+    """A still deck at z = 0 rolling through level at ``t0_s + level_at_s``, 0.3 rad/s."""
+    t = 0.02 * np.arange(n)
+    return DeckPrediction(
+        t0_s=t0_s, dt_s=0.02, roll_rad=0.3 * (t - level_at_s), pitch_rad=np.zeros(n), z_ned_m=np.zeros(n)
+    )
+
+
+@pytest.mark.parametrize("gate", [False, True])
+def test_the_descent_gate_waits_low_until_a_level_contact_is_within_reach(gate: bool) -> None:
+    cfg = _gated() if gate else CFG
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0
+    assert state.pad is not None
+    n = setup.prediction_n
+    high = _uav(2.0, (0.0, 0.0, -2.7))  # the gear 2.5 m over the deck
+    low = _uav(2.0, (0.0, 0.0, -0.7))  # the gear 0.5 m over it
+    tilted = _rolling(2.0, n, level_at_s=10.0)  # level only far beyond the horizon
+    level_soon = _rolling(2.0, n, level_at_s=1.0)
+    s, landing, steer, height = _steer_landing(cfg, state, state.pad, tilted, low, True, 5.2, 2.0)
+    if not gate:  # off: the landing tick lands on the prediction, as it always did
+        assert (landing, steer, height) == (True, tilted, 5.2)
+        return
+    assert not landing
+    assert not s.descent_committed
+    assert height == cfg.mission.descent_gate_wait_height_m  # waits low over the mean deck
+    assert steer.z_ned_m == pytest.approx(np.zeros(n))
+    s, landing, _, _ = _steer_landing(cfg, state, state.pad, level_soon, high, True, 5.2, 2.0)
+    assert not landing  # level in 1 s but 2.5 m up: out of reach
+    s, landing, steer, height = _steer_landing(cfg, state, state.pad, level_soon, low, True, 5.2, 2.0)
+    assert landing
+    assert s.descent_committed
+    assert (steer, height) == (level_soon, 5.2)
+
+
+def test_a_committed_descent_waves_off_above_the_decision_height_only() -> None:
+    cfg = _gated()
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)
+    assert state.pad is not None
+    committed = replace(state, descent_committed=True)
+    tilted = _rolling(2.0, setup.prediction_n, level_at_s=10.0)
+    above = _uav(2.0, (0.0, 0.0, -1.0))  # the gear 0.8 m over the deck, above the 0.3 m decision height
+    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, above, True, 5.2, 2.0)
+    assert (landing, s.descent_committed, s.wave_offs) == (False, False, 1)
+    below = _uav(2.0, (0.0, 0.0, -0.4))  # the gear 0.2 m over it: finish the landing
+    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, below, True, 5.2, 2.0)
+    assert (landing, s.descent_committed, s.wave_offs) == (True, True, 0)
+    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, above, False, 5.2, 2.0)
+    assert (landing, s.descent_committed, s.wave_offs) == (False, False, 0)  # not landing: forgotten

@@ -1,0 +1,80 @@
+"""The descent gate's pure decisions: when a level contact is reachable, and what a gated drone waits over."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from companion.config.sections.mission import MissionConfig
+from companion.core.mission.descent_gate import descent_window, tilt_bound_rad
+from companion.core.records import DeckPrediction
+
+CFG = replace(MissionConfig(), descent_gate=True, descent_gate_sigmas=1.0)
+DT_S = 0.02
+N = 101  # 2 s
+
+
+def _deck(
+    *, level_at_s: float, z_ned_m: float | np.ndarray = 0.0, std_rad: float | None = None
+) -> DeckPrediction:
+    """A deck rolling through level at ``level_at_s`` at 0.3 rad/s (20 deg tilted 1.2 s away)."""
+    t = DT_S * np.arange(N)
+    roll = 0.3 * (t - level_at_s)
+    z = np.broadcast_to(np.asarray(z_ned_m, dtype=np.float64), (N,)).copy()
+    std = None if std_rad is None else np.full(N, std_rad)
+    return DeckPrediction(
+        t0_s=0.0,
+        dt_s=DT_S,
+        roll_rad=roll,
+        pitch_rad=np.zeros(N),
+        z_ned_m=z,
+        roll_std_rad=std,
+        pitch_std_rad=None if std is None else np.zeros(N),
+        z_std_m=None if std is None else np.zeros(N),
+    )
+
+
+LIMIT_RAD = math.radians(5.0)
+
+
+def test_a_level_contact_within_reach_is_found_at_its_first_level_moment() -> None:
+    # gear 0.5 m above a still deck: reachable from 0.4 + 0.5/1.3 = 0.78 s on; level at 1.0 s
+    window = descent_window(CFG, _deck(level_at_s=1.0), 0.0, -0.5, tilt_limit_rad=LIMIT_RAD)
+    assert window is not None
+    # the tilt within the 0.2 s margin stays under 5 deg from |t - 1.0| <= 0.29 - 0.2 = 0.09 s
+    assert window.t_contact_s == pytest.approx(1.0 - 0.09, abs=DT_S)
+    assert window.tilt_bound_rad <= LIMIT_RAD
+    assert window.gap_m == pytest.approx(0.5)
+
+
+def test_a_level_moment_out_of_reach_is_no_window() -> None:
+    # the same level moment, but the gear 2 m up: 0.4 + 2/1.3 = 1.94 s to get there
+    assert descent_window(CFG, _deck(level_at_s=1.0), 0.0, -2.0, tilt_limit_rad=LIMIT_RAD) is None
+
+
+def test_a_deck_rising_fast_at_the_level_moment_is_no_window() -> None:
+    t = DT_S * np.arange(N)
+    rising = -2.0 * t  # NED: rising at 2 m/s, the gear 2.5 m above at t = 0 and 0.5 m at 1.0 s
+    deck = _deck(level_at_s=1.0, z_ned_m=rising)
+    assert descent_window(CFG, deck, 0.0, -2.5, tilt_limit_rad=LIMIT_RAD) is None
+    slow = -0.5 * t
+    window = descent_window(CFG, _deck(level_at_s=1.0, z_ned_m=slow), 0.0, -1.0, tilt_limit_rad=LIMIT_RAD)
+    assert window is not None
+    assert window.deck_rise_m_s == pytest.approx(0.5)
+
+
+def test_an_uncertain_forecast_of_a_level_deck_is_no_window() -> None:
+    deck = _deck(level_at_s=1.0, std_rad=math.radians(4.0))
+    assert descent_window(CFG, deck, 0.0, -0.5, tilt_limit_rad=LIMIT_RAD) is None
+    no_sigma = replace(CFG, descent_gate_sigmas=0.0)
+    assert descent_window(no_sigma, deck, 0.0, -0.5, tilt_limit_rad=LIMIT_RAD) is not None
+
+
+def test_the_tilt_bound_adds_sigmas_of_std_per_axis() -> None:
+    deck = _deck(level_at_s=0.0, std_rad=0.05)
+    bound = tilt_bound_rad(deck, 2.0)
+    assert bound[0] == pytest.approx(0.1, rel=1e-6)  # level roll + 2 x 0.05
+    assert np.all(bound >= tilt_bound_rad(deck, 0.0))
