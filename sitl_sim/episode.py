@@ -107,7 +107,7 @@ class LandingResult:
     the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at the first
     touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
     offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's first opening to
-    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults.
+    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults + descent-gate wave-offs.
     """
 
     spec: LandingSpec
