@@ -97,7 +97,7 @@ class MissionConfig:
         "descent_gate_decision_m waves off and waits again",
     )
     descent_gate_wait_height_m: float = param(
-        2.5,
+        2.0,
         unit="m",
         min=0.3,
         max=20.0,
@@ -105,7 +105,7 @@ class MissionConfig:
         "contact (crests come within a second's descent of it; deck_guard_m climbs away from higher ones)",
     )
     descent_gate_horizon_s: float = param(
-        1.5,
+        2.0,
         unit="s",
         min=0.1,
         max=10.0,
@@ -113,7 +113,7 @@ class MissionConfig:
         "about a second; no further than the prediction the method asks for)",
     )
     descent_gate_tilt_deg: float = param(
-        5.0,
+        8.0,
         unit="deg",
         min=0.0,
         max=45.0,
@@ -121,7 +121,7 @@ class MissionConfig:
         "at the contact a descent commits to",
     )
     descent_gate_keep_factor: float = param(
-        1.5,
+        1.25,
         unit="-",
         min=1.0,
         max=10.0,
@@ -129,12 +129,14 @@ class MissionConfig:
         "descent_gate_tilt_deg times this is predicted (hysteresis)",
     )
     descent_gate_sigmas: float = param(
-        1.0,
+        0.0,
         unit="-",
         min=0.0,
         max=5.0,
         description="Descent gate: standard deviations of the roll and pitch forecast added to their "
-        "magnitudes in the tilt bound (0 = the forecast alone; estimators without std: the forecast alone)",
+        "magnitudes in the tilt bound (0 = the forecast alone, as for estimators without std). On rough the "
+        "default estimator's std is 2.1 / 3.6 deg per axis at 0.5 / 1 s, above its RMS error: with 1 the "
+        "gate found no contact in 165 s of LAND (tuning seed 728713484)",
     )
     descent_gate_margin_s: float = param(
         0.2,
@@ -145,7 +147,7 @@ class MissionConfig:
         "either side (the contact time is only tracked to about that)",
     )
     descent_gate_rise_max_m_s: float = param(
-        1.0,
+        1.5,
         unit="m/s",
         min=0.0,
         max=10.0,
