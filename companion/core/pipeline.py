@@ -423,8 +423,17 @@ def tick(
             and not _gust_holds_descent(setup.cfg, state, vehicle.uav)
         )
         track = state.pad
+        gated = setup.cfg.mission.descent_gate and setup.controller.name in _GATED_METHODS
         state, landing, steer_by, height_m = _steer_landing(
-            setup.cfg, state, track, prediction, vehicle.uav, landing, command.height_above_pad_m, t_s
+            setup.cfg,
+            state,
+            track,
+            prediction,
+            vehicle.uav,
+            landing,
+            command.height_above_pad_m,
+            t_s,
+            gated=gated,
         )
         aim_n, aim_e = _aim_offset_ne_m(setup.cfg, state, inp, vehicle.uav)
         pad = track.pos_ned_m
@@ -515,6 +524,12 @@ def _without_heave(
     return replace(prediction, z_ned_m=z, z_std_m=None)
 
 
+_GATED_METHODS = frozenset({"mpc-ne"})
+"""The landing methods ``mission.descent_gate`` applies to: MPC-NE. The touchdown planners choose
+their own touchdown time (the oracle is the limit reported against) and standard MPC is the paper's
+baseline, so they see the landing flag as the mission gives it."""
+
+
 def _steer_landing(
     cfg: Config,
     state: CoreState,
@@ -524,19 +539,22 @@ def _steer_landing(
     landing: bool,
     height_m: float,
     t_s: float,
+    *,
+    gated: bool,
 ) -> tuple[CoreState, bool, DeckPrediction, float]:
     """Whether this tick lands (J2 on), the prediction the controller steers by and the height it
     holds over it: the prediction itself when landing; else the wait at ``height_m`` (the mission's)
-    over the mean deck (:func:`_without_heave`); with ``mission.descent_gate``
-    (:mod:`companion.core.mission.descent_gate`) a landing tick descends only on a reachable level
-    contact, and otherwise waits ``descent_gate_wait_height_m`` over the mean deck, low enough to
-    reach a crest in about a second (the rising-deck guard climbing away from higher ones).
+    over the mean deck (:func:`_without_heave`). ``gated`` (``mission.descent_gate`` for the methods in
+    :data:`_GATED_METHODS`; :mod:`companion.core.mission.descent_gate`): a landing tick descends only
+    on a reachable level contact, and otherwise waits ``descent_gate_wait_height_m`` over the mean
+    deck, low enough to reach a crest in about a second (the rising-deck guard climbing away from
+    higher ones).
 
     The gate commits when :func:`descent_window` finds a contact. A committed descent goes on below
     ``descent_gate_decision_m`` or while a contact within ``descent_gate_keep_factor`` times the tilt
     limit is predicted; otherwise it waves off (counted in ``state.wave_offs``) and waits again."""
     m = cfg.mission
-    if m.descent_gate and landing:
+    if gated and landing:
         state, landing = _descent_gate(cfg, state, prediction, uav, t_s)
         if not landing:
             height_m = m.descent_gate_wait_height_m

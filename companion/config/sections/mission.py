@@ -88,13 +88,14 @@ class MissionConfig:
         description="Time constant of the running heave statistics (several wave groups)",
     )
     descent_gate: bool = param(
-        False,
+        True,
         unit="-",
         description="Wait, then commit short (companion.core.mission.descent_gate): in LAND the drone "
         "waits descent_gate_wait_height_m over the mean deck (the rising-deck guard climbing away from "
         "crests), and J2 (the descent) is on only while a level, reachable contact is predicted within "
         "descent_gate_horizon_s; a committed descent with no such contact left above "
-        "descent_gate_decision_m waves off and waits again",
+        "descent_gate_decision_m waves off and waits again. On: it lands more level and tips less on "
+        "rough and harsh, at the price of longer waits after the landing gate (wave-offs count as aborts)",
     )
     descent_gate_wait_height_m: float = param(
         2.0,

@@ -434,7 +434,7 @@ def _rolling(t0_s: float, n: int, level_at_s: float) -> DeckPrediction:
 
 @pytest.mark.parametrize("gate", [False, True])
 def test_the_descent_gate_waits_low_until_a_level_contact_is_within_reach(gate: bool) -> None:
-    cfg = _gated() if gate else CFG
+    cfg = _gated() if gate else replace(CFG, mission=replace(CFG.mission, descent_gate=False))
     setup = make_core(cfg)
     state = _aligning_state(setup, 0.0)  # a still deck at z = 0
     assert state.pad is not None
@@ -443,7 +443,9 @@ def test_the_descent_gate_waits_low_until_a_level_contact_is_within_reach(gate: 
     low = _uav(2.0, (0.0, 0.0, -0.7))  # the gear 0.5 m over it
     tilted = _rolling(2.0, n, level_at_s=10.0)  # level only far beyond the horizon
     level_soon = _rolling(2.0, n, level_at_s=1.0)
-    s, landing, steer, height = _steer_landing(cfg, state, state.pad, tilted, low, True, 5.2, 2.0)
+    s, landing, steer, height = _steer_landing(
+        cfg, state, state.pad, tilted, low, True, 5.2, 2.0, gated=cfg.mission.descent_gate
+    )
     if not gate:  # off: the landing tick lands on the prediction, as it always did
         assert (landing, steer, height) == (True, tilted, 5.2)
         return
@@ -451,9 +453,13 @@ def test_the_descent_gate_waits_low_until_a_level_contact_is_within_reach(gate: 
     assert not s.descent_committed
     assert height == cfg.mission.descent_gate_wait_height_m  # waits low over the mean deck
     assert steer.z_ned_m == pytest.approx(np.zeros(n))
-    s, landing, _, _ = _steer_landing(cfg, state, state.pad, level_soon, high, True, 5.2, 2.0)
+    s, landing, _, _ = _steer_landing(
+        cfg, state, state.pad, level_soon, high, True, 5.2, 2.0, gated=cfg.mission.descent_gate
+    )
     assert not landing  # level in 1 s but 2.5 m up: out of reach
-    s, landing, steer, height = _steer_landing(cfg, state, state.pad, level_soon, low, True, 5.2, 2.0)
+    s, landing, steer, height = _steer_landing(
+        cfg, state, state.pad, level_soon, low, True, 5.2, 2.0, gated=cfg.mission.descent_gate
+    )
     assert landing
     assert s.descent_committed
     assert (steer, height) == (level_soon, 5.2)
@@ -467,10 +473,14 @@ def test_a_committed_descent_waves_off_above_the_decision_height_only() -> None:
     committed = replace(state, descent_committed=True)
     tilted = _rolling(2.0, setup.prediction_n, level_at_s=10.0)
     above = _uav(2.0, (0.0, 0.0, -1.0))  # the gear 0.8 m over the deck, above the 0.3 m decision height
-    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, above, True, 5.2, 2.0)
+    s, landing, _, _ = _steer_landing(
+        cfg, committed, state.pad, tilted, above, True, 5.2, 2.0, gated=cfg.mission.descent_gate
+    )
     assert (landing, s.descent_committed, s.wave_offs) == (False, False, 1)
     below = _uav(2.0, (0.0, 0.0, -0.4))  # the gear 0.2 m over it: finish the landing
-    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, below, True, 5.2, 2.0)
+    s, landing, _, _ = _steer_landing(
+        cfg, committed, state.pad, tilted, below, True, 5.2, 2.0, gated=cfg.mission.descent_gate
+    )
     assert (landing, s.descent_committed, s.wave_offs) == (True, True, 0)
-    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, above, False, 5.2, 2.0)
+    s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, above, False, 5.2, 2.0, gated=True)
     assert (landing, s.descent_committed, s.wave_offs) == (False, False, 0)  # not landing: forgotten
