@@ -35,12 +35,14 @@ TARGET_IMAGE_RTF = 2.0
 TARGET_RATE_ERR = 0.05
 PARTS: tuple[str, ...] = ("lockstep", "realtime", "landing", "throughput")
 
-# Flies the landings named in the JSON argument with whatever ``sitl_sim`` is first on sys.path (this
-# tree, or a baseline tree put first by PYTHONPATH) and prints one JSON line per landing: the process
-# CPU it took (all threads: OpenCV's too) and its outcome to the last bit. Uses only the API of the
-# oldest tree compared (9397723): LandingSpec, run_landing(spec, cfg, max_sim_s=...).
+# Flies the landings named in the JSON argument with whatever ``sitl_sim`` is first on sys.path (the
+# tree put first by PYTHONPATH; run with -P so the working directory does not shadow it) and prints one
+# JSON line per landing: the process CPU it took (all threads: OpenCV's too), its outcome to the last
+# bit and the source file of the ``sitl_sim`` it flew (so a report shows which tree ran). Uses only the
+# API of the oldest tree compared (9397723): LandingSpec, run_landing(spec, cfg, max_sim_s=...).
 _THROUGHPUT_SCRIPT = """
 import json, sys, time
+import sitl_sim
 from companion.config.model import Config
 from sitl_sim.episode import LandingSpec, run_landing
 cfg = Config()
@@ -52,7 +54,8 @@ for job in json.loads(sys.argv[1]):
     cpu = time.process_time() - c0
     figures = [r.tilt_deg, r.rel_vz_m_s, r.offset_m, r.gate_to_touchdown_s, r.sim_time_s]
     print(json.dumps({"job": job, "cpu_s": cpu, "outcome": r.outcome, "aborts": r.aborts,
-                      "figures": [None if v is None else float(v).hex() for v in figures]}), flush=True)
+                      "figures": [None if v is None else float(v).hex() for v in figures],
+                      "source": sitl_sim.__file__}), flush=True)
 """
 
 
@@ -351,9 +354,11 @@ def _print_landing(r: dict[str, Any]) -> None:
 
 
 def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dict[str, Any]]:
-    """Run :data:`_THROUGHPUT_SCRIPT` on ``jobs`` in a fresh interpreter, ``tree`` first on its path;
-    this tree's (``tree`` None) in the environment its campaign workers get
-    (:data:`sitl_sim.campaign.backends.WORKER_THREAD_ENV`), a baseline tree's in this one's."""
+    """Run :data:`_THROUGHPUT_SCRIPT` on ``jobs`` in a fresh interpreter with ``tree`` (None: the tree
+    this module is in) first on its path, and not the working directory (``-P``: neither an editable
+    install nor the directory the bench was started from may pick the code); this tree's in the
+    environment its campaign workers get (:data:`sitl_sim.campaign.backends.WORKER_THREAD_ENV`), a
+    baseline tree's in this one's."""
     import subprocess
     import sys
 
@@ -362,12 +367,10 @@ def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dic
     env = dict(os.environ)
     if tree is None:
         env.update(unset_worker_env(env))
-    else:
-        env["PYTHONPATH"] = os.pathsep.join([str(Path(tree).resolve()), env.get("PYTHONPATH", "")]).rstrip(
-            os.pathsep
-        )
+    root = Path(__file__).resolve().parents[1] if tree is None else Path(tree).resolve()
+    env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     done = subprocess.run(
-        [sys.executable, "-c", _THROUGHPUT_SCRIPT, json.dumps(jobs)],
+        [sys.executable, "-P", "-c", _THROUGHPUT_SCRIPT, json.dumps(jobs)],
         env=env,
         capture_output=True,
         text=True,
@@ -436,7 +439,11 @@ def throughput(
                 "landings_per_cpu_min": 60.0 * len(rows) / cpu if cpu > 0.0 else math.nan,
                 "sim_s": sum(float.fromhex(r["figures"][4]) for r in rows),
             }
-        out["trees"][name] = {"by_fidelity": per, "landings": landed}
+        out["trees"][name] = {
+            "by_fidelity": per,
+            "landings": landed,
+            "source": sorted({str(Path(r["source"]).parent) for r in landed}),
+        }
     if baseline_tree is not None:
         new, old = runs["this tree"], runs["baseline"]
         key = ("outcome", "aborts", "figures")
@@ -465,6 +472,8 @@ def _print_throughput(r: dict[str, Any]) -> None:
         "this tree's as its campaign workers run (" + _worker_env_text() + ")"
     )
     print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
+    for name, tree in r["trees"].items():
+        print(f"{name}: sitl_sim from {', '.join(tree['source'])}")
     for name, tree in r["trees"].items():
         for fidelity, f in tree["by_fidelity"].items():
             if f["landings"]:

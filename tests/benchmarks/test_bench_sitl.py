@@ -39,3 +39,35 @@ def test_the_throughput_flies_every_registered_method_unless_told_which() -> Non
     assert sorted(fast) == sorted((m, s) for m in METHOD_NAMES for s in (10_000, 10_001))
     assert [(j["method"], j["max_sim_s"]) for j in jobs if j["fidelity"] == "render"] == [("mpc-ne", 60.0)]
     assert {j["method"] for j in throughput_jobs(("standard",), 1, 0, 60.0)} == {"standard"}
+
+
+def _fake_tree(root: Path) -> None:
+    """A tree whose ``run_landing`` lands every job at once with tilt 1.5 (only the API the script uses)."""
+    (root / "sitl_sim").mkdir(parents=True)
+    (root / "companion" / "config").mkdir(parents=True)
+    for pkg in ("sitl_sim", "companion", "companion/config"):
+        (root / pkg / "__init__.py").write_text("")
+    (root / "companion" / "config" / "model.py").write_text("class Config:\n    pass\n")
+    (root / "sitl_sim" / "episode.py").write_text(
+        "from types import SimpleNamespace\n"
+        "def LandingSpec(**kw):\n    return kw\n"
+        "def run_landing(spec, cfg, max_sim_s):\n"
+        "    return SimpleNamespace(outcome='fake', aborts=0, tilt_deg=1.5, rel_vz_m_s=0.0, offset_m=0.0,\n"
+        "                           gate_to_touchdown_s=None, sim_time_s=max_sim_s)\n"
+    )
+
+
+def test_a_tree_given_by_path_flies_its_own_code_whatever_the_working_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The working directory (here this repository) must not shadow the tree asked for, nor the
+    other way round: each landing reports the ``sitl_sim`` it imported."""
+    _fake_tree(tmp_path / "fake")
+    monkeypatch.chdir(REPO)
+    (there,) = _fly_in_subprocess([JOB], str(tmp_path / "fake"))
+    assert there["outcome"] == "fake"
+    assert Path(there["source"]).parent == (tmp_path / "fake" / "sitl_sim").resolve()
+    monkeypatch.chdir(tmp_path / "fake")
+    (here,) = _fly_in_subprocess([JOB], None)
+    assert here["outcome"] != "fake"
+    assert Path(here["source"]).parent == REPO / "sitl_sim"
