@@ -471,9 +471,9 @@ def _print_throughput(r: dict[str, Any]) -> None:
         f"{', '.join(r['methods'])}; render: mpc-ne), process CPU of a fresh interpreter per landing; "
         "this tree's as its campaign workers run (" + _worker_env_text() + ")"
     )
-    print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
     for name, tree in r["trees"].items():
         print(f"{name}: sitl_sim from {', '.join(tree['source'])}")
+    print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
     for name, tree in r["trees"].items():
         for fidelity, f in tree["by_fidelity"].items():
             if f["landings"]:
