@@ -351,6 +351,15 @@ class ControlConfig:
         "whitened coordinates 5 loses nothing measurable (bench mpc J gaps, numerical landings) and "
         "halves NLopt's own time per evaluation",
     )
+    far_replan_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=0.2,
+        description="While J2 is off (tracking, aligning, waiting high: mpc-ne) or the descent has "
+        "not begun (standard), solve the MPC only every this long; the steps between roll the last "
+        "plan, shifted, out from the measured state (0 = solve every step)",
+    )
     z_wait_start_always: bool = param(
         True,
         unit="-",

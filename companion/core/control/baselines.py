@@ -22,7 +22,7 @@ the landing gear's (``gear_height_m`` below the position reference), not the ref
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -39,6 +39,7 @@ from companion.core.control.tracker import (
     horizon_data,
     output_from_plan,
     references,
+    reused_plan_output,
     shifted_plan,
     start_states,
     validate_inputs,
@@ -73,10 +74,14 @@ def standard_step(
     descending = landing_enabled and land_at is not None and t_s >= land_at
     hz = horizon_data(setup, prediction, t_s)
     s0 = start_states(setup, state, uav, ref, t_s)
+    if not descending and (reused := reused_plan_output(setup, state, s0, hz, t_s)) is not None:
+        return replace(reused, state=replace(reused.state, land_at_s=land_at))
     _, u_now = shifted_plan(setup, state, t_s)
     refs = references(setup, ref, hz, descending, ref.yaw_rad)
     plan, cost = convex_plan(setup, s0, refs, u_now)
-    return output_from_plan(setup, state, s0, plan, hz, t_s, cost, 0.0, 0, land_at_s=land_at)
+    return output_from_plan(
+        setup, state, s0, plan, hz, t_s, cost, 0.0, 0, far=not descending, land_at_s=land_at
+    )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -264,5 +269,6 @@ def planner_step(
         else:
             _descent_reference(setup, refs, hz, descent)
     plan, cost = convex_plan(setup, s0, refs, u_now)
-    changes: dict[str, float | None] = {"touchdown_at_s": touch, "descent_start_z_ned_m": start_z}
-    return output_from_plan(setup, state, s0, plan, hz, t_s, cost, 0.0, 0, **changes)
+    return output_from_plan(
+        setup, state, s0, plan, hz, t_s, cost, 0.0, 0, touchdown_at_s=touch, descent_start_z_ned_m=start_z
+    )

@@ -48,6 +48,7 @@ from companion.core.control.tracker import (
     horizon_data,
     output_from_plan,
     references,
+    reused_plan_output,
     shifted_plan,
     start_states,
     validate_inputs,
@@ -271,6 +272,8 @@ def mpc_ne_step(
     if use_j2:
         hz = landing_horizon(setup.cfg, hz, prediction)
     s0 = start_states(setup, state, uav, ref, t_s)
+    if not use_j2 and (reused := reused_plan_output(setup, state, s0, hz, t_s)) is not None:
+        return reused
     warm, u_now = shifted_plan(setup, state, t_s)
     refs = references(setup, ref, hz, j2_enabled, ref.yaw_rad)
     plan, cost = convex_plan(setup, s0, refs, u_now, (X, Y, HEADING) if use_j2 else (X, Y, Z, HEADING))
@@ -302,4 +305,6 @@ def mpc_ne_step(
         j2_cost = result.landing_cost
         cost += result.cost
         n_evals = result.n_evals
-    return output_from_plan(setup, state, s0, plan, hz, t_s, cost, j2_cost, n_evals, j2_since_s=j2_since)
+    return output_from_plan(
+        setup, state, s0, plan, hz, t_s, cost, j2_cost, n_evals, far=not use_j2, j2_since_s=j2_since
+    )

@@ -82,7 +82,8 @@ class ControllerState:
     ``z_command``: (2, M_p) the commanded vertical velocity and acceleration of ``plan`` at
     ``plan_t_s`` + m·Δt_pred, m = 1..M_p, when the z model carries the autopilot's lag (else None).
     ``descent_start_z_ned_m``: the planners' altitude (NED z of the position reference) their
-    committed descent starts from.
+    committed descent starts from. ``replan_due_s``: until when ``plan`` may be rolled out again
+    instead of solved afresh (``control.far_replan_s``), None when the next step must solve.
     """
 
     plan: FloatArray | None = None
@@ -93,6 +94,7 @@ class ControllerState:
     z_command: FloatArray | None = None
     seed: int = 0
     descent_start_z_ned_m: float | None = None
+    replan_due_s: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -49,6 +49,7 @@ __all__ = [
     "initial_states",
     "output_from_plan",
     "references",
+    "reused_plan_output",
     "shifted_plan",
     "start_states",
     "validate_inputs",
@@ -295,14 +296,55 @@ def output_from_plan(
     cost: float,
     j2_cost: float,
     n_evals: int,
+    *,
+    far: bool = False,
     **state_changes: float | None,
 ) -> ControlOutput:
     """Turn an optimal plan (4, M_c) into the setpoint (eq. 13: the predicted state
-    ``setpoint_lead_steps`` ahead; its velocities and heading rate) and the predicted trajectory."""
+    ``setpoint_lead_steps`` ahead; its velocities and heading rate) and the predicted trajectory.
+    ``replan_due_s`` is set ``control.far_replan_s`` after ``t_s`` when ``far`` (a step where
+    :func:`reused_plan_output` may stand in for the next solves), else cleared."""
+    rolled = _rollout(setup, s0, plan)
+    if rolled is None:
+        return hold_output(state, t_s, HoldReason.SOLVER_FAILURE)
+    ys, command_z = rolled
+    replan_far_s = setup.cfg.far_replan_s
+    new_state = replace(
+        state,
+        plan=plan,
+        plan_t_s=t_s,
+        z_command=command_z,
+        replan_due_s=t_s + replan_far_s if far and replan_far_s > 0.0 else None,
+        **state_changes,  # type: ignore[arg-type]
+    )
+    return _output(setup, ys, command_z, hz, t_s, cost, j2_cost, new_state, n_evals)
+
+
+def reused_plan_output(
+    setup: MpcSetup, state: ControllerState, s0: Sequence[FloatArray], hz: HorizonData, t_s: float
+) -> ControlOutput | None:
+    """``control.far_replan_s``: the set point and trajectory of the last plan, shifted to ``t_s``
+    (:func:`shifted_plan`) and rolled out from ``s0``, when a far step made it less than
+    ``far_replan_s`` ago (the state is kept, so the next solve is due on time); else None (solve)."""
+    due = state.replan_due_s
+    if due is None or state.plan is None or state.plan_t_s is None or not t_s < due - 1e-9:
+        return None
+    shifted, _ = shifted_plan(setup, state, t_s)
+    rolled = _rollout(setup, s0, shifted)
+    if rolled is None:
+        return None
+    ys, command_z = rolled
+    return _output(setup, ys, command_z, hz, t_s, 0.0, 0.0, state, 0)
+
+
+def _rollout(
+    setup: MpcSetup, s0: Sequence[FloatArray], plan: FloatArray
+) -> tuple[FloatArray, FloatArray | None] | None:
+    """The four axes' predicted outputs (4, 3 M_p) under ``plan`` from ``s0`` and, with the lag
+    modelled in z, z's commanded (v_c, a_c) at steps 1..M_p (2, M_p); None if anything is not finite."""
     lifted, lifted_z = setup.lifted, setup.lifted_z
     n_p = setup.horizon_steps
-    lead = setup.lead_steps
-    command_z: FloatArray | None = None  # (v_c, a_c) of z at steps 1..M_p, with the lag modelled
+    command_z: FloatArray | None = None
     if lifted_z is lifted:  # the paper's model on every axis: one product for all four rollouts
         ys = np.asarray(s0) @ lifted.psi.T + plan @ lifted.g.T  # (4, 3 M_p)
     else:
@@ -312,8 +354,23 @@ def output_from_plan(
         command_z = lifted_z.command(s0[Z], plan[Z]).reshape(2, n_p)
     finite_cmd = command_z is None or bool(np.all(np.isfinite(command_z)))
     if not (np.all(np.isfinite(ys)) and np.all(np.isfinite(plan)) and finite_cmd):
-        return hold_output(state, t_s, HoldReason.SOLVER_FAILURE)
-    v = ys[:, n_p + lead - 1]
+        return None
+    return ys, command_z
+
+
+def _output(
+    setup: MpcSetup,
+    ys: FloatArray,
+    command_z: FloatArray | None,
+    hz: HorizonData,
+    t_s: float,
+    cost: float,
+    j2_cost: float,
+    new_state: ControllerState,
+    n_evals: int,
+) -> ControlOutput:
+    n_p = setup.horizon_steps
+    v = ys[:, n_p + setup.lead_steps - 1]
     vz = float(v[Z]) if command_z is None else float(command_z[0, setup.lead_steps_z - 1])
     setpoint = VelocitySetpoint(
         t_s=t_s, vel_ned_m_s=(float(v[X]), float(v[Y]), vz), yaw_rate_rad_s=float(v[HEADING])
@@ -323,13 +380,6 @@ def output_from_plan(
         pos_ned_m=ys[:3, :n_p].T.copy(),
         yaw_rad=ys[HEADING, :n_p].copy(),
         deck_tilt_sq_rad2=hz.tilt_sq_rad2,
-    )
-    new_state = replace(
-        state,
-        plan=plan,
-        plan_t_s=t_s,
-        z_command=command_z,
-        **state_changes,  # type: ignore[arg-type]
     )
     return ControlOutput(
         setpoint=setpoint,

@@ -13,8 +13,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
+from companion.core.control.anchor import plan_anchored_state
 from companion.core.control.mpc import NLOPT_FAILURES, mpc_ne_step, patient_tilt_sq
-from companion.core.control.records import ControllerState, ControlReference, ControlStatus, HoldReason
+from companion.core.control.records import (
+    ControllerState,
+    ControlReference,
+    ControlStatus,
+    HoldReason,
+    PredictedTrajectory,
+)
 from companion.core.control.tracker import MpcSetup, Z, build_setup, horizon_data, shifted_plan, start_states
 from companion.core.records import DeckPrediction, UavState
 
@@ -357,3 +364,51 @@ def test_j2_charges_the_predictions_variance_when_asked() -> None:
     sr, sp, _ = with_std.std_at(on.t_s)  # type: ignore[misc]
     np.testing.assert_allclose(on.tilt_sq_rad2 - off.tilt_sq_rad2, k * (sr**2 + sp**2), rtol=1e-12)
     assert np.array_equal(horizon_data(on_setup, plain, t0).tilt_sq_rad2, off.tilt_sq_rad2)
+
+
+def _track_pad(
+    setup: MpcSetup, j2: bool, steps: int = 40
+) -> tuple[list[int], list[tuple[float, float, float]]]:
+    """MPC-NE at 20 Hz towards a pad 2 m north, flying the first-order test plant (as ``_fly``) from
+    the plan-anchored state (as the pipeline does): which steps solved (a new ``plan_t_s``) and the
+    set points."""
+    state = ControllerState()
+    solved: list[int] = []
+    setpoints: list[tuple[float, float, float]] = []
+    ref = replace(REF, pad_pos_ned_m=(2.0, 0.0, 0.0))
+    pos, vel = np.array([0.0, 0.0, -3.0]), np.zeros(3)
+    traj: PredictedTrajectory | None = None
+    period = 1.0 / CFG.rate_hz
+    decay = math.exp(-period / TAU_S)
+    for k in range(steps):
+        t = period * k
+        uav = replace(_uav(t), pos_ned_m=tuple(pos), vel_ned_m_s=tuple(vel))  # type: ignore[arg-type]
+        uav = plan_anchored_state(uav, traj, t, CFG.dt_pred_s)
+        out = mpc_ne_step(setup, state, uav, ref, _prediction(t, lambda x: 0.0 * x), j2, t)
+        traj = out.trajectory
+        assert out.status is ControlStatus.OK
+        if out.state.plan_t_s == t:
+            solved.append(k)
+        setpoints.append(out.setpoint.vel_ned_m_s)
+        state = out.state
+        v_cmd = np.array(out.setpoint.vel_ned_m_s)
+        pos = pos + v_cmd * period + (vel - v_cmd) * TAU_S * (1.0 - decay)
+        vel = v_cmd + (vel - v_cmd) * decay
+    return solved, setpoints
+
+
+def test_far_replan_solves_every_interval_and_rolls_the_plan_out_between() -> None:
+    far = build_setup(replace(CFG, far_replan_s=0.1))
+    solved, setpoints = _track_pad(far, j2=False)
+    assert solved == list(range(0, 40, 2)), f"solved on steps {solved}"
+    every_solved, every_setpoints = _track_pad(SETUP, j2=False)
+    assert every_solved == list(range(40))
+    # the rolled-out steps fly (nearly) the every-step controller's approach to the pad
+    north = np.array([v[0] for v in setpoints])
+    north_every = np.array([v[0] for v in every_setpoints])
+    assert np.max(np.abs(north - north_every)) < 0.1 * np.max(north_every), (north, north_every)
+
+
+def test_far_replan_never_skips_a_solve_with_j2_on() -> None:
+    solved, _ = _track_pad(build_setup(replace(CFG, far_replan_s=0.2)), j2=True, steps=8)
+    assert solved == list(range(8))
