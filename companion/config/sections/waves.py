@@ -77,16 +77,6 @@ class WavesConfig:
         max=5.0,
         description="How often the estimator records its own 0.5 s and 1.0 s predictions for skill",
     )
-    skill_interval_settled_s: float = param(
-        0.0,
-        unit="s",
-        min=0.0,
-        max=5.0,
-        description="Once the skill window holds at least 2 x min_skill_samples checks per horizon, "
-        "record at this longer interval instead (each record forecasts every candidate); the window "
-        "refills at skill_interval_s when it thins, so beyond skill_window_s / (2 x min_skill_samples) "
-        "(0.33 s by default) nothing more is saved; 0 = always skill_interval_s",
-    )
     skill_window_s: float = param(
         20.0, unit="s", min=1.0, max=600.0, description="Online skill: RMS over checks in this recent window"
     )

@@ -260,7 +260,7 @@ class WaveEstimator:
         targets = np.array([t_s + h for h in SKILL_HORIZONS_S])
         grid = (targets[:, None] + _SKILL_GRID_S[None, :]).reshape(-1)
         cands = self._candidates(state, grid)
-        nxt = t_s + self._skill_interval_s(state)
+        nxt = t_s + self.cfg.skill_interval_s
         if not np.all(np.isfinite(cands)):
             return replace(state, next_skill_t_s=nxt)
         v = cands.reshape(cands.shape[0], 3, len(SKILL_HORIZONS_S), _SKILL_GRID_S.size)
@@ -269,16 +269,6 @@ class WaveEstimator:
             for k in range(len(SKILL_HORIZONS_S))
         )
         return replace(state, pending=state.pending + new, next_skill_t_s=nxt)
-
-    def _skill_interval_s(self, state: WavesState) -> float:
-        """``skill_interval_s``, or ``skill_interval_settled_s`` while every horizon's kept checks
-        number at least twice ``min_skill_samples`` (a window that thins below that fills again at
-        the short interval)."""
-        c = self.cfg
-        if c.skill_interval_settled_s <= 0.0:
-            return c.skill_interval_s
-        settled = min(len(ts) for ts in state.skill_t_s) >= 2 * c.min_skill_samples
-        return c.skill_interval_settled_s if settled else c.skill_interval_s
 
     def _check_skill(
         self, state: WavesState, t_s: float, vals: FloatArray

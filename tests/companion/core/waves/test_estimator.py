@@ -179,27 +179,3 @@ def test_sample_log_values_are_persistent_under_branching() -> None:
         a = a.append(float(k), float(k), 0.0, 0.0)
     t, _ = a.window(0.0)
     np.testing.assert_array_equal(t, np.arange(0.0, 40.0))
-
-
-def test_settled_skill_records_sparser_once_the_window_holds_twice_the_checks_needed() -> None:
-    """skill_interval_settled_s: the first checks come at the short interval (confidence as soon as
-    before); with twice min_skill_samples per horizon kept, records thin to the settled interval."""
-    dense = make_estimator(WavesConfig(), "lsq-kf")
-    sparse = make_estimator(dataclasses.replace(WavesConfig(), skill_interval_settled_s=0.3), "lsq-kf")
-    t = _times(0.0, 40.0)
-    first = t < 20.0  # within the first skill window: no check is trimmed yet
-    a = _feed(dense, dense.init(), t[first], noise=0.005)
-    b = _feed(sparse, sparse.init(), t[first], noise=0.005)
-    need = 2 * WavesConfig().min_skill_samples
-    assert len(a.skill_t_s[1]) > need
-    assert b.skill_t_s[1][:need] == a.skill_t_s[1][:need], "the same checks until there are twice enough"
-    a = _feed(dense, a, t[~first], noise=0.005)
-    b = _feed(sparse, b, t[~first], noise=0.005)
-    ta, tb = np.array(a.skill_t_s[1]), np.array(b.skill_t_s[1])
-    late_a, late_b = ta[ta > 30.0], tb[tb > 30.0]
-    assert len(late_b) < 0.45 * len(late_a), f"{len(late_b)} checks in the last 10 s against {len(late_a)}"
-    assert float(np.min(np.diff(late_b))) > 0.25
-    ha, hb = dense.health(a, float(t[-1])), sparse.health(b, float(t[-1]))
-    assert ha.confident, ha.reason
-    assert hb.confident, hb.reason
-    assert hb.skill_1p0_rad == pytest.approx(ha.skill_1p0_rad, rel=0.5)
