@@ -62,7 +62,8 @@ def _sea_texture(seed: int) -> ImageU8:
     up = cv2.resize(coarse, (_SEA_TEXELS, _SEA_TEXELS), interpolation=cv2.INTER_CUBIC)
     smooth = cv2.GaussianBlur(fine, (0, 0), 1.5, borderType=cv2.BORDER_REFLECT)
     tex = 80.0 + 22.0 * up + 10.0 * smooth
-    return np.clip(tex, 0, 255).astype(np.uint8)
+    out: ImageU8 = np.clip(tex, 0, 255).astype(np.uint8)
+    return out
 
 
 def _pose_arrays(r_cam_pad: FloatArray, t_cam_pad_m: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -146,7 +146,7 @@ def _rotation_error_jacobian(rvec: FloatArray) -> FloatArray:
     th = float(np.linalg.norm(w))
     wx = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
     if th < 1e-8:
-        return np.eye(3) + 0.5 * wx
+        return np.asarray(np.eye(3) + 0.5 * wx, dtype=np.float64)
     jac = np.eye(3) + (1.0 - math.cos(th)) / th**2 * wx + (th - math.sin(th)) / th**3 * (wx @ wx)
     return np.asarray(jac, dtype=np.float64)
 
