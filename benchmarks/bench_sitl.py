@@ -39,13 +39,18 @@ PARTS: tuple[str, ...] = ("lockstep", "realtime", "landing", "throughput")
 # tree put first by PYTHONPATH; run with -P so the working directory does not shadow it) and prints one
 # JSON line per landing: the process CPU it took (all threads: OpenCV's too), its outcome to the last
 # bit and the source file of the ``sitl_sim`` it flew (so a report shows which tree ran). Uses only the
-# API of the oldest tree compared (9397723): LandingSpec, run_landing(spec, cfg, max_sim_s=...).
+# API of the oldest tree compared (9397723): LandingSpec, run_landing(spec, cfg, max_sim_s=...), and
+# loads_config for the TOML text of a second argument (the schema defaults without one).
 _THROUGHPUT_SCRIPT = """
 import json, sys, time
 import sitl_sim
 from companion.config.model import Config
 from sitl_sim.episode import LandingSpec, run_landing
-cfg = Config()
+if len(sys.argv) > 2:
+    from companion.config.loader import loads_config
+    cfg = loads_config(sys.argv[2], source="--throughput-config")
+else:
+    cfg = Config()
 for job in json.loads(sys.argv[1]):
     spec = LandingSpec(scenario=job["scenario"], wind_m_s=7.0, method=job["method"],
                        fidelity=job["fidelity"], seed=job["seed"])
@@ -94,6 +99,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         type=float,
         default=240.0,
         help="throughput: give-up time of the render landings (shorter = a cheaper, partial measure)",
+    )
+    p.add_argument(
+        "--throughput-config",
+        metavar="FILE",
+        help="throughput: TOML config of this tree's landings (the baseline's fly the schema defaults)",
     )
     p.add_argument(
         "--baseline-tree",
@@ -353,12 +363,14 @@ def _print_landing(r: dict[str, Any]) -> None:
     )
 
 
-def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dict[str, Any]]:
+def _fly_in_subprocess(
+    jobs: list[dict[str, Any]], tree: str | None, config_toml: str | None = None
+) -> list[dict[str, Any]]:
     """Run :data:`_THROUGHPUT_SCRIPT` on ``jobs`` in a fresh interpreter with ``tree`` (None: the tree
     this module is in) first on its path, and not the working directory (``-P``: neither an editable
     install nor the directory the bench was started from may pick the code); this tree's in the
     environment its campaign workers get (:data:`sitl_sim.campaign.backends.WORKER_THREAD_ENV`), a
-    baseline tree's in this one's."""
+    baseline tree's in this one's; ``config_toml`` the config's TOML text (None: schema defaults)."""
     import subprocess
     import sys
 
@@ -370,7 +382,8 @@ def _fly_in_subprocess(jobs: list[dict[str, Any]], tree: str | None) -> list[dic
     root = Path(__file__).resolve().parents[1] if tree is None else Path(tree).resolve()
     env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     done = subprocess.run(
-        [sys.executable, "-P", "-c", _THROUGHPUT_SCRIPT, json.dumps(jobs)],
+        [sys.executable, "-P", "-c", _THROUGHPUT_SCRIPT, json.dumps(jobs)]
+        + ([] if config_toml is None else [config_toml]),
         env=env,
         capture_output=True,
         text=True,
@@ -404,13 +417,15 @@ def throughput(
     render_max_sim_s: float,
     baseline_tree: str | None,
     methods: tuple[str, ...] | None = None,
+    config_path: str | None = None,
 ) -> dict[str, Any]:
     """Landings per CPU-minute at fast fidelity (every method, ``fast_seeds`` seeds each, harsh sea,
     7 m/s wind) and at render fidelity (mpc-ne), each landing in a fresh process per tree; with
     ``baseline_tree`` the same landings also with that tree's code, the two trees alternating landing
     by landing (so machine load falls on both alike), and whether every outcome is identical.
     ``methods``: those of the fast landings (default: every method of
-    :data:`companion.core.control.methods.LANDING_METHODS`)."""
+    :data:`companion.core.control.methods.LANDING_METHODS`); ``config_path``: a TOML config for this
+    tree's landings (the baseline's fly the schema defaults)."""
     from companion.core.control.methods import METHOD_NAMES
 
     methods = METHOD_NAMES if methods is None else methods
@@ -419,14 +434,16 @@ def throughput(
     if baseline_tree is not None:
         trees.append(("baseline", baseline_tree))
     runs: dict[str, list[dict[str, Any]]] = {name: [] for name, _ in trees}
+    config_toml = None if config_path is None else Path(config_path).read_text(encoding="utf-8")
     for job in jobs:  # alternate the trees landing by landing
         for name, tree in trees:
-            runs[name].extend(_fly_in_subprocess([job], tree))
+            runs[name].extend(_fly_in_subprocess([job], tree, config_toml if tree is None else None))
     out: dict[str, Any] = {
         "trees": {},
         "landings": len(jobs),
         "baseline_tree": baseline_tree,
         "methods": list(methods),
+        "config": config_path,
     }
     for name, landed in runs.items():
         per: dict[str, Any] = {}
@@ -473,6 +490,10 @@ def _print_throughput(r: dict[str, Any]) -> None:
     )
     for name, tree in r["trees"].items():
         print(f"{name}: sitl_sim from {', '.join(tree['source'])}")
+    if r.get("config"):
+        print(
+            f"this tree's landings with --throughput-config {r['config']}; the baseline's with the defaults"
+        )
     print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
     for name, tree in r["trees"].items():
         for fidelity, f in tree["by_fidelity"].items():
@@ -527,6 +548,7 @@ def _run(args: argparse.Namespace) -> int:
             args.throughput_render_max_sim_s,
             args.baseline_tree,
             None if args.throughput_methods is None else tuple(args.throughput_methods),
+            args.throughput_config,
         )
         _print_throughput(results["throughput"])
     results["targets"] = targets

@@ -71,3 +71,11 @@ def test_a_tree_given_by_path_flies_its_own_code_whatever_the_working_directory(
     (here,) = _fly_in_subprocess([JOB], None)
     assert here["outcome"] != "fake"
     assert Path(here["source"]).parent == REPO / "sitl_sim"
+
+
+def test_this_trees_landings_fly_the_config_given() -> None:
+    """--throughput-config reaches the landing: a config the schema refuses fails it, naming the key."""
+    (plain,) = _fly_in_subprocess([JOB], None, "")
+    assert plain["outcome"] == _fly_in_subprocess([JOB], None)[0]["outcome"]
+    with pytest.raises(RuntimeError, match="far_replan_s"):
+        _fly_in_subprocess([JOB], None, "[control]\nfar_replan_s = 5.0\n")
