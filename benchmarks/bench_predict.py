@@ -49,9 +49,19 @@ class _Acc:
     err: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
     heave: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
     covered: dict[float, list[bool]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
+    seed_rms: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
     not_ready: int = 0
     evals: int = 0
     confident_s: list[float] = field(default_factory=list)
+
+    def mark(self) -> dict[float, int]:
+        """Where the next seed's errors start (for :meth:`close_seed`)."""
+        return {h: len(self.err[h]) for h in HORIZONS_S}
+
+    def close_seed(self, start: dict[float, int]) -> None:
+        """Record the RMS of the errors since ``start`` as one seed's."""
+        for h in HORIZONS_S:
+            self.seed_rms[h].append(_rms(self.err[h][start[h] :]))
 
 
 def _run_one(
@@ -119,17 +129,27 @@ def _run_one(
 
 
 def _run_limit(
-    scenario: str, seed: int, stream_name: str, duration_s: float, warmup_s: float, every_s: float, acc: _Acc
+    scenario: str,
+    seed: int,
+    stream_name: str,
+    duration_s: float,
+    warmup_s: float,
+    every_s: float,
+    acc: _Acc,
+    *,
+    window_s: float = 30.0,
+    with_heave: bool = True,
 ) -> bool:
     """The limit's errors on the same stream as the methods; False when the deck's process is not
-    known (a recording)."""
+    known (a recording). ``window_s``: the limit's memory; ``with_heave`` False: the limit of a
+    predictor that reads roll and pitch only (``limit-rp``)."""
     motion = make_deck_motion(scenario, seed)
     if not isinstance(motion, DeckMotion):
         return False
     model = make_observation_model(stream_name)
     stream = observe(motion, model, t_start_s=0.0, duration_s=duration_s, seed=seed)
     # Heave informs roll and pitch only when it shares their wave components (the spectral seas).
-    coherent = any(
+    coherent = with_heave and any(
         ax.n == motion.heave.n and bool(np.array_equal(ax.freq_hz, motion.heave.freq_hz))
         for ax in (motion.roll, motion.pitch)
     )
@@ -139,6 +159,7 @@ def _run_limit(
         noise_var_rad2=model.angle_sigma_rad**2,
         heave=motion.heave if coherent else None,
         heave_noise_var_m2=model.heave_noise_m**2,
+        window_s=window_s,
         max_horizon_s=max(HORIZONS_S),
     )
     rows = [stream.roll_rad, stream.pitch_rad]
@@ -167,6 +188,58 @@ def _p95(x: list[float]) -> float:
     return float(np.percentile(np.abs(x), 95)) if x else math.nan
 
 
+def _limit_rows(
+    scenarios: tuple[tuple[str, str, str, int], ...],
+    seed_start: int,
+    duration_s: float,
+    warmup_s: float,
+    every_s: float,
+    window_s: float,
+    names: tuple[str, ...],
+) -> list[dict[str, object]]:
+    """The rows of ``limit`` (heave read when it shares the wave components) and ``limit-rp``
+    (roll and pitch alone) on every scenario whose process is known (none for a recording)."""
+    rows: list[dict[str, object]] = []
+    for label, scenario, stream, n_seeds in scenarios:
+        for name in names:
+            acc = _Acc()
+            known = True
+            for seed in range(seed_start, seed_start + n_seeds):
+                start = acc.mark()
+                known = _run_limit(
+                    scenario,
+                    seed,
+                    stream,
+                    duration_s,
+                    warmup_s,
+                    every_s,
+                    acc,
+                    window_s=window_s,
+                    with_heave=name == "limit",
+                )
+                if not known:
+                    break
+                acc.close_seed(start)
+            if not known:
+                break
+            rows += [
+                {
+                    "method": name,
+                    "scenario": label,
+                    "horizon_s": h,
+                    "rms_rad": _rms(acc.err[h]),
+                    "p95_rad": _p95(acc.err[h]),
+                    "heave_rms_m": None,
+                    "n_seeds": n_seeds,
+                    "not_ready_fraction": 0.0,
+                    "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
+                    "seed_rms_rad": acc.seed_rms[h],
+                }
+                for h in HORIZONS_S
+            ]
+    return rows
+
+
 def run(
     *,
     harsh_seeds: int,
@@ -179,10 +252,14 @@ def run(
     limit_every_s: float = 1.0,
     estimators: tuple[str, ...] = (),
     variants: tuple[tuple[str, str, WavesConfig], ...] = (),
+    limit_window_s: float = 30.0,
+    limit_roll_pitch: bool = False,
 ) -> dict[str, object]:
     """Run the benchmark and return the JSON-ready result (see benchmarks/README.md). ``estimators``:
     the methods to measure (default: all registered, the configured default first); ``variants``:
-    extra rows ``(label, method, config)`` (see :func:`parse_variant`), e.g. an earlier default."""
+    extra rows ``(label, method, config)`` (see :func:`parse_variant`), e.g. an earlier default;
+    ``limit_window_s``: the limit's memory; ``limit_roll_pitch``: also the row ``limit-rp``, the
+    limit of a predictor that reads roll and pitch but not heave."""
     cfg = WavesConfig()
     names = estimators or estimator_names()
     unknown = [m for m in names if m not in estimator_names()]
@@ -218,6 +295,7 @@ def run(
         for label, scenario, stream, n_seeds in scenarios:
             acc = _Acc()
             for seed in range(seed_start, seed_start + n_seeds):
+                start = acc.mark()
                 _run_one(
                     method,
                     cfg_m,
@@ -233,6 +311,7 @@ def run(
                     update_cpu_ms,
                     ident_cpu_ms,
                 )
+                acc.close_seed(start)
             for h in HORIZONS_S:
                 results.append(
                     {
@@ -245,6 +324,7 @@ def run(
                         "n_seeds": n_seeds,
                         "not_ready_fraction": acc.not_ready / max(acc.evals, 1),
                         "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
+                        "seed_rms_rad": acc.seed_rms[h],
                     }
                 )
             finite = [c for c in acc.confident_s if math.isfinite(c)]
@@ -269,28 +349,15 @@ def run(
                 "identify_cpu_p99_ms": float(np.percentile(ident_cpu_ms, 99)) if ident_cpu_ms else 0.0,
             }
         )
-    for label, scenario, stream, n_seeds in scenarios:
-        acc = _Acc()
-        have_truth = all(
-            _run_limit(scenario, seed, stream, duration_s, warmup_s, limit_every_s, acc)
-            for seed in range(seed_start, seed_start + n_seeds)
-        )
-        if not have_truth:
-            continue
-        for h in HORIZONS_S:
-            results.append(
-                {
-                    "method": "limit",
-                    "scenario": label,
-                    "horizon_s": h,
-                    "rms_rad": _rms(acc.err[h]),
-                    "p95_rad": _p95(acc.err[h]),
-                    "heave_rms_m": None,
-                    "n_seeds": n_seeds,
-                    "not_ready_fraction": 0.0,
-                    "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
-                }
-            )
+    results += _limit_rows(
+        scenarios,
+        seed_start,
+        duration_s,
+        warmup_s,
+        limit_every_s,
+        limit_window_s,
+        ("limit", "limit-rp") if limit_roll_pitch else ("limit",),
+    )
     return {
         "default_method": cfg.method,
         "machine": f"{platform.node()} {platform.processor() or platform.machine()} (shared, loaded)",
@@ -302,6 +369,7 @@ def run(
             "other_seeds": other_seeds,
             "seed_start": seed_start,
             "limit_every_s": limit_every_s,
+            "limit_window_s": limit_window_s,
         },
         "results": results,
         "compute": compute,
@@ -326,6 +394,36 @@ def _ratio_rows(
                 text = (
                     f"{float(str(r['rms_rad'])) / float(str(rb['rms_rad'])):.2f}"
                     if ok and r and rb
+                    else "n/a"
+                )
+                row += f"{text:>26}"
+            lines.append(row)
+
+
+def _seed_ratios(results: list[dict[str, object]], m: str, base: str, s: str, h: float) -> list[float]:
+    """Seed by seed, ``m``'s RMS over ``base``'s (the seeds both measured)."""
+    r, rb = _find(results, m, s, h), _find(results, base, s, h)
+    if r is None or rb is None:
+        return []
+    num, den = r.get("seed_rms_rad"), rb.get("seed_rms_rad")
+    if not isinstance(num, list) or not isinstance(den, list):
+        return []
+    return [float(a) / float(b) for a, b in zip(num, den, strict=False) if float(b) > 0.0]
+
+
+def _seed_ratio_rows(
+    results: list[dict[str, object]], methods: list[str], scen: list[str], base: str, lines: list[str]
+) -> None:
+    lines.append(f"ratio RMS vs {base} seed by seed: mean +- std [min-max] (the spread a few seeds hide):")
+    for s in scen:
+        for h in HORIZONS_S:
+            row = f"{s:<13}{h:>6.2f}  "
+            for m in methods:
+                x = _seed_ratios(results, m, base, s, h)
+                text = (
+                    f"{np.mean(x):.2f} +-{np.std(x, ddof=1) if len(x) > 1 else 0.0:.2f} "
+                    f"[{min(x):.2f}-{max(x):.2f}]"
+                    if x
                     else "n/a"
                 )
                 row += f"{text:>26}"
@@ -377,6 +475,8 @@ def _table(out: dict[str, object]) -> str:
         lines.append("")
         lines.append("ratio RMS vs the limit (the best linear predictor given the true process; >= 1):")
         _ratio_rows(results, methods, scen, "limit", lines)
+        lines.append("")
+        _seed_ratio_rows(results, methods, scen, "limit", lines)
     lines.append("")
     _coverage_rows(results, methods, scen, lines)
     lines.append("")
@@ -450,6 +550,8 @@ def _main(args: argparse.Namespace) -> int:
         limit_every_s=args.limit_every,
         estimators=tuple(x for x in args.methods.split(",") if x),
         variants=tuple(parse_variant(v) for v in args.variant),
+        limit_window_s=args.limit_window,
+        limit_roll_pitch=args.limit_roll_pitch,
     )
     print(_table(out))
     if args.json is not None:
@@ -475,6 +577,17 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="comma-separated subset (paper-gazebo, harsh, irregular, rough, swell, harsh-imu, trace:FILE)",
     )
     p.add_argument("--limit-every", type=float, default=1.0, help="time between the limit's predictions [s]")
+    p.add_argument(
+        "--limit-window",
+        type=float,
+        default=30.0,
+        help="the limit's memory [s] (a longer one shows how close 30 s is to the infinite-memory limit)",
+    )
+    p.add_argument(
+        "--limit-roll-pitch",
+        action="store_true",
+        help="also the row limit-rp: the limit of a predictor that reads roll and pitch but not heave",
+    )
     p.add_argument(
         "--methods",
         default="",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from benchmarks.bench_predict import parse_variant, run
+from benchmarks.bench_predict import _table, parse_variant, run
 from companion.config.sections.waves import WavesConfig
 from companion.core.waves.methods.ar_kf import ArKfConfig
 
@@ -52,3 +52,28 @@ def test_a_variant_is_a_row_of_its_own_with_its_own_config() -> None:
     rms = {r["method"]: r["rms_rad"] for r in results if r["horizon_s"] == 1.0}
     assert {"lsq-kf", "ar-kf", "short", "limit"} <= set(rms)
     assert rms["short"] != rms["ar-kf"]  # AR(4) instead of the order the 14 s window allows
+
+
+def test_each_seed_has_its_own_rms_and_the_roll_pitch_limit_is_a_row() -> None:
+    out = run(
+        harsh_seeds=1,
+        other_seeds=2,
+        duration_s=14.0,
+        warmup_s=11.0,
+        eval_every_s=0.5,
+        only=("calm",),
+        limit_every_s=1.0,
+        estimators=("ar-kf",),
+        limit_roll_pitch=True,
+    )
+    results = out["results"]
+    assert isinstance(results, list)
+    rows = {(r["method"], r["horizon_s"]): r for r in results}
+    for method in ("ar-kf", "limit", "limit-rp"):
+        row = rows[(method, 1.0)]
+        per_seed = row["seed_rms_rad"]
+        assert len(per_seed) == 2
+        assert min(per_seed) <= row["rms_rad"] <= max(per_seed)
+    # calm's heave shares no component with roll or pitch: reading it changes nothing.
+    assert rows[("limit-rp", 1.0)]["seed_rms_rad"] == rows[("limit", 1.0)]["seed_rms_rad"]
+    assert "seed by seed" in _table(out)
