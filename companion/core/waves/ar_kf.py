@@ -51,13 +51,18 @@ MIN_ORDER = 4
 class ArKfModel:
     """AR(p) of each axis' signal: ``coeffs`` (3, p) (a_1 .. a_p), ``mean`` (3,), ``q`` (3,) the
     driving noise variance per grid step, ``dt_s`` the grid step; ``n_equations`` the least-squares
-    equations the coefficients were fitted on (0: known coefficients, no estimation variance)."""
+    equations the coefficients were fitted on (0: known coefficients, no estimation variance);
+    ``signal_var`` (3,) the window's variance about ``mean`` and ``drift_gain_per_s2`` the gain of
+    the forecast variance that grows with the square of the lead time
+    (:meth:`drift_variance`)."""
 
     coeffs: FloatArray
     mean: FloatArray
     q: FloatArray
     dt_s: float
     n_equations: int = 0
+    signal_var: FloatArray | None = None
+    drift_gain_per_s2: float = 0.0
 
     @property
     def estimation_factor(self) -> float:
@@ -65,6 +70,19 @@ class ArKfModel:
         estimated from n equations (the classical first-order term of an estimated AR's forecast
         error; 1 with known coefficients)."""
         return 1.0 + self.order / self.n_equations if self.n_equations > 0 else 1.0
+
+    def drift_variance(self, lead_s: FloatArray) -> FloatArray:
+        """The variance (3, n) a forecast ``lead_s`` (n,) ahead gains from the fitted model's error
+        beyond :attr:`estimation_factor`: ``c (p / n) var(s) lead^2``, c = ``drift_gain_per_s2``. A
+        fitted AR misplaces the spectrum's peak by a frequency error whose variance falls as p / n,
+        and a frequency error drifts the forecast's phase linearly with the lead, so its error
+        variance grows with the lead's square, where the filter's own forecast variance grows about
+        linearly. Zero without a gain, a signal variance or fitted coefficients."""
+        lead = np.asarray(lead_s, dtype=np.float64)
+        if self.drift_gain_per_s2 <= 0.0 or self.signal_var is None or self.n_equations <= 0:
+            return np.zeros((_N_AXES, lead.size))
+        scale = self.drift_gain_per_s2 * self.order / self.n_equations
+        return np.asarray(scale * self.signal_var[:, None] * lead[None, :] ** 2, dtype=np.float64)
 
     @property
     def order(self) -> int:
@@ -115,12 +133,13 @@ def fit(
     dt_s: float,
     *,
     forward_backward: bool = True,
+    drift_gain_per_s2: float = 0.0,
 ) -> ArKfModel:
     """Fit the model on a window (``t_s`` (n,), ``values`` (3, n)); ``noise_var`` (3,) the sensor's
     variances. A window shorter than ``3 order + 2`` grid steps gets the order it supports; ValueError
     when that is below :data:`MIN_ORDER`. ``forward_backward``: least squares over the forward and the
     time-reversed equations together (see the module docstring); ``q`` is then their pooled residual
-    variance per degree of freedom."""
+    variance per degree of freedom. ``drift_gain_per_s2``: see :meth:`ArKfModel.drift_variance`."""
     grid, means, _ = _bins(t_s, values, dt_s)
     m = grid.size
     order = min(order, (m - 2) // 3)
@@ -144,7 +163,15 @@ def fit(
         q[j] = max(resid, 1e-12)
         coeffs[j] = a
     n_eq = (m - order) * (2 if forward_backward else 1)  # the rows of every axis' regression
-    return ArKfModel(coeffs=coeffs, mean=mean, q=q, dt_s=dt_s, n_equations=n_eq)
+    return ArKfModel(
+        coeffs=coeffs,
+        mean=mean,
+        q=q,
+        dt_s=dt_s,
+        n_equations=n_eq,
+        signal_var=np.asarray(means.var(axis=1), dtype=np.float64),
+        drift_gain_per_s2=drift_gain_per_s2,
+    )
 
 
 def start(model: ArKfModel, t_s: FloatArray, values: FloatArray, noise_var: FloatArray) -> ArKfState:
@@ -299,6 +326,7 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
     if steps:
         run = _variance_run(model, state.P, steps)
         var[:, p:] = v0[:, None] + (run - v0[:, None]) * model.estimation_factor
+        var[:, p:] += model.drift_variance(model.dt_s * np.arange(1, steps + 1, dtype=np.float64))
     # Interpolated variance (a bound: the two neighbours' correlation is close to 1 on this grid).
     out_s = np.sqrt(np.maximum(_lerp(var, i, w), 0.0))
     return np.asarray(out_m, dtype=np.float64), np.asarray(out_s, dtype=np.float64)

@@ -34,6 +34,15 @@ class ArKfConfig:
         description="Fit the AR on the forward and the time-reversed equations together (twice the "
         "equations for a stationary deck, a lower coefficient variance); false = forward only",
     )
+    drift_gain_per_s2: float = param(
+        0.0,
+        unit="1/s^2",
+        min=0.0,
+        max=10.0,
+        description="The forecast's variance grows by this x (order / equations) x the window's variance "
+        "x lead^2 beyond the filter's own: the fitted model's frequency error drifts the phase with the lead "
+        "(calibrates the std at longer leads); 0 = the filter's variance x (1 + order / equations) only",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,6 +87,7 @@ class ArKf(SingleForecast[ArKfTrack]):
             self.table.order,
             self.table.dt_s,
             forward_backward=self.table.forward_backward,
+            drift_gain_per_s2=self.table.drift_gain_per_s2,
         )
         q = np.sqrt(model.q)
         return IdentifiedModes(

@@ -182,6 +182,25 @@ def test_estimated_coefficients_widen_the_forecast_not_the_filtered_state() -> N
     assert np.all(s1[:, 2:] < s0[:, 2:] * math.sqrt(f) + 1e-12)
 
 
+def test_the_drift_term_grows_the_forecast_variance_with_the_lead_squared() -> None:
+    _, t, v, nv = _stream("swell", 4, 60.0)
+    plain = ar_kf.fit(t, v, nv, 16, 0.25)
+    drift = ar_kf.fit(t, v, nv, 16, 0.25, drift_gain_per_s2=0.05)
+    assert drift.signal_var is not None
+    np.testing.assert_allclose(drift.signal_var, v.var(axis=1), rtol=0.05)  # bin means' variance
+    st = ar_kf.start(plain, t, v, nv)
+    newest_s = st.newest * 0.25
+    ts = newest_s + np.array([-0.5, 0.0, 1.0, 2.0])  # two filtered, then 1 s and 2 s ahead
+    m0, s0 = ar_kf.forecast(st, plain, ts)
+    m1, s1 = ar_kf.forecast(st, drift, ts)
+    np.testing.assert_array_equal(m1, m0)  # the mean is the same forecast
+    np.testing.assert_array_equal(s1[:, :2], s0[:, :2])  # the filtered past is not widened
+    added = s1[:, 2:] ** 2 - s0[:, 2:] ** 2
+    expect = 0.05 * 16 / drift.n_equations * drift.signal_var[:, None] * np.array([1.0, 4.0])[None, :]
+    np.testing.assert_allclose(added, expect, rtol=1e-9)
+    assert np.all(plain.drift_variance(np.array([3.0])) == 0.0)  # off without a gain
+
+
 def _per_axis_update(
     st: ar_kf.ArKfState, model: ar_kf.ArKfModel, t_s: float, values: np.ndarray, nv: np.ndarray
 ) -> ar_kf.ArKfState:
