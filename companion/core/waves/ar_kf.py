@@ -326,7 +326,10 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
     if steps:
         run = _variance_run(model, state.P, steps)
         var[:, p:] = v0[:, None] + (run - v0[:, None]) * model.estimation_factor
-        var[:, p:] += model.drift_variance(model.dt_s * np.arange(1, steps + 1, dtype=np.float64))
+        if model.signal_var is not None and model.drift_gain_per_s2 > 0.0:
+            # Up to the signal's own variance: no forecast is worse than the mean.
+            grown = var[:, p:] + model.drift_variance(model.dt_s * np.arange(1, steps + 1, dtype=np.float64))
+            var[:, p:] = np.minimum(grown, np.maximum(var[:, p:], model.signal_var[:, None]))
     # Interpolated variance (a bound: the two neighbours' correlation is close to 1 on this grid).
     out_s = np.sqrt(np.maximum(_lerp(var, i, w), 0.0))
     return np.asarray(out_m, dtype=np.float64), np.asarray(out_s, dtype=np.float64)

@@ -246,3 +246,16 @@ def test_the_closed_form_forecast_variance_is_the_covariance_run_forward() -> No
             assert closed[j, s] == pytest.approx(float(P[0, 0]), rel=1e-10)
     times = t[-1] + np.array([-20.0, 0.3, 1.7, 2.9])
     assert np.array_equal(ar_kf.forecast(st, model, times)[0], ar_kf.forecast_mean(st, model, times))
+
+
+def test_the_drift_term_stops_at_the_signal_variance() -> None:
+    _, t, v, nv = _stream("swell", 4, 60.0)
+    drift = ar_kf.fit(t, v, nv, 16, 0.25, drift_gain_per_s2=10.0)
+    assert drift.signal_var is not None
+    st = ar_kf.start(drift, t, v, nv)
+    ts = st.newest * 0.25 + np.array([1.0, 60.0])
+    _, s = ar_kf.forecast(st, drift, ts)
+    plain = ar_kf.fit(t, v, nv, 16, 0.25)
+    _, s0 = ar_kf.forecast(st, plain, ts)
+    assert np.all(s**2 <= np.maximum(s0**2, drift.signal_var[:, None]) + 1e-15)
+    assert np.all(s[:, 0] > s0[:, 0])  # 1 s ahead it still widens
