@@ -12,7 +12,11 @@ with ``t = g_k + u dt`` (each observation on its *real* timestamp, interpolated 
 grid values around it) and ``r`` the sensor's own variance. The filter's state is the last p grid
 values (the newest one not yet complete), so a re-identification changes the model and keeps the
 state. The forecast is the state run forward without noise; its covariance run forward gives the
-standard deviation of every predicted sample (the calibrated uncertainty the landing uses).
+standard deviation of every predicted sample (the calibrated uncertainty the landing uses). The
+coefficients are estimated, and their error shows in the forecast more than the filter's covariance
+says: a misplaced spectral peak drifts the forecast's phase linearly with the lead, so the error
+variance it adds grows with the lead's square (:meth:`ArKfModel.drift_variance`, gain
+``drift_gain_per_s2``), on top of the ``1 + p / n`` factor.
 
 Identification (heavy, on a window): bin means on the grid, least-squares AR(p), and the driving
 noise ``q`` = the fit's residual variance per degree of freedom. That residual also holds the
