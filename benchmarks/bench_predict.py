@@ -52,6 +52,7 @@ class _Acc:
     seed_rms: dict[float, list[float]] = field(default_factory=lambda: {h: [] for h in HORIZONS_S})
     not_ready: int = 0
     evals: int = 0
+    with_std: int = 0
     confident_s: list[float] = field(default_factory=list)
 
     def mark(self) -> dict[float, int]:
@@ -118,6 +119,7 @@ def _run_one(
             r, p, z = motion.sample(t_h)
             pr, pp, pz = pred.sample(t_h)
             sd = pred.std_at(t_h)
+            acc.with_std += sd is not None
             for k, h in enumerate(HORIZONS_S):
                 acc.err[h].extend((float(pr[k] - r[k]), float(pp[k] - p[k])))
                 acc.heave[h].append(float(pz[k] - z[k]))
@@ -233,6 +235,7 @@ def _limit_rows(
                     "n_seeds": n_seeds,
                     "not_ready_fraction": 0.0,
                     "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
+                    "std_fraction": 1.0,
                     "seed_rms_rad": acc.seed_rms[h],
                 }
                 for h in HORIZONS_S
@@ -324,6 +327,7 @@ def run(
                         "n_seeds": n_seeds,
                         "not_ready_fraction": acc.not_ready / max(acc.evals, 1),
                         "coverage_90": float(np.mean(acc.covered[h])) if acc.covered[h] else None,
+                        "std_fraction": acc.with_std / max(acc.evals - acc.not_ready, 1),
                         "seed_rms_rad": acc.seed_rms[h],
                     }
                 )
@@ -433,14 +437,21 @@ def _seed_ratio_rows(
 def _coverage_rows(
     results: list[dict[str, object]], methods: list[str], scen: list[str], lines: list[str]
 ) -> None:
-    lines.append("coverage of the 90 % interval (mean +- 1.645 std), roll+pitch pooled (target 0.88-0.92):")
+    lines.append(
+        "coverage of the 90 % interval (mean +- 1.645 std), roll+pitch pooled (target 0.88-0.92), "
+        "over the predictions that carry a std (their share in brackets):"
+    )
     for s in scen:
         for h in HORIZONS_S:
             row = f"{s:<13}{h:>6.2f}  "
             for m in methods:
                 r = _find(results, m, s, h)
                 cov = r.get("coverage_90") if r is not None else None
-                row += f"{'-' if cov is None else format(float(str(cov)), '.3f'):>26}"
+                share = r.get("std_fraction") if r is not None else None
+                text = "-" if cov is None else format(float(str(cov)), ".3f")
+                if cov is not None and share is not None:
+                    text += f" ({float(str(share)):.0%})"
+                row += f"{text:>26}"
             lines.append(row)
 
 

@@ -63,7 +63,7 @@ def test_each_seed_has_its_own_rms_and_the_roll_pitch_limit_is_a_row() -> None:
         eval_every_s=0.5,
         only=("calm",),
         limit_every_s=1.0,
-        estimators=("ar-kf",),
+        estimators=("ar-kf", "ar"),
         limit_roll_pitch=True,
     )
     results = out["results"]
@@ -77,3 +77,7 @@ def test_each_seed_has_its_own_rms_and_the_roll_pitch_limit_is_a_row() -> None:
     # calm's heave shares no component with roll or pitch: reading it changes nothing.
     assert rows[("limit-rp", 1.0)]["seed_rms_rad"] == rows[("limit", 1.0)]["seed_rms_rad"]
     assert "seed by seed" in _table(out)
+    # Coverage counts the predictions that carry a std, and the row says how many did.
+    assert rows[("ar-kf", 1.0)]["std_fraction"] == 1.0
+    assert rows[("ar", 1.0)]["std_fraction"] == 0.0
+    assert rows[("ar", 1.0)]["coverage_90"] is None
