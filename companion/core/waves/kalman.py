@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from companion.core.waves.records import AxisModes, IdentifiedModes
 
-__all__ = ["ModeFilter", "NoiseModel", "apply_modes", "propagate", "update", "values_at"]
+__all__ = ["ModeFilter", "NoiseModel", "apply_modes", "forecast_var", "propagate", "update", "values_at"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -148,6 +148,28 @@ def values_at(f: ModeFilter, t_s: FloatArray) -> FloatArray:
         W[f.axis, np.arange(f.n_modes)] = amp
         out = out + W @ np.sin(np.outer(f.omega, tau) + phase[:, None])
     return np.asarray(out, dtype=np.float64)
+
+
+def forecast_var(f: ModeFilter, t_s: FloatArray, noise: NoiseModel) -> FloatArray:
+    """The variance (3, n) of each axis' forecast (:func:`values_at`) at ``t_s`` (n,): the state
+    covariance run forward without observations, ``h Psi(tau) P Psi(tau)^T h^T`` plus eq. 9's
+    ``h Q(tau) h^T`` over the lead ``tau = t - t_obs``, with ``h`` the axis' row of
+    :meth:`ModeFilter.observation_matrix`. What it leaves out: the error of the identified
+    frequencies (the filter holds them fixed) and of the residual AR."""
+    tau = np.asarray(t_s, dtype=np.float64) - f.t_s
+    m = f.n_modes
+    n_state = 2 * m + 3
+    G = np.zeros((3, tau.size, n_state))  # h Psi(tau), per axis and lead
+    if m:
+        wt = np.outer(tau, f.omega)  # (n, M)
+        G[f.axis, :, 2 * np.arange(m)] = np.cos(wt).T
+        G[f.axis, :, 2 * np.arange(m) + 1] = (np.sin(wt) / f.omega).T
+    G[np.arange(3), :, 2 * m + np.arange(3)] = 1.0
+    quad = np.einsum("anj,jk,ank->an", G, f.P, G)
+    qc = _q_continuous(f, noise)
+    h = f.observation_matrix(np.arange(3, dtype=np.intp))  # (3, n_state)
+    q_term = 0.5 * np.abs(tau)[None, :] * (np.einsum("anj,j->an", G**2, qc) + (h**2 @ qc)[:, None])
+    return np.asarray(np.maximum(quad + q_term, 0.0), dtype=np.float64)
 
 
 def empty_filter(t_s: float, offsets: FloatArray, p0: float) -> ModeFilter:

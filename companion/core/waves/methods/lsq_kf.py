@@ -18,6 +18,7 @@ import numpy as np
 
 from companion.config.schema import param
 from companion.config.sections.waves import WavesConfig
+from companion.core.waves import kalman
 from companion.core.waves.identify import identify_lsq
 from companion.core.waves.kalman import NoiseModel
 from companion.core.waves.methods.ar import ArConfig
@@ -94,6 +95,14 @@ class LsqKfConfig:
         description="The forecast an axis switches to when its modes predict worse (online skill): "
         "ar-kf (the signal model in a Kalman filter, [waves.ar-kf]) or ar (AR of the raw observations, "
         "[waves.ar])",
+    )
+    modal_std_scale: float = param(
+        0.0,
+        unit="-",
+        min=0.0,
+        max=100.0,
+        description="The modes' forecast carries a std: this x the mode filter's covariance run forward "
+        "(it leaves out the identified frequencies' error); 0 = no std while an axis is on its modes",
     )
 
 
@@ -176,7 +185,33 @@ class LsqKf:
         n_cands = self.n_candidates(state)
         pick = [min(c, n_cands - 1) for c in choice]
         cands = {k: self.candidate(state, log, t_s, k) for k in sorted(set(pick))}
-        return np.array([cands[pick[j]][j] for j in range(3)]), None
+        mean = np.array([cands[pick[j]][j] for j in range(3)])
+        return mean, self._std(state, log, t_s, pick, choice)
+
+    def _std(
+        self, state: LsqKfState, log: SampleLog, t_s: FloatArray, pick: list[int], choice: Choice
+    ) -> FloatArray | None:
+        """Each axis' std from the forecast it is on: the modes' (``modal_std_scale`` x the mode
+        filter's), the signal model's; None when an axis is on a forecast without one (the AR of
+        the observations) or the modes carry none."""
+        scale = self.table.modal_std_scale
+        filt = state.modal.filt
+        if scale <= 0.0 or filt is None:
+            return None
+        on_signal = [p == 1 and self._signal_ready(state) for p in pick]
+        modes = state.modal.modes
+        raw = modes is not None and modes.raw_ar_coeffs is not None and modes.raw_ar_mean is not None
+        if raw and any(p == 1 and not s for p, s in zip(pick, on_signal, strict=True)):
+            return None  # that axis is on the AR of the observations, which gives no std
+        std = scale * np.sqrt(kalman.forecast_var(filt, t_s, self.observer.noise))
+        if any(on_signal) and self.signal is not None:
+            sig_std = self.signal.forecast(state.signal, log, t_s, choice)[1]
+            if sig_std is None:
+                return None
+            for j in range(3):
+                if on_signal[j]:
+                    std[j] = sig_std[j]
+        return np.asarray(std, dtype=np.float64)
 
     def modes_per_axis(self, state: LsqKfState) -> tuple[int, int, int]:
         return self.observer.modes_per_axis(state.modal)

@@ -179,3 +179,21 @@ def test_sample_log_values_are_persistent_under_branching() -> None:
         a = a.append(float(k), float(k), 0.0, 0.0)
     t, _ = a.window(0.0)
     np.testing.assert_array_equal(t, np.arange(0.0, 40.0))
+
+
+def test_the_modes_forecast_carries_a_std_when_asked_and_none_by_default() -> None:
+    def predicted(scale: float) -> DeckPrediction:
+        cfg = loads_config(f"[waves.lsq-kf]\nmodal_std_scale = {scale}\n").waves
+        est = make_estimator(cfg, "lsq-kf")
+        pred = est.predict(_feed(est, est.init(), _times(0.0, 40.0), noise=0.01), 40.0, 0.25, 9)
+        assert isinstance(pred, DeckPrediction)
+        return pred
+
+    off, one, two = predicted(0.0), predicted(1.0), predicted(2.0)
+    assert not off.has_std  # the default: the modes give none
+    np.testing.assert_array_equal(one.roll_rad, off.roll_rad)  # the same forecast
+    assert one.roll_std_rad is not None
+    assert two.roll_std_rad is not None
+    assert np.all(one.roll_std_rad > 0.0)
+    assert one.roll_std_rad[-1] > one.roll_std_rad[0]  # wider two seconds ahead than now
+    np.testing.assert_allclose(two.roll_std_rad, 2.0 * one.roll_std_rad)  # roll is on its modes

@@ -115,3 +115,18 @@ def test_covariance_stays_symmetric_psd(dts: list[float], zs: list[float], r: fl
         np.testing.assert_allclose(filt.P, filt.P.T, atol=1e-12)
         scale = max(1.0, float(np.max(np.abs(filt.P))))
         assert float(np.min(np.linalg.eigvalsh(filt.P))) >= -1e-9 * scale
+
+
+def test_forecast_variance_is_the_covariance_propagated_to_each_lead() -> None:
+    f = _filter_with([(0.1, 0.3, 0.2), (0.23, 0.1, 1.0)])
+    rng = np.random.default_rng(3)
+    for _ in range(20):  # a few updates give the covariance some structure
+        f = kalman.propagate(f, f.t_s + 0.033, NOISE)
+        f, _ = kalman.update(f, rng.normal(0.0, 0.1, 3), np.arange(3, dtype=np.intp), np.full(3, 1e-4))
+    leads = np.array([0.0, 0.4, 1.0, 2.5])
+    var = kalman.forecast_var(f, f.t_s + leads, NOISE)
+    H = f.observation_matrix(np.arange(3, dtype=np.intp))
+    for k, lead in enumerate(leads):
+        ahead = kalman.propagate(f, f.t_s + lead, NOISE)  # one exact step: eq. 8 and eq. 9
+        np.testing.assert_allclose(var[:, k], np.diag(H @ ahead.P @ H.T), rtol=1e-9, atol=1e-15)
+    assert np.all(var[:, -1] > var[:, 0])  # the process noise grows it with the lead
