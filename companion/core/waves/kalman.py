@@ -165,10 +165,10 @@ def forecast_var(f: ModeFilter, t_s: FloatArray, noise: NoiseModel) -> FloatArra
         G[f.axis, :, 2 * np.arange(m)] = np.cos(wt).T
         G[f.axis, :, 2 * np.arange(m) + 1] = (np.sin(wt) / f.omega).T
     G[np.arange(3), :, 2 * m + np.arange(3)] = 1.0
-    quad = np.einsum("anj,jk,ank->an", G, f.P, G)
+    quad = np.sum((G @ f.P) * G, axis=2)
     qc = _q_continuous(f, noise)
     h = f.observation_matrix(np.arange(3, dtype=np.intp))  # (3, n_state)
-    q_term = 0.5 * np.abs(tau)[None, :] * (np.einsum("anj,j->an", G**2, qc) + (h**2 @ qc)[:, None])
+    q_term = 0.5 * np.abs(tau)[None, :] * ((G * G) @ qc + (h * h) @ qc[:, None])
     return np.asarray(np.maximum(quad + q_term, 0.0), dtype=np.float64)
 
 
