@@ -102,7 +102,8 @@ class LsqKfConfig:
         min=0.0,
         max=100.0,
         description="The modes' forecast carries a std: this x the mode filter's covariance run forward "
-        "(it leaves out the identified frequencies' error); 0 = no std while an axis is on its modes",
+        "(it leaves out the identified frequencies' error); 0 = no std while an axis is on its modes. Off: "
+        "on harsh that spread grows faster with the lead than the error does, so no one scale calibrates it",
     )
 
 
