@@ -41,7 +41,8 @@ class ArKfConfig:
         max=10.0,
         description="The forecast's variance grows by this x (order / equations) x the window's variance "
         "x lead^2 beyond the filter's own: the fitted model's frequency error drifts the phase with the lead "
-        "(calibrates the std at longer leads); 0 = the filter's variance x (1 + order / equations) only",
+        "(widens the std at longer leads); 0 = the filter's variance x (1 + order / equations) only. Off: "
+        "it moved one sea's coverage into the 88-92 % band and another's out of it",
     )
 
 
