@@ -160,5 +160,6 @@ class WindConfig:
         "the fixed camera's image at the drone's current attitude (a gust tilts the camera off it), the "
         "mission waits this long (instead of mission.pad_lost_align_s / pad_lost_descent_s) before it "
         "searches or climbs back, tracking the filtered pad and still checking the drift against it; a loss "
-        "the attitude does not explain keeps the configured limits (0: off; no effect with a gimbal)",
+        "the attitude does not explain keeps the configured limits (0: off; no effect with a gimbal). Off: "
+        "on evaluation seeds it cut aborts at 12-15 m/s but did not add safe landings within 10 deg",
     )
