@@ -356,9 +356,10 @@ class ControlConfig:
         unit="s",
         min=0.0,
         max=0.2,
-        description="While J2 is off (tracking, aligning, waiting high: mpc-ne) or the descent has "
-        "not begun (standard), solve the MPC only every this long; the steps between roll the last "
-        "plan, shifted, out from the measured state (0 = solve every step)",
+        description="While J2 is off (tracking, aligning, waiting high: mpc-ne), the descent has not "
+        "begun (standard) or landing is not enabled (shrinking-horizon, oracle), solve the MPC only "
+        "every this long; the steps between roll the last plan, shifted, out from the plan-anchored "
+        "state (0 = solve every step)",
     )
     z_wait_start_always: bool = param(
         True,

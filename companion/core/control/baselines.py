@@ -244,6 +244,8 @@ def planner_step(
         return hold_output(state, t_s, reason if reason is not HoldReason.NONE else HoldReason.NO_PREDICTION)
     hz = horizon_data(setup, prediction, t_s)
     s0 = start_states(setup, state, uav, ref, t_s)
+    if not landing_enabled and (reused := reused_plan_output(setup, state, s0, hz, t_s)) is not None:
+        return replace(reused, state=replace(reused.state, touchdown_at_s=None, descent_start_z_ned_m=None))
     _, u_now = shifted_plan(setup, state, t_s)
     cfg = setup.cfg
     height_m = float(prediction.sample(np.array([t_s]))[2][0] - uav.pos_ned_m[2]) - cfg.gear_height_m
@@ -270,5 +272,16 @@ def planner_step(
             _descent_reference(setup, refs, hz, descent)
     plan, cost = convex_plan(setup, s0, refs, u_now)
     return output_from_plan(
-        setup, state, s0, plan, hz, t_s, cost, 0.0, 0, touchdown_at_s=touch, descent_start_z_ned_m=start_z
+        setup,
+        state,
+        s0,
+        plan,
+        hz,
+        t_s,
+        cost,
+        0.0,
+        0,
+        far=not landing_enabled,
+        touchdown_at_s=touch,
+        descent_start_z_ned_m=start_z,
     )
