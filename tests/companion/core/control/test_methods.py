@@ -139,3 +139,25 @@ def test_the_oracle_waits_at_the_missions_height_over_the_mean_deck_not_lower() 
     assert out.state.descent_start_z_ned_m == pytest.approx(-5.0, abs=0.05)
     assert out.setpoint.vel_ned_m_s[2] < -0.1, "a drone 3 m over a deck with 1.5 m crests must climb to wait"
     assert out.state.touchdown_at_s is not None
+
+
+@pytest.mark.parametrize("name", METHOD_NAMES)
+def test_far_replan_skips_solves_only_far_from_the_landing(name: str) -> None:
+    """control.far_replan_s: with landing not enabled every method solves once per 0.2 s (4 steps at
+    20 Hz) and rolls its plan out between; with landing enabled mpc-ne and the planners solve every
+    step (standard keeps skipping until its random descent time)."""
+    method = make_method(name, CFG, build_setup(replace(CFG, far_replan_s=0.2)))
+    for landing, expect in ((False, [0, 4]), (True, None)):
+        state = method.initial_state(0)
+        solved = []
+        for k in range(8):
+            t = 0.05 * k
+            out = method.step(state, _uav(t), REF, _prediction(t, method.prediction_horizon_s), landing, t)
+            assert out.status is ControlStatus.OK
+            if out.state.plan_t_s == t:
+                solved.append(k)
+            state = out.state
+        if expect is not None:
+            assert solved == expect, f"{name}: solved on steps {solved}"
+        elif name != "standard" or (state.land_at_s is not None and state.land_at_s <= 0.0):
+            assert solved == list(range(8)), f"{name} with landing on: solved on steps {solved}"
