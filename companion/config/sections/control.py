@@ -352,7 +352,7 @@ class ControlConfig:
         "halves NLopt's own time per evaluation",
     )
     far_replan_s: float = param(
-        0.0,
+        0.2,
         unit="s",
         min=0.0,
         max=0.2,

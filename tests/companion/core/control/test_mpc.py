@@ -401,7 +401,7 @@ def test_far_replan_solves_every_interval_and_rolls_the_plan_out_between() -> No
     far = build_setup(replace(CFG, far_replan_s=0.1))
     solved, setpoints = _track_pad(far, j2=False)
     assert solved == list(range(0, 40, 2)), f"solved on steps {solved}"
-    every_solved, every_setpoints = _track_pad(SETUP, j2=False)
+    every_solved, every_setpoints = _track_pad(build_setup(replace(CFG, far_replan_s=0.0)), j2=False)
     assert every_solved == list(range(40))
     # the rolled-out steps fly (nearly) the every-step controller's approach to the pad
     north = np.array([v[0] for v in setpoints])
