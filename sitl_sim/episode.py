@@ -107,7 +107,7 @@ class LandingResult:
     the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at the first
     touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
     offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's first opening to
-    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults.
+    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults + descent-gate wave-offs.
     """
 
     spec: LandingSpec
@@ -334,7 +334,7 @@ class _Episode:
         status = self.state.mission
         truth = self.sim.truth()
         touch: Touchdown | None = truth.touchdowns[0] if truth.touchdowns else None
-        aborts = status.reacquires + status.confidence_drops + status.mpc_faults
+        aborts = status.reacquires + status.confidence_drops + status.mpc_faults + self.state.wave_offs
         p50 = float(np.percentile(self.mpc_ms, 50)) if self.mpc_ms else None
         p99 = float(np.percentile(self.mpc_ms, 99)) if self.mpc_ms else None
         common: dict[str, Any] = {
