@@ -88,6 +88,11 @@ def _share_with_interval(share: float, n: int) -> str:
     return f"{100 * share:.0f} % [{100 * ci.low:.0f}-{100 * ci.high:.0f}]"
 
 
+def _count(per_landing: object) -> str:
+    """A per-landing count, or "-" for summaries written before it was recorded."""
+    return "-" if not isinstance(per_landing, int | float) else f"{per_landing:.2f}"
+
+
 def _row(index: int, cell: Mapping[str, Any]) -> str:
     n = int(cell["n"])
     within = cell["within_deg"]
@@ -98,7 +103,8 @@ def _row(index: int, cell: Mapping[str, Any]) -> str:
         f"| {cell['method']} | {n} "
         f"| {_share_with_interval(within['5'], n)} | {_share_with_interval(within['10'], n)} "
         f"| {cell['failures']} | {cell.get('unsafe', '-')} | {cell['median_tilt_deg']:.1f}° "
-        f"| {'-' if p90 is None else f'{p90:.0f} s'} | {cell['aborts_per_landing']:.2f} |"
+        f"| {'-' if p90 is None else f'{p90:.0f} s'} | {cell['aborts_per_landing']:.2f} "
+        f"| {_count(cell.get('wave_offs_per_landing'))} |"
     )
 
 
@@ -109,9 +115,9 @@ def readme_section(entries: Sequence[Entry]) -> str:
     lines = [
         (
             "| # | sea | wind | fidelity | method | n | ≤ 5° [95 % CI] | ≤ 10° [95 % CI] | failures | unsafe "
-            "| median tilt | gate→touchdown p90 | aborts/landing |"
+            "| median tilt | gate→touchdown p90 | aborts/landing | wave-offs/landing |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [_row(i, cell) for i, entry in enumerate(entries, start=1) for cell in entry.cells]
     lines.append("")

@@ -553,6 +553,7 @@ class CompanionApp:
             observations=c.observations,
             vision_rejected=c.vision_rejected,
             rejections=dict(c.rejections),
+            wave_offs=self.state.wave_offs,
             link=self.link.report(),
             transitions=tuple(
                 {"t_s": t.t_s, "from": t.from_state.value, "to": t.to_state.value, "reason": t.reason}

@@ -107,7 +107,9 @@ class LandingResult:
     the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at the first
     touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
     offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's first opening to
-    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults + descent-gate wave-offs.
+    touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults (the mission's own retries);
+    ``wave_offs``: committed descents the descent gate (``mission.descent_gate``) broke off and climbed
+    away from, to wait for a level deck again (not a fault, so not counted in ``aborts``).
     """
 
     spec: LandingSpec
@@ -119,6 +121,7 @@ class LandingResult:
     aborts: int
     sim_time_s: float
     wall_time_s: float
+    wave_offs: int = 0
     mpc_p50_ms: float | None = None
     mpc_p99_ms: float | None = None
     detail: str = ""
@@ -334,12 +337,13 @@ class _Episode:
         status = self.state.mission
         truth = self.sim.truth()
         touch: Touchdown | None = truth.touchdowns[0] if truth.touchdowns else None
-        aborts = status.reacquires + status.confidence_drops + status.mpc_faults + self.state.wave_offs
+        aborts = status.reacquires + status.confidence_drops + status.mpc_faults
         p50 = float(np.percentile(self.mpc_ms, 50)) if self.mpc_ms else None
         p99 = float(np.percentile(self.mpc_ms, 99)) if self.mpc_ms else None
         common: dict[str, Any] = {
             "spec": self.spec,
             "aborts": aborts,
+            "wave_offs": self.state.wave_offs,
             "sim_time_s": self.sim.t_s,
             "wall_time_s": wall_s,
             "mpc_p50_ms": p50,

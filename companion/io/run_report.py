@@ -24,6 +24,8 @@ class AppReport:
     entry into LAND: later openings after aborts do not restart the count) and ``land_gate_boot_s``
     the same in the autopilot's boot time (so it can be compared with the SITL's touchdown time). ``mpc_ms``:
     wall-clock latency of the control ticks that ran the MPC; ``mpc_cpu_ms``: their CPU time.
+    ``aborts`` counts the mission's retries (reacquisitions, confidence drops, MPC faults); ``wave_offs``
+    the committed descents the descent gate broke off to wait for a level deck again.
     """
 
     mission_state: str
@@ -50,6 +52,7 @@ class AppReport:
     log_dropped: int = 0
     ground_station: dict[str, int] = field(default_factory=dict)
     camera: dict[str, int] = field(default_factory=dict)
+    wave_offs: int = 0
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

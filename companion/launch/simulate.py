@@ -89,6 +89,7 @@ class LandingReport:
     wall_time_s: float
     detail: str
     faults: str = ""
+    wave_offs: int = 0
     exit_status: int = 0  # see companion.launch.exit_status
 
     @property
@@ -105,6 +106,7 @@ class LandingReport:
             "touchdown_source": self.touchdown_source,
             "attempts": self.attempts,
             "aborts": self.aborts,
+            "wave_offs": self.wave_offs,
             "setpoint_interval_ms": self.setpoint_interval_ms,
             "mpc_ms": self.mpc_ms,
             "mpc_cpu_ms": self.mpc_cpu_ms,
@@ -215,11 +217,13 @@ def _merge(
     mission_state = str(app.get("mission_state", "unknown"))
     attempts = int(app.get("attempts", 0))
     aborts = int(app.get("aborts", 0))
+    wave_offs = int(app.get("wave_offs", 0))
     interval = app.get("setpoint_interval_ms", {"p50": 0.0, "p99": 0.0, "max": 0.0})
     mpc = app.get("mpc_ms", {"p50": None, "p99": None})
     common: dict[str, Any] = {
         "attempts": attempts,
         "aborts": aborts,
+        "wave_offs": wave_offs,
         "setpoint_interval_ms": interval,
         "mpc_ms": mpc,
         "mpc_cpu_ms": app.get("mpc_cpu_ms", {}),
@@ -274,6 +278,7 @@ def format_report(r: LandingReport) -> str:
         f"lateral offset         {num(r.offset_m, '.2f')} m",
         f"gate to touchdown      {num(r.gate_to_touchdown_s, '.1f')} s",
         f"attempts / aborts      {r.attempts} / {r.aborts}",
+        f"descent wave-offs      {r.wave_offs}",
         f"setpoint interval      p50 {iv['p50']:.1f}  p99 {iv['p99']:.1f}  max {iv['max']:.1f} ms",
         (
             f"MPC time               p50 {num(mpc.get('p50'), '.1f')}  p99 {num(mpc.get('p99'), '.1f')} ms"

@@ -43,6 +43,8 @@ class LandingResultLike(Protocol):
     @property
     def aborts(self) -> int: ...
     @property
+    def wave_offs(self) -> int: ...
+    @property
     def sim_time_s(self) -> float: ...
     @property
     def wall_time_s(self) -> float: ...
@@ -92,6 +94,7 @@ class LandingRecord:
     error: str | None = None
     run: str | None = None
     run_wall_s: float | None = None
+    wave_offs: int = 0
 
     def __post_init__(self) -> None:
         if self.outcome not in (*LANDING_OUTCOMES, ERROR):
@@ -102,8 +105,10 @@ class LandingRecord:
             _finite_or_none(name, getattr(self, name))
         _finite("sim_time_s", self.sim_time_s)
         _finite("wall_time_s", self.wall_time_s)
-        if isinstance(self.aborts, bool) or not isinstance(self.aborts, int) or self.aborts < 0:
-            raise ValueError(f"aborts must be an integer >= 0, got {self.aborts!r}")
+        for name in ("aborts", "wave_offs"):
+            count = getattr(self, name)
+            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {count!r}")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise ValueError(f"workers must be an integer >= 1, got {self.workers!r}")
 
@@ -127,6 +132,7 @@ class LandingRecord:
             offset_m=_finite_or_none("offset_m", result.offset_m),
             gate_to_touchdown_s=_finite_or_none("gate_to_touchdown_s", result.gate_to_touchdown_s),
             aborts=result.aborts,
+            wave_offs=result.wave_offs,
             sim_time_s=_finite("sim_time_s", result.sim_time_s),
             wall_time_s=_finite("wall_time_s", result.wall_time_s),
             workers=workers,
@@ -159,6 +165,7 @@ class LandingRecord:
             "offset_m": self.offset_m,
             "gate_to_touchdown_s": self.gate_to_touchdown_s,
             "aborts": self.aborts,
+            "wave_offs": self.wave_offs,
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
             "workers": self.workers,
@@ -187,6 +194,7 @@ class LandingRecord:
                 offset_m=d["offset_m"],
                 gate_to_touchdown_s=d["gate_to_touchdown_s"],
                 aborts=d["aborts"],
+                wave_offs=d.get("wave_offs", 0),
                 sim_time_s=d["sim_time_s"],
                 wall_time_s=d["wall_time_s"],
                 workers=d["workers"],

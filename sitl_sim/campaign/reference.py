@@ -124,6 +124,7 @@ def fly_case(case: ReferenceCase) -> dict[str, Any]:
         "offset_m": _hex(result.offset_m),
         "gate_to_touchdown_s": _hex(result.gate_to_touchdown_s),
         "aborts": result.aborts,
+        "wave_offs": result.wave_offs,
         "sim_time_s": _hex(result.sim_time_s),
         "ticks": ticks[0],
         "setpoints": ticks[1],

@@ -146,6 +146,7 @@ def summarize_cell(cell: Cell, records: Sequence[LandingRecord]) -> dict[str, ob
         "touched_down_within_s": {k: share(c) for k, c in time_counts.items()},
         "touched_down_within_s_ci": {k: wilson_interval(c, n) for k, c in time_counts.items()},
         "aborts_per_landing": (sum(r.aborts for r in flown) / n) if n else None,
+        "wave_offs_per_landing": (sum(r.wave_offs for r in flown) / n) if n else None,
         "mean_sim_time_s": (sum(r.sim_time_s for r in flown) / n) if n else None,
         "mpc_p99_ms": {"median": _percentile(mpc_p99, 50.0), "max": max(mpc_p99, default=None)},
     }
@@ -296,6 +297,7 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
     ]
     rows += [
         ("aborts per landing", _num(cell["aborts_per_landing"], "", 2)),
+        ("descent-gate wave-offs per landing", _num(cell.get("wave_offs_per_landing"), "", 2)),
         (
             "controller step p99, median / worst landing",
             f"{_num(mpc['median'], 'ms')} / {_num(mpc['max'], 'ms')}",
@@ -351,9 +353,9 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
         (
             "| scenario | wind | fidelity | method | n | ≤ 5° | ≤ 10° | ≤ 15° | ≤ 20° | median tilt "
             "| failures | unsafe | no touchdown | p95 rel. v_z | gate→touchdown median / p90 "
-            "| aborts/landing |"
+            "| aborts/landing | wave-offs/landing |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in cells:
         within = _as_dict(c["within_deg"])
@@ -366,7 +368,7 @@ def render_markdown(summary: dict[str, object], *, title: str = "Campaign summar
             + f" | {_num(c['median_tilt_deg'], '°')} | {c['failures']} | {_unsafe(c)} | {_no_touchdown(c)} "
             f"| {_num(c['p95_rel_vz_m_s'], 'm/s', 2)} "
             f"| {_num(gate['median'], 's')} / {_num(gate['p90'], 's')} "
-            f"| {_num(c['aborts_per_landing'], '', 2)} |"
+            f"| {_num(c['aborts_per_landing'], '', 2)} | {_num(c.get('wave_offs_per_landing'), '', 2)} |"
         )
     lines.append("")
     lines += _paired_lines(summary.get("paired"))

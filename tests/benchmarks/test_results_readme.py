@@ -30,6 +30,7 @@ _CELL = {
     "unsafe": 1,
     "gate_to_touchdown_s": {"median": 7.2, "p90": 23.85},
     "aborts_per_landing": 0.16,
+    "wave_offs_per_landing": 2.25,
 }
 
 
@@ -60,7 +61,7 @@ def test_row_carries_shares_with_wilson_intervals_and_the_command(tmp_path: Path
     lo5, hi5 = _wilson(13, 25)
     assert f"52 % [{100 * lo5:.0f}-{100 * hi5:.0f}]" in section
     assert "| 1 | harsh | 7 m/s | fast | mpc-ne | 25 |" in section
-    assert "| 0 | 1 | 5.0° | 24 s | 0.16 |" in section
+    assert "| 0 | 1 | 5.0° | 24 s | 0.16 | 2.25 |" in section
     assert "`zerotilt campaign --seed 10000`" in section
     assert "commit `abc1234`" in section
 

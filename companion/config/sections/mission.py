@@ -95,7 +95,8 @@ class MissionConfig:
         "crests), and J2 (the descent) is on only while a level, reachable contact is predicted within "
         "descent_gate_horizon_s; a committed descent with no such contact left above "
         "descent_gate_decision_m waves off and waits again. On: it lands more level and tips less on "
-        "rough and harsh, at the price of longer waits after the landing gate (wave-offs count as aborts)",
+        "rough and harsh, at the price of longer waits after the landing gate (campaigns count wave-offs "
+        "per landing beside the aborts)",
     )
     descent_gate_wait_height_m: float = param(
         2.0,

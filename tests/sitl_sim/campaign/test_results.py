@@ -1,6 +1,6 @@
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import pytest
@@ -41,6 +41,7 @@ class _Result:
     offset_m: float | None = 0.1
     gate_to_touchdown_s: float | None = 8.0
     aborts: int = 0
+    wave_offs: int = 0
     sim_time_s: float = 30.0
     wall_time_s: float = 0.2
     mpc_p99_ms: float | None = 3.0
@@ -64,6 +65,7 @@ finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False) | st.none()
     vz=finite,
     gate=finite,
     aborts=st.integers(0, 50),
+    wave_offs=st.integers(0, 50),
     seed=st.integers(0, 2**31 - 1),
     wind=st.floats(0.0, 20.0),
 )
@@ -73,6 +75,7 @@ def test_record_json_round_trip(
     vz: float | None,
     gate: float | None,
     aborts: int,
+    wave_offs: int,
     seed: int,
     wind: float,
 ) -> None:
@@ -84,11 +87,20 @@ def test_record_json_round_trip(
         offset_m=None,
         gate_to_touchdown_s=gate,
         aborts=aborts,
+        wave_offs=wave_offs,
         sim_time_s=1.0,
         wall_time_s=2.0,
         workers=3,
     )
     assert LandingRecord.from_json(json.loads(json.dumps(record.to_json()))) == record
+
+
+def test_a_line_written_before_wave_offs_were_recorded_reads_as_zero() -> None:
+    old = _record(1).to_json()
+    del old["wave_offs"]
+    assert LandingRecord.from_json(old).wave_offs == 0
+    with pytest.raises(ValueError, match="wave_offs must be an integer >= 0"):
+        replace(_record(1), wave_offs=-1)
 
 
 def test_a_landing_that_raises_or_returns_nan_becomes_an_error_record() -> None:

@@ -37,6 +37,7 @@ class FakeResult:
     offset_m: float | None
     gate_to_touchdown_s: float | None
     aborts: int
+    wave_offs: int = 0
     sim_time_s: float
     wall_time_s: float
     mpc_p99_ms: float | None = 1.0

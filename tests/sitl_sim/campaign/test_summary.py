@@ -22,6 +22,7 @@ def _rec(
     vz: float | None = None,
     gate: float | None = None,
     aborts: int = 0,
+    wave_offs: int = 0,
     wall_s: float = 1.0,
     workers: int = 1,
 ) -> LandingRecord:
@@ -33,6 +34,7 @@ def _rec(
         offset_m=None,
         gate_to_touchdown_s=gate,
         aborts=aborts,
+        wave_offs=wave_offs,
         sim_time_s=10.0,
         wall_time_s=wall_s,
         workers=workers,
@@ -43,7 +45,7 @@ def _hand_cell() -> list[LandingRecord]:
     return [
         _rec(0, tilt=2.0, vz=-0.1, gate=10.0),
         _rec(1, tilt=7.0, vz=0.2, gate=20.0, aborts=1),
-        _rec(2, tilt=12.0, vz=0.3, gate=30.0),
+        _rec(2, tilt=12.0, vz=0.3, gate=30.0, wave_offs=4),
         _rec(3, tilt=18.0, vz=0.4, gate=40.0),
         _rec(4, outcome="tipped", tilt=25.0, vz=0.5, gate=60.0, aborts=2),
         _rec(5, outcome="missed", tilt=3.0, vz=0.1, gate=15.0),  # off the pad: a failure, not a 3° landing
@@ -63,7 +65,8 @@ def test_cell_statistics_by_hand() -> None:
     assert cell["p95_rel_vz_m_s"] == pytest.approx(0.4 + 0.8 * (0.5 - 0.4))  # |vz| of pad touchdowns
     assert cell["gate_to_touchdown_s"] == {"median": 30.0, "p90": pytest.approx(40.0 + 0.6 * 20.0)}
     assert cell["touched_down_within_s"] == {"30": 3 / 7, "50": 4 / 7}
-    assert cell["aborts_per_landing"] == pytest.approx(3 / 7)
+    assert cell["aborts_per_landing"] == pytest.approx(3 / 7)  # wave-offs are not aborts
+    assert cell["wave_offs_per_landing"] == pytest.approx(4 / 7)
     assert cell["outcomes"]["timeout"] == 1
 
 
