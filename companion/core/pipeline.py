@@ -424,7 +424,11 @@ def tick(
             and not _gust_holds_descent(setup.cfg, state, vehicle.uav)
         )
         track = state.pad
-        gated = setup.cfg.mission.descent_gate and setup.controller.name in _GATED_METHODS
+        gated = (
+            setup.cfg.mission.descent_gate
+            and setup.controller.name in _GATED_METHODS
+            and not _too_windy_to_wait(setup.cfg, state.wind)
+        )
         state, landing, steer_by, height_m = _steer_landing(
             setup.cfg,
             state,
@@ -556,6 +560,17 @@ _GATED_METHODS = frozenset({"mpc-ne"})
 """The landing methods ``mission.descent_gate`` applies to: MPC-NE. The touchdown planners choose
 their own touchdown time (the oracle is the limit reported against) and standard MPC is the paper's
 baseline, so they see the landing flag as the mission gives it."""
+
+
+def _too_windy_to_wait(cfg: Config, wind: WindEstimate | None) -> bool:
+    """Whether the wind is too strong for the descent gate's wait: the drag's slow mean at or above
+    ``mission.descent_gate_max_drag_m_s2`` (0: never). In a gale, waiting for a level window lets the
+    wind drift the drone past LAND's offset limit, and each climb back to reacquire costs a retry."""
+    limit = cfg.mission.descent_gate_max_drag_m_s2
+    if not limit > 0.0 or wind is None:
+        return False
+    mean = wind.drag_mean_m_s2
+    return math.isfinite(mean) and mean >= limit
 
 
 def _steer_landing(

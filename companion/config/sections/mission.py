@@ -180,6 +180,15 @@ class MissionConfig:
         description="Descent gate: below this height of the gear above the deck a committed descent no "
         "longer waves off",
     )
+    descent_gate_max_drag_m_s2: float = param(
+        0.0,
+        unit="m/s^2",
+        min=0.0,
+        max=50.0,
+        description="Descent gate: no wait while the wind estimate's slow mean drag is at or above this "
+        "(the drone then descends as without the gate); in a gale the wait lets the wind drift it off the "
+        "pad. About 2 m/s^2 at 9 m/s of wind, growing with its square (0: the gate whatever the wind)",
+    )
     search_alt_max_m: float = param(
         15.0, unit="m", min=1.0, max=100.0, description="Highest altitude to climb to while searching"
     )

@@ -20,6 +20,7 @@ from companion.core.pipeline import (
     _offset_from_hold_m,
     _pad_lost_grace_s,
     _steer_landing,
+    _too_windy_to_wait,
     _trusted,
     adopt_tick,
     init_core,
@@ -517,3 +518,14 @@ def test_a_committed_descent_waves_off_above_the_decision_height_only() -> None:
     assert (landing, s.descent_committed, s.wave_offs) == (True, True, 0)
     s, landing, _, _ = _steer_landing(cfg, committed, state.pad, tilted, above, False, 5.2, 2.0, gated=True)
     assert (landing, s.descent_committed, s.wave_offs) == (False, False, 0)  # not landing: forgotten
+
+
+def test_the_descent_gate_does_not_wait_in_a_gale_when_a_drag_limit_is_set() -> None:
+    gale = WindEstimate(t_s=0.0, vel_ned_m_s=(0.0, 0.0, 0.0), drag_mean_ned_m_s2=(-4.0, 3.0))  # 5 m/s^2
+    breeze = replace(gale, drag_mean_ned_m_s2=(-2.4, 1.8))  # 3 m/s^2
+    limited = _gated(descent_gate_max_drag_m_s2=4.6)
+    assert _too_windy_to_wait(limited, gale)
+    assert not _too_windy_to_wait(limited, breeze)
+    assert not _too_windy_to_wait(limited, None)  # no estimate yet: the gate as configured
+    assert not _too_windy_to_wait(limited, replace(gale, drag_mean_ned_m_s2=(math.nan, 0.0)))
+    assert not _too_windy_to_wait(_gated(), gale)  # 0, the default: whatever the wind
