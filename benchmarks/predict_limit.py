@@ -21,8 +21,7 @@ on ``rough`` (seeds 100-101) that lowers it from 0.0181 / 0.0331 to 0.0165 / 0.0
 
 The observations used are those of the last ``window_s`` at full rate for the last ``dense_s`` and
 thinned to ``thin_hz`` before: a finite-memory predictor, so the figure is an upper bound of the
-infinite-memory limit (``bench predict --limit-window`` shows how much a longer memory would give:
-on ``rough``, seeds 100-102, 60 s instead of 30 s gives the same RMS to within 2 % per seed).
+infinite-memory limit (``bench predict --limit-window`` shows how much a longer memory would give).
 
 What it knows that an estimator does not: the deck's true autocovariance, i.e. its spectrum (an
 estimator must learn it from the minute or two it has observed), and the noise's true variance.

@@ -137,8 +137,7 @@ class MissionConfig:
         max=5.0,
         description="Descent gate: standard deviations of the roll and pitch forecast added to their "
         "magnitudes in the tilt bound (0 = the forecast alone, as for estimators without std). On rough the "
-        "default estimator's std is 2.1 / 3.6 deg per axis at 0.5 / 1 s, above its RMS error: with 1 the "
-        "gate found no contact in 165 s of LAND (tuning seed 728713484)",
+        "default estimator's std is wider than its error, and with 1 the gate rarely finds a contact",
     )
     descent_gate_margin_s: float = param(
         0.2,

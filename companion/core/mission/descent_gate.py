@@ -2,9 +2,8 @@
 
 On ``rough`` the deck heaves faster than the drone can follow (up to 3.7 m/s against PX4's 3 m/s
 climb), and J2's waiting band lies ``h_d`` (0.35 m) above it: a landing MPC-NE rides the heave low
-over the deck and the deck comes up to meet it at whatever tilt it has then (tuning seeds: contacts
-at 12-22 deg after 1-2 s within 0.5 m of the deck). The forecast is good for about 1 s, not for the
-2 s of the MPC horizon nor the 5 s of a descent from the heave envelope.
+over the deck and the deck comes up to meet it at whatever tilt it has then. The forecast is good
+for about 1 s, not for the 2 s of the MPC horizon nor the 5 s of a descent from the heave envelope.
 
 With ``mission.descent_gate`` the landing drone instead waits in the world frame,
 ``descent_gate_wait_height_m`` over the mean deck, where the rising-deck guard (``deck_guard_m``)
