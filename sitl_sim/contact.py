@@ -6,6 +6,13 @@ the home platform at z = 0, or the sea. Classification of a deck touchdown, in t
 off the pad (lateral offset beyond the pad's half edge) -> MISSED; deck tilt above
 ``contact_max_tilt_rad`` or relative normal speed above ``contact_max_impact_m_s`` -> TIPPED;
 relative speed along the deck above ``contact_max_slide_m_s`` -> SLID; otherwise LANDED.
+
+A landing is judged on its first touchdown (:func:`landing_outcome`). A first touchdown the contact
+model calls LANDED is a landing only if the drone still rests on a surface when the flight ends: a
+drone that touched the pad gently and flew on (a crest met it while it waited, or the companion
+climbed away without knowing it had touched) made an uncommanded contact, not a landing. That is
+BOUNCED, and counted unsafe: a real vehicle bouncing off a heaving deck risks a rotor strike or a
+rollover, and the deck tilt it touched at says nothing about a landing it never made.
 """
 
 from __future__ import annotations
@@ -20,7 +27,15 @@ from companion.config.sections.sim import SimConfig
 from companion.core.frames import Vec3, rotation_ned_from_body
 from sitl_sim.boat import PadPose
 
-__all__ = ["ContactOutcome", "Surface", "Touchdown", "classify_touchdown", "gear_in_pad_frame"]
+__all__ = [
+    "BOUNCED",
+    "ContactOutcome",
+    "Surface",
+    "Touchdown",
+    "classify_touchdown",
+    "gear_in_pad_frame",
+    "landing_outcome",
+]
 
 
 class ContactOutcome(enum.Enum):
@@ -28,6 +43,10 @@ class ContactOutcome(enum.Enum):
     TIPPED = "tipped"
     SLID = "slid"
     MISSED = "missed"
+
+
+BOUNCED = "bounced"
+"""A landing's outcome when its first touchdown was gentle but the drone left the surface again."""
 
 
 class Surface(enum.Enum):
@@ -122,3 +141,14 @@ def classify_touchdown(
         offset_pad_xy_m=(x, y),
         drone_tilt_rel_deck_rad=drone_rel_tilt,
     )
+
+
+def landing_outcome(first_surface: str, first_outcome: str, resting_on: str | None) -> str:
+    """A landing's outcome from its first touchdown (``Surface`` and ``ContactOutcome`` values) and
+    the surface the drone rests on when the flight ends (None: airborne): "missed" off the pad,
+    "bounced" for a gentle touchdown it flew on from, else the contact model's outcome."""
+    if first_surface != Surface.PAD.value:
+        return ContactOutcome.MISSED.value
+    if first_outcome == ContactOutcome.LANDED.value and resting_on is None:
+        return BOUNCED
+    return first_outcome

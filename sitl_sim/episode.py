@@ -54,7 +54,7 @@ from companion.core.waves import WavesError
 from companion.io.calibration import camera_model_from_config
 from sitl_sim.autopilot import Px4Mode
 from sitl_sim.camera import SimFrame
-from sitl_sim.contact import Surface, Touchdown
+from sitl_sim.contact import BOUNCED, Touchdown, landing_outcome
 from sitl_sim.future import TrueFuture
 from sitl_sim.lockstep import LockstepSim
 from sitl_sim.seas import AnyDeck, make_deck_motion
@@ -361,13 +361,15 @@ class _Episode:
                 **common,
             )
         gate = _first_gate_s(self.transitions)
+        outcome = landing_outcome(touch.surface.value, touch.outcome.value, truth.attached)
+        flew_on = " and flew on" if outcome == BOUNCED else ""
         return LandingResult(
-            outcome=_outcome_name(touch),
+            outcome=outcome,
             tilt_deg=math.degrees(touch.deck_tilt_rad),
             rel_vz_m_s=touch.rel_normal_speed_m_s,
             offset_m=touch.lateral_offset_m,
             gate_to_touchdown_s=None if gate is None else touch.t_s - gate,
-            detail=f"touched {touch.surface.value}; mission ended in {status.state.value}",
+            detail=f"touched {touch.surface.value}{flew_on}; mission ended in {status.state.value}",
             **common,
         )
 
@@ -381,10 +383,6 @@ def _trail(transitions: list[Transition], last: int = 4) -> str:
     return "; ".join(
         f"{t.t_s:.1f}s {t.from_state.value}->{t.to_state.value} ({t.reason})" for t in transitions[-last:]
     )
-
-
-def _outcome_name(touch: Touchdown) -> str:
-    return "missed" if touch.surface is not Surface.PAD else touch.outcome.value
 
 
 def run_landing(

@@ -38,7 +38,7 @@ EXIT_TABLE: Mapping[ExitStatus, str] = {
     ExitStatus.NO_CAMERA: "not one frame arrived from [link] frame_url",
     ExitStatus.EMERGENCY_LANDED: "low battery: the autopilot landed where it was",
     ExitStatus.STOPPED: "stopped before the mission ended (signal, --max-time; sim: no touchdown in time)",
-    ExitStatus.UNSAFE_TOUCHDOWN: "sim only: tipped, slid or touched down off the pad",
+    ExitStatus.UNSAFE_TOUCHDOWN: "sim only: tipped, slid, bounced off the pad or touched down off it",
 }
 
 _BY_OUTCOME = {
@@ -82,7 +82,7 @@ def sim_status(outcome: str, app_report: Mapping[str, Any] | None) -> ExitStatus
     of the touchdown), ``app_report`` the companion's own report (None when it wrote none)."""
     if outcome == "landed":
         return ExitStatus.LANDED
-    if outcome in ("tipped", "slid", "missed"):
+    if outcome in ("tipped", "slid", "bounced", "missed"):
         return ExitStatus.UNSAFE_TOUCHDOWN
     if app_report is None:
         return ExitStatus.ERROR

@@ -240,8 +240,11 @@ def _merge(
             outcome=outcome, tilt_deg=None, rel_vz_m_s=None, offset_m=None, gate_to_touchdown_s=None,
             detail=str(detail), **common,
         )  # fmt: skip
+    from sitl_sim.contact import landing_outcome  # the simulator's classification (sim runs only)
+
     td = touches[0]
-    outcome = "missed" if td["surface"] != "pad" else str(td["outcome"])
+    # a truth written without "attached" (older SITL children) is read as resting where it touched
+    outcome = landing_outcome(str(td["surface"]), str(td["outcome"]), truth.get("attached", td["surface"]))
     gate = app.get("land_gate_boot_s")
     touch = Touchdown(
         t_s=float(td["t_s"]),
@@ -427,9 +430,11 @@ async def _sitl_child(cfg: Config) -> dict[str, Any]:
 
 
 def sitl_truth(world: Any) -> dict[str, Any]:
-    """The SITL world's truth as the SITL child writes it (``--truth-json``): time and touchdowns."""
+    """The SITL world's truth as the SITL child writes it (``--truth-json``): time, touchdowns and the
+    surface the drone rests on at the end (None: airborne)."""
     return {
         "t_s": world.t_s,
+        "attached": None if world.attached is None else world.attached.value,
         "touchdowns": [
             {
                 "t_s": td.t_s,

@@ -22,8 +22,9 @@ __all__ = [
     "LandingResultLike",
 ]
 
-LANDING_OUTCOMES: tuple[str, ...] = ("landed", "tipped", "slid", "missed", "timeout", "aborted")
-ON_PAD_OUTCOMES: frozenset[str] = frozenset({"landed", "tipped", "slid"})  # touched the pad
+LANDING_OUTCOMES: tuple[str, ...] = ("landed", "tipped", "slid", "bounced", "missed", "timeout", "aborted")
+# touched the pad and stayed; "bounced" touched it and flew on (sitl_sim.contact.landing_outcome)
+ON_PAD_OUTCOMES: frozenset[str] = frozenset({"landed", "tipped", "slid"})
 ERROR = "error"  # the worker raised; not an outcome of the episode
 
 

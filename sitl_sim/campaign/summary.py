@@ -12,7 +12,9 @@ Definitions (per cell = scenario x wind x method x fidelity; ``n`` = landings fl
 * ``unsafe``: pad touchdowns the contact model (:mod:`sitl_sim.contact`) did not call safe: ``tipped``
   (deck tilt above ``sim.contact_max_tilt_rad``, 20 deg by default, or a relative normal speed above
   ``sim.contact_max_impact_m_s``, 1.5 m/s) or ``slid``, whatever their tilt: a hard touchdown at
-  5 deg is no paper failure but the vehicle tips over. ``failures`` stays the paper's criterion;
+  5 deg is no paper failure but the vehicle tips over. ``bounced`` landings (a gentle first
+  touchdown the drone flew on from; :func:`sitl_sim.contact.landing_outcome`) are unsafe too, and
+  in no ``within_deg`` share: they never landed. ``failures`` stays the paper's criterion;
 * ``p95_rel_vz_m_s``: 95th percentile of |relative vertical speed| at pad touchdowns;
 * ``gate_to_touchdown_s``: median and p90 time from the landing gate (identification accurate
   enough, drone centred) to a pad touchdown; ``touched_down_within_s[T]``: share of ``n`` that
@@ -56,7 +58,8 @@ __all__ = [
 ]
 
 WITHIN_DEG: tuple[int, ...] = (5, 10, 15, 20)
-UNSAFE_OUTCOMES: frozenset[str] = frozenset({"tipped", "slid"})  # on the pad, beyond the contact limits
+# on the pad beyond the contact limits, or touched and flew on
+UNSAFE_OUTCOMES: frozenset[str] = frozenset({"tipped", "slid", "bounced"})
 FAILURE_TILT_DEG = 20.0
 TIME_TARGETS_S: tuple[int, ...] = (30, 50)
 
@@ -261,8 +264,8 @@ def _no_touchdown(cell: dict[str, object]) -> int:
 
 
 def _unsafe(cell: dict[str, object]) -> int:
-    """Unsafe pad touchdowns (tipped or slid); summaries written before the column count them from
-    the outcomes."""
+    """Unsafe pad touchdowns (tipped, slid or bounced); summaries written before the column count
+    them from the outcomes."""
     if "unsafe" in cell:
         return int(_float(cell["unsafe"]))
     outcomes = _as_dict(cell["outcomes"])
@@ -283,7 +286,7 @@ def _cell_rows(cell: dict[str, object]) -> list[tuple[str, str]]:
         ("p80 tilt", _num(cell["p80_tilt_deg"], "°")),
         ("failures", f"{cell['failures']} ({_pct_ci(cell['failure_share'], cell.get('failure_share_ci'))})"),
         (
-            "unsafe touchdowns (tipped or slid)",
+            "unsafe touchdowns (tipped, slid or bounced)",
             f"{_unsafe(cell)} ({_pct_ci(cell.get('unsafe_share'), cell.get('unsafe_share_ci'))})",
         ),
         ("no touchdown (timeout or given up)", str(_no_touchdown(cell))),

@@ -14,7 +14,7 @@ from companion.config.loader import config_from_mapping, config_to_mapping
 from companion.config.model import Config
 from companion.core.records import VelocitySetpoint
 from sitl_sim.autopilot import CommandResult, LandedState, Px4Mode
-from sitl_sim.contact import ContactOutcome, Surface
+from sitl_sim.contact import BOUNCED, ContactOutcome, Surface, landing_outcome
 from sitl_sim.lockstep import LockstepSim
 
 
@@ -91,6 +91,28 @@ def test_level_touchdown_lands_reports_landed_and_accepts_disarm() -> None:
     pad_z = sim.truth().pad.pos_ned_m[2]
     assert sim.uav_state().pos_ned_m[2] == pytest.approx(pad_z - sim.cfg.sim.gear_height_m, abs=1e-6)
     assert len(sim.truth().touchdowns) == 1
+
+
+def test_a_gentle_touchdown_the_drone_climbs_away_from_is_bounced_not_landed() -> None:
+    sim = LockstepSim(cfg_with(), deck=Deck(heave_m=0.3))
+    land_at(sim, (0.0, 0.0), 0.5)
+    td = sim.truth().touchdowns[0]
+    assert td.outcome == ContactOutcome.LANDED
+    assert sim.truth().attached == "pad"
+    for _ in range(40):  # the companion, not knowing it touched, climbs back
+        sim.offer_setpoint(VelocitySetpoint(t_s=sim.t_s, vel_ned_m_s=(0, 0, -1.0), yaw_rate_rad_s=0.0))
+        sim.step(0.05)
+    assert sim.truth().attached is None
+    assert landing_outcome(td.surface.value, td.outcome.value, sim.truth().attached) == BOUNCED
+    assert landing_outcome(td.surface.value, td.outcome.value, "pad") == "landed"
+
+
+def test_the_landing_outcome_is_the_first_touchdowns_unless_it_bounced() -> None:
+    assert landing_outcome("pad", "tipped", None) == "tipped"  # a hard contact stays unsafe as it was
+    assert landing_outcome("pad", "slid", "pad") == "slid"
+    assert landing_outcome("deck", "landed", "deck") == "missed"
+    assert landing_outcome("sea", "missed", None) == "missed"
+    assert landing_outcome("pad", "landed", "deck") == "landed"  # it slid off later: judged on the first
 
 
 def test_touchdown_on_a_deck_tilted_beyond_the_limit_tips() -> None:

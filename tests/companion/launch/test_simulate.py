@@ -79,6 +79,11 @@ def test_the_touchdown_is_told_in_seconds_since_the_runs_start_when_the_clocks_t
 def test_only_a_safe_touchdown_on_the_pad_counts_as_landed() -> None:
     assert merge_report({"touchdowns": [_touch(surface="deck")]}, _app(), 1.0).outcome == "missed"
     assert merge_report({"touchdowns": [_touch(outcome="tipped")]}, _app(), 1.0).outcome == "tipped"
+    bounced = merge_report({"touchdowns": [_touch()], "attached": None}, _app(mission_state="aborted"), 1.0)
+    assert (bounced.outcome, bounced.safe, bounced.exit_status) == ("bounced", False, 9)
+    assert "touched pad" in bounced.detail
+    stayed = merge_report({"touchdowns": [_touch()], "attached": "pad"}, _app(), 1.0)
+    assert (stayed.outcome, stayed.safe) == ("landed", True)
     aborted = merge_report({"touchdowns": []}, _app(mission_state="failsafe"), 1.0)
     assert (aborted.outcome, aborted.safe, aborted.tilt_deg) == ("aborted", False, None)
     assert merge_report({"touchdowns": []}, _app(mission_state="gather"), 1.0).outcome == "timeout"

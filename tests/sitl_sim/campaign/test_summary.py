@@ -80,7 +80,7 @@ def test_markdown_puts_the_papers_figures_beside_ours() -> None:
     row = next(line for line in md.splitlines() if line.startswith("| within 15° |"))
     assert row == "| within 15° | 43 % [16-75] | 72 % |"  # 3 of 7, its 95 % Wilson interval
     assert "| failures | 2 (29 % [8-64]) | 3 (of an unstated N) |" in md
-    assert "| unsafe touchdowns (tipped or slid) | 1 (14 % [3-51]) |  |" in md
+    assert "| unsafe touchdowns (tipped, slid or bounced) | 1 (14 % [3-51]) |  |" in md
 
 
 def test_a_tipped_touchdown_below_the_paper_limit_is_unsafe_not_a_failure() -> None:
@@ -97,6 +97,11 @@ def test_a_tipped_touchdown_below_the_paper_limit_is_unsafe_not_a_failure() -> N
         line for line in render_markdown(summarize(records)).splitlines() if line.startswith("| harsh")
     )
     assert "| 0 | 2 | 0 |" in overview  # failures, unsafe, no touchdown
+    bounced = [_rec(0, outcome="bounced", tilt=2.0, vz=0.4, gate=5.0), _rec(1, tilt=3.0, vz=0.3, gate=6.0)]
+    (cell,) = summarize(bounced)["cells"]  # type: ignore[misc]
+    assert (cell["unsafe"], cell["failures"]) == (1, 0)
+    assert cell["within_deg"]["5"] == pytest.approx(0.5)  # type: ignore[index]  # it never landed
+    assert cell["p95_rel_vz_m_s"] == pytest.approx(0.3)
     numeric = render_markdown(summarize([_rec(1, method="shrinking-horizon", fidelity="numeric", tilt=4.0)]))
     assert "| within 10° | 100 % [21-100] | ≈71 % |" in numeric  # 1 of 1 says little
 
