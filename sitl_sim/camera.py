@@ -67,7 +67,8 @@ class RenderJob:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class SimFrame:
-    """One camera output with its capture time: a pose (pose mode) or an image (image mode).
+    """One camera output with its capture time: a pose (pose mode; None when the pad is not in view)
+    or an image (image mode).
 
     In image mode the world hands out frames with ``image`` filled in; the real-time driver asks for
     them unrendered (``render_job`` set, ``image`` None) and renders them on a worker thread.
@@ -199,7 +200,11 @@ class SimCamera:
         self.next_capture_s = t_s + max(0.5 * self._period_s, self._period_s + jitter)
 
     def capture(self, t_s: float, truth: CameraPoseInputs) -> SimFrame | None:
-        """The frame captured at ``t_s`` (None: dropped, or no detection in pose mode); schedules the next."""
+        """The frame captured at ``t_s`` (None: dropped); schedules the next. In pose mode a frame
+        without the pad in view has ``pose`` None: a camera delivers frames whether or not a tag is
+        in them, and a companion that counts no frames as a dead camera (the preflight check) must
+        not be blind to a deck it cannot see (rough: the drone handed over beside a deck rolled 45 deg
+        waited 11 s in PREFLIGHT and was met by a crest)."""
         c = self._cfg.sim
         self._schedule_next(t_s)
         self._seq += 1
@@ -212,10 +217,8 @@ class SimCamera:
         self._last_delivery_s = t_delivery
         r_cam_pad, t_cam_pad = self._true_pose(truth)
         tilt = self._reported_tilt(truth)
-        if self.mode == "pose":
+        if self.mode == "pose":  # a frame without the pad in view carries no pose, as a camera's image
             pose = self._noisy_pose(t_s, r_cam_pad, t_cam_pad)
-            if pose is None:
-                return None
             return SimFrame(
                 seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose, camera_tilt_rad=tilt
             )

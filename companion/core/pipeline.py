@@ -52,7 +52,7 @@ from companion.core.control.records import (
     PredictedTrajectory,
 )
 from companion.core.mission import machine as mission
-from companion.core.mission.descent_gate import descent_window
+from companion.core.mission.descent_gate import descent_window, patient_tilt_limit_rad
 from companion.core.mission.records import (
     Landed,
     MissionCommand,
@@ -540,8 +540,9 @@ def _without_heave(
     waiting deck is raised to keep that clearance (a crest beyond the envelope is climbed away from
     as soon as the prediction sees it; identical to the plain wait otherwise). The deck under a
     drone ``r`` off the pad centre rises up to ``r tan(tilt)`` above the pad (rough, tuning seeds: a
-    drone waiting beside the pad met the rolling deck's edge, 2 m above the pad). Not applied to a
-    height within the guard of the deck (a descent to land now)."""
+    drone waiting beside the pad met the rolling deck's edge, 2 m above the pad); with
+    ``mission.deck_guard_sigmas`` the deck is taken that many of its heave forecast's std higher.
+    Not applied to a height within the guard of the deck (a descent to land now)."""
     if pad.heave is None:
         return prediction
     wait_z = pad.heave.waiting_deck_z_ned_m(cfg.mission.heave_settle_s)
@@ -551,6 +552,8 @@ def _without_heave(
         lever_m = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
         tilt = tilt_of(prediction.roll_rad, prediction.pitch_rad)
         under = prediction.z_ned_m - lever_m * np.tan(np.minimum(tilt, 1.2))  # the deck under the drone
+        if cfg.mission.deck_guard_sigmas > 0.0 and prediction.z_std_m is not None:
+            under = under - cfg.mission.deck_guard_sigmas * prediction.z_std_m  # its upper bound
         ahead = np.minimum.accumulate(under[::-1])[::-1]  # highest deck from each step on
         z = np.minimum(z, ahead + margin_m)
     return replace(prediction, z_ned_m=z, z_std_m=None)
@@ -615,7 +618,8 @@ def _descent_gate(
     commitment and wave-offs updated, and whether to descend."""
     m = cfg.mission
     gear_z = uav.pos_ned_m[2] + cfg.control.gear_height_m
-    limit = math.radians(m.descent_gate_tilt_deg)
+    gate_s = state.mission.land_gate_s
+    limit = patient_tilt_limit_rad(m, 0.0 if gate_s is None else t_s - gate_s)
     if state.descent_committed:
         if float(prediction.z_ned_m[0]) - gear_z <= m.descent_gate_decision_m:
             return state, True

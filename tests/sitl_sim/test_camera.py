@@ -41,6 +41,15 @@ def hover_and_collect(sim: LockstepSim, duration_s: float) -> tuple[list, dict[f
     return frames, states
 
 
+def test_pose_mode_delivers_frames_without_a_pose_while_the_pad_is_out_of_view() -> None:
+    # the pad 30 m beside the drone, out of the image: a camera still delivers its frames
+    sim = LockstepSim(make_cfg(camera_mode="pose", boat_pos_ned_m=[30.0, 0.0, 0.0]))
+    frames, _ = hover_and_collect(sim, 2.0)
+    rate_hz = len(frames) / 2.0
+    assert rate_hz > 0.8 * sim.cfg.vision.frame_rate_hz, f"{rate_hz:.1f} Hz of frames, pad out of view"
+    assert all(f.pose is None for f in frames)
+
+
 def test_pose_mode_timing_drops_latency_and_noise_match_the_config() -> None:
     cfg = make_cfg(camera_mode="pose")
     sim = LockstepSim(cfg)

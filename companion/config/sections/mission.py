@@ -179,6 +179,48 @@ class MissionConfig:
         description="Descent gate: below this height of the gear above the deck a committed descent no "
         "longer waves off",
     )
+    descent_gate_patience_deg_s: float = param(
+        0.0,
+        unit="deg/s",
+        min=0.0,
+        max=10.0,
+        description="Descent gate: the tilt limit (descent_gate_tilt_deg, and the wave-off's hysteresis on "
+        "it) grows at this rate after descent_gate_patience_delay_s in LAND since the landing gate opened, "
+        "up to descent_gate_patience_max_deg more: a drone that has waited long takes a less level deck "
+        "before its battery forces a landing without one (0 = a fixed limit)",
+    )
+    descent_gate_patience_delay_s: float = param(
+        10.0,
+        unit="s",
+        min=0.0,
+        max=600.0,
+        description="Descent gate: time in LAND after the landing gate before the tilt limit grows",
+    )
+    descent_gate_patience_max_deg: float = param(
+        4.0,
+        unit="deg",
+        min=0.0,
+        max=20.0,
+        description="Descent gate: the most the tilt limit grows by while waiting",
+    )
+    descent_gate_rise_margin_s: float = param(
+        0.0,
+        unit="s",
+        min=0.0,
+        max=2.0,
+        description="Descent gate: a contact is judged by the deck's fastest predicted rise within this "
+        "much of it either side (the contact time is only known to a few tenths of a second, and a deck "
+        "rising faster than predicted meets the drone hard; 0 = the rise at the contact itself)",
+    )
+    deck_guard_sigmas: float = param(
+        0.0,
+        unit="-",
+        min=0.0,
+        max=5.0,
+        description="Rising-deck guard while waiting: standard deviations of the heave forecast the deck is "
+        "assumed higher by (its forecast is good to about 0.3 m at 0.5 s and 0.6 m at 1 s on rough; an "
+        "under-forecast crest met a drone descending to its waiting height). 0 = the forecast alone",
+    )
     descent_gate_max_drag_m_s2: float = param(
         0.0,
         unit="m/s^2",

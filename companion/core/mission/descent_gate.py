@@ -29,7 +29,7 @@ from companion.config.sections.mission import MissionConfig
 from companion.core.records import DeckPrediction
 from companion.core.touchdown import deck_tilt_rad
 
-__all__ = ["DescentWindow", "descent_window", "tilt_bound_rad"]
+__all__ = ["DescentWindow", "descent_window", "patient_tilt_limit_rad", "tilt_bound_rad"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -40,8 +40,8 @@ class DescentWindow:
 
     ``t_contact_s``: the earliest such time; ``tilt_bound_rad``: the deck tilt's upper bound around it
     (the forecast plus its uncertainty, worst within ``descent_gate_margin_s``); ``deck_rise_m_s``:
-    the deck's predicted upward speed then; ``gap_m``: the gear's height above the deck then if the
-    drone did not move."""
+    the deck's predicted upward speed then (the fastest within ``descent_gate_rise_margin_s``);
+    ``gap_m``: the gear's height above the deck then if the drone did not move."""
 
     t_contact_s: float
     tilt_bound_rad: float
@@ -72,7 +72,8 @@ def descent_window(
 
     A prediction step at t* qualifies when (1) the tilt bound (:func:`tilt_bound_rad`), worst within
     ``descent_gate_margin_s`` either side of t*, is at most ``tilt_limit_rad``; (2) the deck rises at
-    most ``descent_gate_rise_max_m_s`` then (-dz/dt, NED); (3) the gear, now at ``gear_z_ned_m`` (NED,
+    most ``descent_gate_rise_max_m_s`` then (-dz/dt, NED; the fastest rise within
+    ``descent_gate_rise_margin_s`` either side); (3) the gear, now at ``gear_z_ned_m`` (NED,
     m), can be on the deck by then: its height above the predicted deck at t* is at most
     ``descent_gate_speed_m_s`` (t* - t_s - ``descent_gate_reaction_s``).
     """
@@ -83,6 +84,9 @@ def descent_window(
     score = maximum_filter1d(bound, size=2 * half + 1, mode="nearest") if half else bound
     deck_z = prediction.z_ned_m
     rise = -np.gradient(deck_z, dt) if deck_z.size > 1 else np.zeros_like(deck_z)
+    rise_half = max(round(cfg.descent_gate_rise_margin_s / dt), 0)
+    if rise_half:
+        rise = maximum_filter1d(rise, size=2 * rise_half + 1, mode="nearest")
     gap = deck_z - gear_z_ned_m
     reach = cfg.descent_gate_speed_m_s * np.maximum(times - t_s - cfg.descent_gate_reaction_s, 0.0)
     ok = (
@@ -102,3 +106,16 @@ def descent_window(
         deck_rise_m_s=float(rise[k]),
         gap_m=float(gap[k]),
     )
+
+
+def patient_tilt_limit_rad(cfg: MissionConfig, waited_s: float) -> float:
+    """The gate's tilt limit after ``waited_s`` in LAND since the landing gate opened, rad:
+    ``descent_gate_tilt_deg`` plus ``descent_gate_patience_deg_s`` per second after
+    ``descent_gate_patience_delay_s``, at most ``descent_gate_patience_max_deg`` more. On rough a
+    window under 8 deg that is also reachable and not rising fast comes about every 20 s, and a wait
+    of minutes ends in a landing on low battery with no gate at all."""
+    grow_s = waited_s - cfg.descent_gate_patience_delay_s
+    extra_deg = 0.0
+    if cfg.descent_gate_patience_deg_s > 0.0 and grow_s > 0.0:
+        extra_deg = min(cfg.descent_gate_patience_deg_s * grow_s, cfg.descent_gate_patience_max_deg)
+    return math.radians(cfg.descent_gate_tilt_deg + extra_deg)

@@ -529,3 +529,53 @@ def test_the_descent_gate_does_not_wait_in_a_gale_when_a_drag_limit_is_set() -> 
     assert not _too_windy_to_wait(limited, None)  # no estimate yet: the gate as configured
     assert not _too_windy_to_wait(limited, replace(gale, drag_mean_ned_m_s2=(math.nan, 0.0)))
     assert not _too_windy_to_wait(_gated(), gale)  # 0, the default: whatever the wind
+
+
+@pytest.mark.parametrize("rate_deg_s", [0.0, 0.5])
+def test_a_patient_descent_gate_takes_a_less_level_deck_after_a_long_wait(rate_deg_s: float) -> None:
+    cfg = _gated(descent_gate_patience_deg_s=rate_deg_s, descent_gate_patience_delay_s=10.0)
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0
+    assert state.pad is not None
+    n = setup.prediction_n
+    roll = np.full(n, math.radians(9.5))  # still, tilted 9.5 deg: over the 8 deg limit
+    tilted = DeckPrediction(t0_s=2.0, dt_s=0.02, roll_rad=roll, pitch_rad=np.zeros(n), z_ned_m=np.zeros(n))
+    low = _uav(2.0, (0.0, 0.0, -0.7))  # the gear 0.5 m over the deck
+    landed = {}
+    for waited_s in (1.0, 30.0):
+        waiting = replace(state, mission=replace(state.mission, land_gate_s=2.0 - waited_s))
+        _, landed[waited_s], _, _ = _steer_landing(
+            cfg, waiting, state.pad, tilted, low, True, 5.2, 2.0, gated=True
+        )
+    assert not landed[1.0]
+    assert landed[30.0] is (rate_deg_s > 0.0), landed  # 8 + 4 deg after 30 s: 9.5 deg will do
+
+
+@pytest.mark.parametrize("sigmas", [0.0, 1.0])
+def test_the_rising_deck_guard_allows_for_the_heave_forecast_std(sigmas: float) -> None:
+    cfg = replace(CFG, mission=replace(CFG.mission, deck_guard_sigmas=sigmas))
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0 so far
+    assert state.pad is not None
+    n = setup.prediction_n
+    zeros = np.zeros(n)
+    crest = np.linspace(0.0, -1.5, n)  # rising to 1.5 m: clears a drone 4 m up by 2.5 - 0.2 m of gear
+    forecast = DeckPrediction(
+        t0_s=2.0,
+        dt_s=0.02,
+        roll_rad=zeros,
+        pitch_rad=zeros,
+        z_ned_m=crest,
+        roll_std_rad=zeros,
+        pitch_std_rad=zeros,
+        z_std_m=np.full(n, 1.5),
+    )
+    uav = _uav(2.0, (0.0, 0.0, -4.0))
+    _, landing, steer, _ = _steer_landing(cfg, state, state.pad, forecast, uav, False, 4.0, 2.0, gated=False)
+    assert not landing
+    # guard 1 m: the deck may come to 4 - 0.2 - 1 = 2.8 m under the drone's height reference
+    top_m = -float(steer.z_ned_m.min())
+    if sigmas > 0.0:  # 1.5 m + 1.5 m of std = 3 m: the wait raised by 0.2 m
+        assert top_m == pytest.approx(0.2, abs=1e-6), top_m
+    else:
+        assert top_m == pytest.approx(0.0, abs=1e-6), top_m

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from companion.config.sections.mission import MissionConfig
-from companion.core.mission.descent_gate import descent_window, tilt_bound_rad
+from companion.core.mission.descent_gate import descent_window, patient_tilt_limit_rad, tilt_bound_rad
 from companion.core.records import DeckPrediction
 
 CFG = replace(MissionConfig(), descent_gate=True, descent_gate_sigmas=1.0)
@@ -78,3 +78,35 @@ def test_the_tilt_bound_adds_sigmas_of_std_per_axis() -> None:
     bound = tilt_bound_rad(deck, 2.0)
     assert bound[0] == pytest.approx(0.1, rel=1e-6)  # level roll + 2 x 0.05
     assert np.all(bound >= tilt_bound_rad(deck, 0.0))
+
+
+def test_a_deck_rising_fast_just_after_the_contact_is_no_window_with_a_rise_margin() -> None:
+    t = DT_S * np.arange(N)
+    # still until 1.05 s, then rising at 2 m/s (NED z falls): the level contact at ~0.91 s is on a
+    # still deck, but the deck comes up within 0.2 s of it
+    z = np.where(t < 1.05, 0.0, -2.0 * (t - 1.05))
+    deck = _deck(level_at_s=1.0, z_ned_m=z)
+    plain = replace(CFG, descent_gate_sigmas=0.0)
+    window = descent_window(plain, deck, 0.0, -0.5, tilt_limit_rad=LIMIT_RAD)
+    assert window is not None
+    assert window.deck_rise_m_s == pytest.approx(0.0, abs=1e-9)
+    margin = replace(plain, descent_gate_rise_margin_s=0.2)
+    assert descent_window(margin, deck, 0.0, -0.5, tilt_limit_rad=LIMIT_RAD) is None
+
+
+@pytest.mark.parametrize(
+    ("rate_deg_s", "waited_s", "limit_deg"),
+    [(0.0, 100.0, 8.0), (0.5, 5.0, 8.0), (0.5, 14.0, 10.0), (0.5, 100.0, 12.0)],
+)
+def test_the_patient_tilt_limit_grows_after_the_delay_up_to_its_maximum(
+    rate_deg_s: float, waited_s: float, limit_deg: float
+) -> None:
+    cfg = replace(
+        CFG,
+        descent_gate_tilt_deg=8.0,
+        descent_gate_patience_deg_s=rate_deg_s,
+        descent_gate_patience_delay_s=10.0,
+        descent_gate_patience_max_deg=4.0,
+    )
+    got = math.degrees(patient_tilt_limit_rad(cfg, waited_s))
+    assert got == pytest.approx(limit_deg), f"{got:.2f} deg after {waited_s} s, expected {limit_deg} deg"
