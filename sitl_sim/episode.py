@@ -202,7 +202,10 @@ class _Episode:
     # -- perception ------------------------------------------------------------------------
     def _perceive(self, frame: SimFrame) -> None:
         """One delivered frame into the core: the true deck pose (numeric) or the camera's pad pose
-        (pose noise, or rendered and detected) through the app's fusion step."""
+        (pose noise, or rendered and detected) through the app's fusion step. A pose-mode frame without
+        a pose (the pad out of view) has nothing to perceive, in numeric fidelity too."""
+        if frame.pose is None and frame.render_job is None and frame.image is None:
+            return
         if self.spec.fidelity == "numeric":
             pad = self.sim.world.boat.pose(frame.t_capture_s)
             obs = DeckObservation(
