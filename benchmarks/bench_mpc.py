@@ -6,7 +6,9 @@ J2 on, the warm start the controller really had). On each problem the production
 paper-like formulation (:mod:`benchmarks.paper_like`: 160 coupled inputs, forward-difference
 gradient, LD_LBFGS) are timed in the same run. The table also gives each one's cost J on the same
 problems (lower is better), so the speed is not bought with worse answers. Timings are wall-clock
-(``time.perf_counter``) and CPU (``time.thread_time``) on a shared, loaded machine.
+(``time.perf_counter``) and CPU (``time.thread_time``) on a shared, loaded machine. ``--config FILE``
+adds a row: the production step with that file's ``[control]`` table, timed on the same problems
+alternately with the defaults' (an option that is off by default, measured against them in one run).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 from benchmarks.bench_land_numeric import PLANT_TAU_S, START_HEIGHT_M
 from benchmarks.paper_like import solve_paper_like
+from companion.config.loader import load_config
 from companion.config.sections.control import ControlConfig
 from companion.core.control.mpc import mpc_ne_step
 from companion.core.control.records import ControllerState, ControlReference, LandingTerm
@@ -156,6 +159,11 @@ def _print_table(rows: list[Row]) -> None:
     speedup = rows[1][1][0] / rows[0][1][0]
     speedup_cpu = rows[1][2][0] / rows[0][2][0]
     print(f"speedup (p50 wall) {speedup:.1f}x, (p50 cpu) {speedup_cpu:.1f}x")
+    for name, (w50, _), (c50, c99), _ in rows[2:]:
+        print(
+            f"{name}: p50 wall {speedup * rows[0][1][0] / w50:.1f}x the paper-like, cpu p50 / p99 "
+            f"{c50 / rows[0][2][0]:.2f} / {c99 / rows[0][2][1]:.2f} x production's"
+        )
 
 
 def _gap_summary(rel_gap: np.ndarray) -> dict[str, float]:
@@ -177,9 +185,21 @@ def _print_gaps(rel_gap: np.ndarray, rel_gap_same: np.ndarray) -> None:
     )
 
 
-def _main(args: argparse.Namespace) -> int:
+def _time_step(setup: MpcSetup, p: Problem, wall: list[float], cpu: list[float]) -> tuple[float, int]:
+    """One timed production step on ``p``, appended to ``wall`` and ``cpu``; returns its J and the z
+    solve's evaluations."""
+    w0, c0 = time.perf_counter(), time.thread_time()
+    out = mpc_ne_step(setup, p.state, p.uav, p.ref, p.prediction, True, p.t_s)
+    cpu.append(time.thread_time() - c0)
+    wall.append(time.perf_counter() - w0)
+    return out.cost, out.n_evals
+
+
+def _main(args: argparse.Namespace) -> int:  # noqa: PLR0915  (one timed loop, its tables)
     cfg = ControlConfig()
     setup = build_setup(cfg)
+    alt_setup = None if args.config is None else build_setup(load_config(args.config).control)
+    alt_name = f"--config {Path(args.config).name}" if args.config else ""
     # the paper-like formulation has no touchdown envelope or contact term: its J is J1 + J2 only, so the
     # like-for-like quality check also solves each problem with production's additions off (untimed)
     setup_paper_objective = build_setup(replace(cfg, w_touchdown_envelope=0.0, alpha_contact=0.0))
@@ -200,14 +220,20 @@ def _main(args: argparse.Namespace) -> int:
     prod_evals: list[int] = []
     prod_cost_same: list[float] = []
     paper_cost: list[float] = []
+    alt_wall: list[float] = []
+    alt_cpu: list[float] = []
+    alt_cost: list[float] = []
+    alt_evals: list[int] = []
     for i, p in enumerate(problems):
-        for _ in range(args.repeats):
-            w0, c0 = time.perf_counter(), time.thread_time()
-            out = mpc_ne_step(setup, p.state, p.uav, p.ref, p.prediction, True, p.t_s)
-            prod_cpu.append(time.thread_time() - c0)
-            prod_wall.append(time.perf_counter() - w0)
-        prod_cost.append(out.cost)
-        prod_evals.append(out.n_evals)
+        for _ in range(args.repeats):  # the two production setups alternate, so load falls on both
+            cost, evals = _time_step(setup, p, prod_wall, prod_cpu)
+            if alt_setup is not None:
+                alt = _time_step(alt_setup, p, alt_wall, alt_cpu)
+        prod_cost.append(cost)
+        prod_evals.append(evals)
+        if alt_setup is not None:
+            alt_cost.append(alt[0])
+            alt_evals.append(alt[1])
         same = mpc_ne_step(setup_paper_objective, p.state, p.uav, p.ref, p.prediction, True, p.t_s)
         prod_cost_same.append(same.cost)
         # the paper-like formulation on the same problem, with the same warm start
@@ -229,6 +255,8 @@ def _main(args: argparse.Namespace) -> int:
         ("production", _percentiles(prod_wall), _percentiles(prod_cpu), float(np.median(prod_cost))),
         ("paper-like", _percentiles(paper_wall), _percentiles(paper_cpu), float(np.median(paper_cost))),
     ]
+    if alt_setup is not None:
+        rows.append((alt_name, _percentiles(alt_wall), _percentiles(alt_cpu), float(np.median(alt_cost))))
     speedup = rows[1][1][0] / rows[0][1][0]
     rel_gap = np.array(prod_cost) / np.maximum(np.array(paper_cost), 1e-12) - 1.0
     rel_gap_same = np.array(prod_cost_same) / np.maximum(np.array(paper_cost), 1e-12) - 1.0
@@ -240,6 +268,25 @@ def _main(args: argparse.Namespace) -> int:
         f"production z solve: {evals_p50:.0f} objective evaluations per step at the median, "
         f"{evals_p99:.0f} at p99; 1-min load average {load_end:.2f} at the end of the timed part"
     )
+    alt_summary: dict[str, object] = {}
+    if alt_setup is not None:
+        alt_gap = np.array(alt_cost) / np.maximum(np.array(prod_cost), 1e-12) - 1.0
+        alt50, alt99 = (float(np.percentile(alt_evals, q)) for q in (50, 99))
+        gap50, gap90, gap_max = (
+            float(np.median(alt_gap)),
+            float(np.percentile(alt_gap, 90)),
+            float(alt_gap.max()),
+        )
+        alt_summary = {
+            "config": args.config,
+            "evals": {"p50": alt50, "p99": alt99},
+            "j_gap_vs_production": {"median": gap50, "p90": gap90, "max": gap_max},
+        }
+        print(
+            f"{alt_name}: {alt50:.0f} / {alt99:.0f} evaluations at p50 / p99; its J / production's J - 1 on "
+            f"the same problem: median {100 * gap50:+.3f} %, p90 {100 * gap90:+.3f} %, max "
+            f"{100 * gap_max:+.2f} % (one step's answer: a basin not probed this step is probed on the next)"
+        )
     algos = _compare_z_algorithms(cfg, problems)
     if args.json:
         Path(args.json).write_text(
@@ -255,6 +302,7 @@ def _main(args: argparse.Namespace) -> int:
                     "production_evals": {"p50": evals_p50, "p99": evals_p99},
                     "load_avg_1m": {"start": load_start, "end": load_end},
                     "z_algorithms": algos,
+                    "config_row": alt_summary,
                 },
                 indent=2,
             )
@@ -276,4 +324,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     p.add_argument("--problems", type=int, default=40, help="problems (harvested from landings)")
     p.add_argument("--repeats", type=int, default=5, help="timed repeats of the production step per problem")
     p.add_argument("--seed", type=int, default=0, help="first harsh-sea seed of the harvest")
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="also time the production step with this TOML file's [control] table on the same problems",
+    )
     p.set_defaults(func=_main)

@@ -450,11 +450,13 @@ def throughput(
         for fidelity in ("fast", "render"):
             rows = [r for r in landed if r["job"]["fidelity"] == fidelity]
             cpu = sum(r["cpu_s"] for r in rows)
+            sim = sum(float.fromhex(r["figures"][4]) for r in rows)
             per[fidelity] = {
                 "landings": len(rows),
                 "cpu_s": cpu,
                 "landings_per_cpu_min": 60.0 * len(rows) / cpu if cpu > 0.0 else math.nan,
-                "sim_s": sum(float.fromhex(r["figures"][4]) for r in rows),
+                "sim_s": sim,
+                "cpu_ms_per_sim_s": 1e3 * cpu / sim if sim > 0.0 else math.nan,
             }
         out["trees"][name] = {
             "by_fidelity": per,
@@ -467,11 +469,14 @@ def throughput(
         out["identical"] = [
             tuple(a[k] for k in key) == tuple(b[k] for k in key) for a, b in zip(new, old, strict=True)
         ]
+        new_f, old_f = out["trees"]["this tree"]["by_fidelity"], out["trees"]["baseline"]["by_fidelity"]
+        shared = [f for f in ("fast", "render") if old_f[f]["landings"]]
         out["speedup"] = {
-            f: out["trees"]["this tree"]["by_fidelity"][f]["landings_per_cpu_min"]
-            / out["trees"]["baseline"]["by_fidelity"][f]["landings_per_cpu_min"]
-            for f in ("fast", "render")
-            if out["trees"]["baseline"]["by_fidelity"][f]["landings"]
+            f: new_f[f]["landings_per_cpu_min"] / old_f[f]["landings_per_cpu_min"] for f in shared
+        }
+        # the same ratio per simulated second: apart from how long the two trees' landings take
+        out["speedup_per_sim_s"] = {
+            f: old_f[f]["cpu_ms_per_sim_s"] / new_f[f]["cpu_ms_per_sim_s"] for f in shared
         }
     return out
 
@@ -494,13 +499,16 @@ def _print_throughput(r: dict[str, Any]) -> None:
         print(
             f"this tree's landings with --throughput-config {r['config']}; the baseline's with the defaults"
         )
-    print(f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}")
+    print(
+        f"{'tree':<12}{'fidelity':<10}{'landings':>9}{'CPU s':>9}{'sim s':>9}{'landings/CPU-min':>18}"
+        f"{'CPU ms/sim s':>14}"
+    )
     for name, tree in r["trees"].items():
         for fidelity, f in tree["by_fidelity"].items():
             if f["landings"]:
                 print(
                     f"{name:<12}{fidelity:<10}{f['landings']:>9}{f['cpu_s']:>9.1f}{f['sim_s']:>9.1f}"
-                    f"{f['landings_per_cpu_min']:>18.1f}"
+                    f"{f['landings_per_cpu_min']:>18.1f}{f['cpu_ms_per_sim_s']:>14.1f}"
                 )
     if "speedup" in r:
         ratios = ", ".join(f"{f} {v:.2f}x" for f, v in r["speedup"].items())
@@ -508,6 +516,11 @@ def _print_throughput(r: dict[str, Any]) -> None:
         print(
             f"this tree / baseline ({r['baseline_tree']}): {ratios}; "
             f"{same} of {len(r['identical'])} landings identical to the last bit"
+        )
+        per_sim = ", ".join(f"{f} {v:.2f}x" for f, v in r["speedup_per_sim_s"].items())
+        print(
+            f"  per simulated second (CPU ms/sim s, baseline / this tree): {per_sim} (landings/CPU-min also "
+            "counts how long each tree's landings last)"
         )
 
 

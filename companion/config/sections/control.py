@@ -369,6 +369,14 @@ class ControlConfig:
         "and the warm start is sometimes in the worse basin (numerical harsh landings, 40 seeds: 100 % "
         "within 10 deg and median tilt 4.45 deg with it, 97.5 % and 4.71 deg without)",
     )
+    z_alternate_probes: bool = param(
+        False,
+        unit="-",
+        description="With a warm start, probe only one other z basin per step, 'descend' and 'wait' "
+        "(with z_wait_start_always) in turn, instead of both: two starts per step instead of three "
+        "(fewer objective evaluations at the tail of the step time); a probe that wins is refined as the "
+        "next step's warm start either way",
+    )
     # --- baselines -----------------------------------------------------------------------------------
     standard_delay_max_s: float = param(
         100.0,

@@ -183,6 +183,7 @@ def solve_z(
     u0: float,
     landing: LandingTerm,
     warm: FloatArray | None,
+    probe: str | None = None,
 ) -> ZSolveResult:
     """Minimise J1_z + J2 (eq. 16-18) from several starts and keep the best.
 
@@ -198,6 +199,8 @@ def solve_z(
     others only probe the other basin (one that wins is refined as the next step's warm start).
     NLopt runs in whitened coordinates on the fused objective
     (:mod:`companion.core.control.whitened`); the answer is clipped to the input bounds.
+    ``probe`` (``control.z_alternate_probes``): with a warm start, the one other start to try,
+    ``"descend"`` or ``"wait"`` (None: each that applies).
     """
     problem, cfg = setup.z, setup.cfg
     u_max = problem.weights.u_max
@@ -205,8 +208,10 @@ def solve_z(
     starts: list[tuple[str, FloatArray]] = []
     if warm is not None:
         starts.append(("warm", objective.w_from_u(warm)))
-    starts.append(("descend", -objective.beta))
-    if warm is None or setup.cfg.z_wait_start_always:
+    probing = None if warm is None else probe
+    if probing in (None, "descend"):
+        starts.append(("descend", -objective.beta))
+    if warm is None or (setup.cfg.z_wait_start_always and probing in (None, "wait")):
         n_p = setup.horizon_steps
         wait_ref = ref.copy()
         wait_ref[:n_p] = landing.deck_z_ned_m - (landing.h_d_m + _WAIT_MARGIN_M)
@@ -247,6 +252,17 @@ def patient_tilt_sq(cfg: ControlConfig, tilt_sq_rad2: FloatArray, waited_s: floa
         return tilt_sq_rad2
     allowance = math.radians(min(cfg.patience_rate_deg_s * grow_s, cfg.patience_max_deg))
     return np.asarray(np.maximum(tilt_sq_rad2 - allowance * allowance, 0.0), dtype=np.float64)
+
+
+def _probe(cfg: ControlConfig, j2_on_s: float) -> str | None:
+    """``control.z_alternate_probes``: the other z basin this step probes besides the warm start,
+    "descend" on even steps since J2 came on (``j2_on_s`` ago) and "wait" on odd ones (always
+    "descend" without ``z_wait_start_always``); None (probe both) with the option off."""
+    if not cfg.z_alternate_probes:
+        return None
+    if not cfg.z_wait_start_always:
+        return "descend"
+    return "descend" if round(j2_on_s * cfg.rate_hz) % 2 == 0 else "wait"
 
 
 def mpc_ne_step(
@@ -299,7 +315,13 @@ def mpc_ne_step(
             contact_width_m=setup.cfg.contact_width_m,
         )
         result = solve_z(
-            setup, s0[Z], refs[Z], float(u_now[Z]), landing, warm[Z] if state.plan is not None else None
+            setup,
+            s0[Z],
+            refs[Z],
+            float(u_now[Z]),
+            landing,
+            warm[Z] if state.plan is not None else None,
+            probe=_probe(setup.cfg, t_s - j2_since),
         )
         plan[Z] = result.u
         j2_cost = result.landing_cost

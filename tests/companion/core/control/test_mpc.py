@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from companion.config.sections.control import ControlConfig
 from companion.core.control.anchor import plan_anchored_state
-from companion.core.control.mpc import NLOPT_FAILURES, mpc_ne_step, patient_tilt_sq
+from companion.core.control.mpc import NLOPT_FAILURES, _probe, mpc_ne_step, patient_tilt_sq
 from companion.core.control.records import (
     ControllerState,
     ControlReference,
@@ -258,6 +258,47 @@ def test_z_solve_budget_first_start_and_the_others() -> None:
         counts.append(out.n_evals)
         assert first + extra <= out.n_evals <= first + extra + 4, f"{out.n_evals} evaluations"
     assert counts[1] > counts[0]
+
+
+def test_alternate_probes_try_descend_and_wait_in_turn() -> None:
+    alt = replace(CFG, z_alternate_probes=True)
+    period = 1.0 / CFG.rate_hz
+    assert [_probe(alt, k * period) for k in range(4)] == ["descend", "wait", "descend", "wait"]
+    assert _probe(replace(alt, z_wait_start_always=False), period) == "descend"
+    assert _probe(CFG, period) is None
+
+
+def test_alternate_probes_spend_one_probe_budget_per_warm_step() -> None:
+    """With a warm start the default probes both other basins (two budgets of 30), the option one."""
+    pred = _prediction(0.0, lambda times: 0.2 * np.sin(1.5 * times))
+    budgets = replace(CFG, z_max_evals=12, z_extra_start_max_evals=30)
+    evals = {}
+    for alternate in (False, True):
+        setup = build_setup(replace(budgets, z_alternate_probes=alternate))
+        cold = mpc_ne_step(setup, ControllerState(), _uav(0.0, z_m=-3.0), REF, pred, True, 0.0)
+        t = 1.0 / CFG.rate_hz
+        warm = mpc_ne_step(
+            setup,
+            cold.state,
+            _uav(t, z_m=-3.0),
+            REF,
+            _prediction(t, lambda x: 0.2 * np.sin(1.5 * x)),
+            True,
+            t,
+        )
+        evals[alternate] = warm.n_evals
+    assert evals[True] <= 12 + 30 + 4, f"{evals[True]} evaluations with one probe"
+    assert evals[False] > 12 + 30 + 4, f"{evals[False]} evaluations with both probes"
+
+
+def test_alternate_probes_still_descend_into_a_level_window() -> None:
+    setup = build_setup(replace(CFG, z_alternate_probes=True))
+    level_from_s = 5.0
+    heights, touchdown = _fly(
+        lambda t: np.where(t < level_from_s, 0.35, 0.0), duration_s=10.0, z0_m=-2.0, setup=setup
+    )
+    assert touchdown is not None, f"no touchdown; final height {heights[-1]:.2f} m"
+    assert level_from_s - 0.3 < touchdown < level_from_s + 4.0, f"touched down at {touchdown:.2f} s"
 
 
 def _heaving(t_s: float) -> DeckPrediction:
