@@ -411,6 +411,22 @@ def throughput_jobs(
     return jobs
 
 
+def throughput_figures(landed: list[dict[str, Any]], fidelity: str) -> dict[str, Any]:
+    """The figures of one tree's landings at ``fidelity`` (records of :data:`_THROUGHPUT_SCRIPT`):
+    count, CPU s, simulated s, landings per CPU-minute and CPU ms per simulated second (the cost of
+    the code apart from how long its landings last)."""
+    rows = [r for r in landed if r["job"]["fidelity"] == fidelity]
+    cpu = sum(r["cpu_s"] for r in rows)
+    sim = sum(float.fromhex(r["figures"][4]) for r in rows)
+    return {
+        "landings": len(rows),
+        "cpu_s": cpu,
+        "landings_per_cpu_min": 60.0 * len(rows) / cpu if cpu > 0.0 else math.nan,
+        "sim_s": sim,
+        "cpu_ms_per_sim_s": 1e3 * cpu / sim if sim > 0.0 else math.nan,
+    }
+
+
 def throughput(
     fast_seeds: int,
     render_landings: int,
@@ -446,18 +462,7 @@ def throughput(
         "config": config_path,
     }
     for name, landed in runs.items():
-        per: dict[str, Any] = {}
-        for fidelity in ("fast", "render"):
-            rows = [r for r in landed if r["job"]["fidelity"] == fidelity]
-            cpu = sum(r["cpu_s"] for r in rows)
-            sim = sum(float.fromhex(r["figures"][4]) for r in rows)
-            per[fidelity] = {
-                "landings": len(rows),
-                "cpu_s": cpu,
-                "landings_per_cpu_min": 60.0 * len(rows) / cpu if cpu > 0.0 else math.nan,
-                "sim_s": sim,
-                "cpu_ms_per_sim_s": 1e3 * cpu / sim if sim > 0.0 else math.nan,
-            }
+        per = {fidelity: throughput_figures(landed, fidelity) for fidelity in ("fast", "render")}
         out["trees"][name] = {
             "by_fidelity": per,
             "landings": landed,

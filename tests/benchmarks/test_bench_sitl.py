@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.bench_sitl import _component_targets, _fly_in_subprocess, throughput_jobs
+from benchmarks.bench_sitl import _component_targets, _fly_in_subprocess, throughput_figures, throughput_jobs
 from companion.core.control.methods import METHOD_NAMES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -79,3 +79,18 @@ def test_this_trees_landings_fly_the_config_given() -> None:
     assert plain["outcome"] == _fly_in_subprocess([JOB], None)[0]["outcome"]
     with pytest.raises(RuntimeError, match="far_replan_s"):
         _fly_in_subprocess([JOB], None, "[control]\nfar_replan_s = 5.0\n")
+
+
+def test_throughput_counts_cpu_per_landing_and_per_simulated_second() -> None:
+    """Two fast landings of 2 and 4 CPU s lasting 50 and 150 simulated s: 20 landings per CPU-minute,
+    30 CPU ms per simulated second; the render landing is counted apart."""
+
+    def record(fidelity: str, cpu_s: float, sim_s: float) -> dict[str, object]:
+        return {"job": {"fidelity": fidelity}, "cpu_s": cpu_s, "figures": [None] * 4 + [sim_s.hex()]}
+
+    landed = [record("fast", 2.0, 50.0), record("render", 30.0, 60.0), record("fast", 4.0, 150.0)]
+    fast = throughput_figures(landed, "fast")
+    assert fast["landings"] == 2
+    assert fast["landings_per_cpu_min"] == pytest.approx(20.0)
+    assert fast["cpu_ms_per_sim_s"] == pytest.approx(30.0)
+    assert throughput_figures(landed, "render")["cpu_ms_per_sim_s"] == pytest.approx(500.0)
