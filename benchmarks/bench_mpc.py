@@ -149,19 +149,19 @@ Row = tuple[str, tuple[float, float], tuple[float, float], float]
 def _print_table(rows: list[Row]) -> None:
     """The timing table (wall and CPU p50/p99 per solver, median J) and the p50 speedups."""
     print()
-    head = (
-        f"{'solver':12s} {'wall p50':>9s} {'wall p99':>9s} {'cpu p50':>9s} {'cpu p99':>9s} {'median J':>10s}"
-    )
+    width = max(12, *(len(row[0]) for row in rows))
+    columns = ("wall p50", "wall p99", "cpu p50", "cpu p99")
+    head = f"{'solver':{width}s} " + " ".join(f"{c:>9s}" for c in columns) + f" {'median J':>10s}"
     print(head)
     print("-" * len(head))
     for name, (w50, w99), (c50, c99), med_cost in rows:
-        print(f"{name:12s} {w50:7.2f}ms {w99:7.2f}ms {c50:7.2f}ms {c99:7.2f}ms {med_cost:10.2f}")
+        print(f"{name:{width}s} {w50:7.2f}ms {w99:7.2f}ms {c50:7.2f}ms {c99:7.2f}ms {med_cost:10.2f}")
     speedup = rows[1][1][0] / rows[0][1][0]
     speedup_cpu = rows[1][2][0] / rows[0][2][0]
     print(f"speedup (p50 wall) {speedup:.1f}x, (p50 cpu) {speedup_cpu:.1f}x")
-    for name, (w50, _), (c50, c99), _ in rows[2:]:
+    for name, _, (c50, c99), _ in rows[2:]:
         print(
-            f"{name}: p50 wall {speedup * rows[0][1][0] / w50:.1f}x the paper-like, cpu p50 / p99 "
+            f"{name}: p50 cpu {rows[1][2][0] / c50:.1f}x the paper-like; cpu p50 / p99 "
             f"{c50 / rows[0][2][0]:.2f} / {c99 / rows[0][2][1]:.2f} x production's"
         )
 
