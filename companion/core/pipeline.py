@@ -72,6 +72,7 @@ from companion.core.records import (
     VelocitySetpoint,
 )
 from companion.core.touchdown import deck_tilt_rad as tilt_of
+from companion.core.vision.camera_model import intrinsics_from_config, project_px
 from companion.core.vision.errors import VisionError
 from companion.core.vision.geometry import camera_pose_in_world
 from companion.core.vision.world import deck_observation, interpolate_uav_state
@@ -493,18 +494,17 @@ def _hold_offset_ne_m(cfg: Config, state: CoreState, uav: UavState | None) -> tu
 
 def pad_outside_image(uav: UavState, pad_pos_ned_m: tuple[float, float, float], cfg: Config) -> bool:
     """Whether the pad's centre at ``pad_pos_ned_m`` (NED, m) projects outside the camera's image (or
-    behind it) for a camera fixed to the drone at ``uav``'s position and attitude (``camera``'s
-    pinhole intrinsics and mount): a drone leaning hard into the wind turns its camera off a pad
-    that is still below it."""
+    behind it) for a camera fixed to the drone at ``uav``'s position and attitude (``[camera]``'s
+    intrinsics, its plumb-bob distortion included, and mount): a drone leaning hard into the wind
+    turns its camera off a pad that is still below it."""
     r_ned_cam, p_cam = camera_pose_in_world(
         uav.pos_ned_m, (uav.roll_rad, uav.pitch_rad, uav.yaw_rad), cfg.camera
     )
-    x, y, z = r_ned_cam.T @ (np.asarray(pad_pos_ned_m, dtype=np.float64) - p_cam)
-    if not z > 1e-6:
+    pad_cam = r_ned_cam.T @ (np.asarray(pad_pos_ned_m, dtype=np.float64) - p_cam)
+    if not pad_cam[2] > 1e-6:
         return True
     cam = cfg.camera
-    u = cam.fx_px * float(x) / float(z) + cam.cx_px
-    v = cam.fy_px * float(y) / float(z) + cam.cy_px
+    u, v = project_px(intrinsics_from_config(cam), pad_cam, np.zeros(3), np.zeros(3))[0]
     return not (0.0 <= u < cam.width_px and 0.0 <= v < cam.height_px)
 
 

@@ -294,6 +294,21 @@ def test_a_pad_straight_below_leaves_the_fixed_camera_s_image_past_its_half_fiel
     assert pad_outside_image(uav, (0.0, 0.0, 0.0), CFG) is outside
 
 
+@pytest.mark.parametrize(
+    ("k1", "pitch_rad", "outside"),
+    [(0.0, -0.62, True), (-0.2, -0.62, False), (0.0, -0.58, False), (0.2, -0.58, True)],
+)
+def test_the_image_edge_test_projects_through_the_configured_lens_distortion(
+    k1: float, pitch_rad: float, outside: bool
+) -> None:
+    """At 35.5 deg of pitch the pad is past the pinhole's 34.4 deg half field of view, but barrel
+    distortion (k1 = -0.2) pulls it back in: x = tan 35.5 deg = 0.713 -> 0.713 (1 - 0.2 x^2) = 0.64,
+    inside 960 / 1400 = 0.686. Pincushion (k1 = 0.2) pushes a pad at 33.2 deg (x = 0.655) out to 0.711."""
+    cfg = replace(CFG, camera=replace(CFG.camera, distortion=(k1, 0.0, 0.0, 0.0, 0.0)))
+    uav = replace(_leaning_uav(0.0, pitch_rad), yaw_rad=0.0)
+    assert pad_outside_image(uav, (0.0, 0.0, 0.0), cfg) is outside
+
+
 def test_the_lean_ride_out_grace_is_given_only_while_the_lean_hides_the_pad() -> None:
     on = replace(CFG, wind=replace(CFG.wind, lean_ride_out_s=3.0))
     gimbal = replace(on, camera=replace(on.camera, mount="gimbal"))
