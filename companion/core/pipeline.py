@@ -38,6 +38,7 @@ from companion.core.control.disturbance import (
     drift_allowance_m,
     feed_forward_m_s,
     heading_into_wind_rad,
+    in_gale,
     in_gust,
     observe_disturbance,
     upwind_hold_ne_m,
@@ -429,6 +430,7 @@ def tick(
             setup.cfg.mission.descent_gate
             and setup.controller.name in _GATED_METHODS
             and not _too_windy_to_wait(setup.cfg, state.wind)
+            and not in_gale(state.wind, setup.cfg.wind)
         )
         state, landing, steer_by, height_m = _steer_landing(
             setup.cfg,

@@ -131,6 +131,33 @@ class WindConfig:
         max=10.0,
         description="Below this height above the pad a gust no longer holds the descent off",
     )
+    gale_tau_s: float = param(
+        60.0,
+        unit="s",
+        min=5.0,
+        max=600.0,
+        description="Time constant of the observed drag's gale mean (a running average over the flight until "
+        "this long), the wind's strength that gale_drag_m_s2 is compared with: steadier than lull_tau_s's "
+        "slow mean, which turbulence moves by some 20 %",
+    )
+    gale_drag_m_s2: float = param(
+        0.0,
+        unit="m/s^2",
+        min=0.0,
+        max=20.0,
+        description="Gale mean drag (gale_tau_s) at or above which MPC-NE's descent gate "
+        "(mission.descent_gate) does not wait for a level window and the drone descends as without the "
+        "gate: in a gale the wait lets gusts carry the drone past LAND's drift limit and the lean turn the "
+        "camera off the pad, and each climb back spends a retry (0: off)",
+    )
+    gale_min_observed_s: float = param(
+        20.0,
+        unit="s",
+        min=0.0,
+        max=600.0,
+        description="Seconds of drag samples before the gale mean may count as a gale (a shorter mean is "
+        "mostly turbulence)",
+    )
     drift_allowance_m_per_m_s2: float = param(
         0.1,
         unit="m/(m/s^2)",

@@ -34,6 +34,12 @@ mean, stays put through them, and closes on the pad as the drone descends.
 Gusts: the drag's slow mean (``wind.lull_tau_s``) is the wind the drone has settled into; drag above it
 by more than ``wind.lull_gust_fraction`` is a gust (:func:`in_gust`), in which ``wind.lull_gate`` holds
 the final descent off until the lull.
+
+Gales: the drag's gale mean (``wind.gale_tau_s``, a minute: a running average over the flight until
+then) is the wind's strength, steady enough to tell a 15 m/s gale from a gusty 12 m/s wind, which the
+slow mean cannot: Dryden turbulence near the deck has an intensity of about 20 % of the mean wind and a
+time constant of about 2 s, so a 15 s mean of the drag (which grows with the square of the airspeed)
+still wanders by some 20 %, a minute's mean by about half that. :func:`in_gale` is the test.
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ __all__ = [
     "drift_allowance_m",
     "feed_forward_m_s",
     "heading_into_wind_rad",
+    "in_gale",
     "in_gust",
     "observe_disturbance",
     "upwind_hold_ne_m",
@@ -65,8 +72,9 @@ _MAX_GAP_S = 0.5  # telemetry older than this apart restarts the filters
 class WindEstimate:
     """The observer's state at ``t_s``: filtered ``drag`` and ``residual`` (NED north, east; m/s^2), the
     velocity then (for the next difference), the horizontal velocity set point last sent (what the
-    residual is measured against), and the drag's slow mean (``wind.lull_tau_s``, the wind a gust is
-    measured against) over ``drag_observed_s`` of drag samples."""
+    residual is measured against), the drag's slow mean (``wind.lull_tau_s``, the wind a gust is
+    measured against) and its gale mean (``wind.gale_tau_s``, the wind's strength), over
+    ``drag_observed_s`` of drag samples."""
 
     t_s: float
     vel_ned_m_s: tuple[float, float, float]
@@ -75,6 +83,7 @@ class WindEstimate:
     last_setpoint_ne_m_s: tuple[float, float] | None = None
     drag_mean_ned_m_s2: tuple[float, float] = (0.0, 0.0)
     drag_observed_s: float = 0.0
+    drag_gale_mean_ned_m_s2: tuple[float, float] = (0.0, 0.0)
 
     @property
     def drag_m_s2(self) -> float:
@@ -84,6 +93,11 @@ class WindEstimate:
     def drag_mean_m_s2(self) -> float:
         """The magnitude of the drag's slow mean (``wind.lull_tau_s``)."""
         return math.hypot(*self.drag_mean_ned_m_s2)
+
+    @property
+    def drag_gale_mean_m_s2(self) -> float:
+        """The magnitude of the drag's gale mean (``wind.gale_tau_s``)."""
+        return math.hypot(*self.drag_gale_mean_ned_m_s2)
 
     @property
     def gust_fraction(self) -> float:
@@ -145,9 +159,8 @@ def observe_disturbance(est: WindEstimate | None, uav: UavState, cfg: WindConfig
     new_drag = d0 if drag is None else (d0[0] + w * (drag[0] - d0[0]), d0[1] + w * (drag[1] - d0[1]))
     new_resid = r0 if resid is None else (r0[0] + w * (resid[0] - r0[0]), r0[1] + w * (resid[1] - r0[1]))
     observed_s = est.drag_observed_s + (0.0 if drag is None else dt)
-    # a running average until lull_tau_s of samples, a low-pass after: no start-up transient
-    wm = 1.0 if observed_s <= 0.0 else max(1.0 - math.exp(-dt / cfg.lull_tau_s), dt / observed_s)
-    new_mean = m0 if drag is None else (m0[0] + wm * (drag[0] - m0[0]), m0[1] + wm * (drag[1] - m0[1]))
+    new_mean = _running_mean(m0, drag, dt, observed_s, cfg.lull_tau_s)
+    new_gale = _running_mean(est.drag_gale_mean_ned_m_s2, drag, dt, observed_s, cfg.gale_tau_s)
     return WindEstimate(
         t_s=uav.t_s,
         vel_ned_m_s=uav.vel_ned_m_s,
@@ -156,7 +169,24 @@ def observe_disturbance(est: WindEstimate | None, uav: UavState, cfg: WindConfig
         last_setpoint_ne_m_s=sp,
         drag_mean_ned_m_s2=new_mean,
         drag_observed_s=observed_s,
+        drag_gale_mean_ned_m_s2=new_gale,
     )
+
+
+def _running_mean(
+    mean: tuple[float, float],
+    sample: tuple[float, float] | None,
+    dt_s: float,
+    observed_s: float,
+    tau_s: float,
+) -> tuple[float, float]:
+    """``mean`` after ``sample`` (None: unchanged): a running average until ``tau_s`` of samples have
+    been observed (``observed_s``, this one's ``dt_s`` included), a low-pass with time constant
+    ``tau_s`` after, so there is no start-up transient."""
+    if sample is None:
+        return mean
+    w = 1.0 if observed_s <= 0.0 else max(1.0 - math.exp(-dt_s / tau_s), dt_s / observed_s)
+    return mean[0] + w * (sample[0] - mean[0]), mean[1] + w * (sample[1] - mean[1])
 
 
 def feed_forward_m_s(est: WindEstimate | None, cfg: WindConfig) -> tuple[float, float]:
@@ -218,6 +248,17 @@ def in_gust(est: WindEstimate | None, cfg: WindConfig) -> bool:
     if est is None or not est.drag_m_s2 >= cfg.yaw_min_drag_m_s2:
         return False
     return est.gust_fraction > cfg.lull_gust_fraction
+
+
+def in_gale(est: WindEstimate | None, cfg: WindConfig) -> bool:
+    """A gale: the drag's gale mean (``wind.gale_tau_s``) is at or above ``wind.gale_drag_m_s2`` after
+    at least ``wind.gale_min_observed_s`` of drag samples. False with the limit 0 (off), without an
+    estimate or on a non-finite mean."""
+    limit = cfg.gale_drag_m_s2
+    if not limit > 0.0 or est is None or est.drag_observed_s < cfg.gale_min_observed_s:
+        return False
+    mean = est.drag_gale_mean_m_s2
+    return math.isfinite(mean) and mean >= limit
 
 
 def drift_allowance_m(est: WindEstimate | None, cfg: WindConfig) -> float:
