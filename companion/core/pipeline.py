@@ -430,7 +430,6 @@ def tick(
             setup.cfg.mission.descent_gate
             and setup.controller.name in _GATED_METHODS
             and not _too_windy_to_wait(setup.cfg, state.wind)
-            and not in_gale(state.wind, setup.cfg.wind)
         )
         state, landing, steer_by, height_m = _steer_landing(
             setup.cfg,
@@ -565,9 +564,13 @@ baseline, so they see the landing flag as the mission gives it."""
 
 
 def _too_windy_to_wait(cfg: Config, wind: WindEstimate | None) -> bool:
-    """Whether the wind is too strong for the descent gate's wait: the drag's slow mean at or above
-    ``mission.descent_gate_max_drag_m_s2`` (0: never). In a gale, waiting for a level window lets the
-    wind drift the drone past LAND's offset limit, and each climb back to reacquire costs a retry."""
+    """Whether the wind is too strong for the descent gate's wait: a gale (``wind.gale_drag_m_s2``
+    against the drag's gale mean, :func:`~companion.core.control.disturbance.in_gale`), or the drag's
+    slow mean at or above ``mission.descent_gate_max_drag_m_s2`` (0: never). In a gale, waiting for a
+    level window lets the wind drift the drone past LAND's offset limit, and each climb back to
+    reacquire costs a retry."""
+    if in_gale(wind, cfg.wind):
+        return True
     limit = cfg.mission.descent_gate_max_drag_m_s2
     if not limit > 0.0 or wind is None:
         return False

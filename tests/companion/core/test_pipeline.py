@@ -544,3 +544,23 @@ def test_the_descent_gate_does_not_wait_in_a_gale_when_a_drag_limit_is_set() -> 
     assert not _too_windy_to_wait(limited, None)  # no estimate yet: the gate as configured
     assert not _too_windy_to_wait(limited, replace(gale, drag_mean_ned_m_s2=(math.nan, 0.0)))
     assert not _too_windy_to_wait(_gated(), gale)  # 0, the default: whatever the wind
+
+
+def test_the_descent_gate_does_not_wait_once_the_gale_mean_reaches_the_wind_s_gale_limit() -> None:
+    """wind.gale_drag_m_s2 reads the drag's gale mean (not the slow mean a gust moves), and only
+    after wind.gale_min_observed_s of samples."""
+    gale = WindEstimate(
+        t_s=0.0,
+        vel_ned_m_s=(0.0, 0.0, 0.0),
+        drag_mean_ned_m_s2=(-2.4, 1.8),  # 3 m/s^2: a lull in the slow mean
+        drag_gale_mean_ned_m_s2=(-4.0, 3.0),  # 5 m/s^2
+        drag_observed_s=40.0,
+    )
+    cfg = _gated()
+    on = replace(cfg, wind=replace(cfg.wind, gale_drag_m_s2=4.8))
+    assert _too_windy_to_wait(on, gale)
+    assert not _too_windy_to_wait(cfg, gale)  # 0, the default: whatever the wind
+    assert not _too_windy_to_wait(on, replace(gale, drag_gale_mean_ned_m_s2=(-3.6, 2.7)))  # 4.5
+    assert not _too_windy_to_wait(on, replace(gale, drag_observed_s=10.0))  # too short a mean yet
+    gusty = replace(gale, drag_mean_ned_m_s2=(-4.0, 3.0), drag_gale_mean_ned_m_s2=(-2.4, 1.8))
+    assert not _too_windy_to_wait(on, gusty)  # a gust lifts the slow mean, not the gale mean

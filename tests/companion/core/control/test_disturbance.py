@@ -15,6 +15,7 @@ from companion.core.control.disturbance import (
     drift_allowance_m,
     feed_forward_m_s,
     heading_into_wind_rad,
+    in_gale,
     in_gust,
     observe_disturbance,
     upwind_hold_ne_m,
@@ -158,3 +159,25 @@ def test_the_drift_allowance_grows_with_the_mean_drag_above_its_start_and_is_cap
     gale = dataclasses.replace(est, drag_mean_ned_m_s2=(-50.0, 0.0))
     assert drift_allowance_m(gale, on) == on.drift_allowance_max_m
     assert drift_allowance_m(None, on) == 0.0
+
+
+def test_the_gale_mean_averages_the_whole_flight_for_its_first_minute_and_then_forgets() -> None:
+    """Drag at 30 deg of lean for 30 s, then 15 deg: after 60 s the gale mean is the flight's average,
+    between the two, while the 15 s slow mean has moved e^-2 of the way back to the second; a minute later the
+    gale mean has followed too. in_gale compares it with wind.gale_drag_m_s2 after
+    wind.gale_min_observed_s."""
+    strong, light = GRAVITY_M_S2 * math.tan(math.radians(30.0)), GRAVITY_M_S2 * math.tan(math.radians(15.0))
+    samples = [_uav(0.05 * k, pitch=math.radians(-30.0 if k < 600 else -15.0)) for k in range(1201)]
+    est = _run(samples)
+    assert est.drag_gale_mean_m_s2 == pytest.approx(0.5 * (strong + light), rel=0.02)
+    assert est.drag_mean_m_s2 == pytest.approx(light + (strong - light) * math.exp(-2.0), rel=0.02)
+    for k in range(1201, 2401):
+        est = observe_disturbance(est, _uav(0.05 * k, pitch=math.radians(-15.0)), CFG)
+    assert est.drag_gale_mean_m_s2 < light + 0.4 * (strong - light)
+    limit = dataclasses.replace(CFG, gale_drag_m_s2=0.9 * strong)
+    early = _run(samples[:200])  # 10 s of a 30 deg lean: not yet
+    assert early.drag_gale_mean_m_s2 > limit.gale_drag_m_s2
+    assert not in_gale(early, limit)
+    assert in_gale(_run(samples[:500]), limit)
+    assert not in_gale(_run(samples[:500]), CFG)  # 0: off
+    assert not in_gale(None, limit)
