@@ -428,6 +428,7 @@ def tick(
         track = state.pad
         gated = (
             setup.cfg.mission.descent_gate
+            and command.gate_descent
             and setup.controller.name in _GATED_METHODS
             and not _too_windy_to_wait(setup.cfg, state.wind)
         )

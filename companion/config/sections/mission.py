@@ -401,6 +401,14 @@ class MissionConfig:
     battery_land_frac: float = param(
         0.2, unit="-", min=0.0, max=1.0, description="Remaining battery fraction below which we land now"
     )
+    battery_land_j2: bool = param(
+        False,
+        unit="-",
+        description="Landing in LAND on low battery (battery_land_frac) keeps J2 on, without the descent "
+        "gate's wait: MPC-NE's own descent onto the least tilted deck within its horizon, its touchdown "
+        "speed bounded. False: straight onto the pad with J2 off, which on rough met the heaving deck at "
+        "3.4-3.6 m/s after a long wait (tuning seeds)",
+    )
     max_reacquire: int = param(
         3, unit="-", min=0, max=100, description="Climb-back-and-reacquire retries before aborting"
     )

@@ -625,7 +625,12 @@ def command_for(  # noqa: PLR0911, PLR0912  (one branch per state: it reads as t
             Reference.TRACK_PAD, height_above_pad_m=waiting_height_m(cfg.hover_height_m, inp, cfg)
         )
     if state is S.LAND:
-        if _battery_low(inp, cfg):  # land now: straight onto the pad, no waiting for a level deck
+        if _battery_low(inp, cfg):  # land now: no waiting for a level deck
+            if cfg.battery_land_j2:  # MPC-NE's own descent, J2 on, without the descent gate
+                return dataclasses.replace(
+                    _offboard(Reference.LAND_ON_PAD, j2_enabled=True, height_above_pad_m=0.0),
+                    gate_descent=False,
+                )
             return _offboard(Reference.LAND_ON_PAD, j2_enabled=False, height_above_pad_m=0.0)
         # the height is what the controller tracks if J2 is switched off below us (the pipeline
         # does so on any tick the predictor is not confident): wait there rather than dive

@@ -244,6 +244,8 @@ class MissionCommand:
     ``want_armed``: True/False to have the app arm/disarm, None to leave arming alone.
     ``keep_station``: with ``STOP``/``CLIMB``, fly back towards where this phase began instead of
     plain zero horizontal velocity (``mission.station_keeping_*``).
+    ``gate_descent``: with ``j2_enabled``, the descent gate (``mission.descent_gate``) may hold the
+    descent for a level deck (False: land now, on low battery).
     """
 
     reference: Reference
@@ -255,6 +257,7 @@ class MissionCommand:
     climb_rate_m_s: float = 0.0
     descent_rate_m_s: float = 0.0
     keep_station: bool = False
+    gate_descent: bool = True
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

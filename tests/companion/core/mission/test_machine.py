@@ -499,6 +499,17 @@ def test_low_battery_during_descent_finishes_on_the_pad_without_waiting() -> Non
     assert out.command.height_above_pad_m == 0.0  # straight down onto the pad
 
 
+def test_low_battery_with_battery_land_j2_lands_with_j2_and_without_the_descent_gate() -> None:
+    f = _descending()
+    assert f.tick().command.gate_descent  # a normal descent: the gate may wait for a level deck
+    f.cfg = dataclasses.replace(f.cfg, battery_land_j2=True)
+    f.set(battery_frac=0.05)
+    out = f.tick()
+    assert out.status.state is S.LAND
+    assert (out.command.j2_enabled, out.command.gate_descent) == (True, False)
+    assert out.command.height_above_pad_m == 0.0
+
+
 def test_autopilot_leaving_offboard_relinquishes_control() -> None:
     f = _airborne_in_gather()
     f.set(offboard=False)
