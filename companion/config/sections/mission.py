@@ -212,6 +212,13 @@ class MissionConfig:
         "much of it either side (the contact time is only known to a few tenths of a second, and a deck "
         "rising faster than predicted meets the drone hard; 0 = the rise at the contact itself)",
     )
+    descent_gate_clear_path: bool = param(
+        False,
+        unit="-",
+        description="Descent gate: a contact qualifies only if the deck stays under the latest descent onto "
+        "it (hold the height, then sink at descent_gate_speed_m_s to meet the deck then): a contact behind a "
+        "crest the descending drone would meet first is no contact",
+    )
     deck_guard_sigmas: float = param(
         0.0,
         unit="-",

@@ -29,7 +29,7 @@ from companion.config.sections.mission import MissionConfig
 from companion.core.records import DeckPrediction
 from companion.core.touchdown import deck_tilt_rad
 
-__all__ = ["DescentWindow", "descent_window", "patient_tilt_limit_rad", "tilt_bound_rad"]
+__all__ = ["DescentWindow", "descent_window", "path_clear", "patient_tilt_limit_rad", "tilt_bound_rad"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -75,7 +75,9 @@ def descent_window(
     most ``descent_gate_rise_max_m_s`` then (-dz/dt, NED; the fastest rise within
     ``descent_gate_rise_margin_s`` either side); (3) the gear, now at ``gear_z_ned_m`` (NED,
     m), can be on the deck by then: its height above the predicted deck at t* is at most
-    ``descent_gate_speed_m_s`` (t* - t_s - ``descent_gate_reaction_s``).
+    ``descent_gate_speed_m_s`` (t* - t_s - ``descent_gate_reaction_s``); (4) with
+    ``descent_gate_clear_path``, the deck does not come up through the descent before t*
+    (:func:`path_clear`).
     """
     times = prediction.times_s()
     dt = prediction.dt_s
@@ -96,6 +98,8 @@ def descent_window(
         & (rise <= cfg.descent_gate_rise_max_m_s)
         & (gap <= reach)
     )
+    if cfg.descent_gate_clear_path:
+        ok &= path_clear(times, deck_z, t_s, gear_z_ned_m, cfg.descent_gate_speed_m_s)
     idx = np.flatnonzero(ok)
     if not idx.size:
         return None
@@ -119,3 +123,22 @@ def patient_tilt_limit_rad(cfg: MissionConfig, waited_s: float) -> float:
     if cfg.descent_gate_patience_deg_s > 0.0 and grow_s > 0.0:
         extra_deg = min(cfg.descent_gate_patience_deg_s * grow_s, cfg.descent_gate_patience_max_deg)
     return math.radians(cfg.descent_gate_tilt_deg + extra_deg)
+
+
+def path_clear(
+    times_s: FloatArray, deck_z_ned_m: FloatArray, t_s: float, gear_z_ned_m: float, speed_m_s: float
+) -> npt.NDArray[np.bool_]:
+    """Per prediction step k, whether the deck stays under the latest descent onto it: the gear
+    holding ``gear_z_ned_m`` (NED, m) from ``t_s``, then sinking at ``speed_m_s`` to meet the deck at
+    t_k, path(t) = max(gear_z, z_k - v (t_k - t)). The deck must be below the path at every step
+    j < k from ``t_s`` on: z_j > gear_z and q_j = z_j - v t_j >= q_k (prefix minima, vectorised).
+
+    A contact on the falling side of a crest is reachable only once the crest has passed under the
+    drone: rough 12, tuning seed 784384703: the gate committed 3.9 m up to a contact 2 s ahead
+    behind a crest rising at 3.8 m/s, which met the descending drone first (25 deg, 3.0 m/s)."""
+    future = times_s >= t_s
+    below_gear = np.where(future, deck_z_ned_m - gear_z_ned_m, np.inf)
+    q = np.where(future, deck_z_ned_m - speed_m_s * times_s, np.inf)
+    before = np.concatenate(([np.inf], np.minimum.accumulate(below_gear)[:-1]))
+    q_before = np.concatenate(([np.inf], np.minimum.accumulate(q)[:-1]))
+    return np.asarray((before > 0.0) & (q_before >= q), dtype=np.bool_)

@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from companion.config.sections.mission import MissionConfig
-from companion.core.mission.descent_gate import descent_window, patient_tilt_limit_rad, tilt_bound_rad
+from companion.core.mission.descent_gate import (
+    descent_window,
+    path_clear,
+    patient_tilt_limit_rad,
+    tilt_bound_rad,
+)
 from companion.core.records import DeckPrediction
 
 CFG = replace(MissionConfig(), descent_gate=True, descent_gate_sigmas=1.0)
@@ -110,3 +115,30 @@ def test_the_patient_tilt_limit_grows_after_the_delay_up_to_its_maximum(
     )
     got = math.degrees(patient_tilt_limit_rad(cfg, waited_s))
     assert got == pytest.approx(limit_deg), f"{got:.2f} deg after {waited_s} s, expected {limit_deg} deg"
+
+
+def test_a_contact_behind_a_crest_the_descent_would_meet_first_is_no_window_with_a_clear_path() -> None:
+    t = DT_S * np.arange(N)
+    # the deck rises to a crest 1.65 m up at 0.7 s (0.05 m under the gear), is back at 0.3 m up by
+    # 1.1 s and level at 1.6 s: a descent at 1.3 m/s onto it then (1.4 m) passes the crest's time
+    # at most 1.29 m up, under the crest
+    z = np.select([t < 0.7, t < 1.1], [-1.65 / 0.7 * t, -1.65 + 1.35 / 0.4 * (t - 0.7)], -0.3)
+    deck = _deck(level_at_s=1.6, z_ned_m=z)
+    plain = replace(CFG, descent_gate_sigmas=0.0, descent_gate_rise_max_m_s=5.0)
+    window = descent_window(plain, deck, 0.0, -1.7, tilt_limit_rad=LIMIT_RAD)
+    assert window is not None
+    assert window.t_contact_s == pytest.approx(1.51, abs=DT_S)
+    clear = replace(plain, descent_gate_clear_path=True)
+    assert descent_window(clear, deck, 0.0, -1.7, tilt_limit_rad=LIMIT_RAD) is None
+    lower = np.where(t < 1.1, 0.2 * z, -0.3)  # the same deck with a crest 0.33 m up: clear
+    assert descent_window(clear, _deck(level_at_s=1.6, z_ned_m=lower), 0.0, -1.7, tilt_limit_rad=LIMIT_RAD)
+
+
+def test_the_clear_path_holds_over_a_still_deck_and_fails_behind_a_crest_above_the_gear() -> None:
+    t = DT_S * np.arange(N)
+    still = path_clear(t, np.zeros(N), 0.0, -1.0, 1.3)
+    assert still.all()
+    crest = np.where(np.abs(t - 0.5) < 0.1, -1.2, 0.0)  # a crest 0.2 m above the gear at 0.4-0.6 s
+    clear = path_clear(t, crest, 0.0, -1.0, 1.3)
+    assert clear[t <= 0.4].all()
+    assert not clear[t > 0.61].any()
