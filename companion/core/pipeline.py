@@ -543,7 +543,9 @@ def _without_heave(
     as soon as the prediction sees it; identical to the plain wait otherwise). The deck under a
     drone ``r`` off the pad centre rises up to ``r tan(tilt)`` above the pad (rough, tuning seeds: a
     drone waiting beside the pad met the rolling deck's edge, 2 m above the pad); with
-    ``mission.deck_guard_sigmas`` the deck is taken that many of its heave forecast's std higher.
+    ``mission.deck_guard_sigmas`` the deck is taken that many of its heave forecast's std higher;
+    with ``mission.wait_hold_rise_m_s`` a drone above its wait does not descend towards a deck rising
+    faster than that.
     Not applied to a height within the guard of the deck (a descent to land now)."""
     if pad.heave is None:
         return prediction
@@ -558,7 +560,17 @@ def _without_heave(
             under = under - cfg.mission.deck_guard_sigmas * prediction.z_std_m  # its upper bound
         ahead = np.minimum.accumulate(under[::-1])[::-1]  # highest deck from each step on
         z = np.minimum(z, ahead + margin_m)
+        if height_m is not None and _deck_rising_m_s(prediction) > cfg.mission.wait_hold_rise_m_s > 0.0:
+            z = np.minimum(z, uav.pos_ned_m[2] + height_m)  # no lower than the drone is now
     return replace(prediction, z_ned_m=z, z_std_m=None)
+
+
+def _deck_rising_m_s(prediction: DeckPrediction, over_s: float = 0.1) -> float:
+    """The predicted deck's upward speed (m/s) over the first ``over_s`` of ``prediction``."""
+    k = min(max(round(over_s / prediction.dt_s), 1), prediction.n - 1)
+    if k < 1:
+        return 0.0
+    return -float(prediction.z_ned_m[k] - prediction.z_ned_m[0]) / (k * prediction.dt_s)
 
 
 _GATED_METHODS = frozenset({"mpc-ne"})

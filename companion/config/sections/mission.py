@@ -219,6 +219,15 @@ class MissionConfig:
         "it (hold the height, then sink at descent_gate_speed_m_s to meet the deck then): a contact behind a "
         "crest the descending drone would meet first is no contact",
     )
+    wait_hold_rise_m_s: float = param(
+        0.0,
+        unit="m/s",
+        min=0.0,
+        max=10.0,
+        description="While waiting (J2 off), the drone does not descend towards its waiting height while the "
+        "deck is predicted rising faster than this: it holds its height until the rise stops (rough, "
+        "tuning seeds: a drone sinking at 1.4 m/s to its wait met a crest rising at 3.8 m/s). 0 = off",
+    )
     deck_guard_sigmas: float = param(
         0.0,
         unit="-",

@@ -614,3 +614,26 @@ def test_the_descent_gate_does_not_wait_once_the_gale_mean_reaches_the_wind_s_ga
     assert not _too_windy_to_wait(on, replace(gale, drag_observed_s=10.0))  # too short a mean yet
     gusty = replace(gale, drag_mean_ned_m_s2=(-4.0, 3.0), drag_gale_mean_ned_m_s2=(-2.4, 1.8))
     assert not _too_windy_to_wait(on, gusty)  # a gust lifts the slow mean, not the gale mean
+
+
+@pytest.mark.parametrize("hold_m_s", [0.0, 0.3])
+def test_a_drone_above_its_wait_does_not_sink_towards_a_rising_deck_with_wait_hold_rise(
+    hold_m_s: float,
+) -> None:
+    cfg = replace(CFG, mission=replace(CFG.mission, wait_hold_rise_m_s=hold_m_s))
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0 so far
+    assert state.pad is not None
+    n = setup.prediction_n
+    dt = cfg.control.dt_pred_s
+    zeros = np.zeros(n)
+    rising = -1.0 * dt * np.arange(n)  # rising at 1 m/s
+    forecast = DeckPrediction(t0_s=2.0, dt_s=dt, roll_rad=zeros, pitch_rad=zeros, z_ned_m=rising)
+    uav = _uav(2.0, (0.0, 0.0, -4.0))  # 4 m up, its wait 2 m over the deck
+    _, landing, steer, _ = _steer_landing(cfg, state, state.pad, forecast, uav, False, 2.0, 2.0, gated=False)
+    assert not landing
+    reference_z = steer.z_ned_m - 2.0  # where the drone is told to be (NED)
+    if hold_m_s > 0.0:
+        assert reference_z.max() <= -4.0 + 1e-9, reference_z.max()  # holds its height
+    else:
+        assert reference_z.max() > -3.9, reference_z.max()  # sinks towards its wait
