@@ -34,6 +34,14 @@ streams, errors after 60 s), 1.0 s RMS, AR(32) forward-only / AR(64) forward-onl
 forward-backward: rough 0.0464 / 0.0413 / 0.0404 rad, swell 0.0448 / 0.0424 / 0.0410, irregular
 0.0225 / 0.0205 / 0.0197. AR(80) gave 0.0391 / 0.0411 / 0.0193 at a quarter more CPU; AR(96)
 was worse on rough (0.0418).
+
+Heave (``heave_lags`` >= 0, off by default): roll, pitch and heave are driven by the same waves, and
+heave is observed with a far better signal-to-noise ratio. The coupled model adds to each angle's AR
+the heave values ``h_k .. h_{k-L}`` of the same grid (``s_k = sum_i a_i s_{k-i} + sum_l c_l h_{k-l}
++ w_k``, heave its own AR) and lets the three driving noises correlate (``noise_cov``, 3 x 3). The
+three axes then share one filter (state 3p, covariance (3p, 3p)), so a heave observation corrects
+roll and pitch too. ``c`` is fitted on the forward residuals of the angles' AR (two stages: the
+angles' AR stays the forward-backward fit); ``noise_cov`` is the residuals' covariance.
 """
 
 from __future__ import annotations
@@ -67,6 +75,15 @@ class ArKfModel:
     n_equations: int = 0
     signal_var: FloatArray | None = None
     drift_gain_per_s2: float = 0.0
+    cross: FloatArray | None = None
+    noise_cov: FloatArray | None = None
+
+    @property
+    def coupled(self) -> bool:
+        """Whether roll and pitch read heave (``cross`` (2, L + 1): the weights of heave's grid
+        values ``h_k .. h_{k-L}`` in roll's and pitch's ``s_k``; ``noise_cov`` (3, 3) the driving
+        noises' covariance, ``q`` its diagonal); then :class:`ArKfState` ``P`` is (3p, 3p)."""
+        return self.cross is not None and self.noise_cov is not None
 
     @property
     def estimation_factor(self) -> float:
@@ -105,7 +122,8 @@ class ArKfModel:
 @dataclass(frozen=True, kw_only=True)
 class ArKfState:
     """``x`` (3, p): the deviations from the mean of ``s_{k+1}, s_k, ..., s_{k+2-p}`` with
-    ``k + 1 = newest``; ``P`` (3, p, p) their covariance."""
+    ``k + 1 = newest``; ``P`` (3, p, p) their covariance per axis, or (3p, 3p) jointly (axis-major)
+    under a :attr:`~ArKfModel.coupled` model."""
 
     newest: int
     x: FloatArray
@@ -138,12 +156,15 @@ def fit(
     *,
     forward_backward: bool = True,
     drift_gain_per_s2: float = 0.0,
+    heave_lags: int = -1,
 ) -> ArKfModel:
     """Fit the model on a window (``t_s`` (n,), ``values`` (3, n)); ``noise_var`` (3,) the sensor's
     variances. A window shorter than ``3 order + 2`` grid steps gets the order it supports; ValueError
     when that is below :data:`MIN_ORDER`. ``forward_backward``: least squares over the forward and the
     time-reversed equations together (see the module docstring); ``q`` is then their pooled residual
-    variance per degree of freedom. ``drift_gain_per_s2``: see :meth:`ArKfModel.drift_variance`."""
+    variance per degree of freedom. ``drift_gain_per_s2``: see :meth:`ArKfModel.drift_variance`.
+    ``heave_lags`` L >= 0: the coupled model (module docstring) with heave's values ``h_k .. h_{k-L}``
+    (L < order); negative: the three axes apart."""
     grid, means, _ = _bins(t_s, values, dt_s)
     m = grid.size
     order = min(order, (m - 2) // 3)
@@ -167,6 +188,10 @@ def fit(
         q[j] = max(resid, 1e-12)
         coeffs[j] = a
     n_eq = (m - order) * (2 if forward_backward else 1)  # the rows of every axis' regression
+    cross, noise_cov = None, None
+    if 0 <= heave_lags < order:
+        cross, noise_cov = _heave_terms(means - mean[:, None], coeffs, q, heave_lags)
+        q = np.asarray(np.diag(noise_cov), dtype=np.float64)
     return ArKfModel(
         coeffs=coeffs,
         mean=mean,
@@ -175,7 +200,43 @@ def fit(
         n_equations=n_eq,
         signal_var=np.asarray(means.var(axis=1), dtype=np.float64),
         drift_gain_per_s2=drift_gain_per_s2,
+        cross=cross,
+        noise_cov=noise_cov,
     )
+
+
+def _heave_terms(
+    dev: FloatArray, coeffs: FloatArray, q: FloatArray, lags: int
+) -> tuple[FloatArray, FloatArray]:
+    """The coupled model's heave weights ``c`` (2, L + 1) and noise covariance (3, 3) from the bin
+    deviations ``dev`` (3, m) and the axes' own AR ``coeffs`` (3, p) and residual variances ``q``:
+    least squares of each angle's forward residual ``r_k`` on ``h_k .. h_{k-L}``; then the driving
+    noise of an angle's new grid value is ``r_k - c . h`` plus ``c_0`` times heave's own (heave's new
+    value enters it in the same step): ``noise_cov = T S T^T`` with ``S`` the covariance of
+    ``(r_roll - c h, r_pitch - c h, r_heave)`` (its diagonal scaled to the forward-backward ``q``,
+    the angles' by how much ``c`` shrank their forward residual) and ``T = I + c_0 e_{0,1} e_2^T``."""
+    p = coeffs.shape[1]
+    m = dev.shape[1]
+    rows = np.arange(p, m)
+    lagged = np.stack([dev[:, rows - i] for i in range(1, p + 1)], axis=2)  # (3, n, p)
+    resid = dev[:, rows] - np.einsum("jnp,jp->jn", lagged, coeffs)
+    hx = np.stack([dev[2, rows - i] for i in range(lags + 1)], axis=1)  # (n, L + 1)
+    hth = hx.T @ hx
+    hth[np.diag_indices(lags + 1)] += 1e-9 * float(np.trace(hth)) / (lags + 1) + 1e-15
+    cross = np.linalg.solve(hth, hx.T @ resid[:2].T).T  # (2, L + 1)
+    r2 = resid.copy()
+    r2[:2] -= cross @ hx.T
+    dof = np.array([p + lags + 1, p + lags + 1, p], dtype=np.float64)
+    S = (r2 @ r2.T) / np.sqrt(np.outer(rows.size - dof, rows.size - dof))
+    own = np.sum(resid**2, axis=1) / (rows.size - p)  # the forward residual before c
+    shrink = np.ones(3)
+    shrink[:2] = np.diag(S)[:2] / np.maximum(own[:2], 1e-30)
+    scale = np.sqrt(np.maximum(q * shrink, 1e-12) / np.maximum(np.diag(S), 1e-30))
+    S = S * np.outer(scale, scale)
+    T = np.eye(3)
+    T[0, 2], T[1, 2] = cross[0, 0], cross[1, 0]
+    cov = T @ S @ T.T
+    return np.asarray(cross, dtype=np.float64), np.asarray(0.5 * (cov + cov.T), dtype=np.float64)
 
 
 def start(model: ArKfModel, t_s: FloatArray, values: FloatArray, noise_var: FloatArray) -> ArKfState:
@@ -190,7 +251,62 @@ def start(model: ArKfModel, t_s: FloatArray, values: FloatArray, noise_var: Floa
     n_per_bin = max(float(np.mean(counts[counts > 0])), 1.0)
     P = np.stack([np.eye(p) * (float(noise_var[j]) / n_per_bin + 1e-12) for j in range(_N_AXES)])
     P[:, 0, 0] += model.q
+    if model.coupled:
+        joint = np.zeros((_N_AXES * p, _N_AXES * p))
+        for j in range(_N_AXES):
+            joint[j * p : (j + 1) * p, j * p : (j + 1) * p] = P[j]
+        return ArKfState(newest=newest, x=x, P=joint)
     return ArKfState(newest=newest, x=x, P=P)
+
+
+def _heads(p: int) -> npt.NDArray[np.intp]:
+    """The joint state's rows of each axis' newest value (0, p, 2p)."""
+    return np.arange(_N_AXES, dtype=np.intp) * p
+
+
+def _shift_source(p: int) -> npt.NDArray[np.intp]:
+    """Row ``i`` of the joint state after a grid step is row ``src[i]`` before it (each axis' values
+    move one place older; the heads are overwritten)."""
+    src = np.arange(_N_AXES * p, dtype=np.intp) - 1
+    src[_heads(p)] = _heads(p)
+    return src
+
+
+def _joint_rows(model: ArKfModel) -> FloatArray:
+    """The joint transition's rows W (3, 3p) of the three newest values: each axis' own AR and, for
+    roll and pitch, heave's new value (``c_0`` times heave's AR row) and its last L values."""
+    p = model.order
+    W = np.zeros((_N_AXES, _N_AXES * p))
+    for j in range(_N_AXES):
+        W[j, j * p : (j + 1) * p] = model.coeffs[j]
+    if model.cross is not None:
+        lags = model.cross.shape[1]
+        for j in range(2):
+            row = model.cross[j, 0] * model.coeffs[2]
+            row[: lags - 1] += model.cross[j, 1:]
+            W[j, 2 * p : 3 * p] += row
+    return W
+
+
+def _advance_joint(state: ArKfState, model: ArKfModel, steps: int) -> ArKfState:
+    """``steps`` grid steps of the coupled filter, ``x' = F x``, ``P' = F P F^T + Q``, in O(n^2)
+    each (n = 3p): F shifts every axis' values and writes the three heads (:func:`_joint_rows`);
+    Q is ``noise_cov`` on the heads."""
+    p = model.order
+    heads, src = _heads(p), _shift_source(p)
+    W = _joint_rows(model)
+    Q = model.noise_cov if model.noise_cov is not None else np.diag(model.q)
+    x, P = state.x.reshape(-1), state.P
+    for _ in range(steps):
+        x_new = x[src]
+        x_new[heads] = W @ x
+        M = P[src]
+        M[heads] = W @ P
+        P_new = M[:, src]
+        P_new[:, heads] = M @ W.T
+        P_new[np.ix_(heads, heads)] += Q
+        x, P = x_new, P_new
+    return ArKfState(newest=state.newest + steps, x=x.reshape(_N_AXES, p), P=P)
 
 
 def _step(x: FloatArray, P: FloatArray, a: FloatArray, q: float) -> tuple[FloatArray, FloatArray]:
@@ -209,6 +325,8 @@ def _step(x: FloatArray, P: FloatArray, a: FloatArray, q: float) -> tuple[FloatA
 
 
 def _advance(state: ArKfState, model: ArKfModel, steps: int) -> ArKfState:
+    if model.coupled:
+        return _advance_joint(state, model, steps)
     x, P = state.x.copy(), state.P.copy()
     for j in range(_N_AXES):
         a, q = model.coeffs[j], float(model.q[j])
@@ -232,6 +350,8 @@ def update(
     u = t_s / dt - (state.newest - 1)  # position between s_{newest-1} (0) and s_newest (1)
     h0 = min(max(u, 0.0), 1.0)  # weight of x[:, 0] = s_newest
     h1 = 1.0 - h0  # weight of x[:, 1] = s_{newest-1}
+    if model.coupled:
+        return _update_joint(state, model, h0, values, noise_var)
     x, P = state.x, state.P
     innov = np.asarray(values, dtype=np.float64) - model.mean - (h0 * x[:, 0] + h1 * x[:, 1])
     Ph = h0 * P[:, :, 0] + h1 * P[:, :, 1]  # (3, p)
@@ -239,6 +359,32 @@ def update(
     K = Ph / s[:, None]
     Pj = P - K[:, :, None] * Ph[:, None, :]
     return ArKfState(newest=state.newest, x=x + K * innov[:, None], P=0.5 * (Pj + Pj.transpose(0, 2, 1)))
+
+
+def _update_joint(
+    state: ArKfState, model: ArKfModel, h0: float, values: FloatArray, noise_var: FloatArray
+) -> ArKfState:
+    """:func:`update` of the coupled filter: the three observations together, ``H`` (3, 3p)
+    interpolating each axis' two newest values, ``K = P H^T (H P H^T + R)^-1``."""
+    p = model.order
+    heads = _heads(p)
+    h1 = 1.0 - h0
+    x, P = state.x.reshape(-1), state.P
+    PH = h0 * P[:, heads] + h1 * P[:, heads + 1]  # (3p, 3)
+    S = h0 * PH[heads] + h1 * PH[heads + 1] + np.diag(np.asarray(noise_var, dtype=np.float64))
+    innov = np.asarray(values, dtype=np.float64) - model.mean - (h0 * x[heads] + h1 * x[heads + 1])
+    K = np.linalg.solve(S, PH.T).T  # S is symmetric
+    Pj = P - K @ PH.T
+    x_new = x + K @ innov
+    return ArKfState(newest=state.newest, x=x_new.reshape(_N_AXES, p), P=0.5 * (Pj + Pj.T))
+
+
+def _marginal(state: ArKfState, model: ArKfModel) -> FloatArray:
+    """Each axis' own covariance block (3, p, p) of the state's."""
+    if not model.coupled:
+        return state.P
+    p = model.order
+    return np.stack([state.P[j * p : (j + 1) * p, j * p : (j + 1) * p] for j in range(_N_AXES)])
 
 
 def rebase(state: ArKfState, old: ArKfModel, new: ArKfModel) -> ArKfState:
@@ -296,8 +442,17 @@ def _grid_forecast(
     n = p + steps
     mean = np.empty((_N_AXES, n))
     mean[:, :p] = state.x[:, ::-1]
-    for j in range(_N_AXES):
-        mean[j, p:] = _mean_run(state.x[j], model.coeffs[j], steps)
+    if model.coupled:
+        W, src, heads = _joint_rows(model), _shift_source(p), _heads(p)
+        x = state.x.reshape(-1)
+        for s in range(steps):
+            head = W @ x
+            x = x[src]
+            x[heads] = head
+            mean[:, p + s] = head
+    else:
+        for j in range(_N_AXES):
+            mean[j, p:] = _mean_run(state.x[j], model.coeffs[j], steps)
     pos = np.clip(t / dt - (state.newest - p + 1), 0.0, n - 1.0)
     i = np.minimum(pos.astype(np.intp), n - 2)
     return mean, steps, i, pos - i
@@ -325,10 +480,11 @@ def forecast(state: ArKfState, model: ArKfModel, t_s: FloatArray) -> tuple[Float
     mean, steps, i, w = _grid_forecast(state, model, t_s)
     out_m = _lerp(mean, i, w) + model.mean[:, None]
     var = np.empty(mean.shape)
-    var[:, :p] = np.diagonal(state.P, axis1=1, axis2=2)[:, ::-1]
-    v0 = state.P[:, 0, 0]
+    P = _marginal(state, model)  # coupled: each axis' own block (its heave terms left out)
+    var[:, :p] = np.diagonal(P, axis1=1, axis2=2)[:, ::-1]
+    v0 = P[:, 0, 0]
     if steps:
-        run = _variance_run(model, state.P, steps)
+        run = _variance_run(model, P, steps)
         var[:, p:] = v0[:, None] + (run - v0[:, None]) * model.estimation_factor
         if model.signal_var is not None and model.drift_gain_per_s2 > 0.0:
             # Up to the signal's own variance: no forecast is worse than the mean.

@@ -44,6 +44,16 @@ class ArKfConfig:
         "(widens the std at longer leads); 0 = the filter's variance x (1 + order / equations) only. Off: "
         "it moved one sea's coverage into the 88-92 % band and another's out of it",
     )
+    heave_lags: int = param(
+        -1,
+        unit="-",
+        min=-1,
+        max=16,
+        description="Roll and pitch read heave: each angle's AR adds heave's grid values h_k .. h_{k-L} "
+        "(this L), the three driving noises correlate, and one filter takes all three axes (state 3 x "
+        "order); -1 = the axes apart. Off: about 2 % lower RMS at 0.5 / 1.0 s on rough, at several "
+        "times the CPU per observation",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -89,6 +99,7 @@ class ArKf(SingleForecast[ArKfTrack]):
             self.table.dt_s,
             forward_backward=self.table.forward_backward,
             drift_gain_per_s2=self.table.drift_gain_per_s2,
+            heave_lags=self.table.heave_lags,
         )
         q = np.sqrt(model.q)
         return IdentifiedModes(
@@ -111,7 +122,12 @@ class ArKf(SingleForecast[ArKfTrack]):
     def with_model(self, state: ArKfTrack, model: signal.ArKfModel, seen: Seen) -> ArKfTrack:
         """Start the filter on the log's recent samples, or carry it over to the re-identified model."""
         noise = _noise_var(seen.noise)
-        if state.filt is None or state.model is None or state.model.order != model.order:
+        if (
+            state.filt is None
+            or state.model is None
+            or state.model.order != model.order
+            or state.model.coupled != model.coupled
+        ):
             t, v = seen.log.window(seen.log.last_t_s - 2.0 * model.order * model.dt_s)
             filt = signal.start(model, t, v, noise)
         else:

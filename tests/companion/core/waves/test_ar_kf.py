@@ -259,3 +259,78 @@ def test_the_drift_term_stops_at_the_signal_variance() -> None:
     _, s0 = ar_kf.forecast(st, plain, ts)
     assert np.all(s**2 <= np.maximum(s0**2, drift.signal_var[:, None]) + 1e-15)
     assert np.all(s[:, 0] > s0[:, 0])  # 1 s ahead it still widens
+
+
+def _coupled_sea(seed: int, duration_s: float):  # type: ignore[no-untyped-def]
+    """Heave and a roll that follows it (a fixed gain and a frequency-dependent phase), roll seen
+    through five times heave's noise: t (n,), noisy (3, n), truth(t) -> (3, n), noise variances."""
+    rng = np.random.default_rng(seed)
+    f = rng.uniform(0.1, 0.3, 200)
+    a = rng.rayleigh(0.05, 200)
+    ph = rng.uniform(0.0, 2.0 * np.pi, 200)
+    lag = 2.0 * np.pi * f * 0.8  # roll trails heave by 0.8 s
+
+    def truth(tt: np.ndarray) -> np.ndarray:
+        arg = 2.0 * np.pi * np.outer(tt, f) + ph
+        heave = np.sin(arg) @ a
+        roll = 0.2 * (np.sin(arg - lag) @ a)
+        return np.vstack([roll, 0.5 * roll, heave])
+
+    t = np.sort(rng.uniform(0.0, duration_s, int(30 * duration_s)))
+    sd = np.array([0.05, 0.05, 0.01])
+    v = truth(t) + rng.normal(0.0, 1.0, (3, t.size)) * sd[:, None]
+    return t, v, truth, sd**2
+
+
+def _one_second_rms(model: ar_kf.ArKfModel, t, v, truth, nv, k0: int) -> float:  # type: ignore[no-untyped-def]
+    st = ar_kf.start(model, t[:k0], v[:, :k0], nv)
+    err = []
+    for k in range(k0, t.size):
+        st = ar_kf.update(st, model, float(t[k]), v[:, k], nv)
+        if k % 10 == 0:
+            mean, _ = ar_kf.forecast(st, model, np.array([t[k] + 1.0]))
+            err.append(float(mean[0, 0] - truth(np.array([t[k] + 1.0]))[0, 0]))
+    return math.sqrt(float(np.mean(np.square(err))))
+
+
+def test_roll_that_follows_heave_is_predicted_better_when_the_filter_reads_heave() -> None:
+    t, v, truth, nv = _coupled_sea(5, 90.0)
+    k0 = int(np.searchsorted(t, 60.0))
+    apart = ar_kf.fit(t[:k0], v[:, :k0], nv, 24, 0.25)
+    coupled = ar_kf.fit(t[:k0], v[:, :k0], nv, 24, 0.25, heave_lags=4)
+    assert not apart.coupled
+    assert coupled.coupled
+    assert coupled.noise_cov is not None
+    assert np.all(np.linalg.eigvalsh(coupled.noise_cov) > 0.0)
+    rms_apart = _one_second_rms(apart, t, v, truth, nv, k0)
+    rms_coupled = _one_second_rms(coupled, t, v, truth, nv, k0)
+    assert rms_coupled < 0.8 * rms_apart, f"coupled {rms_coupled:.4f} rad vs apart {rms_apart:.4f} rad"
+
+
+def test_the_coupled_filter_without_heave_terms_is_the_filter_of_each_axis() -> None:
+    _, t, v, nv = _stream("rough", 9, 50.0)
+    k0 = int(np.searchsorted(t, 40.0))
+    apart = ar_kf.fit(t[:k0], v[:, :k0], nv, 16, 0.25)
+    joint = ar_kf.ArKfModel(
+        coeffs=apart.coeffs,
+        mean=apart.mean,
+        q=apart.q,
+        dt_s=0.25,
+        n_equations=apart.n_equations,
+        cross=np.zeros((2, 3)),
+        noise_cov=np.diag(apart.q),
+    )
+    sa = ar_kf.start(apart, t[:k0], v[:, :k0], nv)
+    sj = ar_kf.start(joint, t[:k0], v[:, :k0], nv)
+    assert sj.P.shape == (48, 48)
+    for k in range(k0, t.size):
+        sa = ar_kf.update(sa, apart, float(t[k]), v[:, k], nv)
+        sj = ar_kf.update(sj, joint, float(t[k]), v[:, k], nv)
+    lead = t[-1] + np.array([0.1, 0.5, 1.0, 2.0])
+    ma, da = ar_kf.forecast(sa, apart, lead)
+    mj, dj = ar_kf.forecast(sj, joint, lead)
+    np.testing.assert_allclose(mj, ma, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(dj, da, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ar_kf.forecast_mean(sj, joint, lead), mj, rtol=0.0, atol=0.0)
+    assert np.allclose(sj.P, sj.P.T)
+    assert np.min(np.linalg.eigvalsh(sj.P)) > -1e-12
