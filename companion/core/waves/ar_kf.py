@@ -66,7 +66,9 @@ class ArKfModel:
     equations the coefficients were fitted on (0: known coefficients, no estimation variance);
     ``signal_var`` (3,) the window's variance about ``mean`` and ``drift_gain_per_s2`` the gain of
     the forecast variance that grows with the square of the lead time
-    (:meth:`drift_variance`)."""
+    (:meth:`drift_variance`); ``filter_q_scale`` multiplies the driving noise the *filter* assumes
+    (its gain: a fitted model of a drifting sea tracks it better with more process noise), not the
+    forecast's own variance run."""
 
     coeffs: FloatArray
     mean: FloatArray
@@ -77,6 +79,7 @@ class ArKfModel:
     drift_gain_per_s2: float = 0.0
     cross: FloatArray | None = None
     noise_cov: FloatArray | None = None
+    filter_q_scale: float = 1.0
 
     @property
     def coupled(self) -> bool:
@@ -157,6 +160,7 @@ def fit(
     forward_backward: bool = True,
     drift_gain_per_s2: float = 0.0,
     heave_lags: int = -1,
+    filter_q_scale: float = 1.0,
 ) -> ArKfModel:
     """Fit the model on a window (``t_s`` (n,), ``values`` (3, n)); ``noise_var`` (3,) the sensor's
     variances. A window shorter than ``3 order + 2`` grid steps gets the order it supports; ValueError
@@ -164,7 +168,7 @@ def fit(
     time-reversed equations together (see the module docstring); ``q`` is then their pooled residual
     variance per degree of freedom. ``drift_gain_per_s2``: see :meth:`ArKfModel.drift_variance`.
     ``heave_lags`` L >= 0: the coupled model (module docstring) with heave's values ``h_k .. h_{k-L}``
-    (L < order); negative: the three axes apart."""
+    (L < order); negative: the three axes apart. ``filter_q_scale``: see :class:`ArKfModel`."""
     grid, means, _ = _bins(t_s, values, dt_s)
     m = grid.size
     order = min(order, (m - 2) // 3)
@@ -202,6 +206,7 @@ def fit(
         drift_gain_per_s2=drift_gain_per_s2,
         cross=cross,
         noise_cov=noise_cov,
+        filter_q_scale=filter_q_scale,
     )
 
 
@@ -250,7 +255,7 @@ def start(model: ArKfModel, t_s: FloatArray, values: FloatArray, noise_var: Floa
     x[:, : take.shape[1]] = take
     n_per_bin = max(float(np.mean(counts[counts > 0])), 1.0)
     P = np.stack([np.eye(p) * (float(noise_var[j]) / n_per_bin + 1e-12) for j in range(_N_AXES)])
-    P[:, 0, 0] += model.q
+    P[:, 0, 0] += model.q * model.filter_q_scale
     if model.coupled:
         joint = np.zeros((_N_AXES * p, _N_AXES * p))
         for j in range(_N_AXES):
@@ -295,7 +300,7 @@ def _advance_joint(state: ArKfState, model: ArKfModel, steps: int) -> ArKfState:
     p = model.order
     heads, src = _heads(p), _shift_source(p)
     W = _joint_rows(model)
-    Q = model.noise_cov if model.noise_cov is not None else np.diag(model.q)
+    Q = model.filter_q_scale * (model.noise_cov if model.noise_cov is not None else np.diag(model.q))
     x, P = state.x.reshape(-1), state.P
     for _ in range(steps):
         x_new = x[src]
@@ -329,7 +334,7 @@ def _advance(state: ArKfState, model: ArKfModel, steps: int) -> ArKfState:
         return _advance_joint(state, model, steps)
     x, P = state.x.copy(), state.P.copy()
     for j in range(_N_AXES):
-        a, q = model.coeffs[j], float(model.q[j])
+        a, q = model.coeffs[j], float(model.q[j]) * model.filter_q_scale
         for _ in range(steps):
             x[j], P[j] = _step(x[j], P[j], a, q)
     return ArKfState(newest=state.newest + steps, x=x, P=P)

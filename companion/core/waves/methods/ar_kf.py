@@ -54,6 +54,14 @@ class ArKfConfig:
         "order); -1 = the axes apart. Off: about 2 % lower RMS at 0.5 / 1.0 s on rough, at several "
         "times the CPU per observation",
     )
+    filter_q_scale: float = param(
+        1.0,
+        unit="-",
+        min=0.1,
+        max=10.0,
+        description="The filter assumes this x the fitted driving noise (a larger gain: it follows a sea "
+        "whose spectrum drifts); the forecast's std still grows with the fitted noise. 1 = as fitted",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,6 +108,7 @@ class ArKf(SingleForecast[ArKfTrack]):
             forward_backward=self.table.forward_backward,
             drift_gain_per_s2=self.table.drift_gain_per_s2,
             heave_lags=self.table.heave_lags,
+            filter_q_scale=self.table.filter_q_scale,
         )
         q = np.sqrt(model.q)
         return IdentifiedModes(

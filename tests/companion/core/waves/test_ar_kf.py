@@ -334,3 +334,25 @@ def test_the_coupled_filter_without_heave_terms_is_the_filter_of_each_axis() -> 
     np.testing.assert_allclose(ar_kf.forecast_mean(sj, joint, lead), mj, rtol=0.0, atol=0.0)
     assert np.allclose(sj.P, sj.P.T)
     assert np.min(np.linalg.eigvalsh(sj.P)) > -1e-12
+
+
+def test_filter_q_scale_raises_the_gain_but_not_the_forecast_noise() -> None:
+    _, t, v, nv = _stream("rough", 11, 60.0)
+    k0 = int(np.searchsorted(t, 45.0))
+    plain = ar_kf.fit(t[:k0], v[:, :k0], nv, 16, 0.25)
+    eager = ar_kf.fit(t[:k0], v[:, :k0], nv, 16, 0.25, filter_q_scale=3.0)
+    sp, se = ar_kf.start(plain, t[:k0], v[:, :k0], nv), ar_kf.start(eager, t[:k0], v[:, :k0], nv)
+    gap_p, gap_e = [], []
+    for k in range(k0, t.size):
+        now = np.array([t[k]])
+        sp = ar_kf.update(sp, plain, float(t[k]), v[:, k], nv)
+        se = ar_kf.update(se, eager, float(t[k]), v[:, k], nv)
+        gap_p.append(float(ar_kf.forecast_mean(sp, plain, now)[0, 0] - v[0, k]))
+        gap_e.append(float(ar_kf.forecast_mean(se, eager, now)[0, 0] - v[0, k]))
+    # The eager filter moves further toward each observation it takes (a larger gain) ...
+    assert float(np.mean(np.square(gap_e))) < float(np.mean(np.square(gap_p)))
+    # ... and on one state both models forecast the same std: the forecast runs the fitted noise.
+    lead = t[-1] + np.array([0.5, 1.0, 2.0])
+    np.testing.assert_allclose(
+        ar_kf.forecast(se, eager, lead)[1], ar_kf.forecast(se, plain, lead)[1], rtol=1e-12
+    )
