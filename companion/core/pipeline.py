@@ -38,6 +38,7 @@ from companion.core.control.disturbance import (
     drift_allowance_m,
     feed_forward_m_s,
     heading_into_wind_rad,
+    in_gale,
     in_gust,
     observe_disturbance,
     upwind_hold_ne_m,
@@ -52,7 +53,7 @@ from companion.core.control.records import (
     PredictedTrajectory,
 )
 from companion.core.mission import machine as mission
-from companion.core.mission.descent_gate import descent_window
+from companion.core.mission.descent_gate import descent_window, patient_tilt_limit_rad
 from companion.core.mission.records import (
     Landed,
     MissionCommand,
@@ -72,6 +73,7 @@ from companion.core.records import (
     VelocitySetpoint,
 )
 from companion.core.touchdown import deck_tilt_rad as tilt_of
+from companion.core.vision.camera_model import intrinsics_from_config, project_px
 from companion.core.vision.errors import VisionError
 from companion.core.vision.geometry import camera_pose_in_world
 from companion.core.vision.world import deck_observation, interpolate_uav_state
@@ -493,18 +495,17 @@ def _hold_offset_ne_m(cfg: Config, state: CoreState, uav: UavState | None) -> tu
 
 def pad_outside_image(uav: UavState, pad_pos_ned_m: tuple[float, float, float], cfg: Config) -> bool:
     """Whether the pad's centre at ``pad_pos_ned_m`` (NED, m) projects outside the camera's image (or
-    behind it) for a camera fixed to the drone at ``uav``'s position and attitude (``camera``'s
-    pinhole intrinsics and mount): a drone leaning hard into the wind turns its camera off a pad
-    that is still below it."""
+    behind it) for a camera fixed to the drone at ``uav``'s position and attitude (``[camera]``'s
+    intrinsics, its plumb-bob distortion included, and mount): a drone leaning hard into the wind
+    turns its camera off a pad that is still below it."""
     r_ned_cam, p_cam = camera_pose_in_world(
         uav.pos_ned_m, (uav.roll_rad, uav.pitch_rad, uav.yaw_rad), cfg.camera
     )
-    x, y, z = r_ned_cam.T @ (np.asarray(pad_pos_ned_m, dtype=np.float64) - p_cam)
-    if not z > 1e-6:
+    pad_cam = r_ned_cam.T @ (np.asarray(pad_pos_ned_m, dtype=np.float64) - p_cam)
+    if not pad_cam[2] > 1e-6:
         return True
     cam = cfg.camera
-    u = cam.fx_px * float(x) / float(z) + cam.cx_px
-    v = cam.fy_px * float(y) / float(z) + cam.cy_px
+    u, v = project_px(intrinsics_from_config(cam), pad_cam, np.zeros(3), np.zeros(3))[0]
     return not (0.0 <= u < cam.width_px and 0.0 <= v < cam.height_px)
 
 
@@ -540,8 +541,9 @@ def _without_heave(
     waiting deck is raised to keep that clearance (a crest beyond the envelope is climbed away from
     as soon as the prediction sees it; identical to the plain wait otherwise). The deck under a
     drone ``r`` off the pad centre rises up to ``r tan(tilt)`` above the pad (rough, tuning seeds: a
-    drone waiting beside the pad met the rolling deck's edge, 2 m above the pad). Not applied to a
-    height within the guard of the deck (a descent to land now)."""
+    drone waiting beside the pad met the rolling deck's edge, 2 m above the pad); with
+    ``mission.deck_guard_sigmas`` the deck is taken that many of its heave forecast's std higher.
+    Not applied to a height within the guard of the deck (a descent to land now)."""
     if pad.heave is None:
         return prediction
     wait_z = pad.heave.waiting_deck_z_ned_m(cfg.mission.heave_settle_s)
@@ -551,6 +553,8 @@ def _without_heave(
         lever_m = math.hypot(uav.pos_ned_m[0] - pad.pos_ned_m[0], uav.pos_ned_m[1] - pad.pos_ned_m[1])
         tilt = tilt_of(prediction.roll_rad, prediction.pitch_rad)
         under = prediction.z_ned_m - lever_m * np.tan(np.minimum(tilt, 1.2))  # the deck under the drone
+        if cfg.mission.deck_guard_sigmas > 0.0 and prediction.z_std_m is not None:
+            under = under - cfg.mission.deck_guard_sigmas * prediction.z_std_m  # its upper bound
         ahead = np.minimum.accumulate(under[::-1])[::-1]  # highest deck from each step on
         z = np.minimum(z, ahead + margin_m)
     return replace(prediction, z_ned_m=z, z_std_m=None)
@@ -563,9 +567,13 @@ baseline, so they see the landing flag as the mission gives it."""
 
 
 def _too_windy_to_wait(cfg: Config, wind: WindEstimate | None) -> bool:
-    """Whether the wind is too strong for the descent gate's wait: the drag's slow mean at or above
-    ``mission.descent_gate_max_drag_m_s2`` (0: never). In a gale, waiting for a level window lets the
-    wind drift the drone past LAND's offset limit, and each climb back to reacquire costs a retry."""
+    """Whether the wind is too strong for the descent gate's wait: a gale (``wind.gale_drag_m_s2``
+    against the drag's gale mean, :func:`~companion.core.control.disturbance.in_gale`), or the drag's
+    slow mean at or above ``mission.descent_gate_max_drag_m_s2`` (0: never). In a gale, waiting for a
+    level window lets the wind drift the drone past LAND's offset limit, and each climb back to
+    reacquire costs a retry."""
+    if in_gale(wind, cfg.wind):
+        return True
     limit = cfg.mission.descent_gate_max_drag_m_s2
     if not limit > 0.0 or wind is None:
         return False
@@ -615,7 +623,8 @@ def _descent_gate(
     commitment and wave-offs updated, and whether to descend."""
     m = cfg.mission
     gear_z = uav.pos_ned_m[2] + cfg.control.gear_height_m
-    limit = math.radians(m.descent_gate_tilt_deg)
+    gate_s = state.mission.land_gate_s
+    limit = patient_tilt_limit_rad(m, 0.0 if gate_s is None else t_s - gate_s)
     if state.descent_committed:
         if float(prediction.z_ned_m[0]) - gear_z <= m.descent_gate_decision_m:
             return state, True
