@@ -375,7 +375,8 @@ class ControlConfig:
         description="With a warm start, probe only one other z basin per step, 'descend' and 'wait' "
         "(with z_wait_start_always) in turn, instead of both: two starts per step instead of three "
         "(fewer objective evaluations at the tail of the step time); a probe that wins is refined as the "
-        "next step's warm start either way",
+        "next step's warm start either way. Off: it cuts the step's p99 by about a fifth, not to the 2 ms "
+        "target, and on fresh fast landings it was no better (one rough landing fewer within 10 deg)",
     )
     # --- baselines -----------------------------------------------------------------------------------
     standard_delay_max_s: float = param(
