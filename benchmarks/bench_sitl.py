@@ -492,12 +492,25 @@ def _worker_env_text() -> str:
     return ", ".join(f"{k}={os.environ.get(k, v)}" for k, v in WORKER_THREAD_ENV.items())
 
 
+def _shell_env_text() -> str:
+    """The thread variables of the campaign workers' environment as this shell sets them (a
+    baseline tree's landings run in it)."""
+    from sitl_sim.campaign.backends import WORKER_THREAD_ENV
+
+    return ", ".join(f"{k}={os.environ.get(k, 'unset: one thread per core')}" for k in WORKER_THREAD_ENV)
+
+
 def _print_throughput(r: dict[str, Any]) -> None:
     print(
         f"throughput: {r['landings']} landings per tree (harsh, 7 m/s; fast: "
         f"{', '.join(r['methods'])}; render: mpc-ne), process CPU of a fresh interpreter per landing; "
         "this tree's as its campaign workers run (" + _worker_env_text() + ")"
     )
+    if r["baseline_tree"] is not None:
+        print(
+            f"the baseline's in this shell's environment ({_shell_env_text()}); set the same in the shell "
+            "to compare the code alone"
+        )
     for name, tree in r["trees"].items():
         print(f"{name}: sitl_sim from {', '.join(tree['source'])}")
     if r.get("config"):
