@@ -294,6 +294,21 @@ def test_a_pad_straight_below_leaves_the_fixed_camera_s_image_past_its_half_fiel
     assert pad_outside_image(uav, (0.0, 0.0, 0.0), CFG) is outside
 
 
+@pytest.mark.parametrize(
+    ("k1", "pitch_rad", "outside"),
+    [(0.0, -0.62, True), (-0.2, -0.62, False), (0.0, -0.58, False), (0.2, -0.58, True)],
+)
+def test_the_image_edge_test_projects_through_the_configured_lens_distortion(
+    k1: float, pitch_rad: float, outside: bool
+) -> None:
+    """At 35.5 deg of pitch the pad is past the pinhole's 34.4 deg half field of view, but barrel
+    distortion (k1 = -0.2) pulls it back in: x = tan 35.5 deg = 0.713 -> 0.713 (1 - 0.2 x^2) = 0.64,
+    inside 960 / 1400 = 0.686. Pincushion (k1 = 0.2) pushes a pad at 33.2 deg (x = 0.655) out to 0.711."""
+    cfg = replace(CFG, camera=replace(CFG.camera, distortion=(k1, 0.0, 0.0, 0.0, 0.0)))
+    uav = replace(_leaning_uav(0.0, pitch_rad), yaw_rad=0.0)
+    assert pad_outside_image(uav, (0.0, 0.0, 0.0), cfg) is outside
+
+
 def test_the_lean_ride_out_grace_is_given_only_while_the_lean_hides_the_pad() -> None:
     on = replace(CFG, wind=replace(CFG.wind, lean_ride_out_s=3.0))
     gimbal = replace(on, camera=replace(on.camera, mount="gimbal"))
@@ -529,3 +544,73 @@ def test_the_descent_gate_does_not_wait_in_a_gale_when_a_drag_limit_is_set() -> 
     assert not _too_windy_to_wait(limited, None)  # no estimate yet: the gate as configured
     assert not _too_windy_to_wait(limited, replace(gale, drag_mean_ned_m_s2=(math.nan, 0.0)))
     assert not _too_windy_to_wait(_gated(), gale)  # 0, the default: whatever the wind
+
+
+@pytest.mark.parametrize("rate_deg_s", [0.0, 0.5])
+def test_a_patient_descent_gate_takes_a_less_level_deck_after_a_long_wait(rate_deg_s: float) -> None:
+    cfg = _gated(descent_gate_patience_deg_s=rate_deg_s, descent_gate_patience_delay_s=10.0)
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0
+    assert state.pad is not None
+    n = setup.prediction_n
+    roll = np.full(n, math.radians(9.5))  # still, tilted 9.5 deg: over the 8 deg limit
+    tilted = DeckPrediction(t0_s=2.0, dt_s=0.02, roll_rad=roll, pitch_rad=np.zeros(n), z_ned_m=np.zeros(n))
+    low = _uav(2.0, (0.0, 0.0, -0.7))  # the gear 0.5 m over the deck
+    landed = {}
+    for waited_s in (1.0, 30.0):
+        waiting = replace(state, mission=replace(state.mission, land_gate_s=2.0 - waited_s))
+        _, landed[waited_s], _, _ = _steer_landing(
+            cfg, waiting, state.pad, tilted, low, True, 5.2, 2.0, gated=True
+        )
+    assert not landed[1.0]
+    assert landed[30.0] is (rate_deg_s > 0.0), landed  # 8 + 4 deg after 30 s: 9.5 deg will do
+
+
+@pytest.mark.parametrize("sigmas", [0.0, 1.0])
+def test_the_rising_deck_guard_allows_for_the_heave_forecast_std(sigmas: float) -> None:
+    cfg = replace(CFG, mission=replace(CFG.mission, deck_guard_sigmas=sigmas))
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # a still deck at z = 0 so far
+    assert state.pad is not None
+    n = setup.prediction_n
+    zeros = np.zeros(n)
+    crest = np.linspace(0.0, -1.5, n)  # rising to 1.5 m: clears a drone 4 m up by 2.5 - 0.2 m of gear
+    forecast = DeckPrediction(
+        t0_s=2.0,
+        dt_s=0.02,
+        roll_rad=zeros,
+        pitch_rad=zeros,
+        z_ned_m=crest,
+        roll_std_rad=zeros,
+        pitch_std_rad=zeros,
+        z_std_m=np.full(n, 1.5),
+    )
+    uav = _uav(2.0, (0.0, 0.0, -4.0))
+    _, landing, steer, _ = _steer_landing(cfg, state, state.pad, forecast, uav, False, 4.0, 2.0, gated=False)
+    assert not landing
+    # guard 1 m: the deck may come to 4 - 0.2 - 1 = 2.8 m under the drone's height reference
+    top_m = -float(steer.z_ned_m.min())
+    if sigmas > 0.0:  # 1.5 m + 1.5 m of std = 3 m: the wait raised by 0.2 m
+        assert top_m == pytest.approx(0.2, abs=1e-6), top_m
+    else:
+        assert top_m == pytest.approx(0.0, abs=1e-6), top_m
+
+
+def test_the_descent_gate_does_not_wait_once_the_gale_mean_reaches_the_wind_s_gale_limit() -> None:
+    """wind.gale_drag_m_s2 reads the drag's gale mean (not the slow mean a gust moves), and only
+    after wind.gale_min_observed_s of samples."""
+    gale = WindEstimate(
+        t_s=0.0,
+        vel_ned_m_s=(0.0, 0.0, 0.0),
+        drag_mean_ned_m_s2=(-2.4, 1.8),  # 3 m/s^2: a lull in the slow mean
+        drag_gale_mean_ned_m_s2=(-4.0, 3.0),  # 5 m/s^2
+        drag_observed_s=40.0,
+    )
+    cfg = _gated()
+    on = replace(cfg, wind=replace(cfg.wind, gale_drag_m_s2=4.8))
+    assert _too_windy_to_wait(on, gale)
+    assert not _too_windy_to_wait(cfg, gale)  # 0, the default: whatever the wind
+    assert not _too_windy_to_wait(on, replace(gale, drag_gale_mean_ned_m_s2=(-3.6, 2.7)))  # 4.5
+    assert not _too_windy_to_wait(on, replace(gale, drag_observed_s=10.0))  # too short a mean yet
+    gusty = replace(gale, drag_mean_ned_m_s2=(-4.0, 3.0), drag_gale_mean_ned_m_s2=(-2.4, 1.8))
+    assert not _too_windy_to_wait(on, gusty)  # a gust lifts the slow mean, not the gale mean
