@@ -52,6 +52,7 @@ from companion.core.control.records import (
     HoldReason,
     PredictedTrajectory,
 )
+from companion.core.control.tracker import plan_reusable
 from companion.core.mission import machine as mission
 from companion.core.mission.descent_gate import descent_window, patient_tilt_limit_rad
 from companion.core.mission.records import (
@@ -414,10 +415,6 @@ def tick(
     elif vehicle.uav is None or state.pad is None:
         setpoint = VelocitySetpoint.hold_at(t_s)
     else:
-        if truth_prediction is not None:
-            prediction, source = truth_prediction, "truth"
-        else:
-            prediction, source = _prediction(setup, state, t_s)
         # never descend on a prediction the estimator does not trust, nor (wind.lull_gate) in a gust
         landing = (
             ref is Reference.LAND_ON_PAD
@@ -425,6 +422,7 @@ def tick(
             and inp.predictor_confident
             and not _gust_holds_descent(setup.cfg, state, vehicle.uav)
         )
+        prediction, source, seen = _tick_prediction(setup, state, t_s, truth_prediction, landing=landing)
         track = state.pad
         gated = (
             setup.cfg.mission.descent_gate
@@ -435,7 +433,7 @@ def tick(
             setup.cfg,
             state,
             track,
-            prediction,
+            seen,
             vehicle.uav,
             landing,
             command.height_above_pad_m,
@@ -724,21 +722,58 @@ def _prediction(setup: CoreSetup, state: CoreState, t_s: float) -> tuple[DeckPre
     observed deck pose held constant (enough to track the pad; landing is gated on confidence);
     with its source, ``estimator`` or ``held``."""
     c = setup.cfg.control
-    n = setup.prediction_n
-    pred = setup.estimator.predict(state.waves, t_s, c.dt_pred_s, n)
+    pred = setup.estimator.predict(state.waves, t_s, c.dt_pred_s, setup.prediction_n)
     if not isinstance(pred, NotReady):
         return pred, "estimator"
+    return _held_prediction(setup, state, t_s), "held"
+
+
+def _tick_prediction(
+    setup: CoreSetup, state: CoreState, t_s: float, truth: DeckPrediction | None, *, landing: bool
+) -> tuple[DeckPrediction | None, str, DeckPrediction]:
+    """The tick's prediction (None when none was made) with its source, and what the tick steers by:
+    the true future when given, the estimator's (:func:`_prediction`), or, on a tick whose forecast
+    is skipped (:func:`_forecast_skipped`), none and the held deck pose."""
+    if truth is not None:
+        return truth, "truth", truth
+    if not landing and _forecast_skipped(setup, state, t_s):
+        return None, "", _held_prediction(setup, state, t_s)
+    prediction, source = _prediction(setup, state, t_s)
+    return prediction, source, prediction
+
+
+def _held_prediction(setup: CoreSetup, state: CoreState, t_s: float) -> DeckPrediction:
+    """The last observed deck pose held constant over the MPC horizon."""
     if state.pad is None:
         raise ValueError("no pad observation to hold")  # tick() checks state.pad first
+    c = setup.cfg.control
+    n = setup.prediction_n
     last = state.pad.last
-    held = DeckPrediction(
+    return DeckPrediction(
         t0_s=t_s,
         dt_s=c.dt_pred_s,
         roll_rad=np.full(n, last.roll_rad),
         pitch_rad=np.full(n, last.pitch_rad),
         z_ned_m=np.full(n, state.pad.pos_ned_m[2]),
     )
-    return held, "held"
+
+
+_FORECAST_SKIPPING_METHODS = frozenset({"mpc-ne"})
+"""The landing methods whose far steps (``control.far_replan_s``) roll the last plan out on any
+tick that does not land (:func:`~companion.core.control.tracker.plan_reusable`), whatever the
+prediction: ``control.far_forecast`` = false skips the forecast on those ticks."""
+
+
+def _forecast_skipped(setup: CoreSetup, state: CoreState, t_s: float) -> bool:
+    """``control.far_forecast`` off, an MPC-NE tick that does not land (J2 off) and will roll the last
+    plan out: its set point and plan do not read the deck forecast (the rolled-out plan's deck tilt
+    is reporting only), so the estimator is not asked for one. The controller steers by the held deck
+    pose instead; should the roll-out fail (a non-finite plan) it would solve on that pose."""
+    return (
+        not setup.cfg.control.far_forecast
+        and setup.controller.name in _FORECAST_SKIPPING_METHODS
+        and plan_reusable(state.control, t_s)
+    )
 
 
 def _station_keeping(setup: CoreSetup, state: CoreState, uav: UavState | None) -> tuple[float, float]:

@@ -7,7 +7,10 @@ import dataclasses
 import pytest
 
 from companion.config import Config
+from companion.core.pipeline import TickOutput
+from companion.core.records import UavState
 from sitl_sim.episode import LandingResult, LandingSpec, run_landing
+from sitl_sim.lockstep import LockstepSim
 
 CFG = Config()
 
@@ -57,3 +60,21 @@ def test_bad_spec_is_refused() -> None:
         _spec(fidelity="photoreal")
     with pytest.raises(ValueError, match="method"):
         _spec(method="hope")
+
+
+def test_far_steps_without_the_forecast_fly_the_same_landing_to_the_bit() -> None:
+    """control.far_forecast = false: the far ticks that roll the plan out make no forecast (no
+    prediction in their output), and every set point is the same to the last bit."""
+    spec = _spec(scenario="harsh", wind_m_s=7.0, fidelity="fast", seed=10000)
+    skip = dataclasses.replace(CFG, control=dataclasses.replace(CFG.control, far_forecast=False))
+    setpoints: dict[bool, list[tuple[float, ...] | None]] = {True: [], False: []}
+    unforecast: dict[bool, int] = {True: 0, False: 0}
+    for forecast, cfg in ((True, CFG), (False, skip)):
+
+        def probe(sim: LockstepSim, out: TickOutput, uav: UavState, forecast: bool = forecast) -> None:
+            setpoints[forecast].append(None if out.setpoint is None else (out.t_s, *out.setpoint.vel_ned_m_s))
+            unforecast[forecast] += out.prediction is None
+
+        run_landing(spec, cfg, max_sim_s=8.0, probe=probe)
+    assert setpoints[True] == setpoints[False]
+    assert unforecast[False] > unforecast[True] + 50, f"forecasts skipped: {unforecast}"

@@ -361,6 +361,15 @@ class ControlConfig:
         "every this long; the steps between roll the last plan, shifted, out from the plan-anchored "
         "state (0 = solve every step)",
     )
+    far_forecast: bool = param(
+        True,
+        unit="-",
+        description="On the far steps that roll the last plan out (far_replan_s) and cannot land, still "
+        "make the deck estimator's forecast, for the flight log and the ground station's planned "
+        "touchdown tilt (mpc-ne). False skips it: about 5-7 % of a fast landing's CPU, the landing the same "
+        "to the last bit; those ticks log no prediction and the rolled-out plan carries the last observed "
+        "deck tilt",
+    )
     z_wait_start_always: bool = param(
         True,
         unit="-",

@@ -48,6 +48,7 @@ __all__ = [
     "horizon_data",
     "initial_states",
     "output_from_plan",
+    "plan_reusable",
     "references",
     "reused_plan_output",
     "shifted_plan",
@@ -320,14 +321,21 @@ def output_from_plan(
     return _output(setup, ys, command_z, hz, t_s, cost, j2_cost, new_state, n_evals)
 
 
+def plan_reusable(state: ControllerState, t_s: float) -> bool:
+    """Whether a far step (``control.far_replan_s``) made the last plan less than ``far_replan_s``
+    before ``t_s``, so a step at ``t_s`` without J2 rolls it out instead of solving
+    (:func:`reused_plan_output`)."""
+    due = state.replan_due_s
+    return due is not None and state.plan is not None and state.plan_t_s is not None and t_s < due - 1e-9
+
+
 def reused_plan_output(
     setup: MpcSetup, state: ControllerState, s0: Sequence[FloatArray], hz: HorizonData, t_s: float
 ) -> ControlOutput | None:
     """``control.far_replan_s``: the set point and trajectory of the last plan, shifted to ``t_s``
     (:func:`shifted_plan`) and rolled out from ``s0``, when a far step made it less than
     ``far_replan_s`` ago (the state is kept, so the next solve is due on time); else None (solve)."""
-    due = state.replan_due_s
-    if due is None or state.plan is None or state.plan_t_s is None or not t_s < due - 1e-9:
+    if not plan_reusable(state, t_s):
         return None
     shifted, _ = shifted_plan(setup, state, t_s)
     rolled = _rollout(setup, s0, shifted)
