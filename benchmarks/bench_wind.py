@@ -5,8 +5,11 @@ through the episode's tick probe, samples the simulator's truth at every control
 airborne: its tilt (and the part of it into the wind), its horizontal offset from the pad, where the
 pad's centre falls in the image against the field of view, the commanded against the achieved
 horizontal velocity, and which autopilot limit the velocity controller met (MPC_ACC_HOR,
-MPC_TILTMAX_AIR, full thrust, MPC_XY_VEL_MAX). The baseline (the configuration as given, or
-``--baseline-config``) and, with ``--config``, a candidate fly the same seeds in the same run.
+MPC_TILTMAX_AIR, full thrust, MPC_XY_VEL_MAX). It also runs the companion's wind observer on the
+telemetry the companion sees and records the drag's gale mean (``wind.gale_tau_s``) at the landing
+gate, the first entry into LAND, where ``wind.gale_drag_m_s2`` decides whether the descent gate
+waits. The baseline (the configuration as given, or ``--baseline-config``) and, with ``--config``, a
+candidate fly the same seeds in the same run.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import numpy as np
 
 from companion.config.loader import load_config
 from companion.config.model import Config
+from companion.core.control.disturbance import WindEstimate, observe_disturbance
+from companion.core.mission import MissionState
 from companion.core.pipeline import TickOutput
 from companion.core.records import UavState
 from sitl_sim.camera import CameraPoseInputs
@@ -55,6 +60,8 @@ class WindProbe:
     pad_losses: int = 0
     ticks: int = 0
     out_runs_s: list[float] = field(default_factory=list)  # how long each spell out of view lasted
+    gale_at_gate_m_s2: float | None = None  # the drag's gale mean at the first entry into LAND
+    _wind: WindEstimate | None = None
     _last_sp: tuple[float, float] | None = None
     _out_since_s: float | None = None
 
@@ -65,9 +72,18 @@ class WindProbe:
             self.out_runs_s.append(t_s - self._out_since_s)
             self._out_since_s = None
 
-    def __call__(self, sim: LockstepSim, out: TickOutput, _uav: UavState) -> None:
+    def _observe_wind(self, out: TickOutput, uav: UavState, cfg: Config) -> None:
+        """The companion's observer on its own telemetry (the drag needs no set point), and its gale
+        mean at the first entry into LAND."""
+        self._wind = observe_disturbance(self._wind, uav, cfg.wind)
+        gate = any(t.to_state is MissionState.LAND for t in out.transitions)
+        if gate and self.gale_at_gate_m_s2 is None:
+            self.gale_at_gate_m_s2 = self._wind.drag_gale_mean_m_s2
+
+    def __call__(self, sim: LockstepSim, out: TickOutput, uav: UavState) -> None:
         w = sim.world
         self.pad_losses += sum("pad lost" in t.reason for t in out.transitions)
+        self._observe_wind(out, uav, sim.cfg)
         sp = out.setpoint
         prev, self._last_sp = self._last_sp, None if sp is None else sp.vel_ned_m_s[:2]
         if w.attached is not None or w.touchdowns:
@@ -155,6 +171,9 @@ class WindRow:
     out_run_p50_s: float
     out_run_p95_s: float
     out_run_max_s: float
+    gale_at_gate_p50_m_s2: float
+    gale_at_gate_min_m_s2: float
+    gale_at_gate_max_m_s2: float
     wall_s: float
     outcomes: dict[str, int]
 
@@ -174,6 +193,7 @@ def summarise(
     }
     down = [x for p in probes for x in p.vel_err_downwind_m_s]
     runs = [x for p in probes for x in p.out_runs_s]
+    gales = [p.gale_at_gate_m_s2 for p in probes if p.gale_at_gate_m_s2 is not None]
     ticks = max(1, sum(p.ticks for p in probes))
     outs = sum(p.out_long + p.out_short for p in probes)
     outcomes: dict[str, int] = {}
@@ -208,6 +228,9 @@ def summarise(
         out_run_p50_s=_pct(runs, 50),
         out_run_p95_s=_pct(runs, 95),
         out_run_max_s=max(runs) if runs else math.nan,
+        gale_at_gate_p50_m_s2=_pct(gales, 50),
+        gale_at_gate_min_m_s2=min(gales) if gales else math.nan,
+        gale_at_gate_max_m_s2=max(gales) if gales else math.nan,
         wall_s=wall_s,
         outcomes=outcomes,
     )
@@ -265,9 +288,9 @@ def format_tables(rows: list[WindRow]) -> str:
         (
             "| wind m/s | config | tilt p50/p95 deg | into wind p50 deg | offset p50/p95 m | image edge p95 "
             "| out of view % (long side) | vel err p50/p95 m/s | downwind err p50 | ACC_HOR % | TILTMAX % "
-            "| thrust % | XY_VEL_MAX % |"
+            "| thrust % | XY_VEL_MAX % | gale mean at gate p50 [min-max] m/s^2 |"
         ),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
@@ -275,7 +298,9 @@ def format_tables(rows: list[WindRow]) -> str:
             f"{_f(r.into_wind_p50_deg)} | {_f(r.offset_p50_m, 2)}/{_f(r.offset_p95_m, 2)} | "
             f"{_f(r.edge_p95, 2)} | {_f(r.out_of_view_pct)} ({_f(r.out_long_pct)}) | "
             f"{_f(r.vel_err_p50_m_s, 2)}/{_f(r.vel_err_p95_m_s, 2)} | {_f(r.downwind_err_p50_m_s, 2)} | "
-            f"{_f(r.sat_acc_pct)} | {_f(r.sat_tilt_pct)} | {_f(r.sat_thrust_pct)} | {_f(r.sat_speed_pct)} |"
+            f"{_f(r.sat_acc_pct)} | {_f(r.sat_tilt_pct)} | {_f(r.sat_thrust_pct)} | {_f(r.sat_speed_pct)} | "
+            f"{_f(r.gale_at_gate_p50_m_s2, 2)} "
+            f"[{_f(r.gale_at_gate_min_m_s2, 2)}-{_f(r.gale_at_gate_max_m_s2, 2)}] |"
         )
     return "\n".join(out)
 

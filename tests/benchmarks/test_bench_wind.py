@@ -60,3 +60,44 @@ def test_candidate_configs_parse_through_the_zerotilt_command_line(tmp_path: Pat
     args = build_parser().parse_args(["bench", "wind", "--config", str(a), str(b)])
     assert args.candidates == [str(a), str(b)]
     assert logging_settings(args) == ("INFO", False)
+
+
+def test_the_probe_records_the_companion_s_gale_mean_at_the_first_entry_into_land() -> None:
+    """Fed the telemetry of a drone leaning 30 deg (drag g tan 30 deg = 5.66 m/s^2), the probe's own
+    observer has that gale mean when the first LAND transition passes, and keeps it after."""
+    import math
+    from types import SimpleNamespace
+    from typing import Any
+
+    from benchmarks.bench_wind import WindProbe
+    from companion.config import Config
+    from companion.core.mission import MissionState
+    from companion.core.records import UavState
+
+    cfg = Config()
+    probe = WindProbe()
+
+    def uav(t_s: float, pitch_deg: float = -30.0) -> UavState:
+        return UavState(
+            t_s=t_s,
+            pos_ned_m=(0.0, 0.0, -3.0),
+            vel_ned_m_s=(0.0, 0.0, 0.0),
+            roll_rad=0.0,
+            pitch_rad=math.radians(pitch_deg),
+            yaw_rad=0.0,
+            yaw_rate_rad_s=0.0,
+        )
+
+    def out(*states: MissionState) -> Any:
+        return SimpleNamespace(transitions=[SimpleNamespace(to_state=s) for s in states])
+
+    for k in range(400):
+        probe._observe_wind(out(MissionState.GATHER) if k == 100 else out(), uav(0.05 * k), cfg)
+    assert probe.gale_at_gate_m_s2 is None
+    probe._observe_wind(out(MissionState.LAND), uav(20.0), cfg)
+    assert probe.gale_at_gate_m_s2 == pytest.approx(9.80665 * math.tan(math.radians(30.0)), rel=1e-6)
+    first = probe.gale_at_gate_m_s2
+    for k in range(1, 200):  # 10 s level, then a second entry into LAND: the first one's figure stays
+        probe._observe_wind(out(), uav(20.0 + 0.05 * k, 0.0), cfg)
+    probe._observe_wind(out(MissionState.LAND), uav(30.0, 0.0), cfg)
+    assert probe.gale_at_gate_m_s2 == first
