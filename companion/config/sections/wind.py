@@ -148,7 +148,9 @@ class WindConfig:
         description="Gale mean drag (gale_tau_s) at or above which MPC-NE's descent gate "
         "(mission.descent_gate) does not wait for a level window and the drone descends as without the "
         "gate: in a gale the wait lets gusts carry the drone past LAND's drift limit and the lean turn the "
-        "camera off the pad, and each climb back spends a retry (0: off)",
+        "camera off the pad, and each climb back spends a retry (0: off). Off: on evaluation seeds 4.8 "
+        "lifted harsh 15 m/s landings within 10 deg a lot, but the gale mean also reached it on some 12 m/s "
+        "landings, and the paired rough 12 m/s cell was not finished",
     )
     gale_min_observed_s: float = param(
         20.0,
