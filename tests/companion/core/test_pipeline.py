@@ -608,8 +608,9 @@ def test_the_descent_gate_does_not_wait_once_the_gale_mean_reaches_the_wind_s_ga
     )
     cfg = _gated()
     on = replace(cfg, wind=replace(cfg.wind, gale_drag_m_s2=4.8))
+    off = replace(cfg, wind=replace(cfg.wind, gale_drag_m_s2=0.0))
     assert _too_windy_to_wait(on, gale)
-    assert not _too_windy_to_wait(cfg, gale)  # 0, the default: whatever the wind
+    assert not _too_windy_to_wait(off, gale)  # 0: off, whatever the wind
     assert not _too_windy_to_wait(on, replace(gale, drag_gale_mean_ned_m_s2=(-3.6, 2.7)))  # 4.5
     assert not _too_windy_to_wait(on, replace(gale, drag_observed_s=10.0))  # too short a mean yet
     gusty = replace(gale, drag_mean_ned_m_s2=(-4.0, 3.0), drag_gale_mean_ned_m_s2=(-2.4, 1.8))
