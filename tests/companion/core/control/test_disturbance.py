@@ -179,5 +179,5 @@ def test_the_gale_mean_averages_the_whole_flight_for_its_first_minute_and_then_f
     assert early.drag_gale_mean_m_s2 > limit.gale_drag_m_s2
     assert not in_gale(early, limit)
     assert in_gale(_run(samples[:500]), limit)
-    assert not in_gale(_run(samples[:500]), CFG)  # 0: off
+    assert not in_gale(_run(samples[:500]), dataclasses.replace(CFG, gale_drag_m_s2=0.0))  # 0: off
     assert not in_gale(None, limit)
