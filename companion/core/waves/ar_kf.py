@@ -41,7 +41,10 @@ the heave values ``h_k .. h_{k-L}`` of the same grid (``s_k = sum_i a_i s_{k-i} 
 + w_k``, heave its own AR) and lets the three driving noises correlate (``noise_cov``, 3 x 3). The
 three axes then share one filter (state 3p, covariance (3p, 3p)), so a heave observation corrects
 roll and pitch too. ``c`` is fitted on the forward residuals of the angles' AR (two stages: the
-angles' AR stays the forward-backward fit); ``noise_cov`` is the residuals' covariance.
+angles' AR stays the forward-backward fit); ``noise_cov`` is the residuals' covariance. It is off:
+on ``rough`` it predicts barely better than the axes apart, far from what heave is worth to the
+prediction limit, which draws most of that from heave's last second given the true cross-spectrum; a
+few lags fitted on a two-minute window do not learn it.
 """
 
 from __future__ import annotations

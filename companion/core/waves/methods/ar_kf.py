@@ -51,8 +51,8 @@ class ArKfConfig:
         max=16,
         description="Roll and pitch read heave: each angle's AR adds heave's grid values h_k .. h_{k-L} "
         "(this L), the three driving noises correlate, and one filter takes all three axes (state 3 x "
-        "order); -1 = the axes apart. Off: about 2 % lower RMS at 0.5 / 1.0 s on rough, at several "
-        "times the CPU per observation",
+        "order); -1 = the axes apart. Off: on rough it predicted hardly better than the axes apart, at "
+        "several times the CPU per observation",
     )
     filter_q_scale: float = param(
         1.0,
@@ -60,7 +60,9 @@ class ArKfConfig:
         min=0.1,
         max=10.0,
         description="The filter assumes this x the fitted driving noise (a larger gain: it follows a sea "
-        "whose spectrum drifts); the forecast's std still grows with the fitted noise. 1 = as fitted",
+        "whose spectrum drifts); the forecast's std still grows with the fitted noise. 1 = as fitted. "
+        "Left at 1: larger values barely lowered the error on rough and widened the 90 % interval past "
+        "its band",
     )
 
 
