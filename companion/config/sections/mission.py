@@ -212,6 +212,22 @@ class MissionConfig:
         "much of it either side (the contact time is only known to a few tenths of a second, and a deck "
         "rising faster than predicted meets the drone hard; 0 = the rise at the contact itself)",
     )
+    descent_gate_clear_path: bool = param(
+        False,
+        unit="-",
+        description="Descent gate: a contact qualifies only if the deck stays under the latest descent onto "
+        "it (hold the height, then sink at descent_gate_speed_m_s to meet the deck then): a contact behind a "
+        "crest the descending drone would meet first is no contact",
+    )
+    wait_hold_rise_m_s: float = param(
+        0.0,
+        unit="m/s",
+        min=0.0,
+        max=10.0,
+        description="While waiting (J2 off), the drone does not descend towards its waiting height while the "
+        "deck is predicted rising faster than this: it holds its height until the rise stops (rough, "
+        "tuning seeds: a drone sinking at 1.4 m/s to its wait met a crest rising at 3.8 m/s). 0 = off",
+    )
     deck_guard_sigmas: float = param(
         0.0,
         unit="-",
@@ -400,6 +416,14 @@ class MissionConfig:
     )
     battery_land_frac: float = param(
         0.2, unit="-", min=0.0, max=1.0, description="Remaining battery fraction below which we land now"
+    )
+    battery_land_j2: bool = param(
+        False,
+        unit="-",
+        description="Landing in LAND on low battery (battery_land_frac) keeps J2 on, without the descent "
+        "gate's wait: MPC-NE's own descent onto the least tilted deck within its horizon, its touchdown "
+        "speed bounded. False: straight onto the pad with J2 off, which on rough met the heaving deck at "
+        "3.4-3.6 m/s after a long wait (tuning seeds)",
     )
     max_reacquire: int = param(
         3, unit="-", min=0, max=100, description="Climb-back-and-reacquire retries before aborting"
