@@ -545,11 +545,15 @@ def _without_heave(
     drone waiting beside the pad met the rolling deck's edge, 2 m above the pad); with
     ``mission.deck_guard_sigmas`` the deck is taken that many of its heave forecast's std higher;
     with ``mission.wait_hold_rise_m_s`` a drone above its wait does not descend towards a deck rising
-    faster than that.
+    faster than that, and with ``mission.hold_until_heave_settled`` not at all before the heave has
+    been observed for ``heave_settle_s``.
     Not applied to a height within the guard of the deck (a descent to land now)."""
     if pad.heave is None:
         return prediction
     wait_z = pad.heave.waiting_deck_z_ned_m(cfg.mission.heave_settle_s)
+    unsettled = pad.heave.observed_s < cfg.mission.heave_settle_s
+    if height_m is not None and cfg.mission.hold_until_heave_settled and unsettled:
+        wait_z = min(wait_z, uav.pos_ned_m[2] + height_m)  # heave unmeasured: no lower than now
     z = np.full(prediction.n, wait_z)
     margin_m = None if height_m is None else height_m - cfg.control.gear_height_m - cfg.mission.deck_guard_m
     if margin_m is not None and margin_m > 0.0 and cfg.mission.deck_guard_m > 0.0:  # not a descent to land

@@ -228,6 +228,14 @@ class MissionConfig:
         "deck is predicted rising faster than this: it holds its height until the rise stops (rough, "
         "tuning seeds: a drone sinking at 1.4 m/s to its wait met a crest rising at 3.8 m/s). 0 = off",
     )
+    hold_until_heave_settled: bool = param(
+        False,
+        unit="-",
+        description="Heave-aware waiting: until the heave has been observed for heave_settle_s the drone "
+        "does not descend towards its waiting height (it may climb): the first seconds' deck may be a "
+        "trough of a 7 m swing (rough 7, seed 966098958: handed over 6.4 m above a trough, it sank at 2 m/s "
+        "to hover height and a crest rising at 4.7 m/s met it 2 s in)",
+    )
     deck_guard_sigmas: float = param(
         0.0,
         unit="-",

@@ -637,3 +637,20 @@ def test_a_drone_above_its_wait_does_not_sink_towards_a_rising_deck_with_wait_ho
         assert reference_z.max() <= -4.0 + 1e-9, reference_z.max()  # holds its height
     else:
         assert reference_z.max() > -3.9, reference_z.max()  # sinks towards its wait
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_a_drone_does_not_sink_before_the_heave_is_measured_with_hold_until_heave_settled(hold: bool) -> None:
+    cfg = replace(CFG, mission=replace(CFG.mission, hold_until_heave_settled=hold))
+    setup = make_core(cfg)
+    state = _aligning_state(setup, 0.0)  # 2 s of a still deck at z = 0: under heave_settle_s
+    assert state.pad is not None
+    n = setup.prediction_n
+    zeros = np.zeros(n)
+    still = DeckPrediction(
+        t0_s=2.0, dt_s=cfg.control.dt_pred_s, roll_rad=zeros, pitch_rad=zeros, z_ned_m=zeros
+    )
+    uav = _uav(2.0, (0.0, 0.0, -6.0))  # 6 m up, its wait 4 m over the deck
+    _, _, steer, _ = _steer_landing(cfg, state, state.pad, still, uav, False, 4.0, 2.0, gated=False)
+    reference_z = float(steer.z_ned_m.max()) - 4.0
+    assert reference_z == pytest.approx(-6.0 if hold else -4.0, abs=0.05), reference_z
