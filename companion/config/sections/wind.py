@@ -180,7 +180,7 @@ class WindConfig:
         0.4, unit="m", min=0.0, max=5.0, description="Cap on the drift allowance"
     )
     lean_ride_out_s: float = param(
-        0.0,
+        3.0,
         unit="s",
         min=0.0,
         max=30.0,
@@ -188,6 +188,7 @@ class WindConfig:
         "the fixed camera's image at the drone's current attitude (a gust tilts the camera off it), the "
         "mission waits this long (instead of mission.pad_lost_align_s / pad_lost_descent_s) before it "
         "searches or climbs back, tracking the filtered pad and still checking the drift against it; a loss "
-        "the attitude does not explain keeps the configured limits (0: off; no effect with a gimbal). Off: "
-        "on evaluation seeds it cut aborts at 12-15 m/s but did not add safe landings within 10 deg",
+        "the attitude does not explain keeps the configured limits (0: off; no effect with a gimbal). "
+        "3 s: with rendered frames the tag leaves the leaning camera's view in the last half metre, and "
+        "climbing away from a deck rising into the drone made gentle contacts into bounces",
     )

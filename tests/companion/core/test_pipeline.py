@@ -311,12 +311,13 @@ def test_the_image_edge_test_projects_through_the_configured_lens_distortion(
 
 def test_the_lean_ride_out_grace_is_given_only_while_the_lean_hides_the_pad() -> None:
     on = replace(CFG, wind=replace(CFG.wind, lean_ride_out_s=3.0))
+    off = replace(CFG, wind=replace(CFG.wind, lean_ride_out_s=0.0))
     gimbal = replace(on, camera=replace(on.camera, mount="gimbal"))
     leaning, level = _leaning_uav(0.05, -0.7), _leaning_uav(0.05, 0.0)
     for cfg, uav, grace in (
         (on, leaning, 3.0),
         (on, level, 0.0),
-        (CFG, leaning, 0.0),
+        (off, leaning, 0.0),
         (gimbal, leaning, 0.0),
     ):
         setup = make_core(cfg)
