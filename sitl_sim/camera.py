@@ -202,9 +202,7 @@ class SimCamera:
     def capture(self, t_s: float, truth: CameraPoseInputs) -> SimFrame | None:
         """The frame captured at ``t_s`` (None: dropped); schedules the next. In pose mode a frame
         without the pad in view has ``pose`` None: a camera delivers frames whether or not a tag is
-        in them, and a companion that counts no frames as a dead camera (the preflight check) must
-        not be blind to a deck it cannot see (rough: the drone handed over beside a deck rolled 45 deg
-        waited 11 s in PREFLIGHT and was met by a crest)."""
+        in them, and the companion's preflight check reads a camera that delivers none as dead."""
         c = self._cfg.sim
         self._schedule_next(t_s)
         self._seq += 1
@@ -217,7 +215,7 @@ class SimCamera:
         self._last_delivery_s = t_delivery
         r_cam_pad, t_cam_pad = self._true_pose(truth)
         tilt = self._reported_tilt(truth)
-        if self.mode == "pose":  # a frame without the pad in view carries no pose, as a camera's image
+        if self.mode == "pose":
             pose = self._noisy_pose(t_s, r_cam_pad, t_cam_pad)
             return SimFrame(
                 seq=self._seq, t_capture_s=t_s, t_delivery_s=t_delivery, pose=pose, camera_tilt_rad=tilt

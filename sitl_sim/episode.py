@@ -102,10 +102,11 @@ class LandingSpec:
 class LandingResult:
     """How one landing ended.
 
-    ``outcome``: ``landed`` (safe touchdown on the pad), ``tipped``/``slid`` (touched the pad beyond
-    the contact limits), ``missed`` (touched down off the pad), ``timeout`` (no touchdown within
-    the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at the first
-    touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
+    ``outcome``: ``landed`` (safe touchdown on the pad), ``tipped``/``slid`` (touched the pad beyond the
+    contact limits), ``bounced`` (touched the pad gently and flew on:
+    :func:`~sitl_sim.contact.landing_outcome`), ``missed`` (touched down off the pad), ``timeout`` (no
+    touchdown within the episode's limit), ``aborted`` (the mission gave up). ``tilt_deg``: deck tilt at
+    the first touchdown; ``rel_vz_m_s``: relative speed along the deck normal then; ``offset_m``: lateral
     offset from the pad centre; ``gate_to_touchdown_s``: from the landing gate's first opening to
     touchdown; ``aborts``: reacquisitions + confidence drops + MPC faults (the mission's own retries);
     ``wave_offs``: committed descents the descent gate (``mission.descent_gate``) broke off and climbed

@@ -225,16 +225,15 @@ class MissionConfig:
         min=0.0,
         max=10.0,
         description="While waiting (J2 off), the drone does not descend towards its waiting height while the "
-        "deck is predicted rising faster than this: it holds its height until the rise stops (rough, "
-        "tuning seeds: a drone sinking at 1.4 m/s to its wait met a crest rising at 3.8 m/s). 0 = off",
+        "deck is predicted rising faster than this: it holds its height until the rise stops, so that a "
+        "drone sinking to its wait does not meet a crest coming up faster than it can climb. 0 = off",
     )
     hold_until_heave_settled: bool = param(
         False,
         unit="-",
         description="Heave-aware waiting: until the heave has been observed for heave_settle_s the drone "
-        "does not descend towards its waiting height (it may climb): the first seconds' deck may be a "
-        "trough of a 7 m swing (rough 7, seed 966098958: handed over 6.4 m above a trough, it sank at 2 m/s "
-        "to hover height and a crest rising at 4.7 m/s met it 2 s in)",
+        "does not descend towards its waiting height (it may climb): the deck of the first seconds may be "
+        "the trough of a swing of several metres, and the next crest rises faster than the drone climbs",
     )
     deck_guard_sigmas: float = param(
         0.0,
@@ -430,8 +429,8 @@ class MissionConfig:
         unit="-",
         description="Landing in LAND on low battery (battery_land_frac) keeps J2 on, without the descent "
         "gate's wait: MPC-NE's own descent onto the least tilted deck within its horizon, its touchdown "
-        "speed bounded. False: straight onto the pad with J2 off, which on rough met the heaving deck at "
-        "3.4-3.6 m/s after a long wait (tuning seeds)",
+        "speed bounded. False: straight onto the pad with J2 off, whatever the deck does (on a heaving "
+        "deck, an impact at the deck's own vertical speed)",
     )
     max_reacquire: int = param(
         3, unit="-", min=0, max=100, description="Climb-back-and-reacquire retries before aborting"

@@ -134,8 +134,7 @@ def path_clear(
     j < k from ``t_s`` on: z_j > gear_z and q_j = z_j - v t_j >= q_k (prefix minima, vectorised).
 
     A contact on the falling side of a crest is reachable only once the crest has passed under the
-    drone: rough 12, tuning seed 784384703: the gate committed 3.9 m up to a contact 2 s ahead
-    behind a crest rising at 3.8 m/s, which met the descending drone first (25 deg, 3.0 m/s)."""
+    drone: otherwise the rising crest meets the descending drone first."""
     future = times_s >= t_s
     below_gear = np.where(future, deck_z_ned_m - gear_z_ned_m, np.inf)
     q = np.where(future, deck_z_ned_m - speed_m_s * times_s, np.inf)
